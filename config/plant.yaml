@@ -1,0 +1,81 @@
+# Simulated park-actuator plant. ROS 2 parameter file: the plant node reads it with
+# `--ros-args --params-file config/plant.yaml`; the physics core reads the same file.
+# Sources: ../shared/spec/model.md section 3 and the thesis (table / section in the comment).
+# "assumed" marks defaults where the thesis's number lived only in a lost figure.
+plant:
+  ros__parameters:
+    motor:
+      resistance_ohm: 0.7          # 5.1 chosen set (datasheet 0.32, filtered test 1.1)
+      inductance_h: 1.84e-4        # 5.1 chosen set (filtered test 5.2e-3)
+      torque_constant_nm_per_a: 12.6e-3   # table 2.1, kt = kv
+      inertia_kg_m2: 7.4e-6        # table 5.1
+      viscous_nm_s_per_rad: 1.0e-6 # table 5.1
+      no_load_current_a: 0.25      # table 5.1, i0 threshold
+      rated_current_a: 8.0         # table 2.1
+    transmission:
+      gear_ratio: 3.75             # table 2.2 helical gear
+      gear_efficiency: 0.947
+      screw_lead_m_per_rad: 8.08e-4  # table 2.2 screw-nut R_sn
+      screw_efficiency: 0.56
+      drive_runner_min_m: -0.5e-3  # screw end stops (saturation block, 3.2), assumed
+      drive_runner_max_m: 28.0e-3
+    runners:
+      drive_runner_mass_kg: 0.05   # assumed
+      cable_runner_mass_kg: 0.10   # assumed, cable runner + cable + gearbox lever
+      friction_static_nm: 6.0e-3   # 5.3, drive runner + transmission, at the motor
+      friction_dynamic_nm: 2.0e-3  # 5.3
+      cable_friction_static_n: 14.8  # assumed: same runner as the drive one (5.3), 6e-3 N m / C
+      cable_friction_dynamic_n: 4.9
+      stopped_speed_rad_s: 0.5     # 3.3.1 omega hysteresis (< 1 rad/s)
+      cable_stopped_speed_m_s: 1.0e-4  # the same hysteresis on the cable runner, assumed
+    spring:
+      stiffness_n_per_m: 3760.0    # 5.2
+      preload_m: 51.3e-3           # 5.2 x0
+      loading_stroke_m: 15.0e-3    # s_load, assumed
+    latch:
+      magnet_voltage_v: 12.0       # 2.1.3
+      magnet_current_a: 0.25
+      release_delay_s: 5.0e-3      # assumed
+      capture_gap_m: 0.1e-3        # runners this close (delta >= s_load - gap) and powered: latched
+    cable:
+      not_p_position_m: 12.0e-3    # X_shift, assumed
+    load:
+      gearbox: customer            # customer | test_rn | none | any name under gearboxes
+    gearboxes:
+      customer:                    # 3.3.3: F0 -> Fmax over the first half of X_shift, then F0
+        type: force_position
+        increasing_position_m: [0.0, 6.0e-3, 6.0e-3, 12.0e-3]
+        increasing_force_n: [15.0, 60.0, 15.0, 15.0]
+        decreasing_position_m: [0.0, 6.0e-3, 6.0e-3, 12.0e-3]   # not-P -> P: same detent, assumed
+        decreasing_force_n: [15.0, 60.0, 15.0, 15.0]
+      test_rn:                     # 3.3.3 test gearbox, torque vs lever angle, R at 0
+        type: torque_angle
+        lever_arm_m: 0.05
+        increasing_angle_deg: [0.0, 8.0, 8.0, 12.0]     # R -> N: rises over 2/3, back to T0
+        increasing_torque_nm: [0.5, 2.0, 0.5, 0.5]
+        decreasing_angle_deg: [0.0, 4.0, 12.0]          # N -> R: falls over 2/3, then T0
+        decreasing_torque_nm: [0.5, 0.5, 2.0]
+    bridge:
+      supply_voltage_v: 12.0       # 4.3.3 BTS7960 on the 12 V battery
+      pwm_frequency_hz: 10000.0    # 4.3.1
+      mode: averaged               # averaged | switching
+      switching_substeps_per_period: 20   # thesis: solver 50x finer than 1/f_pwm
+      averaged_substep_s: 50.0e-6
+      max_current_a: 40.0          # BTS7960 limit
+    position_sensor:               # 4.2.1 Bourns linear pot on the drive runner
+      stroke_m: 30.0e-3
+      zero_offset_m: -1.0e-3       # drive-runner position at the pot's 0 count, assumed
+      adc_bits: 12
+      noise_std_m: 3.0e-6          # assumed
+    current_sensor:                # 4.2.2 ACS712ELC-20A
+      range_a: 20.0
+      sensitivity_v_per_a: 0.100
+      zero_v: 2.5
+      adc_reference_v: 5.0
+      adc_bits: 12
+      gain_error: 0.015            # 1.5 %
+      noise_std_a: 0.02            # assumed
+    initial:
+      spring_loaded: false         # power-up: cable at P, drive runner at s_load
+      cable_position_m: 0.0
+    seed: 1

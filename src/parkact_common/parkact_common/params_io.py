@@ -1,0 +1,173 @@
+"""Read ROS 2 parameter files into plain nested dicts, and merge them.
+
+The nodes take ``--ros-args --params-file FILE``; the physics core and the CLI read the
+very same files, so a number lives in one place (``config/``). A file holds
+``NODE: {ros__parameters: {...}}`` (or the ``/**`` wildcard); later files override
+earlier ones key by key.
+"""
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+import yaml
+
+
+class ParameterError(ValueError):
+    """A parameter is missing, of the wrong type or out of its range; names the parameter."""
+
+
+def deep_merge(base: Mapping[str, Any], override: Mapping[str, Any]) -> dict:
+    """Return ``base`` updated recursively with ``override`` (neither is modified)."""
+    out = copy.deepcopy(dict(base))
+    for key, value in override.items():
+        if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
+            out[key] = deep_merge(out[key], value)
+        else:
+            out[key] = copy.deepcopy(value)
+    return out
+
+
+def read_ros_params(path: str | Path, node_name: str) -> dict:
+    """The ``ros__parameters`` of ``node_name`` (and of ``/**``) in one params file."""
+    path = Path(path)
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except OSError as exc:
+        raise ParameterError(f"cannot read parameter file {path}: {exc.strerror}") from None
+    except yaml.YAMLError as exc:
+        raise ParameterError(f"parameter file {path} is not valid YAML: {exc}") from None
+    if not isinstance(doc, Mapping):
+        raise ParameterError(f"parameter file {path}: expected a mapping of node names")
+    found = {}
+    for key in ("/**", node_name, "/" + node_name):
+        section = doc.get(key)
+        if section is None:
+            continue
+        if not isinstance(section, Mapping) or not isinstance(section.get("ros__parameters", {}), Mapping):
+            raise ParameterError(f"parameter file {path}: '{key}' needs a 'ros__parameters' mapping")
+        found = deep_merge(found, section.get("ros__parameters") or {})
+    return found
+
+
+def load_params(files: Iterable[str | Path], node_name: str, overrides: Mapping | None = None) -> dict:
+    """Merge the parameters of ``node_name`` from ``files`` (in order), then ``overrides``."""
+    merged: dict = {}
+    for f in files:
+        merged = deep_merge(merged, read_ros_params(f, node_name))
+    if overrides:
+        merged = deep_merge(merged, overrides)
+    return merged
+
+
+def flatten(params: Mapping[str, Any], prefix: str = "") -> dict:
+    """Nested dict -> ``{"a.b.c": value}``, the names ROS 2 gives nested parameters."""
+    out = {}
+    for key, value in params.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping):
+            out.update(flatten(value, name + "."))
+        else:
+            out[name] = value
+    return out
+
+
+def unflatten(flat: Mapping[str, Any]) -> dict:
+    """``{"a.b.c": value}`` -> nested dict (inverse of :func:`flatten`)."""
+    out: dict = {}
+    for name, value in flat.items():
+        node = out
+        *parents, leaf = name.split(".")
+        for p in parents:
+            node = node.setdefault(p, {})
+        node[leaf] = value
+    return out
+
+
+class Reader:
+    """Typed, range-checked access to a nested parameter dict; errors name the parameter.
+
+    ``section`` is a dotted prefix used in the error messages (e.g. ``"motor"``).
+    """
+
+    def __init__(self, params: Mapping[str, Any], section: str = ""):
+        self._params = params
+        self._section = section
+
+    def _name(self, key: str) -> str:
+        return f"{self._section}.{key}" if self._section else key
+
+    def sub(self, key: str) -> "Reader":
+        value = self._params.get(key)
+        if not isinstance(value, Mapping):
+            raise ParameterError(f"parameter group '{self._name(key)}' is missing or not a mapping")
+        return Reader(value, self._name(key))
+
+    def has(self, key: str) -> bool:
+        return key in self._params
+
+    def keys(self):
+        return self._params.keys()
+
+    def raw(self, key: str):
+        if key not in self._params:
+            raise ParameterError(f"parameter '{self._name(key)}' is missing")
+        return self._params[key]
+
+    def number(self, key: str, lo: float = -float("inf"), hi: float = float("inf"),
+               lo_open: bool = False, hi_open: bool = False) -> float:
+        """A finite float in [lo, hi] (open ends where asked)."""
+        value = self.raw(key)
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ParameterError(f"parameter '{self._name(key)}' must be a number, got {value!r}")
+        value = float(value)
+        if value != value or value in (float("inf"), float("-inf")):
+            raise ParameterError(f"parameter '{self._name(key)}' must be finite, got {value}")
+        bad_lo = value <= lo if lo_open else value < lo
+        bad_hi = value >= hi if hi_open else value > hi
+        if bad_lo or bad_hi:
+            lb = "(" if lo_open else "["
+            rb = ")" if hi_open else "]"
+            raise ParameterError(
+                f"parameter '{self._name(key)}' = {value:g} is outside its range {lb}{lo:g}, {hi:g}{rb}")
+        return value
+
+    def positive(self, key: str) -> float:
+        return self.number(key, 0.0, lo_open=True)
+
+    def fraction(self, key: str) -> float:
+        """An efficiency or ratio in (0, 1]."""
+        return self.number(key, 0.0, 1.0, lo_open=True)
+
+    def integer(self, key: str, lo: int, hi: int) -> int:
+        value = self.raw(key)
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ParameterError(f"parameter '{self._name(key)}' must be an integer, got {value!r}")
+        if not lo <= value <= hi:
+            raise ParameterError(f"parameter '{self._name(key)}' = {value} is outside its range [{lo}, {hi}]")
+        return value
+
+    def boolean(self, key: str) -> bool:
+        value = self.raw(key)
+        if not isinstance(value, bool):
+            raise ParameterError(f"parameter '{self._name(key)}' must be true or false, got {value!r}")
+        return value
+
+    def choice(self, key: str, options) -> str:
+        value = self.raw(key)
+        if value not in options:
+            raise ParameterError(
+                f"parameter '{self._name(key)}' = {value!r} is not one of {', '.join(map(str, options))}")
+        return value
+
+    def numbers(self, key: str, min_len: int = 1) -> list[float]:
+        value = self.raw(key)
+        if not isinstance(value, (list, tuple)) or len(value) < min_len:
+            raise ParameterError(f"parameter '{self._name(key)}' must be a list of at least {min_len} numbers")
+        out = []
+        for k, v in enumerate(value):
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or v != v or abs(v) == float("inf"):
+                raise ParameterError(f"parameter '{self._name(key)}[{k}]' must be a finite number, got {v!r}")
+            out.append(float(v))
+        return out

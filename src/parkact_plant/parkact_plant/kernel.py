@@ -1,0 +1,484 @@
+"""The plant's substep integrator: motor, transmission, runners, spring, latch, friction, loads.
+
+Model: ``../shared/spec/model.md`` (thesis ch. 3). Everything here works on flat float
+arrays so that numba can compile it (see :mod:`parkact_plant.jit`); the typed, validated
+view of the parameters is :mod:`parkact_plant.params`, the user API :mod:`parkact_plant.plant`.
+
+Scheme
+------
+Between events the motor is linear: with ``z = [i, omega, r]`` (A, rad/s, m) and the input
+``u = [V, T_ext]`` held over a substep,
+
+    L di/dt = V - R i - kv omega,     J dω/dt = kt i - beta omega - T_ext,     dr/dt = tr omega,
+
+so ``z+ = Ad z + Bd u`` with ``Ad = exp(A dt)`` (exact discretisation, precomputed in
+:mod:`parkact_plant.discretize`). ``T_ext`` gathers what is nonlinear and is frozen over a
+substep: the no-load-current threshold ``i0``, Coulomb friction, the gearbox force, the
+spring. Events — stick/slip, end stops, the P block, latch capture and release, the spring's
+cage — are handled at substep ends, inelastically, and their kinetic-energy loss is booked.
+
+Runner modes: ``LATCHED`` (runners locked, r == c), ``CAGED`` (spring relaxed in its cage,
+r == c + s_load, the runners move as one unless the motor overcomes the preload against the
+P block), ``SPLIT`` (spring compressed by 0 < delta < s_load, two bodies).
+
+Efficiency: the transmission's losses depend on the power flow. A resistance F (gearbox,
+cable friction) or the spring being compressed costs the motor ``F tr / eta``; the spring
+back-driving the motor delivers ``eta F tr`` (thesis eq. 3.8 and model.md §3).
+"""
+import math
+
+import numpy as np
+
+from .jit import njit
+
+# ---- state vector -------------------------------------------------------------------
+S_I = 0          # motor current, A
+S_W = 1          # motor speed, rad/s
+S_R = 2          # drive-runner position, m
+S_C = 3          # cable position, m (0 = P)
+S_VC = 4         # cable speed, m/s
+S_MODE = 5       # runner mode (below)
+S_STUCK_M = 6    # 1: motor side held by static friction / a stop
+S_STUCK_C = 7    # 1: cable runner held (split mode)
+S_DIR = 8        # direction of the last motor motion, +-1
+S_REL_T = 9      # time the latch has been without magnet power, s
+S_T = 10         # plant time, s
+S_E_IN = 11      # J, electrical energy into the motor terminals, integral of V i
+S_E_CU = 12      # J, copper loss, integral of R i^2
+S_E_LOSS = 13    # J, mechanical dissipation: i0, viscous, friction, transmission, impacts
+S_E_LOAD = 14    # J, work done against the gearbox
+S_V_MEAN = 15    # V, mean terminal voltage over the last advance
+S_I_PEAK = 16    # A, peak |i| over the last advance
+S_F_SP = 17      # N, spring force between the runners (0 when caged)
+S_F_GB = 18      # N, gearbox resistance acting on the cable (signed, opposing motion)
+N_STATE = 19
+
+LATCHED = 0
+CAGED = 1
+SPLIT = 2
+
+# ---- constants vector -----------------------------------------------------------------
+K_R = 0
+K_L = 1
+K_KT = 2
+K_J_COUPLED = 3   # motor + both runners reflected, kg m^2
+K_J_SPLIT = 4     # motor + drive runner reflected
+K_BETA = 5
+K_I0 = 6
+K_TR = 7          # m/rad
+K_ETA = 8         # gear x screw efficiency
+K_R_MIN = 9
+K_R_MAX = 10
+K_M_CABLE = 11
+K_T_STATIC = 12
+K_T_DYNAMIC = 13
+K_F_C_STATIC = 14
+K_F_C_DYNAMIC = 15
+K_W_STOP = 16
+K_VC_STOP = 17
+K_K_SPRING = 18
+K_X0 = 19
+K_S_LOAD = 20
+K_RELEASE_DELAY = 21
+K_CAPTURE_GAP = 22
+K_F_PWM = 23
+K_V_DIODE = 24
+K_V_UNDER = 25
+N_CONST = 26
+
+# ---- inputs vector ----------------------------------------------------------------------
+U_V_CMD = 0       # V, asked mean voltage
+U_ENABLE = 1      # 1: bridge enabled
+U_SUPPLY = 2      # V, supply voltage now
+U_MAGNET = 3      # 1: magnet powered
+U_BLOCKED = 4     # 1: cable blocked where it is
+U_SWITCHING = 5   # 1: switching PWM, 0: averaged
+N_INPUT = 6
+
+
+@njit
+def sgn(x):
+    if x > 0.0:
+        return 1.0
+    if x < 0.0:
+        return -1.0
+    return 0.0
+
+
+@njit
+def table_force(xs, fs, x):
+    """Piecewise-linear table lookup, right-continuous at repeated abscissae, clamped."""
+    n = xs.shape[0]
+    if x <= xs[0]:
+        return fs[0]
+    if x >= xs[n - 1]:
+        return fs[n - 1]
+    k = 0
+    while k < n - 2 and xs[k + 1] <= x:
+        k += 1
+    x0 = xs[k]
+    x1 = xs[k + 1]
+    if x1 <= x0:
+        return fs[k + 1]
+    return fs[k] + (fs[k + 1] - fs[k]) * (x - x0) / (x1 - x0)
+
+
+@njit
+def gearbox_force(tables, c, direction):
+    """Gearbox resistance magnitude (N) at cable position c moving in ``direction``."""
+    if direction >= 0.0:
+        return table_force(tables[0], tables[1], c)
+    return table_force(tables[2], tables[3], c)
+
+
+@njit
+def pwm_on_time(t, period, duty):
+    """Time the sign-magnitude PWM output has been on from 0 to t (edge-aligned, on first)."""
+    n = math.floor(t / period)
+    frac = t - n * period
+    return n * duty * period + min(frac, duty * period)
+
+
+@njit
+def spring_force(k, s_load, x0, r, c):
+    """Spring force (N) pushing the runners apart, and its compression delta (m)."""
+    delta = s_load - (r - c)
+    if delta <= 0.0:
+        return 0.0, 0.0
+    if delta > s_load:
+        delta = s_load
+    return k * (x0 + delta), delta
+
+
+@njit
+def spring_energy(k, x0, delta):
+    """Energy stored in the spring beyond its caged preload, J."""
+    return k * (x0 * delta + 0.5 * delta * delta)
+
+
+@njit
+def stored_energy(s, kc):
+    """Magnetic + kinetic + spring energy of the state, J (for the energy balance)."""
+    i = s[S_I]
+    w = s[S_W]
+    mode = int(s[S_MODE])
+    e = 0.5 * kc[K_L] * i * i
+    if mode == SPLIT:
+        e += 0.5 * kc[K_J_SPLIT] * w * w + 0.5 * kc[K_M_CABLE] * s[S_VC] * s[S_VC]
+        _, delta = spring_force(kc[K_K_SPRING], kc[K_S_LOAD], kc[K_X0], s[S_R], s[S_C])
+        e += spring_energy(kc[K_K_SPRING], kc[K_X0], delta)
+    else:
+        e += 0.5 * kc[K_J_COUPLED] * w * w
+        if mode == LATCHED:
+            e += spring_energy(kc[K_K_SPRING], kc[K_X0], kc[K_S_LOAD])
+    return e
+
+
+@njit
+def _free_step(s, ad, bd, v, t_ext):
+    i = s[S_I]
+    w = s[S_W]
+    r = s[S_R]
+    s[S_I] = ad[0, 0] * i + ad[0, 1] * w + ad[0, 2] * r + bd[0, 0] * v + bd[0, 1] * t_ext
+    s[S_W] = ad[1, 0] * i + ad[1, 1] * w + ad[1, 2] * r + bd[1, 0] * v + bd[1, 1] * t_ext
+    s[S_R] = ad[2, 0] * i + ad[2, 1] * w + ad[2, 2] * r + bd[2, 0] * v + bd[2, 1] * t_ext
+
+
+@njit
+def advance(s, kc, u, tables, ad_c, bd_c, ad_s, bd_s, stuck_a, stuck_b, dt, n_sub):
+    """Advance the state ``s`` in place by ``n_sub`` substeps of ``dt`` seconds.
+
+    ``u`` is held over the whole call (zero-order hold of one control period).
+    ``ad_c, bd_c`` / ``ad_s, bd_s``: exact discretisation for coupled / split runners;
+    ``stuck_a, stuck_b``: the current's update with the rotor held, ``i+ = a i + b V``.
+    """
+    r_ohm = kc[K_R]
+    kt = kc[K_KT]
+    i0 = kc[K_I0]
+    tr = kc[K_TR]
+    eta = kc[K_ETA]
+    t_st = kc[K_T_STATIC]
+    t_dy = kc[K_T_DYNAMIC]
+    fc_st = kc[K_F_C_STATIC]
+    fc_dy = kc[K_F_C_DYNAMIC]
+    k_sp = kc[K_K_SPRING]
+    x0 = kc[K_X0]
+    s_load = kc[K_S_LOAD]
+    m_c = kc[K_M_CABLE]
+    beta = kc[K_BETA]
+
+    supply = u[U_SUPPLY]
+    driven = u[U_ENABLE] > 0.5 and supply >= kc[K_V_UNDER]
+    v_cmd = min(max(u[U_V_CMD], -supply), supply)
+    magnet = u[U_MAGNET] > 0.5
+    blocked = u[U_BLOCKED] > 0.5
+    switching = u[U_SWITCHING] > 0.5
+    period = 1.0 / kc[K_F_PWM]
+    duty = abs(v_cmd) / supply if supply > 0.0 else 0.0
+    v_clamp = supply + 2.0 * kc[K_V_DIODE]
+
+    v_sum = 0.0
+    i_peak = 0.0
+    for _ in range(n_sub):
+        t = s[S_T]
+        mode = int(s[S_MODE])
+        # -- latch: lets go release_delay after the magnet loses power
+        if mode == LATCHED:
+            if magnet:
+                s[S_REL_T] = 0.0
+            else:
+                s[S_REL_T] += dt
+                if s[S_REL_T] >= kc[K_RELEASE_DELAY]:
+                    mode = SPLIT
+                    s[S_VC] = tr * s[S_W]
+                    s[S_STUCK_C] = 0.0 if s[S_VC] != 0.0 else 1.0
+        # -- bridge: terminal voltage over this substep
+        i = s[S_I]
+        w = s[S_W]
+        open_circuit = False
+        if driven:
+            if switching:
+                on = pwm_on_time(t + dt, period, duty) - pwm_on_time(t, period, duty)
+                v = sgn(v_cmd) * supply * on / dt
+            else:
+                v = v_cmd
+        else:
+            # bridge off: the current freewheels through the body diodes into the supply;
+            # at zero current the terminals float at the back-emf unless it exceeds the clamp
+            emf = kt * w
+            if i > 0.0:
+                v = -v_clamp
+            elif i < 0.0:
+                v = v_clamp
+            elif abs(emf) > v_clamp:
+                v = sgn(emf) * v_clamp
+            else:
+                v = emf
+                open_circuit = True
+        # -- motor torque: only i - sign(i) i0 makes torque (no-load current, 3.1)
+        if abs(i) > i0:
+            t_i0 = kt * i0 * sgn(i)
+        else:
+            t_i0 = kt * i
+        t_m = kt * i - t_i0
+
+        r_old = s[S_R]
+        w_old = w
+        i_old = i
+        s[S_MODE] = mode
+        loss = 0.0
+        load_work = 0.0
+
+        if mode != SPLIT:
+            # ================= runners coupled (latched, or relaxed in the cage)
+            offset = 0.0 if mode == LATCHED else s_load
+            c = r_old - offset
+            r_lo = max(kc[K_R_MIN], offset)
+            r_hi = kc[K_R_MAX]
+            if blocked:
+                r_lo = r_old
+                r_hi = r_old
+            res_st_p = t_st + tr / eta * (gearbox_force(tables, c, 1.0) + fc_st)
+            res_st_m = t_st + tr / eta * (gearbox_force(tables, c, -1.0) + fc_st)
+            move = 0.0
+            compress = False
+            if s[S_STUCK_M] > 0.5:
+                if t_m > res_st_p and r_old < r_hi:
+                    move = 1.0
+                elif -t_m > res_st_m and r_old > r_lo:
+                    move = -1.0
+                elif (mode == CAGED and not blocked and r_old <= r_lo and c <= 0.0
+                      and -t_m > t_st + tr / eta * k_sp * x0):
+                    compress = True      # the motor overcomes the preload against the P block
+            else:
+                move = s[S_DIR]
+            if compress:
+                mode = SPLIT
+                s[S_MODE] = SPLIT
+                s[S_C] = 0.0
+                s[S_VC] = 0.0
+                s[S_STUCK_C] = 1.0
+                s[S_STUCK_M] = 0.0
+                s[S_DIR] = -1.0
+            elif move == 0.0:
+                s[S_I] = stuck_a * i + stuck_b * v
+                s[S_W] = 0.0
+            else:
+                s[S_STUCK_M] = 0.0
+                s[S_DIR] = move
+                f_gb = gearbox_force(tables, c, move)
+                t_res = t_dy + tr / eta * (f_gb + fc_dy)
+                _free_step(s, ad_c, bd_c, v, t_i0 + move * t_res)
+                w = s[S_W]
+                if w * move <= 0.0 or abs(w) < kc[K_W_STOP]:
+                    # slowing through zero: stick unless the torque breaks away backwards
+                    t_m_new = kt * s[S_I] - (kt * i0 * sgn(s[S_I]) if abs(s[S_I]) > i0 else kt * s[S_I])
+                    back = -move
+                    res_back = t_st + tr / eta * (gearbox_force(tables, c, back) + fc_st)
+                    if not (t_m_new * back > res_back and w * move < 0.0):
+                        loss += 0.5 * kc[K_J_COUPLED] * w * w
+                        s[S_W] = 0.0
+                        s[S_STUCK_M] = 1.0
+                    else:
+                        s[S_DIR] = back
+                r = s[S_R]
+                if r > r_hi or r < r_lo:
+                    s[S_R] = min(max(r, r_lo), r_hi)
+                    loss += 0.5 * kc[K_J_COUPLED] * s[S_W] * s[S_W]
+                    s[S_W] = 0.0
+                    s[S_STUCK_M] = 1.0
+                d_theta = (s[S_R] - r_old) / tr
+                travel = move * d_theta            # rad, along the motion
+                dc = abs(s[S_R] - r_old)
+                load_work = f_gb * dc
+                loss += (t_i0 * d_theta + t_dy * travel
+                         + (1.0 / eta - 1.0) * tr * (f_gb + fc_dy) * travel + fc_dy * dc
+                         + beta * (w_old * w_old + w_old * s[S_W] + s[S_W] * s[S_W]) / 3.0 * dt)
+                s[S_F_GB] = -move * f_gb
+            s[S_C] = s[S_R] - offset
+            s[S_VC] = tr * s[S_W]
+            s[S_F_SP] = k_sp * (x0 + s_load) if mode == LATCHED else 0.0
+
+        if mode == SPLIT:
+            # ================= spring compressed between two runners
+            c = s[S_C]
+            f_sp, _ = spring_force(k_sp, s_load, x0, s[S_R], c)
+            s[S_F_SP] = f_sp
+            # drive runner: the spring pushes it toward +r; contact with the cable runner below
+            r_lo = max(kc[K_R_MIN], c)
+            r_hi = kc[K_R_MAX]
+            move = 0.0
+            if s[S_STUCK_M] > 0.5:
+                if t_m + eta * tr * f_sp > t_st and s[S_R] < r_hi:
+                    move = 1.0
+                elif -t_m - tr * f_sp / eta > t_st and s[S_R] > r_lo:
+                    move = -1.0
+            else:
+                move = s[S_DIR]
+            if move == 0.0:
+                s[S_I] = stuck_a * i + stuck_b * v
+                s[S_W] = 0.0
+            else:
+                s[S_STUCK_M] = 0.0
+                s[S_DIR] = move
+                t_spring = eta * tr * f_sp if move > 0.0 else tr * f_sp / eta
+                r_before = s[S_R]
+                _free_step(s, ad_s, bd_s, v, t_i0 + move * t_dy - t_spring)
+                w = s[S_W]
+                d_theta = (s[S_R] - r_before) / tr
+                # transmission loss: (1 - eta) of the spring power back-driving the motor,
+                # (1/eta - 1) of it when the motor compresses the spring
+                trans = (1.0 - eta) if move > 0.0 else (1.0 / eta - 1.0)
+                loss += (t_i0 * d_theta + t_dy * move * d_theta + trans * tr * f_sp * move * d_theta
+                         + beta * (w_old * w_old + w_old * w + w * w) / 3.0 * dt)
+                if w * move <= 0.0 or abs(w) < kc[K_W_STOP]:
+                    t_m_new = kt * s[S_I] - (kt * i0 * sgn(s[S_I]) if abs(s[S_I]) > i0 else kt * s[S_I])
+                    if move > 0.0:
+                        breaks_back = -t_m_new - tr * f_sp / eta > t_st
+                    else:
+                        breaks_back = t_m_new + eta * tr * f_sp > t_st
+                    if not (breaks_back and w * move < 0.0):
+                        loss += 0.5 * kc[K_J_SPLIT] * w * w
+                        s[S_W] = 0.0
+                        s[S_STUCK_M] = 1.0
+                    else:
+                        s[S_DIR] = -move
+            # cable runner: spring toward P, the gearbox and its friction oppose its motion
+            vc = s[S_VC]
+            f_gb = 0.0
+            if blocked:
+                loss += 0.5 * m_c * vc * vc
+                s[S_VC] = 0.0
+                s[S_STUCK_C] = 1.0
+            else:
+                if s[S_STUCK_C] > 0.5:
+                    if c > 0.0 and f_sp > fc_st + gearbox_force(tables, c, -1.0):
+                        s[S_STUCK_C] = 0.0
+                        vc = 0.0
+                if s[S_STUCK_C] < 0.5:
+                    dir_c = sgn(vc) if vc != 0.0 else -1.0
+                    f_gb = gearbox_force(tables, c, dir_c)
+                    acc = (-f_sp - dir_c * (fc_dy + f_gb)) / m_c
+                    vc_new = vc + acc * dt
+                    c_new = c + vc_new * dt
+                    if vc_new * dir_c <= 0.0 or abs(vc_new) < kc[K_VC_STOP]:
+                        if not (f_sp > fc_st + gearbox_force(tables, c_new, -1.0) and c_new > 0.0):
+                            loss += 0.5 * m_c * vc_new * vc_new
+                            vc_new = 0.0
+                            s[S_STUCK_C] = 1.0
+                    if c_new <= 0.0:
+                        c_new = 0.0
+                        loss += 0.5 * m_c * vc_new * vc_new
+                        vc_new = 0.0
+                        s[S_STUCK_C] = 1.0
+                    dc = abs(c_new - c)
+                    load_work = f_gb * dc
+                    loss += fc_dy * dc
+                    s[S_C] = c_new
+                    s[S_VC] = vc_new
+                    s[S_F_GB] = -dir_c * f_gb
+            # drive runner stops: screw ends, and the cable runner it rests on
+            c = s[S_C]
+            r = s[S_R]
+            r_lo = max(kc[K_R_MIN], c)
+            if r > r_hi or r < r_lo:
+                s[S_R] = min(max(r, r_lo), r_hi)
+                loss += 0.5 * kc[K_J_SPLIT] * s[S_W] * s[S_W]
+                s[S_W] = 0.0
+                s[S_STUCK_M] = 1.0
+            # events between the runners
+            gap = s[S_R] - s[S_C]
+            if gap <= kc[K_CAPTURE_GAP] and magnet:
+                # fully compressed with the magnet powered: the latch catches
+                ke = 0.5 * kc[K_J_SPLIT] * s[S_W] ** 2 + 0.5 * m_c * s[S_VC] ** 2
+                s[S_R] = s[S_C]
+                w_new = (kc[K_J_SPLIT] * s[S_W] + m_c * tr * s[S_VC]) / kc[K_J_COUPLED]
+                s[S_W] = w_new
+                loss += ke - 0.5 * kc[K_J_COUPLED] * w_new * w_new
+                s[S_MODE] = LATCHED
+                s[S_REL_T] = 0.0
+                s[S_F_SP] = k_sp * (x0 + s_load)
+                if s[S_C] <= 0.0 and w_new < 0.0:
+                    loss += 0.5 * kc[K_J_COUPLED] * w_new * w_new
+                    s[S_W] = 0.0
+                    s[S_STUCK_M] = 1.0
+            elif gap >= s_load:
+                # spring back in its cage: the runners move as one again
+                ke = 0.5 * kc[K_J_SPLIT] * s[S_W] ** 2 + 0.5 * m_c * s[S_VC] ** 2
+                s[S_C] = s[S_R] - s_load
+                w_new = (kc[K_J_SPLIT] * s[S_W] + m_c * tr * s[S_VC]) / kc[K_J_COUPLED]
+                s[S_W] = w_new
+                s[S_VC] = tr * w_new
+                loss += ke - 0.5 * kc[K_J_COUPLED] * w_new * w_new
+                s[S_MODE] = CAGED
+                s[S_F_SP] = 0.0
+                if w_new != 0.0:
+                    s[S_DIR] = sgn(w_new)
+                    s[S_STUCK_M] = 0.0
+
+        # -- coasting: the freewheel current stops at zero
+        if not driven:
+            if open_circuit or i_old * s[S_I] < 0.0:
+                if open_circuit or abs(kt * s[S_W]) <= v_clamp:
+                    s[S_I] = 0.0
+        i_new = s[S_I]
+        # -- energy book-keeping, each term on its own (the balance is checked by the tests)
+        s[S_E_IN] += v * (i_old + i_new) * 0.5 * dt
+        s[S_E_CU] += r_ohm * (i_old * i_old + i_old * i_new + i_new * i_new) / 3.0 * dt
+        s[S_E_LOAD] += load_work
+        s[S_E_LOSS] += loss
+        v_sum += v
+        if abs(i_new) > i_peak:
+            i_peak = abs(i_new)
+        s[S_T] = t + dt
+    s[S_V_MEAN] = v_sum / n_sub
+    s[S_I_PEAK] = i_peak
+
+
+def new_state() -> np.ndarray:
+    s = np.zeros(N_STATE)
+    s[S_STUCK_M] = 1.0
+    s[S_STUCK_C] = 1.0
+    s[S_DIR] = 1.0
+    s[S_MODE] = CAGED
+    return s

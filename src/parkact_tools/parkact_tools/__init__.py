@@ -1,0 +1,1 @@
+"""parkact_tools."""
