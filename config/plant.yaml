@@ -62,6 +62,8 @@ plant:
       switching_substeps_per_period: 20   # thesis: solver 50x finer than 1/f_pwm
       averaged_substep_s: 50.0e-6
       max_current_a: 40.0          # BTS7960 limit
+      diode_drop_v: 0.7            # freewheel body diode, assumed
+      undervoltage_v: 5.5          # BTS7960 undervoltage shutdown
     position_sensor:               # 4.2.1 Bourns linear pot on the drive runner
       stroke_m: 30.0e-3
       zero_offset_m: -1.0e-3       # drive-runner position at the pot's 0 count, assumed

@@ -53,9 +53,10 @@ S_F_SP = 17      # N, spring force between the runners (0 when caged)
 S_F_GB = 18      # N, gearbox resistance acting on the cable (signed, opposing motion)
 N_STATE = 19
 
-LATCHED = 0
-CAGED = 1
-SPLIT = 2
+LATCHED = 0      # runners locked by the latch, r == c, spring fully loaded
+CAGED = 1        # spring relaxed, the drive runner pushing the cable runner through it, r == c + s_load
+SPLIT = 2        # spring compressed by 0 < delta < s_load between two independent runners
+SEPARATE = 3     # spring relaxed, the runners apart (r > c + s_load) or just touching
 
 # ---- constants vector -----------------------------------------------------------------
 K_R = 0
@@ -84,7 +85,8 @@ K_CAPTURE_GAP = 22
 K_F_PWM = 23
 K_V_DIODE = 24
 K_V_UNDER = 25
-N_CONST = 26
+K_V_RAIL = 26     # V the freewheel diodes clamp to: the rail, held by the bulk capacitor
+N_CONST = 27
 
 # ---- inputs vector ----------------------------------------------------------------------
 U_V_CMD = 0       # V, asked mean voltage
@@ -163,8 +165,10 @@ def stored_energy(s, kc):
     w = s[S_W]
     mode = int(s[S_MODE])
     e = 0.5 * kc[K_L] * i * i
-    if mode == SPLIT:
+    if mode == SPLIT or mode == SEPARATE:
         e += 0.5 * kc[K_J_SPLIT] * w * w + 0.5 * kc[K_M_CABLE] * s[S_VC] * s[S_VC]
+        if mode == SEPARATE:
+            return e
         _, delta = spring_force(kc[K_K_SPRING], kc[K_S_LOAD], kc[K_X0], s[S_R], s[S_C])
         e += spring_energy(kc[K_K_SPRING], kc[K_X0], delta)
     else:
@@ -172,6 +176,56 @@ def stored_energy(s, kc):
         if mode == LATCHED:
             e += spring_energy(kc[K_K_SPRING], kc[K_X0], kc[K_S_LOAD])
     return e
+
+
+@njit
+def motor_torque(kt, i0, i):
+    """T_m = kt (i - sign(i) i0), zero while |i| <= i0 (no-load current threshold, 3.1)."""
+    if abs(i) > i0:
+        return kt * (i - i0 * sgn(i))
+    return 0.0
+
+
+@njit
+def _cable_step(s, kc, tables, f_sp, dt, blocked):
+    """Cable runner alone: the spring pushes it toward P with f_sp; returns (load work, loss)."""
+    m_c = kc[K_M_CABLE]
+    c = s[S_C]
+    vc = s[S_VC]
+    if blocked:
+        s[S_VC] = 0.0
+        s[S_STUCK_C] = 1.0
+        return 0.0, 0.5 * m_c * vc * vc
+    fc_st = kc[K_F_C_STATIC]
+    if s[S_STUCK_C] > 0.5:
+        if c > 0.0 and f_sp > fc_st + gearbox_force(tables, c, -1.0):
+            s[S_STUCK_C] = 0.0
+            vc = 0.0
+        else:
+            s[S_VC] = 0.0
+            return 0.0, 0.0
+    loss = 0.0
+    dir_c = sgn(vc) if vc != 0.0 else -1.0
+    f_gb = gearbox_force(tables, c, dir_c)
+    acc = (-f_sp - dir_c * (kc[K_F_C_DYNAMIC] + f_gb)) / m_c
+    vc_new = vc + acc * dt
+    c_new = c + vc_new * dt
+    if vc_new * dir_c <= 0.0 or abs(vc_new) < kc[K_VC_STOP]:
+        if not (f_sp > fc_st + gearbox_force(tables, c_new, -1.0) and c_new > 0.0):
+            loss += 0.5 * m_c * vc_new * vc_new
+            vc_new = 0.0
+            s[S_STUCK_C] = 1.0
+    if c_new <= 0.0:
+        c_new = 0.0
+        loss += 0.5 * m_c * vc_new * vc_new
+        vc_new = 0.0
+        s[S_STUCK_C] = 1.0
+    dc = abs(c_new - c)
+    loss += kc[K_F_C_DYNAMIC] * dc
+    s[S_C] = c_new
+    s[S_VC] = vc_new
+    s[S_F_GB] = -dir_c * f_gb
+    return f_gb * dc, loss
 
 
 @njit
@@ -215,7 +269,7 @@ def advance(s, kc, u, tables, ad_c, bd_c, ad_s, bd_s, stuck_a, stuck_b, dt, n_su
     switching = u[U_SWITCHING] > 0.5
     period = 1.0 / kc[K_F_PWM]
     duty = abs(v_cmd) / supply if supply > 0.0 else 0.0
-    v_clamp = supply + 2.0 * kc[K_V_DIODE]
+    v_clamp = kc[K_V_RAIL] + 2.0 * kc[K_V_DIODE]
 
     v_sum = 0.0
     i_peak = 0.0
@@ -269,8 +323,11 @@ def advance(s, kc, u, tables, ad_c, bd_c, ad_s, bd_s, stuck_a, stuck_b, dt, n_su
         loss = 0.0
         load_work = 0.0
 
-        if mode != SPLIT:
-            # ================= runners coupled (latched, or relaxed in the cage)
+        if mode == CAGED and s[S_STUCK_M] > 0.5 and t_m > t_st:
+            mode = SEPARATE          # the drive runner leaves the relaxed spring's seat
+            s[S_MODE] = SEPARATE
+        if mode == LATCHED or mode == CAGED:
+            # ================= runners as one body (latched, or pushed through the relaxed spring)
             offset = 0.0 if mode == LATCHED else s_load
             c = r_old - offset
             r_lo = max(kc[K_R_MIN], offset)
@@ -278,24 +335,22 @@ def advance(s, kc, u, tables, ad_c, bd_c, ad_s, bd_s, stuck_a, stuck_b, dt, n_su
             if blocked:
                 r_lo = r_old
                 r_hi = r_old
-            res_st_p = t_st + tr / eta * (gearbox_force(tables, c, 1.0) + fc_st)
-            res_st_m = t_st + tr / eta * (gearbox_force(tables, c, -1.0) + fc_st)
             move = 0.0
             compress = False
             if s[S_STUCK_M] > 0.5:
+                res_st_p = t_st + tr / eta * (gearbox_force(tables, c, 1.0) + fc_st)
+                res_st_m = t_st + tr / eta * (gearbox_force(tables, c, -1.0) + fc_st)
                 if t_m > res_st_p and r_old < r_hi:
                     move = 1.0
                 elif -t_m > res_st_m and r_old > r_lo:
                     move = -1.0
-                elif (mode == CAGED and not blocked and r_old <= r_lo and c <= 0.0
-                      and -t_m > t_st + tr / eta * k_sp * x0):
+                elif (mode == CAGED and r_old <= r_lo and -t_m > t_st + tr / eta * k_sp * x0):
                     compress = True      # the motor overcomes the preload against the P block
             else:
                 move = s[S_DIR]
             if compress:
                 mode = SPLIT
                 s[S_MODE] = SPLIT
-                s[S_C] = 0.0
                 s[S_VC] = 0.0
                 s[S_STUCK_C] = 1.0
                 s[S_STUCK_M] = 0.0
@@ -310,9 +365,14 @@ def advance(s, kc, u, tables, ad_c, bd_c, ad_s, bd_s, stuck_a, stuck_b, dt, n_su
                 t_res = t_dy + tr / eta * (f_gb + fc_dy)
                 _free_step(s, ad_c, bd_c, v, t_i0 + move * t_res)
                 w = s[S_W]
+                d_theta = (s[S_R] - r_old) / tr
+                travel = move * d_theta            # rad, along the motion
+                loss += (t_i0 * d_theta + t_dy * travel
+                         + (1.0 / eta - 1.0) * tr * (f_gb + fc_dy) * travel
+                         + beta * (w_old * w_old + w_old * w + w * w) / 3.0 * dt)
                 if w * move <= 0.0 or abs(w) < kc[K_W_STOP]:
                     # slowing through zero: stick unless the torque breaks away backwards
-                    t_m_new = kt * s[S_I] - (kt * i0 * sgn(s[S_I]) if abs(s[S_I]) > i0 else kt * s[S_I])
+                    t_m_new = motor_torque(kt, i0, s[S_I])
                     back = -move
                     res_back = t_st + tr / eta * (gearbox_force(tables, c, back) + fc_st)
                     if not (t_m_new * back > res_back and w * move < 0.0):
@@ -327,25 +387,32 @@ def advance(s, kc, u, tables, ad_c, bd_c, ad_s, bd_s, stuck_a, stuck_b, dt, n_su
                     loss += 0.5 * kc[K_J_COUPLED] * s[S_W] * s[S_W]
                     s[S_W] = 0.0
                     s[S_STUCK_M] = 1.0
-                d_theta = (s[S_R] - r_old) / tr
-                travel = move * d_theta            # rad, along the motion
                 dc = abs(s[S_R] - r_old)
                 load_work = f_gb * dc
-                loss += (t_i0 * d_theta + t_dy * travel
-                         + (1.0 / eta - 1.0) * tr * (f_gb + fc_dy) * travel + fc_dy * dc
-                         + beta * (w_old * w_old + w_old * s[S_W] + s[S_W] * s[S_W]) / 3.0 * dt)
+                loss += fc_dy * dc
                 s[S_F_GB] = -move * f_gb
-            s[S_C] = s[S_R] - offset
-            s[S_VC] = tr * s[S_W]
-            s[S_F_SP] = k_sp * (x0 + s_load) if mode == LATCHED else 0.0
+            if mode != SPLIT:
+                s[S_C] = s[S_R] - offset
+                s[S_VC] = tr * s[S_W]
+                s[S_F_SP] = k_sp * (x0 + s_load) if mode == LATCHED else 0.0
+                if mode == CAGED and s[S_W] > 0.0:
+                    mode = SEPARATE      # reversed: the drive runner leaves the cable behind
+                    s[S_MODE] = SEPARATE
+                    s[S_STUCK_C] = 1.0
+                    s[S_VC] = 0.0
+                    s[S_F_GB] = 0.0
 
-        if mode == SPLIT:
-            # ================= spring compressed between two runners
+        elif mode == SPLIT or mode == SEPARATE:
+            # ================= two bodies: spring compressed between them, or not touching
             c = s[S_C]
-            f_sp, _ = spring_force(k_sp, s_load, x0, s[S_R], c)
+            f_sp = 0.0
+            if mode == SPLIT:
+                f_sp, _ = spring_force(k_sp, s_load, x0, s[S_R], c)
             s[S_F_SP] = f_sp
-            # drive runner: the spring pushes it toward +r; contact with the cable runner below
-            r_lo = max(kc[K_R_MIN], c)
+            # drive runner: the spring pushes it toward +r; below, the cable runner (latch side,
+            # SPLIT) or the relaxed spring's seat (SEPARATE)
+            seat = c if mode == SPLIT else c + s_load
+            r_lo = max(kc[K_R_MIN], seat)
             r_hi = kc[K_R_MAX]
             move = 0.0
             if s[S_STUCK_M] > 0.5:
@@ -353,26 +420,39 @@ def advance(s, kc, u, tables, ad_c, bd_c, ad_s, bd_s, stuck_a, stuck_b, dt, n_su
                     move = 1.0
                 elif -t_m - tr * f_sp / eta > t_st and s[S_R] > r_lo:
                     move = -1.0
+                elif mode == SEPARATE and s[S_R] <= seat and seat > kc[K_R_MIN]:
+                    # on the relaxed spring's seat, pushing down
+                    if blocked or c <= 0.0:
+                        if -t_m > t_st + tr / eta * k_sp * x0:
+                            mode = SPLIT             # overcomes the preload: compression starts
+                            s[S_MODE] = SPLIT
+                            s[S_STUCK_C] = 1.0
+                            move = -1.0
+                    elif -t_m > t_st + tr / eta * (fc_st + gearbox_force(tables, c, -1.0)):
+                        mode = CAGED                 # pushes the cable runner toward P
+                        s[S_MODE] = CAGED
+                        s[S_DIR] = -1.0
             else:
                 move = s[S_DIR]
-            if move == 0.0:
+            if mode == CAGED:
+                pass                                 # moves as one body from the next substep
+            elif move == 0.0:
                 s[S_I] = stuck_a * i + stuck_b * v
                 s[S_W] = 0.0
             else:
                 s[S_STUCK_M] = 0.0
                 s[S_DIR] = move
                 t_spring = eta * tr * f_sp if move > 0.0 else tr * f_sp / eta
-                r_before = s[S_R]
                 _free_step(s, ad_s, bd_s, v, t_i0 + move * t_dy - t_spring)
                 w = s[S_W]
-                d_theta = (s[S_R] - r_before) / tr
+                d_theta = (s[S_R] - r_old) / tr
                 # transmission loss: (1 - eta) of the spring power back-driving the motor,
                 # (1/eta - 1) of it when the motor compresses the spring
                 trans = (1.0 - eta) if move > 0.0 else (1.0 / eta - 1.0)
                 loss += (t_i0 * d_theta + t_dy * move * d_theta + trans * tr * f_sp * move * d_theta
                          + beta * (w_old * w_old + w_old * w + w * w) / 3.0 * dt)
                 if w * move <= 0.0 or abs(w) < kc[K_W_STOP]:
-                    t_m_new = kt * s[S_I] - (kt * i0 * sgn(s[S_I]) if abs(s[S_I]) > i0 else kt * s[S_I])
+                    t_m_new = motor_torque(kt, i0, s[S_I])
                     if move > 0.0:
                         breaks_back = -t_m_new - tr * f_sp / eta > t_st
                     else:
@@ -384,77 +464,54 @@ def advance(s, kc, u, tables, ad_c, bd_c, ad_s, bd_s, stuck_a, stuck_b, dt, n_su
                     else:
                         s[S_DIR] = -move
             # cable runner: spring toward P, the gearbox and its friction oppose its motion
-            vc = s[S_VC]
-            f_gb = 0.0
-            if blocked:
-                loss += 0.5 * m_c * vc * vc
-                s[S_VC] = 0.0
-                s[S_STUCK_C] = 1.0
-            else:
-                if s[S_STUCK_C] > 0.5:
-                    if c > 0.0 and f_sp > fc_st + gearbox_force(tables, c, -1.0):
-                        s[S_STUCK_C] = 0.0
-                        vc = 0.0
-                if s[S_STUCK_C] < 0.5:
-                    dir_c = sgn(vc) if vc != 0.0 else -1.0
-                    f_gb = gearbox_force(tables, c, dir_c)
-                    acc = (-f_sp - dir_c * (fc_dy + f_gb)) / m_c
-                    vc_new = vc + acc * dt
-                    c_new = c + vc_new * dt
-                    if vc_new * dir_c <= 0.0 or abs(vc_new) < kc[K_VC_STOP]:
-                        if not (f_sp > fc_st + gearbox_force(tables, c_new, -1.0) and c_new > 0.0):
-                            loss += 0.5 * m_c * vc_new * vc_new
-                            vc_new = 0.0
-                            s[S_STUCK_C] = 1.0
-                    if c_new <= 0.0:
-                        c_new = 0.0
-                        loss += 0.5 * m_c * vc_new * vc_new
-                        vc_new = 0.0
-                        s[S_STUCK_C] = 1.0
-                    dc = abs(c_new - c)
-                    load_work = f_gb * dc
-                    loss += fc_dy * dc
-                    s[S_C] = c_new
-                    s[S_VC] = vc_new
-                    s[S_F_GB] = -dir_c * f_gb
-            # drive runner stops: screw ends, and the cable runner it rests on
+            lw, lo = _cable_step(s, kc, tables, f_sp, dt, blocked)
+            load_work += lw
+            loss += lo
             c = s[S_C]
             r = s[S_R]
-            r_lo = max(kc[K_R_MIN], c)
-            if r > r_hi or r < r_lo:
+            seat = c if mode == SPLIT else c + s_load
+            r_lo = max(kc[K_R_MIN], seat)
+            if r > r_hi or (r < r_lo and (mode == SPLIT or r_lo == kc[K_R_MIN])):
+                # screw end stop, or the cable runner the drive runner rests on
                 s[S_R] = min(max(r, r_lo), r_hi)
                 loss += 0.5 * kc[K_J_SPLIT] * s[S_W] * s[S_W]
                 s[S_W] = 0.0
                 s[S_STUCK_M] = 1.0
-            # events between the runners
-            gap = s[S_R] - s[S_C]
-            if gap <= kc[K_CAPTURE_GAP] and magnet:
-                # fully compressed with the magnet powered: the latch catches
-                ke = 0.5 * kc[K_J_SPLIT] * s[S_W] ** 2 + 0.5 * m_c * s[S_VC] ** 2
-                s[S_R] = s[S_C]
-                w_new = (kc[K_J_SPLIT] * s[S_W] + m_c * tr * s[S_VC]) / kc[K_J_COUPLED]
-                s[S_W] = w_new
-                loss += ke - 0.5 * kc[K_J_COUPLED] * w_new * w_new
-                s[S_MODE] = LATCHED
-                s[S_REL_T] = 0.0
-                s[S_F_SP] = k_sp * (x0 + s_load)
-                if s[S_C] <= 0.0 and w_new < 0.0:
-                    loss += 0.5 * kc[K_J_COUPLED] * w_new * w_new
+            elif r < r_lo:
+                # SEPARATE: the drive runner reaches the relaxed spring's seat moving down
+                if blocked or c <= 0.0:
+                    s[S_R] = r_lo
+                    loss += 0.5 * kc[K_J_SPLIT] * s[S_W] * s[S_W]
                     s[S_W] = 0.0
                     s[S_STUCK_M] = 1.0
-            elif gap >= s_load:
-                # spring back in its cage: the runners move as one again
-                ke = 0.5 * kc[K_J_SPLIT] * s[S_W] ** 2 + 0.5 * m_c * s[S_VC] ** 2
-                s[S_C] = s[S_R] - s_load
-                w_new = (kc[K_J_SPLIT] * s[S_W] + m_c * tr * s[S_VC]) / kc[K_J_COUPLED]
-                s[S_W] = w_new
-                s[S_VC] = tr * w_new
-                loss += ke - 0.5 * kc[K_J_COUPLED] * w_new * w_new
-                s[S_MODE] = CAGED
-                s[S_F_SP] = 0.0
-                if w_new != 0.0:
-                    s[S_DIR] = sgn(w_new)
-                    s[S_STUCK_M] = 0.0
+                else:
+                    ke = 0.5 * kc[K_J_SPLIT] * s[S_W] ** 2 + 0.5 * m_c * s[S_VC] ** 2
+                    s[S_R] = r_lo
+                    w_new = (kc[K_J_SPLIT] * s[S_W] + m_c * tr * s[S_VC]) / kc[K_J_COUPLED]
+                    s[S_W] = w_new
+                    s[S_VC] = tr * w_new
+                    loss += ke - 0.5 * kc[K_J_COUPLED] * w_new * w_new
+                    s[S_MODE] = CAGED
+                    s[S_DIR] = -1.0
+            if mode == SPLIT:
+                gap = s[S_R] - s[S_C]
+                if gap <= kc[K_CAPTURE_GAP] and magnet:
+                    # fully compressed with the magnet powered: the latch catches
+                    ke = 0.5 * kc[K_J_SPLIT] * s[S_W] ** 2 + 0.5 * m_c * s[S_VC] ** 2
+                    s[S_R] = s[S_C]
+                    w_new = (kc[K_J_SPLIT] * s[S_W] + m_c * tr * s[S_VC]) / kc[K_J_COUPLED]
+                    s[S_W] = w_new
+                    loss += ke - 0.5 * kc[K_J_COUPLED] * w_new * w_new
+                    s[S_MODE] = LATCHED
+                    s[S_REL_T] = 0.0
+                    s[S_F_SP] = k_sp * (x0 + s_load)
+                    if s[S_C] <= 0.0 and w_new < 0.0:
+                        loss += 0.5 * kc[K_J_COUPLED] * w_new * w_new
+                        s[S_W] = 0.0
+                        s[S_STUCK_M] = 1.0
+                elif gap >= s_load:
+                    s[S_MODE] = SEPARATE     # spring back at its preload: the runners part
+                    s[S_F_SP] = 0.0
 
         # -- coasting: the freewheel current stops at zero
         if not driven:
@@ -480,5 +537,5 @@ def new_state() -> np.ndarray:
     s[S_STUCK_M] = 1.0
     s[S_STUCK_C] = 1.0
     s[S_DIR] = 1.0
-    s[S_MODE] = CAGED
+    s[S_MODE] = SEPARATE
     return s

@@ -1,0 +1,272 @@
+"""Typed, validated plant parameters, read from ``config/plant.yaml`` (ROS 2 params format).
+
+Every number of the model lives in that file; this module gives it names with units,
+checks ranges (errors name the parameter) and derives the composite constants of the
+thesis, e.g. ``tr_tot = R_sn / i_gear`` (3.2) and ``C = R_sn / (i_gear eta_sn eta_gear)``
+(eq. 3.8).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterable, Mapping
+
+from parkact_common.config import config_path
+from parkact_common.params_io import ParameterError, Reader, load_params
+
+from .gearbox import GearboxProfile, no_load, profile_from_params
+
+NODE_NAME = "plant"
+
+
+@dataclass(frozen=True)
+class MotorParams:
+    resistance_ohm: float
+    inductance_h: float
+    torque_constant_nm_per_a: float
+    inertia_kg_m2: float
+    viscous_nm_s_per_rad: float
+    no_load_current_a: float
+    rated_current_a: float
+
+    @property
+    def tau_electrical_s(self) -> float:
+        """tau_a = L / R (eq. 3.3)."""
+        return self.inductance_h / self.resistance_ohm
+
+    @property
+    def tau_mechanical_s(self) -> float:
+        """tau_m = R J / (kt kv) (eq. 3.3)."""
+        return self.resistance_ohm * self.inertia_kg_m2 / self.torque_constant_nm_per_a ** 2
+
+
+@dataclass(frozen=True)
+class TransmissionParams:
+    gear_ratio: float
+    gear_efficiency: float
+    screw_lead_m_per_rad: float
+    screw_efficiency: float
+    drive_runner_min_m: float
+    drive_runner_max_m: float
+
+    @property
+    def ratio_m_per_rad(self) -> float:
+        """tr_tot = R_sn / i_gear, runner metres per motor radian (3.2)."""
+        return self.screw_lead_m_per_rad / self.gear_ratio
+
+    @property
+    def efficiency(self) -> float:
+        return self.gear_efficiency * self.screw_efficiency
+
+    @property
+    def drive_coefficient_m(self) -> float:
+        """C = R_sn / (i_gear eta_sn eta_gear): runner force -> motor torque, motor driving (eq. 3.8)."""
+        return self.ratio_m_per_rad / self.efficiency
+
+    @property
+    def backdrive_coefficient_m(self) -> float:
+        """Runner force -> motor torque when the load drives the motor: R_sn eta_sn eta_gear / i_gear."""
+        return self.ratio_m_per_rad * self.efficiency
+
+
+@dataclass(frozen=True)
+class RunnerParams:
+    drive_runner_mass_kg: float
+    cable_runner_mass_kg: float
+    friction_static_nm: float
+    friction_dynamic_nm: float
+    cable_friction_static_n: float
+    cable_friction_dynamic_n: float
+    stopped_speed_rad_s: float
+    cable_stopped_speed_m_s: float
+
+
+@dataclass(frozen=True)
+class SpringParams:
+    stiffness_n_per_m: float
+    preload_m: float
+    loading_stroke_m: float
+
+    def force_n(self, compression_m: float) -> float:
+        """F_el = k_el (x0 + delta) (3.3.2) for delta > 0; the cage holds the preload at 0."""
+        return self.stiffness_n_per_m * (self.preload_m + compression_m) if compression_m > 0 else 0.0
+
+
+@dataclass(frozen=True)
+class LatchParams:
+    magnet_voltage_v: float
+    magnet_current_a: float
+    release_delay_s: float
+    capture_gap_m: float
+
+
+@dataclass(frozen=True)
+class BridgeParams:
+    supply_voltage_v: float
+    pwm_frequency_hz: float
+    mode: str
+    switching_substeps_per_period: int
+    averaged_substep_s: float
+    max_current_a: float
+    diode_drop_v: float
+    undervoltage_v: float
+
+
+@dataclass(frozen=True)
+class PositionSensorParams:
+    stroke_m: float
+    zero_offset_m: float
+    adc_bits: int
+    noise_std_m: float
+
+    @property
+    def resolution_m(self) -> float:
+        return self.stroke_m / (2 ** self.adc_bits - 1)
+
+
+@dataclass(frozen=True)
+class CurrentSensorParams:
+    range_a: float
+    sensitivity_v_per_a: float
+    zero_v: float
+    adc_reference_v: float
+    adc_bits: int
+    gain_error: float
+    noise_std_a: float
+
+    @property
+    def resolution_a(self) -> float:
+        return self.adc_reference_v / (2 ** self.adc_bits - 1) / self.sensitivity_v_per_a
+
+
+@dataclass(frozen=True)
+class PlantParams:
+    motor: MotorParams
+    transmission: TransmissionParams
+    runners: RunnerParams
+    spring: SpringParams
+    latch: LatchParams
+    bridge: BridgeParams
+    position_sensor: PositionSensorParams
+    current_sensor: CurrentSensorParams
+    not_p_position_m: float
+    gearbox: GearboxProfile
+    initial_spring_loaded: bool
+    initial_cable_position_m: float
+    seed: int
+    raw: Mapping = field(repr=False, compare=False, default_factory=dict)
+
+    def with_overrides(self, overrides: Mapping) -> "PlantParams":
+        """A copy with some nested values replaced (validated again)."""
+        from parkact_common.params_io import deep_merge
+        return parse_plant_params(deep_merge(self.raw, overrides))
+
+
+def _group(reader: Reader, name: str, cls, checks: Mapping[str, str]):
+    sub = reader.sub(name)
+    values = {}
+    for key, kind in checks.items():
+        if kind == "positive":
+            values[key] = sub.positive(key)
+        elif kind == "nonneg":
+            values[key] = sub.number(key, 0.0)
+        elif kind == "fraction":
+            values[key] = sub.fraction(key)
+        elif kind == "number":
+            values[key] = sub.number(key)
+        else:
+            raise AssertionError(kind)
+    return sub, values
+
+
+def parse_plant_params(raw: Mapping) -> PlantParams:
+    """Validate a nested parameter dict (the ``ros__parameters`` of the plant)."""
+    r = Reader(raw)
+    _, m = _group(r, "motor", MotorParams, {
+        "resistance_ohm": "positive", "inductance_h": "positive", "torque_constant_nm_per_a": "positive",
+        "inertia_kg_m2": "positive", "viscous_nm_s_per_rad": "nonneg", "no_load_current_a": "nonneg",
+        "rated_current_a": "positive"})
+    motor = MotorParams(**m)
+    _, t = _group(r, "transmission", TransmissionParams, {
+        "gear_ratio": "positive", "gear_efficiency": "fraction", "screw_lead_m_per_rad": "positive",
+        "screw_efficiency": "fraction", "drive_runner_min_m": "number", "drive_runner_max_m": "number"})
+    transmission = TransmissionParams(**t)
+    if transmission.drive_runner_max_m <= transmission.drive_runner_min_m:
+        raise ParameterError("parameter 'transmission.drive_runner_max_m' must exceed 'transmission.drive_runner_min_m'")
+    _, ru = _group(r, "runners", RunnerParams, {
+        "drive_runner_mass_kg": "nonneg", "cable_runner_mass_kg": "positive", "friction_static_nm": "nonneg",
+        "friction_dynamic_nm": "nonneg", "cable_friction_static_n": "nonneg", "cable_friction_dynamic_n": "nonneg",
+        "stopped_speed_rad_s": "positive", "cable_stopped_speed_m_s": "positive"})
+    runners = RunnerParams(**ru)
+    if runners.friction_dynamic_nm > runners.friction_static_nm:
+        raise ParameterError("parameter 'runners.friction_dynamic_nm' exceeds 'runners.friction_static_nm' (mu_d < mu_s, 3.3.1)")
+    if runners.cable_friction_dynamic_n > runners.cable_friction_static_n:
+        raise ParameterError("parameter 'runners.cable_friction_dynamic_n' exceeds 'runners.cable_friction_static_n'")
+    _, sp = _group(r, "spring", SpringParams, {
+        "stiffness_n_per_m": "positive", "preload_m": "nonneg", "loading_stroke_m": "positive"})
+    spring = SpringParams(**sp)
+    _, la = _group(r, "latch", LatchParams, {
+        "magnet_voltage_v": "positive", "magnet_current_a": "nonneg", "release_delay_s": "nonneg",
+        "capture_gap_m": "nonneg"})
+    latch = LatchParams(**la)
+
+    b = r.sub("bridge")
+    bridge = BridgeParams(
+        supply_voltage_v=b.positive("supply_voltage_v"),
+        pwm_frequency_hz=b.number("pwm_frequency_hz", 100.0, 200e3),
+        mode=b.choice("mode", ("averaged", "switching")),
+        switching_substeps_per_period=b.integer("switching_substeps_per_period", 4, 10000),
+        averaged_substep_s=b.number("averaged_substep_s", 1e-7, 1e-3),
+        max_current_a=b.positive("max_current_a"),
+        diode_drop_v=b.number("diode_drop_v", 0.0, 5.0),
+        undervoltage_v=b.number("undervoltage_v", 0.0),
+    )
+
+    ps = r.sub("position_sensor")
+    position_sensor = PositionSensorParams(
+        stroke_m=ps.positive("stroke_m"), zero_offset_m=ps.number("zero_offset_m"),
+        adc_bits=ps.integer("adc_bits", 4, 24), noise_std_m=ps.number("noise_std_m", 0.0))
+    cs = r.sub("current_sensor")
+    current_sensor = CurrentSensorParams(
+        range_a=cs.positive("range_a"), sensitivity_v_per_a=cs.positive("sensitivity_v_per_a"),
+        zero_v=cs.number("zero_v", 0.0), adc_reference_v=cs.positive("adc_reference_v"),
+        adc_bits=cs.integer("adc_bits", 4, 24), gain_error=cs.number("gain_error", -0.5, 0.5),
+        noise_std_a=cs.number("noise_std_a", 0.0))
+
+    not_p = r.sub("cable").positive("not_p_position_m")
+    pot_lo = position_sensor.zero_offset_m
+    pot_hi = pot_lo + position_sensor.stroke_m
+    if transmission.drive_runner_min_m < pot_lo or transmission.drive_runner_max_m > pot_hi:
+        raise ParameterError(
+            f"parameter 'transmission.drive_runner_max_m'/'drive_runner_min_m': the screw travel "
+            f"[{transmission.drive_runner_min_m:g}, {transmission.drive_runner_max_m:g}] m goes beyond the "
+            f"potentiometer's [{pot_lo:g}, {pot_hi:g}] m (position_sensor.stroke_m, zero_offset_m)")
+    if not_p + spring.loading_stroke_m > transmission.drive_runner_max_m:
+        raise ParameterError(
+            "parameter 'transmission.drive_runner_max_m' is below cable.not_p_position_m + spring.loading_stroke_m: "
+            "the spring could not expand from not-P")
+
+    name = r.sub("load").raw("gearbox")
+    if name in (None, "none"):
+        gearbox = no_load()
+    else:
+        boxes = r.sub("gearboxes")
+        if not boxes.has(name):
+            raise ParameterError(
+                f"parameter 'load.gearbox' = {name!r} names no table under 'gearboxes' ({', '.join(boxes.keys())})")
+        gearbox = profile_from_params(name, boxes.sub(name))
+
+    ini = r.sub("initial")
+    seed = r.integer("seed", 0, 2 ** 31 - 1)
+    return PlantParams(
+        motor=motor, transmission=transmission, runners=runners, spring=spring, latch=latch,
+        bridge=bridge, position_sensor=position_sensor, current_sensor=current_sensor,
+        not_p_position_m=not_p, gearbox=gearbox,
+        initial_spring_loaded=ini.boolean("spring_loaded"),
+        initial_cable_position_m=ini.number("cable_position_m", 0.0, not_p),
+        seed=seed, raw=dict(raw))
+
+
+def load_plant_params(files: Iterable[str | Path] = (), overrides: Mapping | None = None) -> PlantParams:
+    """Read ``config/plant.yaml`` then ``files`` (e.g. a preset), then ``overrides``."""
+    return parse_plant_params(load_params([config_path("plant.yaml"), *files], NODE_NAME, overrides))

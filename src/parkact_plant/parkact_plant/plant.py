@@ -1,0 +1,273 @@
+"""The simulated park actuator: advance by a control period, read the sensors and the truth.
+
+This is the plant's public API, free of ROS: the plant node (and a test, a tuner, a
+benchmark) drives it with :meth:`Plant.step`. A bridge to the real rig would offer the same
+``step``-shaped interface.
+
+Example
+-------
+>>> plant = Plant(load_plant_params())
+>>> out = plant.step(1e-3, voltage_v=-12.0)        # one 1 ms period at -12 V
+>>> out.position_m, out.current_a, out.truth.cable_position_m
+"""
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import kernel as K
+from .discretize import held_rotor, motor_matrices, zoh
+from .params import PlantParams
+from .sensors import CurrentSensor, PositionSensor
+
+
+class Fault(enum.IntEnum):
+    """Faults the simulated plant can be given (the values of ``InjectFault``)."""
+
+    POWER_LOSS = 1
+    POWER_RESTORE = 2
+    POSITION_SENSOR_OPEN = 3
+    POSITION_SENSOR_STUCK = 4
+    CURRENT_SENSOR_OPEN = 5
+    CABLE_BLOCKED = 6
+    CLEAR = 7
+
+
+@dataclass(frozen=True)
+class PlantTruth:
+    """Ground truth at the end of a step (SI units)."""
+
+    time_s: float
+    cable_position_m: float
+    cable_speed_m_s: float
+    drive_runner_position_m: float
+    motor_angle_rad: float
+    motor_speed_rad_s: float
+    motor_current_a: float
+    peak_current_a: float
+    motor_voltage_v: float          # mean terminal voltage over the step
+    supply_voltage_v: float
+    spring_force_n: float
+    gearbox_force_n: float
+    latched: bool
+    magnet_powered: bool
+    bridge_enabled: bool
+    spring_compression_m: float
+    faults: int                     # bit (1 << Fault) per active fault
+
+
+@dataclass(frozen=True)
+class StepResult:
+    position_m: float               # potentiometer reading of the drive runner
+    current_a: float                # current-sensor reading
+    truth: PlantTruth
+
+
+@dataclass(frozen=True)
+class EnergyLedger:
+    """Energy flows since the start, J (the model's books; see the energy-balance test)."""
+
+    electrical_in_j: float
+    copper_j: float
+    mechanical_loss_j: float
+    load_work_j: float
+    stored_j: float
+
+
+class Plant:
+    """The park actuator of ``../shared/spec/model.md``, advanced in control periods.
+
+    Parameters
+    ----------
+    params : PlantParams
+        From :func:`parkact_plant.params.load_plant_params`.
+    pwm_mode : {"averaged", "switching"}, optional
+        Overrides ``bridge.mode``: the mean voltage, or the real sign-magnitude square wave.
+    """
+
+    def __init__(self, params: PlantParams, pwm_mode: str | None = None):
+        self.params = params
+        self.pwm_mode = pwm_mode or params.bridge.mode
+        if self.pwm_mode not in ("averaged", "switching"):
+            raise ValueError(f"pwm_mode must be 'averaged' or 'switching', got {self.pwm_mode!r}")
+        p = params
+        tr = p.transmission.ratio_m_per_rad
+        m_r = p.runners.drive_runner_mass_kg
+        m_c = p.runners.cable_runner_mass_kg
+        self._j_coupled = p.motor.inertia_kg_m2 + (m_r + m_c) * tr ** 2
+        self._j_split = p.motor.inertia_kg_m2 + m_r * tr ** 2
+        kc = np.zeros(K.N_CONST)
+        kc[K.K_R] = p.motor.resistance_ohm
+        kc[K.K_L] = p.motor.inductance_h
+        kc[K.K_KT] = p.motor.torque_constant_nm_per_a
+        kc[K.K_J_COUPLED] = self._j_coupled
+        kc[K.K_J_SPLIT] = self._j_split
+        kc[K.K_BETA] = p.motor.viscous_nm_s_per_rad
+        kc[K.K_I0] = p.motor.no_load_current_a
+        kc[K.K_TR] = tr
+        kc[K.K_ETA] = p.transmission.efficiency
+        kc[K.K_R_MIN] = p.transmission.drive_runner_min_m
+        kc[K.K_R_MAX] = p.transmission.drive_runner_max_m
+        kc[K.K_M_CABLE] = m_c
+        kc[K.K_T_STATIC] = p.runners.friction_static_nm
+        kc[K.K_T_DYNAMIC] = p.runners.friction_dynamic_nm
+        kc[K.K_F_C_STATIC] = p.runners.cable_friction_static_n
+        kc[K.K_F_C_DYNAMIC] = p.runners.cable_friction_dynamic_n
+        kc[K.K_W_STOP] = p.runners.stopped_speed_rad_s
+        kc[K.K_VC_STOP] = p.runners.cable_stopped_speed_m_s
+        kc[K.K_K_SPRING] = p.spring.stiffness_n_per_m
+        kc[K.K_X0] = p.spring.preload_m
+        kc[K.K_S_LOAD] = p.spring.loading_stroke_m
+        kc[K.K_RELEASE_DELAY] = p.latch.release_delay_s
+        kc[K.K_CAPTURE_GAP] = p.latch.capture_gap_m
+        kc[K.K_F_PWM] = p.bridge.pwm_frequency_hz
+        kc[K.K_V_DIODE] = p.bridge.diode_drop_v
+        kc[K.K_V_UNDER] = p.bridge.undervoltage_v
+        kc[K.K_V_RAIL] = p.bridge.supply_voltage_v
+        self._kc = kc
+        g = p.gearbox
+        self._tables = (np.ascontiguousarray(g.increasing_position_m, dtype=float),
+                        np.ascontiguousarray(g.increasing_force_n, dtype=float),
+                        np.ascontiguousarray(g.decreasing_position_m, dtype=float),
+                        np.ascontiguousarray(g.decreasing_force_n, dtype=float))
+        if self.pwm_mode == "switching":
+            self.substep_s = 1.0 / (p.bridge.pwm_frequency_hz * p.bridge.switching_substeps_per_period)
+        else:
+            self.substep_s = p.bridge.averaged_substep_s
+        self._disc: dict[float, tuple] = {}
+
+        self._rng = np.random.default_rng(p.seed)
+        self.position_sensor = PositionSensor(p.position_sensor, self._rng)
+        self.current_sensor = CurrentSensor(p.current_sensor, self._rng)
+        self._u = np.zeros(K.N_INPUT)
+        self._u[K.U_SWITCHING] = 1.0 if self.pwm_mode == "switching" else 0.0
+        self._faults = 0
+        self.supply_voltage_v = p.bridge.supply_voltage_v
+        self.magnet_powered = True
+        self.cable_blocked = False
+        self.enabled = False
+        self.state = K.new_state()
+        c0 = p.initial_cable_position_m
+        self.state[K.S_C] = c0
+        if p.initial_spring_loaded:
+            self.state[K.S_MODE] = K.LATCHED
+            self.state[K.S_R] = c0
+        else:
+            self.state[K.S_MODE] = K.SEPARATE     # spring relaxed, drive runner on its seat
+            self.state[K.S_R] = c0 + p.spring.loading_stroke_m
+        self.state[K.S_F_SP] = (p.spring.force_n(p.spring.loading_stroke_m)
+                                if p.initial_spring_loaded else 0.0)
+
+    # ------------------------------------------------------------------ discretisation
+    def _discretisation(self, dt_s: float):
+        key = round(dt_s, 15)
+        d = self._disc.get(key)
+        if d is None:
+            m, tr = self.params.motor, self.params.transmission.ratio_m_per_rad
+            mats = []
+            for j in (self._j_coupled, self._j_split):
+                a, b = motor_matrices(m.resistance_ohm, m.inductance_h, m.torque_constant_nm_per_a,
+                                      j, m.viscous_nm_s_per_rad, tr)
+                mats.extend(zoh(a, b, dt_s))
+            d = (*mats, *held_rotor(m.resistance_ohm, m.inductance_h, dt_s))
+            self._disc[key] = d
+        return d
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, dt_s: float, voltage_v: float, enable: bool = True) -> StepResult:
+        """Advance by ``dt_s`` with ``voltage_v`` asked of the bridge (held), then read the sensors.
+
+        Raises
+        ------
+        ValueError
+            ``voltage_v`` or ``dt_s`` not finite, or ``dt_s`` not positive. The plant is unchanged.
+        """
+        if not (isinstance(voltage_v, (int, float, np.floating)) and math.isfinite(voltage_v)):
+            raise ValueError(f"voltage_v must be a finite number of volts, got {voltage_v!r}")
+        if not (isinstance(dt_s, (int, float, np.floating)) and math.isfinite(dt_s) and dt_s > 0.0):
+            raise ValueError(f"dt_s must be a positive finite time in seconds, got {dt_s!r}")
+        n_sub = max(1, int(round(dt_s / self.substep_s)))
+        sub = dt_s / n_sub
+        ad_c, bd_c, ad_s, bd_s, sa, sb = self._discretisation(sub)
+        u = self._u
+        u[K.U_V_CMD] = float(voltage_v)
+        u[K.U_ENABLE] = 1.0 if enable else 0.0
+        u[K.U_SUPPLY] = self.supply_voltage_v
+        u[K.U_MAGNET] = 1.0 if self.magnet_powered else 0.0
+        u[K.U_BLOCKED] = 1.0 if self.cable_blocked else 0.0
+        self.enabled = bool(enable)
+        K.advance(self.state, self._kc, u, self._tables, ad_c, bd_c, ad_s, bd_s, sa, sb, sub, n_sub)
+        return self.read()
+
+    def read(self) -> StepResult:
+        """Sample both sensors now (no time passes)."""
+        s = self.state
+        return StepResult(position_m=self.position_sensor.read(s[K.S_R]),
+                          current_a=self.current_sensor.read(s[K.S_I]),
+                          truth=self.truth)
+
+    @property
+    def truth(self) -> PlantTruth:
+        s = self.state
+        s_load = self.params.spring.loading_stroke_m
+        mode = int(s[K.S_MODE])
+        if mode == K.LATCHED:
+            delta = s_load
+        elif mode == K.SPLIT:
+            delta = min(max(s_load - (s[K.S_R] - s[K.S_C]), 0.0), s_load)
+        else:
+            delta = 0.0
+        return PlantTruth(
+            time_s=float(s[K.S_T]), cable_position_m=float(s[K.S_C]), cable_speed_m_s=float(s[K.S_VC]),
+            drive_runner_position_m=float(s[K.S_R]),
+            motor_angle_rad=float(s[K.S_R] / self.params.transmission.ratio_m_per_rad),
+            motor_speed_rad_s=float(s[K.S_W]), motor_current_a=float(s[K.S_I]),
+            peak_current_a=float(s[K.S_I_PEAK]), motor_voltage_v=float(s[K.S_V_MEAN]),
+            supply_voltage_v=self.supply_voltage_v, spring_force_n=float(s[K.S_F_SP]),
+            gearbox_force_n=float(s[K.S_F_GB]), latched=mode == K.LATCHED,
+            magnet_powered=self.magnet_powered,
+            bridge_enabled=self.enabled and self.supply_voltage_v >= self.params.bridge.undervoltage_v,
+            spring_compression_m=float(delta), faults=self._faults)
+
+    @property
+    def energy(self) -> EnergyLedger:
+        s = self.state
+        return EnergyLedger(electrical_in_j=float(s[K.S_E_IN]), copper_j=float(s[K.S_E_CU]),
+                            mechanical_loss_j=float(s[K.S_E_LOSS]), load_work_j=float(s[K.S_E_LOAD]),
+                            stored_j=float(K.stored_energy(s, self._kc)))
+
+    # ------------------------------------------------------------------ faults
+    def inject(self, fault: int) -> str:
+        """Apply a :class:`Fault`; returns what was done. Raises ValueError for an unknown code."""
+        try:
+            f = Fault(int(fault))
+        except ValueError:
+            raise ValueError(f"unknown fault code {fault!r}; known: "
+                             + ", ".join(f"{x.value}={x.name}" for x in Fault)) from None
+        if f in (Fault.POWER_LOSS,):
+            self.supply_voltage_v = 0.0
+            self.magnet_powered = False
+        elif f in (Fault.POWER_RESTORE, Fault.CLEAR):
+            self.supply_voltage_v = self.params.bridge.supply_voltage_v
+            self.magnet_powered = True
+        if f == Fault.POSITION_SENSOR_OPEN:
+            self.position_sensor.open = True
+        elif f == Fault.POSITION_SENSOR_STUCK:
+            self.position_sensor.stuck = True
+        elif f == Fault.CURRENT_SENSOR_OPEN:
+            self.current_sensor.open = True
+        elif f == Fault.CABLE_BLOCKED:
+            self.cable_blocked = True
+        if f == Fault.CLEAR:
+            self.position_sensor.open = self.position_sensor.stuck = False
+            self.current_sensor.open = False
+            self.cable_blocked = False
+            self._faults = 0
+        elif f == Fault.POWER_RESTORE:
+            self._faults &= ~(1 << Fault.POWER_LOSS)
+        else:
+            self._faults |= 1 << f
+        return f"{f.name.lower()} applied at t={self.state[K.S_T]:.4f} s"

@@ -1,0 +1,62 @@
+"""The two sensors of the rig, as the microcontroller's ADC sees them (thesis 4.2).
+
+Position: a Bourns linear potentiometer on the **drive runner** (30 mm stroke) read by a
+12-bit ADC (~7 um/count). Current: an ACS712ELC-20A (100 mV/A around 2.5 V, 1.5 % gain
+error) read by a 12-bit ADC over 5 V (~12 mA/count). Both add seeded Gaussian noise, so
+runs are reproducible. Faults: the pot's wiper open (the ADC reads a rail), the pot stuck
+(its last reading), the current sensor's output open (0 V, i.e. far outside +-20 A).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .params import CurrentSensorParams, PositionSensorParams
+
+
+class PositionSensor:
+    """Potentiometer + ADC: ``read(r)`` -> measured drive-runner position, m."""
+
+    def __init__(self, params: PositionSensorParams, rng: np.random.Generator):
+        self.p = params
+        self._rng = rng
+        self._full_scale = 2 ** params.adc_bits - 1
+        self.open = False
+        self.stuck = False
+        self._last_m = params.zero_offset_m
+
+    def counts(self, position_m: float) -> int:
+        if self.open:
+            return self._full_scale          # wiper open: pulled up to the rail
+        x = (position_m - self.p.zero_offset_m + self._rng.normal(0.0, self.p.noise_std_m)) / self.p.stroke_m
+        return int(min(max(round(x * self._full_scale), 0), self._full_scale))
+
+    def read(self, position_m: float) -> float:
+        if self.stuck and not self.open:
+            return self._last_m
+        value = self.p.zero_offset_m + self.counts(position_m) / self._full_scale * self.p.stroke_m
+        self._last_m = value
+        return value
+
+    @property
+    def rail_high_m(self) -> float:
+        return self.p.zero_offset_m + self.p.stroke_m
+
+
+class CurrentSensor:
+    """ACS712 + ADC: ``read(i)`` -> measured current, A (signed)."""
+
+    def __init__(self, params: CurrentSensorParams, rng: np.random.Generator):
+        self.p = params
+        self._rng = rng
+        self._full_scale = 2 ** params.adc_bits - 1
+        self.open = False
+
+    def read(self, current_a: float) -> float:
+        p = self.p
+        if self.open:
+            volts = 0.0                      # output open: the ADC input pulled to ground
+        else:
+            i = current_a * (1.0 + p.gain_error) + self._rng.normal(0.0, p.noise_std_a)
+            volts = p.zero_v + p.sensitivity_v_per_a * i
+        counts = int(min(max(round(volts / p.adc_reference_v * self._full_scale), 0), self._full_scale))
+        return (counts / self._full_scale * p.adc_reference_v - p.zero_v) / p.sensitivity_v_per_a
