@@ -21,6 +21,9 @@ Runner modes: ``LATCHED`` (runners locked, r == c), ``CAGED`` (spring relaxed in
 r == c + s_load, the runners move as one unless the motor overcomes the preload against the
 P block), ``SPLIT`` (spring compressed by 0 < delta < s_load, two bodies).
 
+No-load current ``i0`` (3.1): at rest the motor makes torque only beyond ``|i| > i0``; turning,
+``kt i0`` opposes the motion like the bearing friction it stands for.
+
 Efficiency: the transmission's losses depend on the power flow. A resistance F (gearbox,
 cable friction) or the spring being compressed costs the motor ``F tr / eta``; the spring
 back-driving the motor delivers ``eta F tr`` (thesis eq. 3.8 and model.md §3).
@@ -211,7 +214,9 @@ def _cable_step(s, kc, tables, f_sp, dt, blocked):
     vc_new = vc + acc * dt
     c_new = c + vc_new * dt
     if vc_new * dir_c <= 0.0 or abs(vc_new) < kc[K_VC_STOP]:
-        if not (f_sp > fc_st + gearbox_force(tables, c_new, -1.0) and c_new > 0.0):
+        # the spring only pushes toward P: moving on toward P needs it to beat stiction
+        if not (dir_c < 0.0 and vc_new < 0.0 and f_sp > fc_st + gearbox_force(tables, c_new, -1.0)
+                and c_new > 0.0):
             loss += 0.5 * m_c * vc_new * vc_new
             vc_new = 0.0
             s[S_STUCK_C] = 1.0
@@ -309,12 +314,11 @@ def advance(s, kc, u, tables, ad_c, bd_c, ad_s, bd_s, stuck_a, stuck_b, dt, n_su
             else:
                 v = emf
                 open_circuit = True
-        # -- motor torque: only i - sign(i) i0 makes torque (no-load current, 3.1)
-        if abs(i) > i0:
-            t_i0 = kt * i0 * sgn(i)
-        else:
-            t_i0 = kt * i
-        t_m = kt * i - t_i0
+        # -- motor torque at rest: only i - sign(i) i0 makes torque (no-load current, 3.1).
+        # Turning, kt i0 is taken as the bearing/brush friction it stands for, opposing the
+        # motion (the same as the thesis's form while motoring, and insensitive to PWM ripple)
+        t_m = motor_torque(kt, i0, i)
+        t_i0 = 0.0
 
         r_old = s[S_R]
         w_old = w
@@ -361,6 +365,7 @@ def advance(s, kc, u, tables, ad_c, bd_c, ad_s, bd_s, stuck_a, stuck_b, dt, n_su
             else:
                 s[S_STUCK_M] = 0.0
                 s[S_DIR] = move
+                t_i0 = kt * i0 * move
                 f_gb = gearbox_force(tables, c, move)
                 t_res = t_dy + tr / eta * (f_gb + fc_dy)
                 _free_step(s, ad_c, bd_c, v, t_i0 + move * t_res)
@@ -371,16 +376,20 @@ def advance(s, kc, u, tables, ad_c, bd_c, ad_s, bd_s, stuck_a, stuck_b, dt, n_su
                          + (1.0 / eta - 1.0) * tr * (f_gb + fc_dy) * travel
                          + beta * (w_old * w_old + w_old * w + w * w) / 3.0 * dt)
                 if w * move <= 0.0 or abs(w) < kc[K_W_STOP]:
-                    # slowing through zero: stick unless the torque breaks away backwards
+                    # near or through zero speed (3.3.1): moves on while the torque beats
+                    # stiction in its direction, reverses if it beats it backwards, else sticks
                     t_m_new = motor_torque(kt, i0, s[S_I])
                     back = -move
+                    res_fwd = t_st + tr / eta * (gearbox_force(tables, c, move) + fc_st)
                     res_back = t_st + tr / eta * (gearbox_force(tables, c, back) + fc_st)
-                    if not (t_m_new * back > res_back and w * move < 0.0):
+                    if w * move > 0.0 and t_m_new * move > res_fwd:
+                        pass
+                    elif w * move < 0.0 and t_m_new * back > res_back:
+                        s[S_DIR] = back
+                    else:
                         loss += 0.5 * kc[K_J_COUPLED] * w * w
                         s[S_W] = 0.0
                         s[S_STUCK_M] = 1.0
-                    else:
-                        s[S_DIR] = back
                 r = s[S_R]
                 if r > r_hi or r < r_lo:
                     s[S_R] = min(max(r, r_lo), r_hi)
@@ -442,6 +451,7 @@ def advance(s, kc, u, tables, ad_c, bd_c, ad_s, bd_s, stuck_a, stuck_b, dt, n_su
             else:
                 s[S_STUCK_M] = 0.0
                 s[S_DIR] = move
+                t_i0 = kt * i0 * move
                 t_spring = eta * tr * f_sp if move > 0.0 else tr * f_sp / eta
                 _free_step(s, ad_s, bd_s, v, t_i0 + move * t_dy - t_spring)
                 w = s[S_W]
@@ -453,16 +463,18 @@ def advance(s, kc, u, tables, ad_c, bd_c, ad_s, bd_s, stuck_a, stuck_b, dt, n_su
                          + beta * (w_old * w_old + w_old * w + w * w) / 3.0 * dt)
                 if w * move <= 0.0 or abs(w) < kc[K_W_STOP]:
                     t_m_new = motor_torque(kt, i0, s[S_I])
-                    if move > 0.0:
-                        breaks_back = -t_m_new - tr * f_sp / eta > t_st
+                    drives_up = t_m_new + eta * tr * f_sp > t_st
+                    drives_down = -t_m_new - tr * f_sp / eta > t_st
+                    fwd = drives_up if move > 0.0 else drives_down
+                    back = drives_down if move > 0.0 else drives_up
+                    if w * move > 0.0 and fwd:
+                        pass
+                    elif w * move < 0.0 and back:
+                        s[S_DIR] = -move
                     else:
-                        breaks_back = t_m_new + eta * tr * f_sp > t_st
-                    if not (breaks_back and w * move < 0.0):
                         loss += 0.5 * kc[K_J_SPLIT] * w * w
                         s[S_W] = 0.0
                         s[S_STUCK_M] = 1.0
-                    else:
-                        s[S_DIR] = -move
             # cable runner: spring toward P, the gearbox and its friction oppose its motion
             lw, lo = _cable_step(s, kc, tables, f_sp, dt, blocked)
             load_work += lw
