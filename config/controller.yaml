@@ -1,0 +1,68 @@
+# Position controller, sequencer and safety supervisor (thesis ch. 6; model.md section 6).
+# ROS 2 parameter file for the controller node; the control core reads the same file.
+controller:
+  ros__parameters:
+    control_period_s: 1.0e-3        # 1 kHz (the thesis ran the PI at 1/f_pwm)
+    supply_voltage_v: 12.0          # output saturation +-supply (6.3)
+    positions:
+      p_m: 0.0                      # drive runner == cable while latched (model.md section 2)
+      not_p_m: 12.0e-3
+      spring_loaded_m: 0.0          # the latch catches here
+      relaxed_m: 15.0e-3            # s_load: where the drive runner rests before loading
+    gear_hysteresis:                # gear from the measured position
+      p_enter_m: 1.0e-3
+      p_leave_m: 2.0e-3
+      not_p_enter_m: 11.0e-3
+      not_p_leave_m: 10.0e-3
+    stop:                           # stop condition (6.4)
+      tolerance_m: 0.04e-3
+      hold_s: 0.01
+      resume_band_m: 0.5e-3
+    load_profile: customer          # customer | test_gearbox: which shift gains
+    gains:                          # kp V/m, ki V/(m s), kd V s/m
+      # survey of closed-loop simulations (P -> not-P, chosen motor set): a pure PI overshoots
+      # >= 11 % at this speed; the D term on the measurement brings it below 1 %
+      no_load: {kp: 8000.0, ki: 2000.0, kd: 60.0}
+      spring_loading: {kp: 20000.0, ki: 1000.0, kd: 0.0}   # settling irrelevant: the latch stops it
+      p_to_not_p: {kp: 8000.0, ki: 2000.0, kd: 60.0}
+      not_p_to_p: {kp: 8000.0, ki: 2000.0, kd: 60.0}
+      test_gearbox: {kp: 8000.0, ki: 2000.0, kd: 60.0}
+    pid:
+      anti_windup: back_calculation # back_calculation | conditional
+      tracking_gain_per_s: 200.0
+      integral_limit_v: 6.0
+      derivative_filter_s: 1.0e-3
+    current_limit:                  # keeps braking/plugging current within the sensor and the motor
+      limit_a: 16.0
+      resistance_ohm: 0.7           # motor model of the limiter (chosen set, thesis 5.1)
+      back_emf_v_s_per_m: 58.33     # kv / tr_tot: armature volts per m/s of the drive runner
+      speed_filter_s: 2.0e-3        # low-pass of the speed estimate from the position
+    spring_loading:
+      timeout_s: 1.0
+      latch_tolerance_m: 0.1e-3     # measured position this close to 0: latch expected
+      latch_confirm_s: 0.03         # motor off this long, the position must stay
+      release_rise_m: 0.5e-3        # rising more than this with the motor off: not latched
+      max_attempts: 2
+    supervisor:
+      rated_current_a: 8.0          # table 2.1
+      overcurrent_time_s: 0.15      # above rating longer than this: FAULT_OVERCURRENT (6.4)
+      continuous_current_a: 8.0     # I2t: heating above this
+      i2t_limit_a2s: 40.0           # (i^2 - i_cont^2) integrated, A^2 s
+      i2t_cooling_per_s: 0.5        # the estimate relaxes with this rate when below i_cont
+      stall_voltage_v: 6.0          # |command| above this ...
+      stall_speed_m_s: 2.0e-3       # ... and the position moving slower than this ...
+      stall_time_s: 0.2             # ... for this long: FAULT_STALL
+      position_rail_margin_m: 0.05e-3   # within this of the pot's ends: open/shorted wiper
+      position_sensor_min_m: -1.0e-3    # pot range (plant: zero_offset_m, + stroke_m)
+      position_sensor_max_m: 29.0e-3
+      max_speed_m_s: 0.5            # faster than the mechanism can move: implausible
+      stuck_voltage_v: 8.0          # driven this hard ...
+      stuck_time_s: 0.05            # ... with the reading frozen this long: stuck sensor
+      current_range_a: 20.0         # ACS712-20A: beyond this, the sensor is open/shorted ...
+      current_range_time_s: 0.003   # ... for this long (a surge is shorter)
+      measurement_timeout_s: 0.01   # watchdog on position/current
+      shift_timeout_s: 0.6
+      power_loss_voltage_v: 6.0     # command above this ...
+      power_loss_current_a: 0.15    # ... and |current| below this ...
+      power_loss_time_s: 0.004      # ... for this long: supply lost
+      release_jump_m: 1.0e-3        # spring loaded, motor off, runner moved this far: released

@@ -1,0 +1,283 @@
+"""The actuator's controller: sequencing, PI position control and the supervisor, no ROS.
+
+States (``ActuatorStatus``): BOOT -> SPRING_LOADING (drive the runner to 0 until the latch
+holds) -> READY in P -> SHIFTING -> READY in not-P -> ... ; FAULT and EMERGENCY latch until
+:meth:`ActuatorController.reset`. Thesis 2.2 (operating sequence), 6.4 (tuning per
+condition, stop condition, overcurrent).
+
+Call :meth:`update` once per control period with the latest measurements; it returns the
+motor command. :meth:`request` takes the driver's gear requests.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from parkact_common.codes import SUPPORTED_GEARS, FaultBit, Gear, State, fault_names
+
+from .params import ControllerParams
+from .pid import Pid
+from .supervisor import Supervisor
+
+
+@dataclass(frozen=True)
+class Command:
+    voltage_v: float
+    enable: bool
+
+
+@dataclass(frozen=True)
+class Status:
+    state: State
+    gear: Gear
+    target_gear: Gear
+    spring_loaded: bool
+    faults: FaultBit
+    message: str
+    position_m: float
+    target_position_m: float
+    voltage_v: float
+
+
+OFF = Command(0.0, False)
+
+
+class ActuatorController:
+    def __init__(self, params: ControllerParams):
+        self.p = params
+        self.supervisor = Supervisor(params.supervisor)
+        self.pid = Pid(params.gains["spring_loading"], params.supply_voltage_v, params.anti_windup,
+                       params.tracking_gain_per_s, params.integral_limit_v, params.derivative_filter_s)
+        self._init_state()
+
+    def _init_state(self):
+        self.state = State.BOOT
+        self.spring_loaded = False
+        self.gear = Gear.UNKNOWN
+        self.target_gear = Gear.P
+        self.target_m = self.p.spring_loaded_m
+        self.message = "booting: waiting for measurements"
+        self.command = OFF
+        self.position_m = math.nan
+        self._t_last: float | None = None
+        self._phase_start = 0.0
+        self._in_band_since: float | None = None
+        self._confirm_since: float | None = None
+        self._confirm_ref = 0.0
+        self._attempt = 0
+        self._correcting = False
+        self._speed_m_s = 0.0
+        self._last_r: float | None = None
+        self.events: list[tuple[float, str]] = []
+
+    # ------------------------------------------------------------------ requests
+    def request(self, gear, t_s: float = 0.0) -> tuple[bool, str]:
+        """Ask for a gear. Returns (accepted, reason). Never moves anything by itself."""
+        try:
+            gear = Gear(int(gear))
+        except (ValueError, TypeError):
+            return False, f"refused: unknown gear code {gear!r}"
+        if gear not in SUPPORTED_GEARS:
+            return False, f"refused: gear {gear.name} is not supported by this actuator (P, NOT_P)"
+        if self.state == State.EMERGENCY:
+            return False, "refused: EMERGENCY (power lost, the spring returns the cable to P); reset first"
+        if self.state == State.FAULT:
+            return False, f"refused: FAULT {fault_names(self.supervisor.faults)}; reset first"
+        if self.state in (State.BOOT, State.SPRING_LOADING):
+            if gear == Gear.P:
+                self.target_gear = Gear.P
+                return True, "accepted: the cable is held at P while the spring loads"
+            return False, "refused: spring loading in progress"
+        if self.state == State.READY and gear == self.gear and gear == self.target_gear:
+            return True, f"accepted: already in {gear.name}"
+        self._start_shift(gear, t_s)
+        return True, f"accepted: shifting to {gear.name}"
+
+    def _start_shift(self, gear: Gear, t_s: float):
+        p = self.p
+        self.target_gear = gear
+        self.target_m = p.not_p_m if gear == Gear.NOT_P else p.p_m
+        if p.load_profile == "test_gearbox":
+            cond = "test_gearbox"
+        else:
+            cond = "p_to_not_p" if gear == Gear.NOT_P else "not_p_to_p"
+        self.pid.set_gains(p.gains[cond])
+        if self.state != State.SHIFTING:
+            self.pid.reset()
+        self.state = State.SHIFTING
+        self._phase_start = t_s
+        self._in_band_since = None
+        self._correcting = False
+        self.message = f"shifting to {gear.name} ({cond} gains)"
+        self._event(t_s, f"shift to {gear.name}")
+
+    def reset(self, t_s: float = 0.0) -> tuple[bool, str]:
+        """Clear latched faults and start again from BOOT (spring loading)."""
+        was = fault_names(self.supervisor.faults)
+        self.supervisor.reset()
+        self.pid.reset()
+        self._init_state()
+        self._event(t_s, "reset")
+        return True, f"reset: cleared {was}; restarting from BOOT"
+
+    def _event(self, t_s: float, what: str):
+        self.events.append((t_s, what))
+        del self.events[:-100]
+
+    # ------------------------------------------------------------------ control period
+    def update(self, t_s: float, position_m: float | None, position_stamp_s: float | None,
+               current_a: float | None, current_stamp_s: float | None) -> Command:
+        p = self.p
+        dt = 0.0 if self._t_last is None else max(0.0, t_s - self._t_last)
+        self._t_last = t_s
+        if position_m is not None and math.isfinite(position_m):
+            self.position_m = position_m
+        holding = self.state == State.READY and self.spring_loaded
+        faults = self.supervisor.check(t_s, position_m, position_stamp_s, current_a, current_stamp_s,
+                                       self.command.voltage_v, self.command.enable, holding,
+                                       dt if dt > 0 else p.control_period_s)
+        if faults:
+            if faults & FaultBit.POWER_LOSS:
+                new_state = State.EMERGENCY
+                self.spring_loaded = False
+            else:
+                new_state = State.FAULT
+            if self.state != new_state:
+                self.state = new_state
+                self.message = f"{new_state.name}: {self.supervisor.reason}; motor off"
+                self._event(t_s, self.message)
+            self.gear = Gear.UNKNOWN if not self.spring_loaded else self.gear
+            self.command = OFF
+            return OFF
+        if position_m is None or not math.isfinite(position_m):
+            self.command = OFF
+            return OFF
+        self._update_gear(position_m)
+        self._estimate_speed(position_m, dt)
+
+        if self.state == State.BOOT:
+            self.state = State.SPRING_LOADING
+            self._attempt = 1
+            self._phase_start = t_s
+            self.target_m = p.spring_loaded_m
+            self.pid.set_gains(p.gains["spring_loading"])
+            self.pid.reset()
+            self.message = "spring loading"
+            self._event(t_s, "spring loading")
+        if self.state == State.SPRING_LOADING:
+            self.command = self._spring_loading(t_s, position_m, dt)
+        elif self.state == State.SHIFTING:
+            self.command = self._position_control(t_s, position_m, dt)
+            if t_s - self._phase_start > p.supervisor.shift_timeout_s and self.state == State.SHIFTING:
+                self.supervisor.trip(FaultBit.SHIFT_TIMEOUT,
+                                     f"{self.target_gear.name} not reached in {p.supervisor.shift_timeout_s:.2f} s")
+                self.state = State.FAULT
+                self.message = f"FAULT: {self.supervisor.reason}; motor off"
+                self._event(t_s, self.message)
+                self.command = OFF
+        elif self.state == State.READY:
+            if abs(position_m - self.target_m) > p.resume_band_m or self._correcting:
+                if not self._correcting:
+                    self._correcting = True
+                    self.pid.reset()
+                    self._in_band_since = None
+                    self._event(t_s, "position left the band: control resumes")
+                self.command = self._position_control(t_s, position_m, dt)
+            else:
+                self.command = OFF
+        return self.command
+
+    def _estimate_speed(self, r: float, dt: float):
+        if self._last_r is not None and dt > 0.0:
+            alpha = dt / (self.p.speed_filter_s + dt)
+            self._speed_m_s += alpha * ((r - self._last_r) / dt - self._speed_m_s)
+        self._last_r = r
+
+    def _limit_current(self, u: float) -> float:
+        """Clamp the voltage so that |V - E| / R <= I_lim with E the estimated back-emf."""
+        p = self.p
+        emf = p.back_emf_v_s_per_m * self._speed_m_s
+        span = p.limiter_resistance_ohm * p.current_limit_a
+        return min(max(u, emf - span), emf + span)
+
+    def _update_gear(self, r: float):
+        p = self.p
+        if not self.spring_loaded:
+            self.gear = Gear.UNKNOWN
+            return
+        if self.gear == Gear.P:
+            if r > p.p_leave_m:
+                self.gear = Gear.UNKNOWN
+        elif self.gear == Gear.NOT_P:
+            if r < p.not_p_leave_m:
+                self.gear = Gear.UNKNOWN
+        if self.gear == Gear.UNKNOWN:
+            if r < p.p_enter_m:
+                self.gear = Gear.P
+            elif r > p.not_p_enter_m:
+                self.gear = Gear.NOT_P
+
+    def _position_control(self, t_s: float, r: float, dt: float) -> Command:
+        """PI toward the target; the stop condition turns the motor off (thesis 6.4)."""
+        p = self.p
+        if abs(r - self.target_m) <= p.stop_tolerance_m:
+            if self._in_band_since is None:
+                self._in_band_since = t_s
+            if t_s - self._in_band_since >= p.stop_hold_s:
+                if self.state == State.SHIFTING:
+                    self._event(t_s, f"reached {self.target_gear.name}")
+                self.state = State.READY
+                self._correcting = False
+                self.message = f"ready in {self.target_gear.name}"
+                self.pid.reset()
+                return OFF
+        else:
+            self._in_band_since = None
+        u = self._limit_current(self.pid.update(self.target_m, r, dt))
+        return Command(u, True)
+
+    def _spring_loading(self, t_s: float, r: float, dt: float) -> Command:
+        p = self.p
+        if t_s - self._phase_start > p.spring_timeout_s:
+            self.supervisor.trip(FaultBit.SPRING_LOAD_TIMEOUT,
+                                 f"spring not latched within {p.spring_timeout_s:.2f} s")
+            self.state = State.FAULT
+            self.message = f"FAULT: {self.supervisor.reason}; motor off"
+            self._event(t_s, self.message)
+            return OFF
+        if self._confirm_since is None:
+            if r <= self.target_m + p.latch_tolerance_m:
+                # at the latch: motor off, and the position must stay (the latch holds)
+                self._confirm_since = t_s
+                self._confirm_ref = r
+                return OFF
+            return Command(self._limit_current(self.pid.update(self.target_m, r, dt)), True)
+        if r - self._confirm_ref > p.release_rise_m:
+            self._confirm_since = None
+            self._attempt += 1
+            self._event(t_s, f"latch did not hold (attempt {self._attempt - 1})")
+            if self._attempt > p.max_attempts:
+                self.supervisor.trip(FaultBit.SPRING_LOAD_TIMEOUT,
+                                     f"latch did not hold after {p.max_attempts} attempts")
+                self.state = State.FAULT
+                self.message = f"FAULT: {self.supervisor.reason}; motor off"
+                return OFF
+            self.pid.reset()
+            return Command(self.pid.update(self.target_m, r, dt), True)
+        if t_s - self._confirm_since >= p.latch_confirm_s:
+            self.spring_loaded = True
+            self.state = State.READY
+            self.target_gear = Gear.P
+            self.target_m = p.p_m
+            self.message = "ready in P (spring loaded)"
+            self._event(t_s, "spring loaded and latched")
+            self._update_gear(r)
+        return OFF
+
+    # ------------------------------------------------------------------ status
+    @property
+    def status(self) -> Status:
+        return Status(state=self.state, gear=self.gear, target_gear=self.target_gear,
+                      spring_loaded=self.spring_loaded, faults=self.supervisor.faults,
+                      message=self.message, position_m=self.position_m, target_position_m=self.target_m,
+                      voltage_v=self.command.voltage_v if self.command.enable else 0.0)

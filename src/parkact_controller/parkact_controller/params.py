@@ -1,0 +1,132 @@
+"""Typed, validated controller parameters from ``config/controller.yaml``."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterable, Mapping
+
+from parkact_common.config import config_path
+from parkact_common.params_io import ParameterError, Reader, load_params
+
+from .pid import ANTI_WINDUP_MODES, PidGains
+
+NODE_NAME = "controller"
+CONDITIONS = ("no_load", "spring_loading", "p_to_not_p", "not_p_to_p", "test_gearbox")
+
+
+@dataclass(frozen=True)
+class SupervisorParams:
+    rated_current_a: float
+    overcurrent_time_s: float
+    continuous_current_a: float
+    i2t_limit_a2s: float
+    i2t_cooling_per_s: float
+    stall_voltage_v: float
+    stall_speed_m_s: float
+    stall_time_s: float
+    position_rail_margin_m: float
+    position_sensor_min_m: float
+    position_sensor_max_m: float
+    max_speed_m_s: float
+    stuck_voltage_v: float
+    stuck_time_s: float
+    current_range_a: float
+    current_range_time_s: float
+    measurement_timeout_s: float
+    shift_timeout_s: float
+    power_loss_voltage_v: float
+    power_loss_current_a: float
+    power_loss_time_s: float
+    release_jump_m: float
+
+
+@dataclass(frozen=True)
+class ControllerParams:
+    control_period_s: float
+    supply_voltage_v: float
+    p_m: float
+    not_p_m: float
+    spring_loaded_m: float
+    relaxed_m: float
+    p_enter_m: float
+    p_leave_m: float
+    not_p_enter_m: float
+    not_p_leave_m: float
+    stop_tolerance_m: float
+    stop_hold_s: float
+    resume_band_m: float
+    load_profile: str
+    gains: Mapping[str, PidGains]
+    anti_windup: str
+    tracking_gain_per_s: float
+    integral_limit_v: float
+    derivative_filter_s: float
+    spring_timeout_s: float
+    latch_tolerance_m: float
+    latch_confirm_s: float
+    release_rise_m: float
+    max_attempts: int
+    current_limit_a: float
+    limiter_resistance_ohm: float
+    back_emf_v_s_per_m: float
+    speed_filter_s: float
+    supervisor: SupervisorParams
+    raw: Mapping = field(repr=False, compare=False, default_factory=dict)
+
+
+def parse_controller_params(raw: Mapping) -> ControllerParams:
+    r = Reader(raw)
+    pos = r.sub("positions")
+    hyst = r.sub("gear_hysteresis")
+    stop = r.sub("stop")
+    gains = {}
+    g = r.sub("gains")
+    for cond in CONDITIONS:
+        gc = g.sub(cond)
+        try:
+            gains[cond] = PidGains(gc.number("kp", 0.0), gc.number("ki", 0.0),
+                                   gc.number("kd", 0.0) if gc.has("kd") else 0.0)
+        except ValueError as exc:
+            raise ParameterError(f"parameter 'gains.{cond}': {exc}") from None
+    pid = r.sub("pid")
+    sl = r.sub("spring_loading")
+    sv = r.sub("supervisor")
+    sup = SupervisorParams(**{k: sv.number(k, 0.0) if k.endswith("_min_m") is False else sv.number(k)
+                              for k in SupervisorParams.__dataclass_fields__})
+    for k in ("overcurrent_time_s", "measurement_timeout_s", "shift_timeout_s", "power_loss_time_s",
+              "stall_time_s", "stuck_time_s", "rated_current_a", "current_range_a", "i2t_limit_a2s"):
+        if getattr(sup, k) <= 0.0:
+            raise ParameterError(f"parameter 'supervisor.{k}' must be > 0")
+    p = ControllerParams(
+        control_period_s=r.number("control_period_s", 1e-5, 0.1),
+        supply_voltage_v=r.positive("supply_voltage_v"),
+        p_m=pos.number("p_m"), not_p_m=pos.number("not_p_m"),
+        spring_loaded_m=pos.number("spring_loaded_m"), relaxed_m=pos.number("relaxed_m"),
+        p_enter_m=hyst.number("p_enter_m"), p_leave_m=hyst.number("p_leave_m"),
+        not_p_enter_m=hyst.number("not_p_enter_m"), not_p_leave_m=hyst.number("not_p_leave_m"),
+        stop_tolerance_m=stop.positive("tolerance_m"), stop_hold_s=stop.number("hold_s", 0.0),
+        resume_band_m=stop.positive("resume_band_m"),
+        load_profile=r.choice("load_profile", ("customer", "test_gearbox")),
+        gains=gains,
+        anti_windup=pid.choice("anti_windup", ANTI_WINDUP_MODES),
+        tracking_gain_per_s=pid.positive("tracking_gain_per_s"),
+        integral_limit_v=pid.positive("integral_limit_v"),
+        derivative_filter_s=pid.positive("derivative_filter_s"),
+        spring_timeout_s=sl.positive("timeout_s"), latch_tolerance_m=sl.positive("latch_tolerance_m"),
+        latch_confirm_s=sl.positive("latch_confirm_s"), release_rise_m=sl.positive("release_rise_m"),
+        max_attempts=sl.integer("max_attempts", 1, 10),
+        current_limit_a=r.sub("current_limit").positive("limit_a"),
+        limiter_resistance_ohm=r.sub("current_limit").positive("resistance_ohm"),
+        back_emf_v_s_per_m=r.sub("current_limit").number("back_emf_v_s_per_m", 0.0),
+        speed_filter_s=r.sub("current_limit").positive("speed_filter_s"),
+        supervisor=sup, raw=dict(raw))
+    if not p.p_m < p.p_enter_m < p.p_leave_m < p.not_p_leave_m < p.not_p_enter_m < p.not_p_m:
+        raise ParameterError("parameters 'gear_hysteresis.*' must satisfy p_m < p_enter < p_leave < "
+                             "not_p_leave < not_p_enter < not_p_m")
+    if p.resume_band_m <= p.stop_tolerance_m:
+        raise ParameterError("parameter 'stop.resume_band_m' must exceed 'stop.tolerance_m'")
+    return p
+
+
+def load_controller_params(files: Iterable[str | Path] = (), overrides: Mapping | None = None) -> ControllerParams:
+    return parse_controller_params(load_params([config_path("controller.yaml"), *files], NODE_NAME, overrides))

@@ -1,0 +1,132 @@
+"""Safety supervisor: watches the measurements and the command, latches faults.
+
+Thesis 6.4 names one protection (current above the rating for too long cuts the motor)
+and ch. 8 asks for watchdogs and functional-safety features. Here:
+
+- overcurrent: ``|i| > I_rated`` continuously for ``t_oc`` -> OVERCURRENT;
+- thermal: an I^2 t estimate ``E += (i^2 - I_cont^2) dt`` (relaxing below ``I_cont``),
+  ``E > limit`` -> OVERTEMPERATURE; unlike a plain timer it remembers repeated bursts;
+- stall: ``|V| > V_stall`` while the position moves slower than ``v_stall`` for ``t_stall``;
+- position-sensor plausibility: a rail reading, a jump faster than the mechanism, a reading
+  frozen while driven hard;
+- current-sensor plausibility: beyond the sensor's range (open output reads a rail);
+- watchdog on the measurements; shift timeout (checked by the sequencer);
+- power loss: full command and no current (the supply is gone), or, spring loaded and
+  holding a gear, the drive runner jumping away (the latch released) -> POWER_LOSS.
+
+Faults stay latched until :meth:`reset`. The supervisor never commands motion; it only
+says which faults are active.
+"""
+from __future__ import annotations
+
+import math
+
+from parkact_common.codes import FaultBit
+
+from .params import SupervisorParams
+
+
+class Supervisor:
+    def __init__(self, params: SupervisorParams):
+        self.p = params
+        self.reset()
+
+    def reset(self) -> None:
+        self.faults = FaultBit.NONE
+        self.i2t_a2s = 0.0
+        self._oc_since: float | None = None
+        self._stall_since: float | None = None
+        self._stuck_since: float | None = None
+        self._noi_since: float | None = None
+        self._range_since: float | None = None
+        self._last_pos: float | None = None
+        self._last_pos_t: float | None = None
+        self._hold_ref: float | None = None
+        self.reason = ""
+
+    def trip(self, bit: FaultBit, reason: str) -> None:
+        if not self.faults & bit:
+            self.faults |= bit
+            self.reason = reason
+
+    def _timer(self, attr: str, cond: bool, t: float, limit: float) -> bool:
+        since = getattr(self, attr)
+        if not cond:
+            setattr(self, attr, None)
+            return False
+        if since is None:
+            setattr(self, attr, t)
+            since = t
+        return t - since >= limit - 1e-9
+
+    def check(self, t_s: float, position_m: float | None, position_stamp_s: float | None,
+              current_a: float | None, current_stamp_s: float | None, command_v: float,
+              motor_on: bool, holding: bool, dt_s: float) -> FaultBit:
+        """Evaluate one control period; returns the latched fault bits."""
+        p = self.p
+        # -- watchdog: a measurement older than the timeout (or never seen)
+        for name, stamp in (("position", position_stamp_s), ("current", current_stamp_s)):
+            if stamp is None or t_s - stamp > p.measurement_timeout_s:
+                if stamp is not None or t_s > p.measurement_timeout_s:
+                    self.trip(FaultBit.MEASUREMENT_TIMEOUT,
+                              f"no {name} measurement for more than {p.measurement_timeout_s * 1e3:.0f} ms")
+        if position_m is not None and not math.isfinite(position_m):
+            self.trip(FaultBit.POSITION_SENSOR, "position reading is not a number")
+            position_m = None
+        if current_a is not None and not math.isfinite(current_a):
+            self.trip(FaultBit.CURRENT_SENSOR, "current reading is not a number")
+            current_a = None
+
+        # -- current sensor plausibility, overcurrent, I2t
+        if current_a is not None:
+            if self._timer("_range_since", abs(current_a) > p.current_range_a, t_s, p.current_range_time_s):
+                self.trip(FaultBit.CURRENT_SENSOR,
+                          f"current reading {current_a:.1f} A beyond the sensor's +-{p.current_range_a:.0f} A")
+            if abs(current_a) <= p.current_range_a:
+                if self._timer("_oc_since", abs(current_a) > p.rated_current_a, t_s, p.overcurrent_time_s):
+                    self.trip(FaultBit.OVERCURRENT,
+                              f"|i| above {p.rated_current_a:.1f} A for {p.overcurrent_time_s * 1e3:.0f} ms")
+                heat = current_a * current_a - p.continuous_current_a ** 2
+                if heat > 0.0:
+                    self.i2t_a2s += heat * dt_s
+                else:
+                    self.i2t_a2s = max(0.0, self.i2t_a2s - p.i2t_cooling_per_s * self.i2t_a2s * dt_s)
+                if self.i2t_a2s > p.i2t_limit_a2s:
+                    self.trip(FaultBit.OVERTEMPERATURE, f"I2t estimate {self.i2t_a2s:.1f} A2s above its limit")
+                # supply lost: a full command and no current
+                no_current = motor_on and abs(command_v) > p.power_loss_voltage_v and abs(current_a) < p.power_loss_current_a
+                if self._timer("_noi_since", no_current, t_s, p.power_loss_time_s):
+                    self.trip(FaultBit.POWER_LOSS, "full voltage commanded and no current: supply lost")
+
+        # -- position sensor plausibility, stall, spring release
+        if position_m is not None:
+            lo = p.position_sensor_min_m + p.position_rail_margin_m
+            hi = p.position_sensor_max_m - p.position_rail_margin_m
+            if position_m <= lo or position_m >= hi:
+                self.trip(FaultBit.POSITION_SENSOR, f"position reading {position_m * 1e3:.2f} mm at a rail of the pot")
+            elif self._last_pos is not None and position_stamp_s != self._last_pos_t:
+                dt_meas = max(position_stamp_s - self._last_pos_t, dt_s)
+                speed = abs(position_m - self._last_pos) / dt_meas
+                if speed > p.max_speed_m_s:
+                    self.trip(FaultBit.POSITION_SENSOR,
+                              f"position moved {speed:.2f} m/s, faster than the mechanism can")
+                driven = motor_on and abs(command_v) > p.stuck_voltage_v
+                frozen = position_m == self._last_pos
+                if self._timer("_stuck_since", driven and frozen, t_s, p.stuck_time_s):
+                    self.trip(FaultBit.POSITION_SENSOR, "position reading frozen while driven hard")
+                if not frozen:
+                    self._stuck_since = None
+                slow = motor_on and abs(command_v) > p.stall_voltage_v and speed < p.stall_speed_m_s
+                if self._timer("_stall_since", slow, t_s, p.stall_time_s):
+                    self.trip(FaultBit.STALL, "high command and no motion")
+            if holding:
+                if self._hold_ref is None:
+                    self._hold_ref = position_m
+                elif abs(position_m - self._hold_ref) > p.release_jump_m:
+                    self.trip(FaultBit.POWER_LOSS, "runner left its position with the motor off: spring released")
+            else:
+                self._hold_ref = None
+            if position_stamp_s != self._last_pos_t:
+                self._last_pos = position_m
+                self._last_pos_t = position_stamp_s
+        return self.faults

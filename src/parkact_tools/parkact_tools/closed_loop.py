@@ -1,0 +1,97 @@
+"""Closed loop of the plant core and the controller core, without ROS.
+
+The same loop the ROS nodes run in lockstep (sample at the end of period k, compute, apply
+over period k+1), at Python speed: for tests, tuning and benchmarks.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from parkact_common.codes import Gear, State
+from parkact_controller.actuator import ActuatorController
+from parkact_plant.plant import Plant
+
+FIELDS = ("t", "cable", "runner", "current", "current_meas", "position_meas", "voltage_cmd", "enable",
+          "state", "faults", "latched", "speed")
+
+
+@dataclass(frozen=True)
+class Event:
+    """A timed scenario action: ``gear`` (a Gear), ``fault`` (a plant Fault) or ``reset``."""
+
+    t_s: float
+    kind: str
+    value: int = 0
+
+
+@dataclass
+class Trajectory:
+    data: dict = field(default_factory=dict)
+    events: list = field(default_factory=list)      # (t, text)
+
+    def __getitem__(self, key) -> np.ndarray:
+        return self.data[key]
+
+    def __len__(self):
+        return len(self.data["t"])
+
+
+class ClosedLoop:
+    def __init__(self, plant: Plant, controller: ActuatorController, period_s: float | None = None):
+        self.plant = plant
+        self.controller = controller
+        self.period_s = period_s or controller.p.control_period_s
+        self.t_s = 0.0
+        self._meas = plant.read()
+        self._rows: list[tuple] = []
+        self.log: list[tuple[float, str]] = []
+
+    def apply(self, ev: Event):
+        if ev.kind == "gear":
+            ok, why = self.controller.request(ev.value, self.t_s)
+            self.log.append((self.t_s, f"request {Gear(ev.value).name}: {why}"))
+        elif ev.kind == "fault":
+            self.log.append((self.t_s, self.plant.inject(ev.value)))
+        elif ev.kind == "reset":
+            self.log.append((self.t_s, self.controller.reset(self.t_s)[1]))
+        else:
+            raise ValueError(f"unknown event kind {ev.kind!r}")
+
+    def step(self):
+        m = self._meas
+        cmd = self.controller.update(self.t_s, m.position_m, self.t_s, m.current_a, self.t_s)
+        self._meas = self.plant.step(self.period_s, cmd.voltage_v, cmd.enable)
+        self.t_s += self.period_s
+        tr = self._meas.truth
+        st = self.controller.status
+        self._rows.append((self.t_s, tr.cable_position_m, tr.drive_runner_position_m, tr.motor_current_a,
+                           self._meas.current_a, self._meas.position_m, cmd.voltage_v, cmd.enable,
+                           int(st.state), int(st.faults), tr.latched, tr.motor_speed_rad_s))
+        return cmd
+
+    def run(self, duration_s: float, events=(), until=None) -> Trajectory:
+        """Run for ``duration_s`` (or until ``until(self)`` is true), applying timed events."""
+        pending = sorted(events, key=lambda e: e.t_s)
+        t_end = self.t_s + duration_s
+        while self.t_s < t_end - 1e-12:
+            while pending and pending[0].t_s <= self.t_s + 1e-12:
+                self.apply(pending.pop(0))
+            self.step()
+            if until is not None and until(self):
+                break
+        return self.trajectory()
+
+    def trajectory(self) -> Trajectory:
+        cols = list(zip(*self._rows)) if self._rows else [[] for _ in FIELDS]
+        return Trajectory({k: np.asarray(v) for k, v in zip(FIELDS, cols)},
+                          self.log + list(self.controller.events))
+
+
+def ready_in(gear: Gear):
+    """``until`` predicate: the controller reports READY in ``gear``."""
+    def pred(loop: ClosedLoop) -> bool:
+        st = loop.controller.status
+        return st.state == State.READY and st.gear == gear and st.target_gear == gear
+    return pred
