@@ -15,7 +15,7 @@ controller:
       not_p_enter_m: 11.0e-3
       not_p_leave_m: 10.0e-3
     stop:                           # stop condition (6.4)
-      tolerance_m: 0.04e-3
+      tolerance_m: 0.08e-3
       hold_s: 0.01
       resume_band_m: 0.5e-3
     load_profile: customer          # customer | test_gearbox: which shift gains
