@@ -3,6 +3,8 @@
 controller:
   ros__parameters:
     control_period_s: 1.0e-3        # 1 kHz (the thesis ran the PI at 1/f_pwm)
+    node:
+      measurement_stale_wall_s: 1.0 # wall-clock watchdog for a plant that stopped (lockstep too)
     supply_voltage_v: 12.0          # output saturation +-supply (6.3)
     positions:
       p_m: 0.0                      # drive runner == cable while latched (model.md section 2)

@@ -1,0 +1,64 @@
+"""ROS plumbing shared by the nodes: QoS per topic, parameter binding, stamps, diagnostics.
+
+QoS (documented per topic in the README):
+- control loop (motor_command, position, current): RELIABLE, KEEP_LAST 1, VOLATILE — only the
+  newest sample matters and lockstep needs every one delivered;
+- status and gear requests/commands: RELIABLE, KEEP_LAST 10, TRANSIENT_LOCAL for status so a
+  late joiner (the selector, the CLI) gets the current state at once;
+- ground truth (joint_states, plant/state): RELIABLE, KEEP_LAST 10 (recorders keep up);
+- /diagnostics: the ROS default (RELIABLE, KEEP_LAST 10).
+"""
+from __future__ import annotations
+
+import math
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+CONTROL_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1,
+                         durability=DurabilityPolicy.VOLATILE)
+STATUS_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+REQUEST_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10,
+                         durability=DurabilityPolicy.VOLATILE)
+TRUTH_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10)
+CLOCK_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=1)
+
+
+def stamp_to_s(stamp) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def s_to_stamp(t_s: float, msg_stamp):
+    sec = math.floor(t_s)
+    msg_stamp.sec = int(sec)
+    msg_stamp.nanosec = int(round((t_s - sec) * 1e9)) % 1_000_000_000
+    return msg_stamp
+
+
+def declare_nested(node, params: dict, prefix: str = "") -> None:
+    """Declare every nested parameter (``a.b.c``) with its file value as default."""
+    from .params_io import flatten
+    for name, value in flatten(params).items():
+        if not node.has_parameter(prefix + name):
+            node.declare_parameter(prefix + name, value)
+
+
+def read_nested(node, names) -> dict:
+    """The current values of the declared parameters, as a nested dict."""
+    from .params_io import unflatten
+    return unflatten({n: node.get_parameter(n).value for n in names})
+
+
+def spin_until_shutdown(node) -> int:
+    """Spin; exit code 0 on Ctrl-C / SIGTERM without a traceback."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        if rclpy.ok():
+            rclpy.try_shutdown()
+    return 0

@@ -1,0 +1,169 @@
+"""ROS 2 node wrapping the controller core: ``ros2 run parkact_controller controller``.
+
+Event-driven like the rig's MCU on its ADC interrupt: once position and current of the same
+stamp have arrived it runs one control period and publishes the motor command with that
+stamp (in lockstep, the plant steps on it). Gear commands are applied at their stamp
+(0 = now), so scheduled scenario requests land on an exact period. A steady-clock timer
+publishes the status at >= 20 Hz and watches for measurements that stop coming.
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from parkact_msgs.msg import ActuatorStatus, Current, GearRequest, MotorCommand
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+from parkact_common.codes import fault_names
+from parkact_common.config import config_path
+from parkact_common.params_io import ParameterError, load_params
+from parkact_common.ros import (CONTROL_QOS, REQUEST_QOS, STATUS_QOS, declare_nested, read_nested,
+                                s_to_stamp, spin_until_shutdown, stamp_to_s)
+
+from .actuator import ActuatorController
+from .params import NODE_NAME, parse_controller_params
+
+
+class ControllerNode(Node):
+    def __init__(self):
+        super().__init__(NODE_NAME)
+        defaults = load_params([config_path("controller.yaml")], NODE_NAME)
+        declare_nested(self, defaults)
+        names = [n for n in self._parameters if n != "use_sim_time"]
+        raw = read_nested(self, names)
+        self.params = parse_controller_params(raw)
+        node = raw.get("node", {})
+        self.stale_wall_s = float(node.get("measurement_stale_wall_s", 1.0))
+        self.ctl = ActuatorController(self.params)
+        self.pos = None          # (value, stamp)
+        self.cur = None
+        self.last_t = None
+        self.last_meas_wall = time.monotonic()
+        self.pending: list[tuple[float, int, str]] = []
+        self._last_status_key = None
+
+        self.pub_cmd = self.create_publisher(MotorCommand, "/parkact/motor_command", CONTROL_QOS)
+        self.pub_status = self.create_publisher(ActuatorStatus, "/parkact/status", STATUS_QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_subscription(JointState, "/parkact/position", self.on_position, CONTROL_QOS)
+        self.create_subscription(Current, "/parkact/current", self.on_current, CONTROL_QOS)
+        self.create_subscription(GearRequest, "/parkact/gear_command", self.on_gear, REQUEST_QOS)
+        self.create_service(Trigger, "/parkact/controller/reset", self.on_reset)
+        steady = rclpy.clock.Clock(clock_type=rclpy.clock.ClockType.STEADY_TIME)
+        self.create_timer(0.05, self.on_status_timer, clock=steady)
+        self.create_timer(1.0, self.publish_diagnostics, clock=steady)
+        self.get_logger().info(f"controller: period {self.params.control_period_s * 1e3:.2f} ms, "
+                               f"load profile {self.params.load_profile}")
+
+    # ------------------------------------------------------------------ inputs
+    def on_position(self, msg: JointState):
+        if not msg.position:
+            return
+        self.pos = (float(msg.position[0]), stamp_to_s(msg.header.stamp))
+        self.try_step()
+
+    def on_current(self, msg: Current):
+        self.cur = (float(msg.current), stamp_to_s(msg.header.stamp))
+        self.try_step()
+
+    def on_gear(self, msg: GearRequest):
+        self.pending.append((stamp_to_s(msg.header.stamp), int(msg.gear), msg.source))
+        self.pending.sort(key=lambda p: p[0])
+
+    def on_reset(self, req, resp):
+        ok, why = self.ctl.reset(self.last_t or 0.0)
+        self.pending.clear()
+        resp.success, resp.message = ok, why
+        self.get_logger().warn(why)
+        self.publish_status(force=True)
+        return resp
+
+    # ------------------------------------------------------------------ control period
+    def try_step(self):
+        if self.pos is None or self.cur is None or self.pos[1] != self.cur[1]:
+            return
+        t = self.pos[1]
+        if self.last_t is not None and t <= self.last_t:
+            return
+        self.last_meas_wall = time.monotonic()
+        while self.pending and self.pending[0][0] <= t + 1e-9:
+            _, gear, source = self.pending.pop(0)
+            ok, why = self.ctl.request(gear, t)
+            log = self.get_logger().info if ok else self.get_logger().warn
+            log(f"gear {gear} from {source or '?'}: {why}")
+            self.ctl.message = why if not ok else self.ctl.message
+        cmd = self.ctl.update(t, self.pos[0], self.pos[1], self.cur[0], self.cur[1])
+        self.last_t = t
+        msg = MotorCommand()
+        s_to_stamp(t, msg.header.stamp)
+        msg.voltage = float(cmd.voltage_v)
+        msg.enable = bool(cmd.enable)
+        self.pub_cmd.publish(msg)
+        self.publish_status()
+
+    def on_status_timer(self):
+        # measurements stopped coming (plant gone, link down): latch the timeout, motor off
+        if time.monotonic() - self.last_meas_wall > self.stale_wall_s and self.last_t is not None:
+            from parkact_common.codes import FaultBit, State
+            if not self.ctl.supervisor.faults & FaultBit.MEASUREMENT_TIMEOUT:
+                self.ctl.supervisor.trip(FaultBit.MEASUREMENT_TIMEOUT,
+                                         f"no measurement for {self.stale_wall_s:.1f} s")
+                self.ctl.state = State.FAULT
+                self.ctl.message = f"FAULT: {self.ctl.supervisor.reason}; motor off"
+                self.get_logger().error(self.ctl.message)
+                off = MotorCommand()
+                s_to_stamp(self.last_t, off.header.stamp)
+                self.pub_cmd.publish(off)
+        self.publish_status(force=True)
+
+    def publish_status(self, force=False):
+        st = self.ctl.status
+        key = (st.state, st.gear, st.target_gear, st.spring_loaded, int(st.faults), st.message)
+        if not force and key == self._last_status_key:
+            return
+        self._last_status_key = key
+        msg = ActuatorStatus()
+        s_to_stamp(self.last_t or 0.0, msg.header.stamp)
+        msg.state = int(st.state)
+        msg.gear = int(st.gear)
+        msg.target_gear = int(st.target_gear)
+        msg.spring_loaded = st.spring_loaded
+        msg.faults = int(st.faults)
+        msg.message = st.message
+        msg.position = float(st.position_m) if st.position_m == st.position_m else 0.0
+        msg.target_position = float(st.target_position_m)
+        msg.voltage = float(st.voltage_v)
+        self.pub_status.publish(msg)
+
+    def publish_diagnostics(self):
+        st = self.ctl.status
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        d = DiagnosticStatus()
+        d.name = "parkact/controller"
+        d.level = DiagnosticStatus.ERROR if st.faults else DiagnosticStatus.OK
+        d.message = st.message
+        d.values = [KeyValue(key=k, value=str(v)) for k, v in (
+            ("state", st.state.name), ("gear", st.gear.name), ("faults", fault_names(st.faults)),
+            ("i2t_a2s", f"{self.ctl.supervisor.i2t_a2s:.2f}"), ("time_s", self.last_t))]
+        arr.status = [d]
+        self.pub_diag.publish(arr)
+
+
+def main(args=None) -> int:
+    rclpy.init(args=args)
+    try:
+        node = ControllerNode()
+    except (ParameterError, FileNotFoundError) as exc:
+        print(f"controller: {exc}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    return spin_until_shutdown(node)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

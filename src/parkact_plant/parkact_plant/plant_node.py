@@ -1,0 +1,228 @@
+"""ROS 2 node wrapping the plant core: ``ros2 run parkact_plant plant``.
+
+Timing (``node.timing``):
+
+``lockstep`` (sim time)
+    publishes ``/clock`` and the sensors for time t_k, waits for the controller's command
+    stamped t_k, then advances one control period. The closed loop is deterministic and runs
+    as fast as the DDS round trip allows. Without a command for ``lockstep_idle_s`` of wall
+    time it advances anyway with the last command (a dead controller must not stop the world),
+    and once commands are older than ``command_timeout_s`` of plant time the bridge is off.
+``realtime``
+    a wall-clock timer at the control period steps the plant with the newest command.
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from parkact_msgs.msg import Current, MotorCommand, PlantState
+from parkact_msgs.srv import InjectFault
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from parkact_common.config import config_path
+from parkact_common.params_io import ParameterError, load_params
+from parkact_common.ros import (CLOCK_QOS, CONTROL_QOS, TRUTH_QOS, declare_nested, read_nested,
+                                s_to_stamp, spin_until_shutdown, stamp_to_s)
+
+from .params import NODE_NAME, parse_plant_params
+from .plant import Fault, Plant
+
+
+class PlantNode(Node):
+    def __init__(self):
+        super().__init__(NODE_NAME, automatically_declare_parameters_from_overrides=False)
+        defaults = load_params([config_path("plant.yaml")], NODE_NAME)
+        declare_nested(self, defaults)
+        if not self.has_parameter("control_period_s"):
+            ctl = load_params([config_path("controller.yaml")], "controller")
+            self.declare_parameter("control_period_s", ctl["control_period_s"])
+        names = [n for n in self._parameters if n not in ("use_sim_time", "control_period_s")]
+        raw = read_nested(self, names)
+        self.params = parse_plant_params(raw)         # ParameterError names the bad one
+        node = raw["node"]
+        self.timing = node["timing"]
+        if self.timing not in ("lockstep", "realtime"):
+            raise ParameterError(f"parameter 'node.timing' = {self.timing!r} is not lockstep or realtime")
+        self.period_s = float(self.get_parameter("control_period_s").value)
+        if not 0.0 < self.period_s <= 0.1:
+            raise ParameterError(f"parameter 'control_period_s' = {self.period_s} outside (0, 0.1] s")
+        self.command_timeout_s = float(node["command_timeout_s"])
+        self.idle_s = float(node["lockstep_idle_s"])
+        self.wait_for_clock = bool(node["wait_for_clock_subscriber"])
+
+        self.plant = Plant(self.params)
+        self.t_s = 0.0
+        self.voltage_v = 0.0
+        self.enable = False
+        self.last_cmd_t_s = -1e9                      # plant time of the last command
+        self.waiting_since = time.monotonic()
+        self.pending_faults: list[tuple[float, int]] = []
+        self.steps = 0
+        self.bad_commands = 0
+
+        self.pub_pos = self.create_publisher(JointState, "/parkact/position", CONTROL_QOS)
+        self.pub_cur = self.create_publisher(Current, "/parkact/current", CONTROL_QOS)
+        self.pub_js = self.create_publisher(JointState, "/parkact/joint_states", TRUTH_QOS)
+        self.pub_state = self.create_publisher(PlantState, "/parkact/plant/state", TRUTH_QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_subscription(MotorCommand, "/parkact/motor_command", self.on_command, CONTROL_QOS)
+        self.create_service(InjectFault, "/parkact/plant/inject_fault", self.on_inject)
+        self.create_timer(float(node["diagnostics_period_s"]), self.publish_diagnostics,
+                          clock=rclpy.clock.Clock(clock_type=rclpy.clock.ClockType.STEADY_TIME))
+        if self.timing == "lockstep":
+            self.pub_clock = self.create_publisher(Clock, "/clock", CLOCK_QOS)
+            self.create_timer(self.idle_s / 5, self.lockstep_idle_check,
+                              clock=rclpy.clock.Clock(clock_type=rclpy.clock.ClockType.STEADY_TIME))
+            self._started = False
+        else:
+            self.pub_clock = None
+            self.create_timer(self.period_s, self.realtime_tick)
+        self.get_logger().info(
+            f"plant: {self.timing}, period {self.period_s * 1e3:.2f} ms, {self.plant.pwm_mode} PWM, "
+            f"gearbox {self.params.gearbox.name}, spring {'loaded' if self.params.initial_spring_loaded else 'relaxed'}")
+
+    # ------------------------------------------------------------------ inputs
+    def on_command(self, msg: MotorCommand):
+        v = msg.voltage
+        if not (v == v) or abs(v) == float("inf"):
+            self.bad_commands += 1
+            self.get_logger().error(f"motor command {v!r} V is not finite: bridge off")
+            v, enable = 0.0, False
+        else:
+            enable = bool(msg.enable)
+        self.voltage_v, self.enable = v, enable
+        if self.timing == "lockstep":
+            stamp = stamp_to_s(msg.header.stamp)
+            if abs(stamp - self.t_s) < 0.5 * self.period_s:
+                self.last_cmd_t_s = self.t_s
+                self.advance()
+        else:
+            self.last_cmd_t_s = self.t_s
+
+    def on_inject(self, req: InjectFault.Request, resp: InjectFault.Response):
+        try:
+            Fault(req.fault)
+        except ValueError:
+            resp.success = False
+            resp.message = (f"unknown fault code {req.fault}; known: "
+                            + ", ".join(f"{f.value}={f.name}" for f in Fault))
+            return resp
+        if req.at_time_s > self.t_s:
+            self.pending_faults.append((req.at_time_s, req.fault))
+            self.pending_faults.sort()
+            resp.message = f"{Fault(req.fault).name.lower()} scheduled at t={req.at_time_s:.4f} s"
+        else:
+            resp.message = self.plant.inject(req.fault)
+            self.get_logger().warn(f"fault injected: {resp.message}")
+        resp.success = True
+        return resp
+
+    # ------------------------------------------------------------------ stepping
+    def advance(self):
+        while self.pending_faults and self.pending_faults[0][0] <= self.t_s + 1e-9:
+            _, f = self.pending_faults.pop(0)
+            self.get_logger().warn(f"fault injected: {self.plant.inject(f)}")
+        fresh = self.t_s - self.last_cmd_t_s <= self.command_timeout_s + 1e-9
+        out = self.plant.step(self.period_s, self.voltage_v, self.enable and fresh)
+        self.t_s = round(self.t_s + self.period_s, 9)
+        self.steps += 1
+        self.publish(out)
+        self.waiting_since = time.monotonic()
+
+    def realtime_tick(self):
+        now = self.get_clock().now().nanoseconds * 1e-9
+        if self.steps == 0:
+            self._t0 = now
+        self.advance()
+
+    def lockstep_idle_check(self):
+        if not self._started:
+            # start once the controller listens to the sensors and talks to us
+            ready = self.pub_pos.get_subscription_count() > 0 and self.count_publishers("/parkact/motor_command") > 0
+            if self.wait_for_clock:
+                ready = ready and self.pub_clock.get_subscription_count() > 0
+            if ready:
+                self._started = True
+                self.publish(self.plant.read())
+            return
+        if time.monotonic() - self.waiting_since > self.idle_s:
+            self.advance()                            # no controller: the world goes on
+
+    # ------------------------------------------------------------------ outputs
+    def publish(self, out):
+        tr = out.truth
+        if self.pub_clock is not None:
+            clk = Clock()
+            s_to_stamp(self.t_s, clk.clock)
+            self.pub_clock.publish(clk)
+            stamp_src = clk.clock
+        else:
+            stamp_src = self.get_clock().now().to_msg()
+        pos = JointState()
+        pos.header.stamp = stamp_src
+        pos.name = ["drive_runner"]
+        pos.position = [out.position_m]
+        cur = Current()
+        cur.header.stamp = stamp_src
+        cur.current = out.current_a
+        self.pub_cur.publish(cur)
+        self.pub_pos.publish(pos)
+        js = JointState()
+        js.header.stamp = stamp_src
+        js.name = ["motor", "drive_runner", "cable"]
+        js.position = [tr.motor_angle_rad, tr.drive_runner_position_m, tr.cable_position_m]
+        js.velocity = [tr.motor_speed_rad_s, tr.motor_speed_rad_s * self.params.transmission.ratio_m_per_rad,
+                       tr.cable_speed_m_s]
+        self.pub_js.publish(js)
+        st = PlantState()
+        st.header.stamp = stamp_src
+        st.cable_position = tr.cable_position_m
+        st.drive_runner_position = tr.drive_runner_position_m
+        st.motor_speed = tr.motor_speed_rad_s
+        st.motor_current = tr.motor_current_a
+        st.motor_voltage = tr.motor_voltage_v
+        st.supply_voltage = tr.supply_voltage_v
+        st.spring_force = tr.spring_force_n
+        st.gearbox_force = tr.gearbox_force_n
+        st.latched = tr.latched
+        st.magnet_powered = tr.magnet_powered
+        st.bridge_enabled = tr.bridge_enabled
+        st.cable_speed = tr.cable_speed_m_s
+        st.faults = tr.faults
+        self.pub_state.publish(st)
+
+    def publish_diagnostics(self):
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        d = DiagnosticStatus()
+        d.name = "parkact/plant"
+        d.hardware_id = "simulated park actuator"
+        tr = self.plant.truth
+        d.level = DiagnosticStatus.WARN if tr.faults or self.bad_commands else DiagnosticStatus.OK
+        d.message = "faults injected" if tr.faults else "ok"
+        d.values = [KeyValue(key=k, value=str(v)) for k, v in (
+            ("timing", self.timing), ("time_s", f"{self.t_s:.3f}"), ("steps", self.steps),
+            ("bridge_enabled", tr.bridge_enabled), ("latched", tr.latched), ("faults", tr.faults),
+            ("bad_commands", self.bad_commands))]
+        arr.status = [d]
+        self.pub_diag.publish(arr)
+
+
+def main(args=None) -> int:
+    rclpy.init(args=args)
+    try:
+        node = PlantNode()
+    except (ParameterError, FileNotFoundError) as exc:
+        print(f"plant: {exc}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    return spin_until_shutdown(node)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,337 @@
+"""``parkact``: everything a user does with the stack here (run, shift, fault, record, ...).
+
+Each command's ``--help`` says what it does. Commands that a later issue delivers say so
+and exit with code 3; they never pretend.
+"""
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+
+NOT_YET = 3
+
+
+def runs_dir() -> Path:
+    root = Path(os.environ.get("PARKACT_ROOT", "."))
+    d = root / "runs"
+    d.mkdir(exist_ok=True)
+    return d
+
+
+def not_yet(what: str, issue: str) -> int:
+    print(f"parkact: {what} is not implemented yet (it comes with {issue}); nothing was done", file=sys.stderr)
+    return NOT_YET
+
+
+# ---------------------------------------------------------------------------- sim / demo
+def cmd_sim(args) -> int:
+    from .scenario import ScenarioError, load_scenario
+    if args.record:
+        return not_yet("--record (MCAP recording)", "the MCAP record/replay issue")
+    try:
+        sc = load_scenario(args.scenario)
+    except ScenarioError as exc:
+        print(f"parkact: {exc}", file=sys.stderr)
+        return 2
+    import rclpy
+
+    from .runner import ScenarioRunner
+    from .stack import Stack
+    timing = "realtime" if args.realtime else "lockstep"
+    extra = {n: [Path(p) for p in args.params] for n in ("plant", "controller", "selector")}
+    print(f"parkact: scenario {sc.name} ({sc.description}); {timing}, {sc.duration_s:.2f} s")
+    stack = Stack(timing=timing, overrides={"plant": sc.plant, "controller": sc.controller}, extra_params=extra)
+    rclpy.init()
+    runner = None
+    interrupted = False
+
+    def on_sigint(signum, frame):
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, on_sigint)
+    wall0 = time.monotonic()
+    try:
+        stack.start()
+        runner = ScenarioRunner(sc.events, sc.duration_s)
+        runner.wait_ready()
+        stack.check_alive()
+
+        def progress(r):
+            st = r.status
+            state = f"{st.state}" if st is None else f"{_state(st.state):15s} gear {_gear(st.gear):7s}"
+            cable = r.trace[-1][1] * 1e3 if r.trace else float("nan")
+            print(f"  t={r.t_s:6.3f} s  {state}  cable {cable:6.2f} mm", flush=True)
+        runner.run(progress=None if args.quiet else progress)
+    except KeyboardInterrupt:
+        interrupted = True
+        print("parkact: interrupted; stopping the nodes", file=sys.stderr)
+    except (TimeoutError, RuntimeError, FileNotFoundError) as exc:
+        print(f"parkact: {exc}", file=sys.stderr)
+        codes = stack.stop()
+        for name, text in stack.logs().items():
+            if text.strip():
+                print(f"--- {name} log (tail) ---\n{text[-1500:]}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 1
+    wall = time.monotonic() - wall0
+    codes = stack.stop()
+    if runner is None:
+        rclpy.try_shutdown()
+        return 130
+    phases = runner.phases()
+    trace = runner.trace_array()
+    rclpy.try_shutdown()
+    print_phases(phases)
+    bad = {n: c for n, c in codes.items() if c not in (0, -signal.SIGINT)}
+    if bad:
+        print(f"parkact: node exit codes {bad}", file=sys.stderr)
+    print(f"parkact: {runner.t_s:.3f} s simulated in {wall:.2f} s wall")
+    if args.trace:
+        import numpy as np
+        np.savez(args.trace, **trace)
+        print(f"parkact: trace written to {args.trace}")
+    if args.json:
+        print(json.dumps({"phases": phases, "sim_s": runner.t_s, "wall_s": wall}))
+    plot = args.plot
+    if plot is None and args.default_plot:
+        plot = str(runs_dir() / f"{sc.name}-{datetime.datetime.now():%Y%m%d-%H%M%S}.png")
+    if plot and len(trace["t"]):
+        write_plot(trace, runner.log, plot, f"parkact {sc.name}")
+        print(f"parkact: plot written to {plot}")
+    return 130 if interrupted else (1 if bad else 0)
+
+
+def _state(code) -> str:
+    from parkact_common.codes import State
+    try:
+        return State(code).name
+    except ValueError:
+        return str(code)
+
+
+def _gear(code) -> str:
+    from parkact_common.codes import Gear
+    try:
+        return Gear(code).name
+    except ValueError:
+        return str(code)
+
+
+def print_phases(phases):
+    print(f"{'phase':24s} {'start s':>8s} {'dur s':>7s} {'peak A':>7s} {'cable mm':>9s}  state / faults")
+    for p in phases:
+        print(f"{p['phase'][:24]:24s} {p['start_s']:8.3f} {p['duration_s']:7.3f} {p['peak_current_a']:7.2f} "
+              f"{p['final_cable_m'] * 1e3:9.3f}  {p['state']} / {p['faults']}")
+
+
+def write_plot(trace, log, path, title):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    t = trace["t"]
+    fig, ax = plt.subplots(3, 1, sharex=True, figsize=(9, 7))
+    ax[0].plot(t, trace["cable"] * 1e3, label="cable")
+    ax[0].plot(t, trace["runner"] * 1e3, label="drive runner", alpha=0.8)
+    ax[0].set_ylabel("position [mm]")
+    ax[0].legend(loc="upper right")
+    ax[1].plot(t, trace["voltage"], color="tab:green")
+    ax[1].set_ylabel("applied voltage [V]")
+    ax[2].plot(t, trace["current"], color="tab:red")
+    ax[2].set_ylabel("current [A]")
+    ax[2].set_xlabel("time [s]")
+    for a in ax:
+        a.grid(alpha=0.3)
+        for te, _ in log:
+            a.axvline(te, color="k", lw=0.5, alpha=0.4)
+    ax[0].set_title(title)
+    fig.tight_layout()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def cmd_demo(args) -> int:
+    args.scenario = "demo"
+    args.realtime = False
+    args.default_plot = True
+    return cmd_sim(args)
+
+
+# ---------------------------------------------------------------------------- up / shift / fault
+def cmd_up(args) -> int:
+    from .stack import Stack
+    timing = "lockstep" if args.lockstep else "realtime"
+    stack = Stack(timing=timing, wait_for_clock_subscriber=False,
+                  extra_params={n: [Path(p) for p in args.params] for n in ("plant", "controller", "selector")})
+    stack.start()
+    print(f"parkact: plant, controller and selector running ({timing}); Ctrl-C stops them; logs in {stack.log_dir}")
+    try:
+        while True:
+            time.sleep(0.5)
+            stack.check_alive()
+    except KeyboardInterrupt:
+        pass
+    except RuntimeError as exc:
+        print(f"parkact: {exc}", file=sys.stderr)
+        stack.stop()
+        return 1
+    codes = stack.stop()
+    print(f"parkact: stopped ({codes})")
+    return 0
+
+
+def cmd_shift(args) -> int:
+    import rclpy
+    from parkact_msgs.action import Shift
+    from rclpy.action import ActionClient
+
+    from parkact_common.codes import parse_gear
+    try:
+        gear = parse_gear(args.gear)
+    except ValueError as exc:
+        print(f"parkact: {exc}", file=sys.stderr)
+        return 2
+    rclpy.init()
+    node = rclpy.create_node("parkact_shift")
+    client = ActionClient(node, Shift, "/parkact/shift")
+    try:
+        if not client.wait_for_server(timeout_sec=args.timeout):
+            print("parkact: no /parkact/shift action server (is the stack up? parkact up)", file=sys.stderr)
+            return 1
+        goal = Shift.Goal()
+        goal.gear = int(gear)
+        fut = client.send_goal_async(goal)
+        rclpy.spin_until_future_complete(node, fut, timeout_sec=args.timeout)
+        handle = fut.result()
+        if handle is None or not handle.accepted:
+            print("parkact: shift goal rejected", file=sys.stderr)
+            return 1
+        res_fut = handle.get_result_async()
+        rclpy.spin_until_future_complete(node, res_fut, timeout_sec=args.timeout)
+        if res_fut.result() is None:
+            print("parkact: no result within the timeout", file=sys.stderr)
+            return 1
+        r = res_fut.result().result
+        print(f"{'ok' if r.success else 'FAILED'}: {r.message}; gear {_gear(r.gear)}, "
+              f"position {r.position * 1e3:.3f} mm, {r.duration:.3f} s")
+        return 0 if r.success else 1
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def cmd_fault(args) -> int:
+    import rclpy
+    from parkact_msgs.srv import InjectFault
+
+    from .scenario import FAULT_NAMES
+    if args.kind not in FAULT_NAMES:
+        print(f"parkact: unknown fault {args.kind!r}; known: {', '.join(FAULT_NAMES)}", file=sys.stderr)
+        return 2
+    rclpy.init()
+    node = rclpy.create_node("parkact_fault")
+    cli = node.create_client(InjectFault, "/parkact/plant/inject_fault")
+    try:
+        if not cli.wait_for_service(timeout_sec=args.timeout):
+            print("parkact: no /parkact/plant/inject_fault service (is a simulated plant up?)", file=sys.stderr)
+            return 1
+        req = InjectFault.Request()
+        req.fault = int(FAULT_NAMES[args.kind])
+        fut = cli.call_async(req)
+        rclpy.spin_until_future_complete(node, fut, timeout_sec=args.timeout)
+        resp = fut.result()
+        if resp is None:
+            print("parkact: no answer from the plant", file=sys.stderr)
+            return 1
+        print(resp.message)
+        return 0 if resp.success else 1
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+# ---------------------------------------------------------------------------- bench
+def cmd_bench(args) -> int:
+    if args.what == "plant":
+        from .bench import bench_plant
+        return bench_plant(args.json)
+    if args.what == "control":
+        from .bench import bench_control
+        return bench_control(args.json)
+    return not_yet(f"bench {args.what}", "its issue (stack: the nodes issue; record: the MCAP issue)")
+
+
+# ---------------------------------------------------------------------------- parser
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="parkact", description="Shift-by-wire park actuator: simulate, run, test.")
+    sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    def sim_options(p):
+        p.add_argument("--params", action="append", default=[], metavar="FILE",
+                       help="extra ROS 2 parameter file for the nodes (e.g. config/presets/motor_filtered_test.yaml)")
+        p.add_argument("--record", metavar="FILE", help="record to MCAP (comes with the MCAP issue)")
+        p.add_argument("--plot", metavar="PNG", help="write a plot of the run")
+        p.add_argument("--trace", metavar="NPZ", help="write the ground-truth trace (numpy .npz)")
+        p.add_argument("--json", action="store_true", help="also print the summary as JSON")
+        p.add_argument("--quiet", action="store_true", help="no progress lines")
+
+    p = sub.add_parser("demo", help="the main job: the demo scenario on the default simulated plant")
+    sim_options(p)
+    p.set_defaults(func=cmd_demo)
+    p = sub.add_parser("sim", help="run a scenario (config/scenarios/NAME.yaml or a file)")
+    p.add_argument("--scenario", required=True, metavar="NAME_OR_FILE")
+    p.add_argument("--realtime", action="store_true", help="wall-clock timing instead of lockstep sim time")
+    sim_options(p)
+    p.set_defaults(func=cmd_sim, default_plot=False)
+    p = sub.add_parser("up", help="start the three nodes and keep them running (real time)")
+    p.add_argument("--lockstep", action="store_true", help="lockstep sim time (runs as fast as it can)")
+    p.add_argument("--params", action="append", default=[], metavar="FILE")
+    p.set_defaults(func=cmd_up)
+    p = sub.add_parser("shift", help="ask a running stack to shift; print the result")
+    p.add_argument("gear", help="P or notP")
+    p.add_argument("--timeout", type=float, default=15.0)
+    p.set_defaults(func=cmd_shift)
+    p = sub.add_parser("fault", help="inject a fault into a running simulated plant")
+    p.add_argument("kind", help="power_loss, power_restore, position_sensor_open, position_sensor_stuck, "
+                                "current_sensor_open, cable_blocked, clear")
+    p.add_argument("--timeout", type=float, default=5.0)
+    p.set_defaults(func=cmd_fault)
+    p = sub.add_parser("record", help="record topics to an MCAP file (comes with the MCAP issue)")
+    p.add_argument("file")
+    p.add_argument("--topics", nargs="*")
+    p.set_defaults(func=lambda a: not_yet("record", "the MCAP record/replay issue"))
+    p = sub.add_parser("replay", help="replay an MCAP file (comes with the MCAP issue)")
+    p.add_argument("file")
+    p.add_argument("--rate", type=float, default=1.0)
+    p.add_argument("--loop", action="store_true")
+    p.set_defaults(func=lambda a: not_yet("replay", "the MCAP record/replay issue"))
+    p = sub.add_parser("report", help="metrics and plots of a recorded run (comes with the MCAP issue)")
+    p.add_argument("file")
+    p.add_argument("--plot")
+    p.add_argument("--compare")
+    p.set_defaults(func=lambda a: not_yet("report", "the MCAP record/replay issue"))
+    p = sub.add_parser("bench", help="performance figures: plant, control, stack, record")
+    p.add_argument("what", choices=("plant", "control", "stack", "record"))
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_bench)
+    p = sub.add_parser("tune", help="optimise PI gains per condition (comes with the controller issue's tuner)")
+    p.set_defaults(func=lambda a: not_yet("tune", "the controller issue's tuning step"))
+    return ap
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

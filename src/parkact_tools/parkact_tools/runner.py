@@ -1,0 +1,134 @@
+"""Run a scenario against a running stack over ROS: the ``sim`` / ``demo`` driver.
+
+The runner is a node of its own. It sends each scenario event a little ahead of its time
+(``lead_s`` of sim time) with the event's time as its stamp: the controller applies gear
+commands and the plant applies faults exactly at that stamp, so a lockstep run repeats
+exactly. It records the plant's ground truth and the controller's status for the summary.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import rclpy
+from parkact_msgs.msg import ActuatorStatus, GearRequest, PlantState
+from parkact_msgs.srv import InjectFault
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from std_srvs.srv import Trigger
+
+from parkact_common.codes import Gear, State, fault_names
+from parkact_common.ros import CLOCK_QOS, REQUEST_QOS, STATUS_QOS, TRUTH_QOS, s_to_stamp, stamp_to_s
+
+from .closed_loop import Event
+
+TRACE_FIELDS = ("t", "cable", "runner", "current", "voltage", "latched")
+
+
+class ScenarioRunner(Node):
+    def __init__(self, events: list[Event], duration_s: float, lead_s: float = 0.05, name="parkact_scenario"):
+        super().__init__(name)
+        self.events = list(events)
+        self.duration_s = duration_s
+        self.lead_s = lead_s
+        self.t_s = 0.0
+        self.trace: list[tuple] = []
+        self.status: ActuatorStatus | None = None
+        self.status_log: list[tuple[float, int, int, int, str]] = []
+        self.log: list[tuple[float, str]] = []
+        self.pub_req = self.create_publisher(GearRequest, "/parkact/gear_request", REQUEST_QOS)
+        self.cli_fault = self.create_client(InjectFault, "/parkact/plant/inject_fault")
+        self.cli_reset = self.create_client(Trigger, "/parkact/controller/reset")
+        self.create_subscription(PlantState, "/parkact/plant/state", self.on_state, TRUTH_QOS)
+        self.create_subscription(ActuatorStatus, "/parkact/status", self.on_status, STATUS_QOS)
+        self._clock_sub = None
+
+    def on_state(self, msg: PlantState):
+        t = stamp_to_s(msg.header.stamp)
+        self.t_s = max(self.t_s, t)
+        self.trace.append((t, msg.cable_position, msg.drive_runner_position, msg.motor_current,
+                           msg.motor_voltage, msg.latched))
+
+    def on_status(self, msg: ActuatorStatus):
+        self.status = msg
+        key = (msg.state, msg.gear, msg.faults, msg.message)
+        if not self.status_log or self.status_log[-1][1:] != key:
+            self.status_log.append((stamp_to_s(msg.header.stamp), *key))
+
+    def on_clock(self, msg: Clock):
+        self.t_s = max(self.t_s, stamp_to_s(msg.clock))
+
+    def wait_ready(self, timeout_s: float = 20.0) -> None:
+        """Wait until the stack is discovered, then subscribe /clock (a lockstep plant starts then)."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            rclpy.spin_once(self, timeout_sec=0.05)
+            if (self.pub_req.get_subscription_count() > 0 and self.cli_fault.service_is_ready()
+                    and self.cli_reset.service_is_ready() and self.count_publishers("/parkact/plant/state") > 0):
+                break
+        else:
+            raise TimeoutError("the stack did not come up (selector, plant services) within "
+                               f"{timeout_s:.0f} s")
+        self._clock_sub = self.create_subscription(Clock, "/clock", self.on_clock, CLOCK_QOS)
+
+    def send(self, ev: Event):
+        if ev.kind == "gear":
+            msg = GearRequest()
+            s_to_stamp(ev.t_s, msg.header.stamp)
+            msg.gear = ev.value
+            msg.source = "scenario"
+            self.pub_req.publish(msg)
+            self.log.append((ev.t_s, f"request {Gear(ev.value).name}"))
+        elif ev.kind == "fault":
+            req = InjectFault.Request()
+            req.fault = ev.value
+            req.at_time_s = ev.t_s
+            self.cli_fault.call_async(req)
+            from parkact_plant.plant import Fault
+            self.log.append((ev.t_s, f"fault {Fault(ev.value).name.lower()}"))
+        elif ev.kind == "reset":
+            self.cli_reset.call_async(Trigger.Request())
+            self.log.append((ev.t_s, "reset"))
+
+    def run(self, progress=None, wall_timeout_s: float = 120.0) -> None:
+        pending = list(self.events)
+        start = time.monotonic()
+        next_progress = 0.0
+        while self.t_s < self.duration_s:
+            rclpy.spin_once(self, timeout_sec=0.01)
+            while pending and pending[0].t_s - self.lead_s <= self.t_s:
+                self.send(pending.pop(0))
+            if progress and self.t_s >= next_progress:
+                progress(self)
+                next_progress += 0.25
+            if time.monotonic() - start > wall_timeout_s:
+                raise TimeoutError(f"scenario did not finish within {wall_timeout_s:.0f} s wall time "
+                                   f"(sim time {self.t_s:.3f} s)")
+        for _ in range(20):            # last status updates
+            rclpy.spin_once(self, timeout_sec=0.01)
+
+    def trace_array(self) -> dict[str, np.ndarray]:
+        rows = sorted(set(self.trace))
+        cols = list(zip(*rows)) if rows else [[] for _ in TRACE_FIELDS]
+        return {k: np.asarray(v) for k, v in zip(TRACE_FIELDS, cols)}
+
+    def phases(self) -> list[dict]:
+        """Per-phase summary: the spans between scenario events."""
+        tr = self.trace_array()
+        bounds = [0.0] + [e.t_s for e in self.events] + [self.duration_s]
+        names = ["boot + spring loading"] + [text for _, text in sorted(self.log)]
+        rows = []
+        for k in range(len(bounds) - 1):
+            a, b = bounds[k], bounds[k + 1]
+            m = (tr["t"] > a) & (tr["t"] <= b + 1e-9) if len(tr["t"]) else np.array([], bool)
+            faults = [s for s in self.status_log if s[0] <= b + 1e-9]
+            last = faults[-1] if faults else None
+            rows.append({
+                "phase": names[k] if k < len(names) else f"phase {k}",
+                "start_s": a, "duration_s": b - a,
+                "peak_current_a": float(np.abs(tr["current"][m]).max()) if m.any() else float("nan"),
+                "final_cable_m": float(tr["cable"][m][-1]) if m.any() else float("nan"),
+                "state": State(last[1]).name if last else "?",
+                "faults": fault_names(last[3]) if last else "?",
+            })
+        return rows

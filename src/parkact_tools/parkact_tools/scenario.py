@@ -1,0 +1,102 @@
+"""Scenario files (``config/scenarios/*.yaml``): timed gear requests and faults, validated.
+
+Format::
+
+    description: text
+    duration_s: 2.0
+    plant: {...}          # optional overrides of config/plant.yaml (nested, as in the file)
+    controller: {...}     # optional overrides of config/controller.yaml
+    events:
+      - {t: 0.4, gear: notP}        # P | notP
+      - {t: 1.6, fault: power_loss} # power_loss, power_restore, position_sensor_open, ...
+      - {t: 1.9, reset: true}       # clear the controller's latched faults
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from parkact_common.codes import Gear, parse_gear
+from parkact_common.config import resolve_config_file
+from parkact_plant.plant import Fault
+
+from .closed_loop import Event
+
+FAULT_NAMES = {f.name.lower(): f for f in Fault}
+
+
+class ScenarioError(ValueError):
+    pass
+
+
+@dataclass
+class Scenario:
+    name: str
+    path: Path
+    description: str
+    duration_s: float
+    events: list[Event]
+    plant: dict = field(default_factory=dict)
+    controller: dict = field(default_factory=dict)
+
+
+def load_scenario(name_or_path: str) -> Scenario:
+    try:
+        path = resolve_config_file(name_or_path, "scenarios")
+    except FileNotFoundError as exc:
+        raise ScenarioError(f"scenario: {exc}") from None
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise ScenarioError(f"scenario {path}: not valid YAML: {exc}") from None
+    return parse_scenario(doc, path)
+
+
+def parse_scenario(doc, path: Path = Path("<scenario>")) -> Scenario:
+    where = f"scenario {path}"
+    if not isinstance(doc, dict):
+        raise ScenarioError(f"{where}: expected a mapping")
+    unknown = set(doc) - {"description", "duration_s", "events", "plant", "controller"}
+    if unknown:
+        raise ScenarioError(f"{where}: unknown key(s) {', '.join(sorted(map(str, unknown)))}")
+    dur = doc.get("duration_s")
+    if isinstance(dur, bool) or not isinstance(dur, (int, float)) or not math.isfinite(dur) or not 0 < dur <= 3600:
+        raise ScenarioError(f"{where}: duration_s must be a number in (0, 3600] s, got {dur!r}")
+    events = []
+    raw_events = doc.get("events") or []
+    if not isinstance(raw_events, list):
+        raise ScenarioError(f"{where}: events must be a list")
+    for k, ev in enumerate(raw_events):
+        if not isinstance(ev, dict) or "t" not in ev:
+            raise ScenarioError(f"{where}: events[{k}] needs a time 't'")
+        t = ev["t"]
+        if isinstance(t, bool) or not isinstance(t, (int, float)) or not math.isfinite(t) or not 0 <= t <= dur:
+            raise ScenarioError(f"{where}: events[{k}].t must be within [0, duration_s], got {t!r}")
+        kinds = set(ev) - {"t"}
+        if len(kinds) != 1 or not kinds <= {"gear", "fault", "reset"}:
+            raise ScenarioError(f"{where}: events[{k}] needs exactly one of gear, fault, reset")
+        kind = kinds.pop()
+        if kind == "gear":
+            try:
+                gear = parse_gear(ev["gear"])
+            except ValueError as exc:
+                raise ScenarioError(f"{where}: events[{k}]: {exc}") from None
+            if gear == Gear.UNKNOWN:
+                raise ScenarioError(f"{where}: events[{k}]: gear UNKNOWN cannot be requested")
+            events.append(Event(float(t), "gear", int(gear)))
+        elif kind == "fault":
+            name = ev["fault"]
+            if name not in FAULT_NAMES:
+                raise ScenarioError(f"{where}: events[{k}]: unknown fault {name!r}; known: {', '.join(FAULT_NAMES)}")
+            events.append(Event(float(t), "fault", int(FAULT_NAMES[name])))
+        else:
+            events.append(Event(float(t), "reset", 0))
+    for key in ("plant", "controller"):
+        if not isinstance(doc.get(key, {}) or {}, dict):
+            raise ScenarioError(f"{where}: {key} must be a mapping of parameter overrides")
+    return Scenario(name=path.stem, path=path, description=str(doc.get("description", "")),
+                    duration_s=float(dur), events=sorted(events, key=lambda e: e.t_s),
+                    plant=doc.get("plant") or {}, controller=doc.get("controller") or {})

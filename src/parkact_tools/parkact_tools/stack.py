@@ -1,0 +1,120 @@
+"""Start the three nodes as separate processes (their ament executables) and stop them cleanly."""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+import yaml
+
+from parkact_common.config import config_path
+
+NODES = (("parkact_plant", "plant", "plant.yaml"),
+         ("parkact_controller", "controller", "controller.yaml"),
+         ("parkact_selector", "selector", "selector.yaml"))
+
+
+def executable(package: str, name: str) -> Path:
+    """``<prefix>/lib/<package>/<name>``, found through the ament index (as ``ros2 run`` does)."""
+    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+    try:
+        prefix = get_package_prefix(package)
+    except PackageNotFoundError:
+        raise FileNotFoundError(f"package {package} is not installed (run tools/setup.sh)") from None
+    exe = Path(prefix) / "lib" / package / name
+    if not exe.is_file():
+        raise FileNotFoundError(f"{exe} is missing (run tools/setup.sh)")
+    return exe
+
+
+def write_overrides(node: str, params: dict, directory: Path) -> Path:
+    path = directory / f"{node}-overrides.yaml"
+    path.write_text(yaml.safe_dump({node: {"ros__parameters": params}}))
+    return path
+
+
+class Stack:
+    """The plant, controller and selector processes.
+
+    ``overrides`` maps a node name to nested parameter overrides; ``timing`` is the plant's
+    ``lockstep`` or ``realtime``.
+    """
+
+    def __init__(self, timing: str = "lockstep", overrides: dict | None = None, extra_params: dict | None = None,
+                 log_dir: Path | None = None, wait_for_clock_subscriber: bool = True):
+        self.timing = timing
+        self.overrides = overrides or {}
+        self.extra_params = extra_params or {}
+        self.procs: dict[str, subprocess.Popen] = {}
+        self._tmp = tempfile.TemporaryDirectory(prefix="parkact-")
+        self.log_dir = Path(log_dir) if log_dir else Path(self._tmp.name)
+        self.wait_for_clock_subscriber = wait_for_clock_subscriber
+
+    def command(self, package: str, name: str, file: str) -> list[str]:
+        cmd = [str(executable(package, name)), "--ros-args", "--params-file", str(config_path(file))]
+        for extra in self.extra_params.get(name, []):
+            cmd += ["--params-file", str(extra)]
+        over = dict(self.overrides.get(name, {}))
+        if name == "plant":
+            node = dict(over.get("node", {}))
+            node.setdefault("timing", self.timing)
+            if self.timing == "lockstep":
+                node.setdefault("wait_for_clock_subscriber", self.wait_for_clock_subscriber)
+            over["node"] = node
+        if over:
+            cmd += ["--params-file", str(write_overrides(name, over, Path(self._tmp.name)))]
+        return cmd
+
+    def start(self, names=None):
+        for package, name, file in NODES:
+            if names and name not in names:
+                continue
+            self.start_one(package, name, file)
+        return self
+
+    def start_one(self, package, name, file):
+        log = open(self.log_dir / f"{name}.log", "w")
+        self.procs[name] = subprocess.Popen(self.command(package, name, file), stdout=log, stderr=subprocess.STDOUT,
+                                            start_new_session=True)
+
+    def check_alive(self):
+        for name, p in self.procs.items():
+            if p.poll() is not None:
+                tail = (self.log_dir / f"{name}.log").read_text()[-2000:]
+                raise RuntimeError(f"{name} exited with code {p.returncode}:\n{tail}")
+
+    def kill(self, name: str, sig=signal.SIGKILL):
+        p = self.procs[name]
+        os.killpg(p.pid, sig)
+        p.wait(5)
+
+    def stop(self, timeout_s: float = 5.0) -> dict[str, int]:
+        """SIGINT to every process group, then SIGKILL what is left; returns the exit codes."""
+        for p in self.procs.values():
+            if p.poll() is None:
+                try:
+                    os.killpg(p.pid, signal.SIGINT)
+                except ProcessLookupError:
+                    pass
+        deadline = time.monotonic() + timeout_s
+        codes = {}
+        for name, p in self.procs.items():
+            try:
+                codes[name] = p.wait(max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+                codes[name] = p.wait()
+        return codes
+
+    def logs(self) -> dict[str, str]:
+        return {n: (self.log_dir / f"{n}.log").read_text() for n in self.procs}
+
+    def __enter__(self):
+        return self.start()
+
+    def __exit__(self, *exc):
+        self.stop()
+        self._tmp.cleanup()
