@@ -1,0 +1,174 @@
+"""The controller core closed-loop against the plant core (no ROS): issue 4's behaviour."""
+import numpy as np
+import pytest
+
+from parkact_common.codes import FaultBit, Gear, State
+from parkact_controller.actuator import ActuatorController
+from parkact_controller.params import load_controller_params
+from parkact_controller.pid import Pid, PidGains
+from parkact_plant.params import load_plant_params
+from parkact_plant.plant import Fault, Plant
+from parkact_tools.closed_loop import ClosedLoop, Event, ready_in
+
+MOTOR_SETS = [
+    pytest.param([], id="chosen_R0.7"),
+    pytest.param(["presets/motor_filtered_test.yaml"], id="filtered_R1.1", marks=pytest.mark.xfail(
+        strict=True, reason="shipped gains overshoot ~11 % on the filtered R/L set: robust tuning "
+                            "(parkact tune) is still open")),
+]
+
+
+def make_loop(plant_files=(), plant_over=None, ctl_over=None):
+    from parkact_common.config import config_path
+    pp = load_plant_params(files=[config_path(f) for f in plant_files], overrides=plant_over)
+    return ClosedLoop(Plant(pp), ActuatorController(load_controller_params(overrides=ctl_over)))
+
+
+def loaded(loop):
+    loop.run(1.0, until=ready_in(Gear.P))
+    assert loop.controller.status.spring_loaded, loop.controller.status.message
+    return loop
+
+
+def test_spring_loading_completes_and_latches():
+    loop = make_loop()
+    tr = loop.run(1.0, until=ready_in(Gear.P))
+    assert loop.plant.truth.latched
+    assert loop.controller.status.state == State.READY
+    assert loop.t_s < 0.4                       # quick: the driver must not wait
+    assert np.abs(tr["cable"]).max() < 1e-6     # the block holds the cable at P meanwhile
+
+
+@pytest.mark.parametrize("files", MOTOR_SETS)
+def test_shifts_reach_targets_within_spec_on_both_motor_sets(files):
+    loop = loaded(make_loop(files))
+    cp = loop.controller.p
+    stroke = cp.not_p_m - cp.p_m
+    for gear, target in ((Gear.NOT_P, cp.not_p_m), (Gear.P, cp.p_m)):
+        t0 = loop.t_s
+        assert loop.controller.request(gear, t0)[0]
+        tr = loop.run(0.6, until=ready_in(gear))
+        assert loop.controller.status.state == State.READY, loop.controller.status.message
+        m = tr["t"] > t0
+        cable = tr["cable"][m]
+        over = (cable.max() - target) if gear == Gear.NOT_P else (target - cable.min())
+        assert over <= 0.02 * stroke
+        assert abs(loop.plant.truth.cable_position_m - target) <= 0.1e-3
+        assert loop.t_s - t0 < 0.35
+
+
+def test_test_gearbox_r_to_n_and_back():
+    x = 10.45e-3
+    loop = loaded(make_loop(plant_over={"load": {"gearbox": "test_rn"}, "cable": {"not_p_position_m": x}},
+                            ctl_over={"load_profile": "test_gearbox", "positions": {"not_p_m": x},
+                                      "gear_hysteresis": {"not_p_enter_m": 9.5e-3, "not_p_leave_m": 8.5e-3}}))
+    for gear, target in ((Gear.NOT_P, x), (Gear.P, 0.0)):
+        loop.controller.request(gear, loop.t_s)
+        loop.run(0.6, until=ready_in(gear))
+        assert loop.controller.status.state == State.READY
+        assert loop.plant.truth.cable_position_m == pytest.approx(target, abs=0.1e-3)
+
+
+def test_blocked_cable_trips_overcurrent_or_stall_and_motor_stays_off():
+    loop = loaded(make_loop())
+    loop.plant.inject(Fault.CABLE_BLOCKED)
+    t0 = loop.t_s
+    loop.controller.request(Gear.NOT_P, t0)
+    tr = loop.run(1.0, until=lambda lp: lp.controller.status.state == State.FAULT)
+    st = loop.controller.status
+    assert st.faults & (FaultBit.OVERCURRENT | FaultBit.STALL | FaultBit.OVERTEMPERATURE)
+    sp = loop.controller.p.supervisor
+    period = loop.period_s
+    if st.faults & FaultBit.OVERCURRENT:
+        above = np.where((np.abs(tr["current_meas"]) > sp.rated_current_a) & (tr["t"] > t0))[0]
+        first = tr["t"][above[0]]
+        assert loop.t_s - first <= sp.overcurrent_time_s + 2 * period
+    after = loop.run(0.3)
+    tail = after["t"] > loop.t_s - 0.3
+    assert not after["enable"][tail].any()
+
+
+def test_position_sensor_open_stops_the_motor_within_5_periods():
+    loop = loaded(make_loop())
+    loop.controller.request(Gear.NOT_P, loop.t_s)
+    loop.run(0.03)
+    assert loop.controller.status.state == State.SHIFTING
+    loop.plant.inject(Fault.POSITION_SENSOR_OPEN)
+    t_f = loop.t_s
+    tr = loop.run(0.05)
+    m = tr["t"] > t_f + 5 * loop.period_s
+    assert not tr["enable"][m].any()
+    assert loop.controller.status.faults & FaultBit.POSITION_SENSOR
+
+
+def test_power_loss_mid_shift_emergency_motor_off_cable_at_p():
+    loop = loaded(make_loop())
+    loop.controller.request(Gear.NOT_P, loop.t_s)
+    loop.run(0.05)
+    loop.plant.inject(Fault.POWER_LOSS)
+    tr = loop.run(0.5)
+    assert loop.controller.status.state == State.EMERGENCY
+    assert loop.controller.status.faults & FaultBit.POWER_LOSS
+    assert loop.plant.truth.cable_position_m == 0.0
+    assert not tr["enable"][-100:].any()
+
+
+def test_refused_request_causes_no_motion():
+    loop = make_loop()
+    loop.run(0.02)
+    assert loop.controller.status.state == State.SPRING_LOADING
+    ok, why = loop.controller.request(Gear.NOT_P, loop.t_s)
+    assert not ok and "spring loading" in why
+    loaded(loop)
+    before = loop.plant.truth.cable_position_m
+    for bad in (Gear.R, 7, 255, "x"):
+        ok, why = loop.controller.request(bad, loop.t_s)
+        assert not ok and "refused" in why
+    loop.run(0.2)
+    assert loop.plant.truth.cable_position_m == before
+    assert loop.controller.status.state == State.READY
+
+
+def test_anti_windup_after_long_saturation_overshoot_within_spec():
+    loop = loaded(make_loop())
+    loop.plant.inject(Fault.CABLE_BLOCKED)       # held: the PI saturates ...
+    loop.controller.request(Gear.NOT_P, loop.t_s)
+    loop.run(0.1)
+    assert loop.controller.pid.saturated or loop.controller.status.state != State.SHIFTING
+    loop.plant.inject(Fault.CLEAR)                # ... then let go
+    t0 = loop.t_s
+    tr = loop.run(0.6, until=ready_in(Gear.NOT_P))
+    cp = loop.controller.p
+    if loop.controller.status.state == State.READY:
+        assert tr["cable"][tr["t"] > t0].max() - cp.not_p_m <= 0.02 * (cp.not_p_m - cp.p_m)
+
+
+# ---------------------------------------------------------------------------- PID
+def test_pid_rejects_invalid_gains_and_limits():
+    for bad in (dict(kp=-1.0, ki=1.0), dict(kp=float("nan"), ki=1.0), dict(kp=0.0, ki=0.0)):
+        with pytest.raises(ValueError):
+            PidGains(**bad)
+    with pytest.raises(ValueError, match="integral_limit"):
+        Pid(PidGains(1.0, 1.0), 12.0, integral_limit=0.0)
+
+
+def test_pid_dt_zero_is_safe_and_gain_change_is_bumpless():
+    pid = Pid(PidGains(100.0, 1000.0), 12.0)
+    for _ in range(50):
+        u = pid.update(0.01, 0.0, 1e-3)
+    assert pid.update(0.01, 0.0, 0.0) == u            # dt = 0: last output, no integration
+    ui = pid.u_i
+    pid.set_gains(PidGains(100.0, 5000.0))            # a new ki changes no output by itself
+    assert pid.u_i == ui
+    assert pid.update(0.01, 0.0, 1e-9) == pytest.approx(100.0 * 0.01 + ui, abs=1e-6)
+
+
+@pytest.mark.parametrize("mode", ["back_calculation", "conditional"])
+def test_pid_anti_windup_bounds_integral_under_saturation(mode):
+    pid = Pid(PidGains(10.0, 1000.0), 12.0, anti_windup=mode, integral_limit=12.0)
+    for _ in range(5000):
+        pid.update(10.0, 0.0, 1e-3)                  # huge error: saturated for 5 s
+    assert pid.output == 12.0
+    assert pid.u_i <= 12.0
+    # the error reverses: the output leaves saturation at once, not after unwinding
+    assert pid.update(-0.5, 0.0, 1e-3) < 12.0

@@ -1,0 +1,54 @@
+"""Each node is a proper ament executable: layout, start, graph name, clean SIGINT exit."""
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+import rclpy
+from ament_index_python.packages import get_package_prefix, get_package_share_directory
+
+from parkact_tools.stack import NODES, Stack
+from ros_util import spin_until
+
+
+@pytest.mark.parametrize("package, name, params", NODES)
+def test_ament_layout(package, name, params):
+    prefix = Path(get_package_prefix(package))
+    assert (prefix / "lib" / package / name).is_file()
+    assert os.access(prefix / "lib" / package / name, os.X_OK)
+    assert (prefix / "share" / "ament_index" / "resource_index" / "packages" / package).is_file()
+    assert (Path(get_package_share_directory(package)) / "package.xml").is_file()
+
+
+@pytest.mark.parametrize("package, name, params", NODES)
+def test_starts_appears_in_graph_and_exits_cleanly_on_sigint(package, name, params):
+    stack = Stack(timing="realtime")
+    proc = subprocess.Popen(stack.command(package, name, params), stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    rclpy.init()
+    node = rclpy.create_node(f"graph_probe_{name}")
+    try:
+        found = spin_until(node, lambda: name in node.get_node_names(), timeout_s=15)
+        assert found, f"{name} not in the graph: {node.get_node_names()}"
+        time.sleep(0.3)
+        os.killpg(proc.pid, signal.SIGINT)
+        out, _ = proc.communicate(timeout=10)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 0, out
+    assert "Traceback" not in out, out
+
+
+def test_bad_parameter_is_a_clear_error_not_a_traceback(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("plant:\n  ros__parameters:\n    motor:\n      resistance_ohm: -0.7\n")
+    stack = Stack(timing="realtime", extra_params={"plant": [bad]})
+    proc = subprocess.run(stack.command(*NODES[0]), capture_output=True, text=True, timeout=30)
+    assert proc.returncode == 2
+    assert "motor.resistance_ohm" in proc.stderr
+    assert "Traceback" not in proc.stderr + proc.stdout
