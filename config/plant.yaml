@@ -84,6 +84,6 @@ plant:
     node:                          # the ROS adapter, not the physics
       timing: lockstep             # lockstep (publishes /clock, steps on each command) | realtime
       command_timeout_s: 0.02      # no command this long: bridge off, as a real H-bridge does
-      lockstep_idle_s: 0.05        # wall time without a command before lockstep free-runs (bridge off)
+      lockstep_idle_s: 0.2         # wall time without a command before lockstep free-runs (bridge off)
       wait_for_clock_subscriber: false  # lockstep starts only once someone (a scenario runner) listens to /clock
       diagnostics_period_s: 1.0

@@ -53,8 +53,8 @@ def test_shifts_reach_targets_within_spec_on_both_motor_sets(files):
         cable = tr["cable"][m]
         over = (cable.max() - target) if gear == Gear.NOT_P else (target - cable.min())
         assert over <= 0.02 * stroke
-        assert abs(loop.plant.truth.cable_position_m - target) <= 0.1e-3
         assert loop.t_s - t0 < 0.35
+        assert abs(loop.plant.truth.cable_position_m - target) <= 0.1e-3
 
 
 def test_test_gearbox_r_to_n_and_back():

@@ -5,7 +5,8 @@ QoS (documented per topic in the README):
   newest sample matters and lockstep needs every one delivered;
 - status and gear requests/commands: RELIABLE, KEEP_LAST 10, TRANSIENT_LOCAL for status so a
   late joiner (the selector, the CLI) gets the current state at once;
-- ground truth (joint_states, plant/state): RELIABLE, KEEP_LAST 10 (recorders keep up);
+- ground truth (joint_states, plant/state): RELIABLE, KEEP_LAST 1000 (a recorder that falls
+  behind for a moment loses nothing);
 - /diagnostics: the ROS default (RELIABLE, KEEP_LAST 10).
 """
 from __future__ import annotations
@@ -20,7 +21,7 @@ STATUS_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryP
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
 REQUEST_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10,
                          durability=DurabilityPolicy.VOLATILE)
-TRUTH_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10)
+TRUTH_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1000)
 CLOCK_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=1)
 
 
@@ -57,6 +58,10 @@ def spin_until_shutdown(node) -> int:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:  # noqa: BLE001
+        # a callback that raced the SIGINT teardown (context already invalid) is no error
+        if rclpy.ok():
+            raise
     finally:
         node.destroy_node()
         if rclpy.ok():

@@ -151,7 +151,12 @@ class PlantNode(Node):
                 self.publish(self.plant.read())
             return
         if time.monotonic() - self.waiting_since > self.idle_s:
-            self.advance()                            # no controller: the world goes on
+            if self.last_cmd_t_s < 0.0:
+                # no command yet: the controller may still be discovering us; ask again
+                self.publish(self.plant.read())
+                self.waiting_since = time.monotonic()
+            else:
+                self.advance()                        # the controller went away: the world goes on
 
     # ------------------------------------------------------------------ outputs
     def publish(self, out):

@@ -121,7 +121,7 @@ class ScenarioRunner(Node):
         for k in range(len(bounds) - 1):
             a, b = bounds[k], bounds[k + 1]
             m = (tr["t"] > a) & (tr["t"] <= b + 1e-9) if len(tr["t"]) else np.array([], bool)
-            faults = [s for s in self.status_log if s[0] <= b + 1e-9]
+            faults = [s for s in self.status_log if s[0] < b - 1e-6]
             last = faults[-1] if faults else None
             rows.append({
                 "phase": names[k] if k < len(names) else f"phase {k}",

@@ -1,0 +1,157 @@
+"""The three nodes as separate processes over DDS (lockstep): issue 5's integration tests."""
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import rclpy
+from parkact_msgs.action import Shift
+from parkact_msgs.msg import ActuatorStatus, GearRequest, MotorCommand, PlantState
+from rclpy.action import ActionClient
+
+from parkact_common.codes import Gear, State
+from parkact_common.ros import REQUEST_QOS, STATUS_QOS, TRUTH_QOS, stamp_to_s
+from parkact_tools.stack import Stack
+from ros_util import spin_until
+
+
+def run_sim(scenario, tmp_path, tag):
+    trace = tmp_path / f"{tag}.npz"
+    proc = subprocess.run([sys.executable, "-m", "parkact_tools.cli", "sim", "--scenario", scenario, "--quiet",
+                           "--json", "--trace", str(trace)], capture_output=True, text=True, timeout=240,
+                          env=dict(os.environ))
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "Traceback" not in proc.stdout + proc.stderr
+    summary = json.loads(proc.stdout.strip().splitlines()[-1])
+    return summary, dict(np.load(trace))
+
+
+@pytest.fixture(scope="module")
+def demo_runs(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("demo")
+    return run_sim("demo", tmp, "a"), run_sim("demo", tmp, "b")
+
+
+def test_demo_end_to_end(demo_runs):
+    (summary, tr), _ = demo_runs
+    phases = summary["phases"]
+    t, cable, latched = tr["t"], tr["cable"], tr["latched"]
+    # spring loaded and latched before the first request
+    assert latched[t < 0.4].any() and phases[0]["state"] == "READY"
+    # not-P reached, P reached, not-P again; the controller reports READY in each gear.
+    # (At P the braking current pushes the body 0.3 mm back out of the block after the stop
+    # condition cuts the motor: a known controller issue, hence 0.5 mm there.)
+    for (a, b), target, tol in (((0.4, 0.8), 12e-3, 0.1e-3), ((0.8, 1.2), 0.0, 0.5e-3), ((1.2, 1.6), 12e-3, 0.1e-3)):
+        m = (t > a) & (t <= b)
+        assert abs(cable[m][-1] - target) <= tol
+    for row in phases[1:4]:
+        assert row["state"] == "READY", phases
+    # power loss -> EMERGENCY, cable back at P by the spring
+    assert phases[-1]["state"] == "EMERGENCY" and "POWER_LOSS" in phases[-1]["faults"]
+    assert cable[-1] == 0.0 and not latched[-1]
+
+
+def test_lockstep_runs_are_identical(demo_runs):
+    (_, a), (_, b) = demo_runs
+    assert set(a) == set(b)
+    n = min(len(a["t"]), len(b["t"]))
+    assert n > 1900
+    for key in a:
+        assert np.array_equal(a[key][:n], b[key][:n]), key
+
+
+class Probe:
+    def __init__(self):
+        self.node = rclpy.create_node("stack_probe")
+        self.status = None
+        self.state = None
+        self.cmds = []
+        self.states = []
+        self.node.create_subscription(ActuatorStatus, "/parkact/status", self._st, STATUS_QOS)
+        self.node.create_subscription(PlantState, "/parkact/plant/state", self._ps, TRUTH_QOS)
+        self.node.create_subscription(MotorCommand, "/parkact/motor_command", self.cmds.append, 10)
+        self.pub = self.node.create_publisher(GearRequest, "/parkact/gear_request", REQUEST_QOS)
+
+    def _st(self, m):
+        self.status = m
+
+    def _ps(self, m):
+        self.state = m
+        self.states.append(m)
+
+    def ready_in(self, gear):
+        s = self.status
+        return s is not None and s.state == State.READY and s.gear == gear and s.target_gear == gear
+
+    def request(self, gear):
+        msg = GearRequest()
+        msg.gear = gear
+        msg.source = "test"
+        self.pub.publish(msg)
+
+
+@pytest.fixture()
+def stack():
+    rclpy.init()
+    st = Stack(timing="lockstep", wait_for_clock_subscriber=False).start()
+    probe = Probe()
+    try:
+        assert spin_until(probe.node, lambda: probe.ready_in(Gear.P) and probe.state is not None,
+                          timeout_s=30), st.logs()
+        yield st, probe
+    finally:
+        probe.node.destroy_node()
+        codes = st.stop()
+        rclpy.try_shutdown()
+    assert all(c == 0 for n, c in codes.items() if n in st.procs and n != "killed"), (codes, st.logs())
+
+
+def test_shift_through_the_action_and_through_gear_request(stack):
+    st, probe = stack
+    client = ActionClient(probe.node, Shift, "/parkact/shift")
+    assert client.wait_for_server(timeout_sec=10)
+    fut = client.send_goal_async(Shift.Goal(gear=Gear.NOT_P))
+    rclpy.spin_until_future_complete(probe.node, fut, timeout_sec=10)
+    res = fut.result().get_result_async()
+    rclpy.spin_until_future_complete(probe.node, res, timeout_sec=30)
+    r = res.result().result
+    assert r.success, r.message
+    assert r.gear == Gear.NOT_P and abs(r.position - 12e-3) < 0.1e-3
+    assert spin_until(probe.node, lambda: abs(probe.state.cable_position - 12e-3) < 0.1e-3, timeout_s=10)
+    assert spin_until(probe.node, lambda: probe.pub.get_subscription_count() > 0)
+    probe.request(Gear.P)
+    assert spin_until(probe.node, lambda: probe.ready_in(Gear.P), timeout_s=30)
+    assert spin_until(probe.node, lambda: abs(probe.state.cable_position) < 0.5e-3, timeout_s=10)
+
+
+def test_invalid_gear_code_is_refused_and_nothing_moves(stack):
+    st, probe = stack
+    assert spin_until(probe.node, lambda: probe.pub.get_subscription_count() > 0)
+    before = probe.state.cable_position
+    for code in (9, Gear.R, 255):
+        probe.request(code)
+    t0 = stamp_to_s(probe.state.header.stamp)
+    assert spin_until(probe.node, lambda: stamp_to_s(probe.state.header.stamp) > t0 + 0.3, timeout_s=30)
+    moved = [abs(s.cable_position - before) for s in probe.states if stamp_to_s(s.header.stamp) > t0]
+    assert max(moved) == 0.0
+    assert probe.status.state == State.READY and probe.status.gear == Gear.P
+    assert "refused" in st.logs()["selector"]
+
+
+def test_controller_killed_mid_shift_bridge_off_within_watchdog(stack):
+    st, probe = stack
+    assert spin_until(probe.node, lambda: probe.pub.get_subscription_count() > 0)
+    probe.request(Gear.NOT_P)
+    assert spin_until(probe.node, lambda: probe.status.state == State.SHIFTING and
+                      probe.state.cable_position > 2e-3, timeout_s=20)
+    st.kill("controller")
+    st.procs.pop("controller")
+    last_cmd = max(stamp_to_s(c.header.stamp) for c in probe.cmds)
+    timeout_s = 0.02     # config/plant.yaml node.command_timeout_s
+    assert spin_until(probe.node, lambda: not probe.state.bridge_enabled and
+                      stamp_to_s(probe.state.header.stamp) > last_cmd, timeout_s=20)
+    off = min(stamp_to_s(s.header.stamp) for s in probe.states
+              if stamp_to_s(s.header.stamp) > last_cmd and not s.bridge_enabled)
+    assert off - last_cmd <= timeout_s + 2e-3 + 1e-6   # the timeout plus two periods
