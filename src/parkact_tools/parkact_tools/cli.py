@@ -258,13 +258,9 @@ def cmd_fault(args) -> int:
 
 # ---------------------------------------------------------------------------- bench
 def cmd_bench(args) -> int:
-    if args.what == "plant":
-        from .bench import bench_plant
-        return bench_plant(args.json)
-    if args.what == "control":
-        from .bench import bench_control
-        return bench_control(args.json)
-    return not_yet(f"bench {args.what}", "its issue (stack: the nodes issue; record: the MCAP issue)")
+    issue = {"plant": "the plant issue's benchmark", "control": "the controller issue's benchmark",
+             "stack": "the nodes issue's benchmark", "record": "the MCAP issue"}[args.what]
+    return not_yet(f"bench {args.what}", issue)
 
 
 # ---------------------------------------------------------------------------- parser
