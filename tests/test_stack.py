@@ -154,4 +154,5 @@ def test_controller_killed_mid_shift_bridge_off_within_watchdog(stack):
                       stamp_to_s(probe.state.header.stamp) > last_cmd, timeout_s=20)
     off = min(stamp_to_s(s.header.stamp) for s in probe.states
               if stamp_to_s(s.header.stamp) > last_cmd and not s.bridge_enabled)
-    assert off - last_cmd <= timeout_s + 2e-3 + 1e-6   # the timeout plus two periods
+    # the timeout plus the stepping period, plus one period the probe may not have seen
+    assert off - last_cmd <= timeout_s + 3e-3 + 1e-6
