@@ -56,8 +56,10 @@ def test_demo_end_to_end(demo_runs):
 def test_lockstep_runs_are_identical(demo_runs):
     (_, a), (_, b) = demo_runs
     assert set(a) == set(b)
+    for tr in (a, b):                       # every period recorded, none lost
+        assert tr["t"][0] <= 0.002 and tr["t"][-1] >= 2.0
+        assert np.allclose(np.diff(tr["t"]), 1e-3)
     n = min(len(a["t"]), len(b["t"]))
-    assert n > 1900
     for key in a:
         assert np.array_equal(a[key][:n], b[key][:n]), key
 
@@ -70,8 +72,11 @@ class Probe:
         self.cmds = []
         self.states = []
         self.node.create_subscription(ActuatorStatus, "/parkact/status", self._st, STATUS_QOS)
+        self.latest = None
         self.node.create_subscription(PlantState, "/parkact/plant/state", self._ps, TRUTH_QOS)
-        self.node.create_subscription(MotorCommand, "/parkact/motor_command", self.cmds.append, 10)
+        # depth 1: the newest sample whenever it is read (the list above lags under load)
+        self.node.create_subscription(PlantState, "/parkact/plant/state", self._latest, 1)
+        self.node.create_subscription(MotorCommand, "/parkact/motor_command", self.cmds.append, TRUTH_QOS)
         self.pub = self.node.create_publisher(GearRequest, "/parkact/gear_request", REQUEST_QOS)
 
     def _st(self, m):
@@ -80,6 +85,9 @@ class Probe:
     def _ps(self, m):
         self.state = m
         self.states.append(m)
+
+    def _latest(self, m):
+        self.latest = m
 
     def ready_in(self, gear):
         s = self.status
@@ -117,7 +125,7 @@ def test_shift_through_the_action_and_through_gear_request(stack):
     res = fut.result().get_result_async()
     rclpy.spin_until_future_complete(probe.node, res, timeout_sec=30)
     r = res.result().result
-    assert r.success, r.message
+    assert r.success, (r.message, st.logs())
     assert r.gear == Gear.NOT_P and abs(r.position - 12e-3) < 0.1e-3
     assert spin_until(probe.node, lambda: abs(probe.state.cable_position - 12e-3) < 0.1e-3, timeout_s=10)
     assert spin_until(probe.node, lambda: probe.pub.get_subscription_count() > 0)
@@ -129,10 +137,11 @@ def test_shift_through_the_action_and_through_gear_request(stack):
 def test_invalid_gear_code_is_refused_and_nothing_moves(stack):
     st, probe = stack
     assert spin_until(probe.node, lambda: probe.pub.get_subscription_count() > 0)
-    before = probe.state.cable_position
+    assert spin_until(probe.node, lambda: probe.latest is not None)
+    before = probe.latest.cable_position
+    t0 = stamp_to_s(probe.latest.header.stamp)
     for code in (9, Gear.R, 255):
         probe.request(code)
-    t0 = stamp_to_s(probe.state.header.stamp)
     assert spin_until(probe.node, lambda: stamp_to_s(probe.state.header.stamp) > t0 + 0.3, timeout_s=30)
     moved = [abs(s.cable_position - before) for s in probe.states if stamp_to_s(s.header.stamp) > t0]
     assert max(moved) == 0.0
@@ -148,11 +157,17 @@ def test_controller_killed_mid_shift_bridge_off_within_watchdog(stack):
                       probe.state.cable_position > 2e-3, timeout_s=20)
     st.kill("controller")
     st.procs.pop("controller")
-    last_cmd = max(stamp_to_s(c.header.stamp) for c in probe.cmds)
     timeout_s = 0.02     # config/plant.yaml node.command_timeout_s
-    assert spin_until(probe.node, lambda: not probe.state.bridge_enabled and
-                      stamp_to_s(probe.state.header.stamp) > last_cmd, timeout_s=20)
-    off = min(stamp_to_s(s.header.stamp) for s in probe.states
-              if stamp_to_s(s.header.stamp) > last_cmd and not s.bridge_enabled)
-    # the timeout plus the stepping period, plus one period the probe may not have seen
-    assert off - last_cmd <= timeout_s + 3e-3 + 1e-6
+    period_s = 1e-3
+    t_kill = stamp_to_s(probe.latest.header.stamp)
+    assert spin_until(probe.node, lambda: not probe.states[-1].bridge_enabled
+                      and stamp_to_s(probe.states[-1].header.stamp) > t_kill, timeout_s=20)
+    after = [s for s in probe.states if stamp_to_s(s.header.stamp) >= t_kill]
+    off = [s for s in after if not s.bridge_enabled]
+    assert off, "the bridge never went off"
+    # a state describes the step just taken: its command_age is one period past the moment the
+    # plant decided. The bridge is on exactly while the last command was fresh then
+    for s in after:
+        assert s.bridge_enabled == (s.command_age - period_s <= timeout_s + 1e-9), (s.command_age, s.bridge_enabled)
+    assert off[0].command_age <= timeout_s + 2 * period_s + 1e-9
+    assert probe.latest.command_age > timeout_s

@@ -48,6 +48,17 @@ def fault_names(bits: int) -> str:
     return "|".join(names) if names else "none"
 
 
+def check_requested_gear(code) -> tuple[Gear | None, str]:
+    """The gear a request asks for, or None with the reason it cannot be asked for."""
+    try:
+        gear = Gear(int(code))
+    except (ValueError, TypeError):
+        return None, f"refused: unknown gear code {code!r} (P=0, NOT_P=1)"
+    if gear not in SUPPORTED_GEARS:
+        return None, f"refused: gear {gear.name} is reserved, not supported by this actuator (P, NOT_P)"
+    return gear, ""
+
+
 def parse_gear(value) -> Gear:
     """A gear from a code (0, 1, ...) or a name ("P", "notP"); ValueError otherwise."""
     if isinstance(value, str):

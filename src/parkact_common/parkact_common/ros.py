@@ -50,12 +50,46 @@ def read_nested(node, names) -> dict:
     return unflatten({n: node.get_parameter(n).value for n in names})
 
 
-def spin_until_shutdown(node) -> int:
+def diagnostics(node, name: str, level: int, message: str, values, hardware_id: str = ""):
+    """A one-status ``DiagnosticArray`` stamped now; ``values`` are (key, value) pairs."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+    arr = DiagnosticArray()
+    arr.header.stamp = node.get_clock().now().to_msg()
+    status = DiagnosticStatus(name=name, level=level, message=message, hardware_id=hardware_id)
+    status.values = [KeyValue(key=k, value=str(v)) for k, v in values]
+    arr.status = [status]
+    return arr
+
+
+def run_node(factory, label: str, args=None, executor_factory=None) -> int:
+    """``main`` of a parkact node: a bad parameter is one clear line and exit code 2.
+
+    ``executor_factory`` builds the executor after ``rclpy.init`` (default: ``rclpy.spin``)."""
+    import sys
+
+    import rclpy
+
+    from .params_io import ParameterError
+    rclpy.init(args=args)
+    try:
+        node = factory()
+    except (ParameterError, FileNotFoundError) as exc:
+        print(f"{label}: {exc}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    return spin_until_shutdown(node, executor_factory() if executor_factory else None)
+
+
+def spin_until_shutdown(node, executor=None) -> int:
     """Spin; exit code 0 on Ctrl-C / SIGTERM without a traceback."""
     import rclpy
     from rclpy.executors import ExternalShutdownException
     try:
-        rclpy.spin(node)
+        if executor is None:
+            rclpy.spin(node)
+        else:
+            executor.add_node(node)
+            executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception:  # noqa: BLE001

@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from parkact_common.codes import SUPPORTED_GEARS, FaultBit, Gear, State, fault_names
+from parkact_common.codes import FaultBit, Gear, State, check_requested_gear, fault_names
 
 from .params import ControllerParams
 from .pid import Pid
@@ -73,12 +73,9 @@ class ActuatorController:
     # ------------------------------------------------------------------ requests
     def request(self, gear, t_s: float = 0.0) -> tuple[bool, str]:
         """Ask for a gear. Returns (accepted, reason). Never moves anything by itself."""
-        try:
-            gear = Gear(int(gear))
-        except (ValueError, TypeError):
-            return False, f"refused: unknown gear code {gear!r}"
-        if gear not in SUPPORTED_GEARS:
-            return False, f"refused: gear {gear.name} is not supported by this actuator (P, NOT_P)"
+        gear, why = check_requested_gear(gear)
+        if gear is None:
+            return False, why
         if self.state == State.EMERGENCY:
             return False, "refused: EMERGENCY (power lost, the spring returns the cable to P); reset first"
         if self.state == State.FAULT:

@@ -12,17 +12,17 @@ import sys
 import time
 
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from parkact_msgs.msg import ActuatorStatus, Current, GearRequest, MotorCommand
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from parkact_common.codes import fault_names
+from parkact_common.codes import FaultBit, State, fault_names
 from parkact_common.config import config_path
-from parkact_common.params_io import ParameterError, load_params
-from parkact_common.ros import (CONTROL_QOS, REQUEST_QOS, STATUS_QOS, declare_nested, read_nested,
-                                s_to_stamp, spin_until_shutdown, stamp_to_s)
+from parkact_common.params_io import load_params
+from parkact_common.ros import (CONTROL_QOS, REQUEST_QOS, STATUS_QOS, declare_nested, diagnostics, read_nested,
+                                run_node, s_to_stamp, stamp_to_s)
 
 from .actuator import ActuatorController
 from .params import NODE_NAME, parse_controller_params
@@ -73,6 +73,7 @@ class ControllerNode(Node):
     def on_gear(self, msg: GearRequest):
         self.pending.append((stamp_to_s(msg.header.stamp), int(msg.gear), msg.source))
         self.pending.sort(key=lambda p: p[0])
+        self.publish_status()
 
     def on_reset(self, req, resp):
         ok, why = self.ctl.reset(self.last_t or 0.0)
@@ -108,7 +109,6 @@ class ControllerNode(Node):
     def on_status_timer(self):
         # measurements stopped coming (plant gone, link down): latch the timeout, motor off
         if time.monotonic() - self.last_meas_wall > self.stale_wall_s and self.last_t is not None:
-            from parkact_common.codes import FaultBit, State
             if not self.ctl.supervisor.faults & FaultBit.MEASUREMENT_TIMEOUT:
                 self.ctl.supervisor.trip(FaultBit.MEASUREMENT_TIMEOUT,
                                          f"no measurement for {self.stale_wall_s:.1f} s")
@@ -122,7 +122,7 @@ class ControllerNode(Node):
 
     def publish_status(self, force=False):
         st = self.ctl.status
-        key = (st.state, st.gear, st.target_gear, st.spring_loaded, int(st.faults), st.message)
+        key = (st.state, st.gear, st.target_gear, st.spring_loaded, int(st.faults), st.message, len(self.pending))
         if not force and key == self._last_status_key:
             return
         self._last_status_key = key
@@ -137,32 +137,19 @@ class ControllerNode(Node):
         msg.position = float(st.position_m) if st.position_m == st.position_m else 0.0
         msg.target_position = float(st.target_position_m)
         msg.voltage = float(st.voltage_v)
+        msg.pending_requests = len(self.pending)
         self.pub_status.publish(msg)
 
     def publish_diagnostics(self):
         st = self.ctl.status
-        arr = DiagnosticArray()
-        arr.header.stamp = self.get_clock().now().to_msg()
-        d = DiagnosticStatus()
-        d.name = "parkact/controller"
-        d.level = DiagnosticStatus.ERROR if st.faults else DiagnosticStatus.OK
-        d.message = st.message
-        d.values = [KeyValue(key=k, value=str(v)) for k, v in (
-            ("state", st.state.name), ("gear", st.gear.name), ("faults", fault_names(st.faults)),
-            ("i2t_a2s", f"{self.ctl.supervisor.i2t_a2s:.2f}"), ("time_s", self.last_t))]
-        arr.status = [d]
-        self.pub_diag.publish(arr)
+        self.pub_diag.publish(diagnostics(
+            self, "parkact/controller", DiagnosticStatus.ERROR if st.faults else DiagnosticStatus.OK, st.message,
+            (("state", st.state.name), ("gear", st.gear.name), ("faults", fault_names(st.faults)),
+             ("i2t_a2s", f"{self.ctl.supervisor.i2t_a2s:.2f}"), ("time_s", self.last_t))))
 
 
 def main(args=None) -> int:
-    rclpy.init(args=args)
-    try:
-        node = ControllerNode()
-    except (ParameterError, FileNotFoundError) as exc:
-        print(f"controller: {exc}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    return spin_until_shutdown(node)
+    return run_node(ControllerNode, "controller", args)
 
 
 if __name__ == "__main__":

@@ -91,7 +91,8 @@ def parse_controller_params(raw: Mapping) -> ControllerParams:
     pid = r.sub("pid")
     sl = r.sub("spring_loading")
     sv = r.sub("supervisor")
-    sup = SupervisorParams(**{k: sv.number(k, 0.0) if k.endswith("_min_m") is False else sv.number(k)
+    # all non-negative but the pot's lower end, which may sit below the runner's zero
+    sup = SupervisorParams(**{k: sv.number(k) if k == "position_sensor_min_m" else sv.number(k, 0.0)
                               for k in SupervisorParams.__dataclass_fields__})
     for k in ("overcurrent_time_s", "measurement_timeout_s", "shift_timeout_s", "power_loss_time_s",
               "stall_time_s", "stuck_time_s", "rated_current_a", "current_range_a", "i2t_limit_a2s"):

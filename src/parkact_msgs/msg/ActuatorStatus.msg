@@ -33,3 +33,5 @@ float64 position
 float64 target_position
 # V, last commanded armature voltage
 float64 voltage
+# gear commands received and waiting for their time (scheduled requests)
+uint32 pending_requests

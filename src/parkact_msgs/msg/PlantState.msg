@@ -23,3 +23,5 @@ bool bridge_enabled
 float64 cable_speed
 # active plant faults (InjectFault constants as bits: 1 << fault)
 uint32 faults
+# s of plant time since the last motor command arrived (the bridge watchdog's input)
+float64 command_age

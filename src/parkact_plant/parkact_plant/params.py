@@ -162,7 +162,8 @@ class PlantParams:
         return parse_plant_params(deep_merge(self.raw, overrides))
 
 
-def _group(reader: Reader, name: str, cls, checks: Mapping[str, str]):
+def _group(reader: Reader, name: str, checks: Mapping[str, str]) -> dict:
+    """The values of group ``name``, each checked as ``checks`` says."""
     sub = reader.sub(name)
     values = {}
     for key, kind in checks.items():
@@ -176,24 +177,24 @@ def _group(reader: Reader, name: str, cls, checks: Mapping[str, str]):
             values[key] = sub.number(key)
         else:
             raise AssertionError(kind)
-    return sub, values
+    return values
 
 
 def parse_plant_params(raw: Mapping) -> PlantParams:
     """Validate a nested parameter dict (the ``ros__parameters`` of the plant)."""
     r = Reader(raw)
-    _, m = _group(r, "motor", MotorParams, {
+    m = _group(r, "motor", {
         "resistance_ohm": "positive", "inductance_h": "positive", "torque_constant_nm_per_a": "positive",
         "inertia_kg_m2": "positive", "viscous_nm_s_per_rad": "nonneg", "no_load_current_a": "nonneg",
         "rated_current_a": "positive"})
     motor = MotorParams(**m)
-    _, t = _group(r, "transmission", TransmissionParams, {
+    t = _group(r, "transmission", {
         "gear_ratio": "positive", "gear_efficiency": "fraction", "screw_lead_m_per_rad": "positive",
         "screw_efficiency": "fraction", "drive_runner_min_m": "number", "drive_runner_max_m": "number"})
     transmission = TransmissionParams(**t)
     if transmission.drive_runner_max_m <= transmission.drive_runner_min_m:
         raise ParameterError("parameter 'transmission.drive_runner_max_m' must exceed 'transmission.drive_runner_min_m'")
-    _, ru = _group(r, "runners", RunnerParams, {
+    ru = _group(r, "runners", {
         "drive_runner_mass_kg": "nonneg", "cable_runner_mass_kg": "positive", "friction_static_nm": "nonneg",
         "friction_dynamic_nm": "nonneg", "cable_friction_static_n": "nonneg", "cable_friction_dynamic_n": "nonneg",
         "stopped_speed_rad_s": "positive", "cable_stopped_speed_m_s": "positive"})
@@ -202,10 +203,10 @@ def parse_plant_params(raw: Mapping) -> PlantParams:
         raise ParameterError("parameter 'runners.friction_dynamic_nm' exceeds 'runners.friction_static_nm' (mu_d < mu_s, 3.3.1)")
     if runners.cable_friction_dynamic_n > runners.cable_friction_static_n:
         raise ParameterError("parameter 'runners.cable_friction_dynamic_n' exceeds 'runners.cable_friction_static_n'")
-    _, sp = _group(r, "spring", SpringParams, {
+    sp = _group(r, "spring", {
         "stiffness_n_per_m": "positive", "preload_m": "nonneg", "loading_stroke_m": "positive"})
     spring = SpringParams(**sp)
-    _, la = _group(r, "latch", LatchParams, {
+    la = _group(r, "latch", {
         "magnet_voltage_v": "positive", "magnet_current_a": "nonneg", "release_delay_s": "nonneg",
         "capture_gap_m": "nonneg"})
     latch = LatchParams(**la)

@@ -247,7 +247,7 @@ class Plant:
         except ValueError:
             raise ValueError(f"unknown fault code {fault!r}; known: "
                              + ", ".join(f"{x.value}={x.name}" for x in Fault)) from None
-        if f in (Fault.POWER_LOSS,):
+        if f == Fault.POWER_LOSS:
             self.supply_voltage_v = 0.0
             self.magnet_powered = False
         elif f in (Fault.POWER_RESTORE, Fault.CLEAR):

@@ -17,7 +17,7 @@ import sys
 import time
 
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from parkact_msgs.msg import Current, MotorCommand, PlantState
 from parkact_msgs.srv import InjectFault
 from rclpy.node import Node
@@ -26,8 +26,8 @@ from sensor_msgs.msg import JointState
 
 from parkact_common.config import config_path
 from parkact_common.params_io import ParameterError, load_params
-from parkact_common.ros import (CLOCK_QOS, CONTROL_QOS, TRUTH_QOS, declare_nested, read_nested,
-                                s_to_stamp, spin_until_shutdown, stamp_to_s)
+from parkact_common.ros import (CLOCK_QOS, CONTROL_QOS, TRUTH_QOS, declare_nested, diagnostics, read_nested,
+                                run_node, s_to_stamp, stamp_to_s)
 
 from .params import NODE_NAME, parse_plant_params
 from .plant import Fault, Plant
@@ -131,13 +131,11 @@ class PlantNode(Node):
         out = self.plant.step(self.period_s, self.voltage_v, self.enable and fresh)
         self.t_s = round(self.t_s + self.period_s, 9)
         self.steps += 1
+        self._last_out = out
         self.publish(out)
         self.waiting_since = time.monotonic()
 
     def realtime_tick(self):
-        now = self.get_clock().now().nanoseconds * 1e-9
-        if self.steps == 0:
-            self._t0 = now
         self.advance()
 
     def lockstep_idle_check(self):
@@ -148,12 +146,14 @@ class PlantNode(Node):
                 ready = ready and self.pub_clock.get_subscription_count() > 0
             if ready:
                 self._started = True
-                self.publish(self.plant.read())
+                self._last_out = self.plant.read()
+                self.publish(self._last_out)
             return
         if time.monotonic() - self.waiting_since > self.idle_s:
             if self.last_cmd_t_s < 0.0:
-                # no command yet: the controller may still be discovering us; ask again
-                self.publish(self.plant.read())
+                # no command yet: the controller may still be discovering us; send the same
+                # sample again (a new read would draw new sensor noise: runs would differ)
+                self.publish(self._last_out)
                 self.waiting_since = time.monotonic()
             else:
                 self.advance()                        # the controller went away: the world goes on
@@ -199,34 +199,22 @@ class PlantNode(Node):
         st.bridge_enabled = tr.bridge_enabled
         st.cable_speed = tr.cable_speed_m_s
         st.faults = tr.faults
+        st.command_age = max(0.0, self.t_s - self.last_cmd_t_s) if self.last_cmd_t_s > -1e8 else float("inf")
         self.pub_state.publish(st)
 
     def publish_diagnostics(self):
-        arr = DiagnosticArray()
-        arr.header.stamp = self.get_clock().now().to_msg()
-        d = DiagnosticStatus()
-        d.name = "parkact/plant"
-        d.hardware_id = "simulated park actuator"
         tr = self.plant.truth
-        d.level = DiagnosticStatus.WARN if tr.faults or self.bad_commands else DiagnosticStatus.OK
-        d.message = "faults injected" if tr.faults else "ok"
-        d.values = [KeyValue(key=k, value=str(v)) for k, v in (
-            ("timing", self.timing), ("time_s", f"{self.t_s:.3f}"), ("steps", self.steps),
-            ("bridge_enabled", tr.bridge_enabled), ("latched", tr.latched), ("faults", tr.faults),
-            ("bad_commands", self.bad_commands))]
-        arr.status = [d]
-        self.pub_diag.publish(arr)
+        self.pub_diag.publish(diagnostics(
+            self, "parkact/plant", DiagnosticStatus.WARN if tr.faults or self.bad_commands else DiagnosticStatus.OK,
+            "faults injected" if tr.faults else "ok",
+            (("timing", self.timing), ("time_s", f"{self.t_s:.3f}"), ("steps", self.steps),
+             ("bridge_enabled", tr.bridge_enabled), ("latched", tr.latched), ("faults", tr.faults),
+             ("bad_commands", self.bad_commands)),
+            hardware_id="simulated park actuator"))
 
 
 def main(args=None) -> int:
-    rclpy.init(args=args)
-    try:
-        node = PlantNode()
-    except (ParameterError, FileNotFoundError) as exc:
-        print(f"plant: {exc}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    return spin_until_shutdown(node)
+    return run_node(PlantNode, "plant", args)
 
 
 if __name__ == "__main__":

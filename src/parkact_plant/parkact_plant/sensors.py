@@ -13,6 +13,12 @@ import numpy as np
 from .params import CurrentSensorParams, PositionSensorParams
 
 
+def adc_counts(fraction: float, bits: int) -> int:
+    """An ideal ADC: ``fraction`` of full scale -> counts, rounded and clipped to its range."""
+    full_scale = 2 ** bits - 1
+    return int(min(max(round(fraction * full_scale), 0), full_scale))
+
+
 class PositionSensor:
     """Potentiometer + ADC: ``read(r)`` -> measured drive-runner position, m."""
 
@@ -28,7 +34,7 @@ class PositionSensor:
         if self.open:
             return self._full_scale          # wiper open: pulled up to the rail
         x = (position_m - self.p.zero_offset_m + self._rng.normal(0.0, self.p.noise_std_m)) / self.p.stroke_m
-        return int(min(max(round(x * self._full_scale), 0), self._full_scale))
+        return adc_counts(x, self.p.adc_bits)
 
     def read(self, position_m: float) -> float:
         if self.stuck and not self.open:
@@ -58,5 +64,5 @@ class CurrentSensor:
         else:
             i = current_a * (1.0 + p.gain_error) + self._rng.normal(0.0, p.noise_std_a)
             volts = p.zero_v + p.sensitivity_v_per_a * i
-        counts = int(min(max(round(volts / p.adc_reference_v * self._full_scale), 0), self._full_scale))
+        counts = adc_counts(volts / p.adc_reference_v, p.adc_bits)
         return (counts / self._full_scale * p.adc_reference_v - p.zero_v) / p.sensitivity_v_per_a

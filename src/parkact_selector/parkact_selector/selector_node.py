@@ -11,18 +11,19 @@ import sys
 import time
 
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from parkact_msgs.action import Shift
 from parkact_msgs.msg import ActuatorStatus, GearRequest
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 
-from parkact_common.codes import Gear, State
+from parkact_common.codes import Gear, State, check_requested_gear
 from parkact_common.config import config_path
 from parkact_common.params_io import ParameterError, load_params
-from parkact_common.ros import REQUEST_QOS, STATUS_QOS, declare_nested, read_nested
+from parkact_common.ros import (REQUEST_QOS, STATUS_QOS, declare_nested, diagnostics, read_nested, run_node,
+                                stamp_to_s)
 
 from .validation import validate
 
@@ -78,6 +79,22 @@ class SelectorNode(Node):
         self.pub_cmd.publish(msg)
 
     def on_request(self, msg: GearRequest):
+        st = self.status
+        now_s = stamp_to_s(st.header.stamp) if st is not None else 0.0
+        if stamp_to_s(msg.header.stamp) > now_s + 1e-3:
+            # scheduled for a later time: only the code can be judged now; the controller
+            # judges the state when the request takes effect (and says why if it refuses)
+            gear, why = check_requested_gear(msg.gear)
+            if gear is None:
+                self.refused += 1
+                self.last_decision = why
+                self.get_logger().warn(why)
+                return
+            self.accepted += 1
+            self.last_decision = f"scheduled: {gear.name} at t={stamp_to_s(msg.header.stamp):.3f} s"
+            self.get_logger().info(self.last_decision)
+            self.forward(msg.gear, msg.source or "gear_request", msg.header.stamp)
+            return
         ok, _ = self.decide(msg.gear)
         if ok:
             self.forward(msg.gear, msg.source or "gear_request", msg.header.stamp)
@@ -129,36 +146,14 @@ class SelectorNode(Node):
         return result
 
     def publish_diagnostics(self):
-        arr = DiagnosticArray()
-        arr.header.stamp = self.get_clock().now().to_msg()
-        d = DiagnosticStatus()
-        d.name = "parkact/selector"
-        d.level = DiagnosticStatus.OK if self.status is not None else DiagnosticStatus.WARN
-        d.message = self.last_decision
-        d.values = [KeyValue(key="accepted", value=str(self.accepted)),
-                    KeyValue(key="refused", value=str(self.refused))]
-        arr.status = [d]
-        self.pub_diag.publish(arr)
+        self.pub_diag.publish(diagnostics(
+            self, "parkact/selector", DiagnosticStatus.OK if self.status is not None else DiagnosticStatus.WARN,
+            self.last_decision, (("accepted", self.accepted), ("refused", self.refused))))
 
 
 def main(args=None) -> int:
-    rclpy.init(args=args)
-    try:
-        node = SelectorNode()
-    except (ParameterError, FileNotFoundError) as exc:
-        print(f"selector: {exc}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    executor = MultiThreadedExecutor(num_threads=2)
-    executor.add_node(node)
-    try:
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    # the action's execute callback waits on status updates: two threads
+    return run_node(SelectorNode, "selector", args, executor_factory=lambda: MultiThreadedExecutor(num_threads=2))
 
 
 if __name__ == "__main__":

@@ -6,16 +6,13 @@ controller's last reported state allows it. P is accepted whenever the actuator 
 """
 from __future__ import annotations
 
-from parkact_common.codes import SUPPORTED_GEARS, Gear, State
+from parkact_common.codes import Gear, State, check_requested_gear
 
 
 def validate(gear_code: int, state: State | None, spring_loaded: bool) -> tuple[bool, str]:
-    try:
-        gear = Gear(int(gear_code))
-    except (ValueError, TypeError):
-        return False, f"refused: unknown gear code {gear_code!r} (P=0, NOT_P=1)"
-    if gear not in SUPPORTED_GEARS:
-        return False, f"refused: gear {gear.name} is reserved, not supported by this actuator"
+    gear, why = check_requested_gear(gear_code)
+    if gear is None:
+        return False, why
     if state is None:
         return False, "refused: no status from the controller yet"
     if state == State.FAULT:

@@ -41,7 +41,7 @@ def cmd_sim(args) -> int:
         return 2
     import rclpy
 
-    from .runner import ScenarioRunner
+    from .scenario_node import ScenarioRunner
     from .stack import Stack
     timing = "realtime" if args.realtime else "lockstep"
     extra = {n: [Path(p) for p in args.params] for n in ("plant", "controller", "selector")}
@@ -56,6 +56,7 @@ def cmd_sim(args) -> int:
 
     signal.signal(signal.SIGTERM, on_sigint)
     wall0 = time.monotonic()
+    failed = None
     try:
         stack.start()
         runner = ScenarioRunner(sc.events, sc.duration_s)
@@ -72,15 +73,18 @@ def cmd_sim(args) -> int:
         interrupted = True
         print("parkact: interrupted; stopping the nodes", file=sys.stderr)
     except (TimeoutError, RuntimeError, FileNotFoundError) as exc:
-        print(f"parkact: {exc}", file=sys.stderr)
+        failed = exc
+    finally:
+        # whatever happened, no node process outlives the command
+        wall = time.monotonic() - wall0
         codes = stack.stop()
+    if failed is not None:
+        print(f"parkact: {failed}", file=sys.stderr)
         for name, text in stack.logs().items():
             if text.strip():
                 print(f"--- {name} log (tail) ---\n{text[-1500:]}", file=sys.stderr)
         rclpy.try_shutdown()
         return 1
-    wall = time.monotonic() - wall0
-    codes = stack.stop()
     if runner is None:
         rclpy.try_shutdown()
         return 130
@@ -91,6 +95,9 @@ def cmd_sim(args) -> int:
     bad = {n: c for n, c in codes.items() if c not in (0, -signal.SIGINT)}
     if bad:
         print(f"parkact: node exit codes {bad}", file=sys.stderr)
+        logs = stack.logs()
+        for name in bad:
+            print(f"--- {name} log (tail) ---\n{logs[name][-2000:]}", file=sys.stderr)
     print(f"parkact: {runner.t_s:.3f} s simulated in {wall:.2f} s wall")
     if args.trace:
         import numpy as np

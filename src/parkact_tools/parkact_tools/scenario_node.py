@@ -1,9 +1,10 @@
 """Run a scenario against a running stack over ROS: the ``sim`` / ``demo`` driver.
 
-The runner is a node of its own. It sends each scenario event a little ahead of its time
-(``lead_s`` of sim time) with the event's time as its stamp: the controller applies gear
-commands and the plant applies faults exactly at that stamp, so a lockstep run repeats
-exactly. It records the plant's ground truth and the controller's status for the summary.
+The runner is a node of its own. It hands every scenario event over before the lockstep
+starts, stamped with the event's time: the controller applies gear commands and the plant
+applies faults exactly then, so a lockstep run repeats exactly however loaded the machine is
+(sending them "just in time" made the result depend on how far behind the runner was).
+It records the plant's ground truth and the controller's status for the summary.
 """
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ import numpy as np
 import rclpy
 from parkact_msgs.msg import ActuatorStatus, GearRequest, PlantState
 from parkact_msgs.srv import InjectFault
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
@@ -20,17 +22,18 @@ from std_srvs.srv import Trigger
 from parkact_common.codes import Gear, State, fault_names
 from parkact_common.ros import CLOCK_QOS, REQUEST_QOS, STATUS_QOS, TRUTH_QOS, s_to_stamp, stamp_to_s
 
+from parkact_plant.plant import Fault
+
 from .closed_loop import Event
 
 TRACE_FIELDS = ("t", "cable", "runner", "current", "voltage", "latched")
 
 
 class ScenarioRunner(Node):
-    def __init__(self, events: list[Event], duration_s: float, lead_s: float = 0.05, name="parkact_scenario"):
+    def __init__(self, events: list[Event], duration_s: float, name="parkact_scenario"):
         super().__init__(name)
         self.events = list(events)
         self.duration_s = duration_s
-        self.lead_s = lead_s
         self.t_s = 0.0
         self.trace: list[tuple] = []
         self.status: ActuatorStatus | None = None
@@ -42,6 +45,13 @@ class ScenarioRunner(Node):
         self.create_subscription(PlantState, "/parkact/plant/state", self.on_state, TRUTH_QOS)
         self.create_subscription(ActuatorStatus, "/parkact/status", self.on_status, STATUS_QOS)
         self._clock_sub = None
+        # one executor for the node's life: rclpy.spin_once(node) sets one up per call, too slow
+        # for ~1000 messages/s of wall time
+        self._spinner = SingleThreadedExecutor()
+        self._spinner.add_node(self)
+
+    def spin_once(self, timeout_s: float):
+        self._spinner.spin_once(timeout_sec=timeout_s)
 
     def on_state(self, msg: PlantState):
         t = stamp_to_s(msg.header.stamp)
@@ -62,13 +72,30 @@ class ScenarioRunner(Node):
         """Wait until the stack is discovered, then subscribe /clock (a lockstep plant starts then)."""
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
-            rclpy.spin_once(self, timeout_sec=0.05)
+            self.spin_once(0.05)
             if (self.pub_req.get_subscription_count() > 0 and self.cli_fault.service_is_ready()
+                    and self.status is not None
                     and self.cli_reset.service_is_ready() and self.count_publishers("/parkact/plant/state") > 0):
                 break
         else:
             raise TimeoutError("the stack did not come up (selector, plant services) within "
                                f"{timeout_s:.0f} s")
+        futures = [f for f in (self.send(ev) for ev in self.events) if f is not None]
+        while not all(f.done() for f in futures):
+            if time.monotonic() > deadline:
+                raise TimeoutError("the plant did not acknowledge the scheduled faults")
+            self.spin_once(0.05)
+        for f in futures:
+            if not f.result().success:
+                raise RuntimeError(f"the plant refused a scheduled fault: {f.result().message}")
+        # gear requests go selector -> controller: start only once the controller holds them all
+        n_gear = sum(1 for ev in self.events if ev.kind == "gear")
+        while self.status is None or self.status.pending_requests < n_gear:
+            if time.monotonic() > deadline:
+                held = self.status.pending_requests if self.status else 0
+                raise TimeoutError(f"the controller holds {held} of the {n_gear} scheduled gear requests "
+                                   "(refused by the selector? see its log)")
+            self.spin_once(0.05)
         self._clock_sub = self.create_subscription(Clock, "/clock", self.on_clock, CLOCK_QOS)
 
     def send(self, ev: Event):
@@ -83,29 +110,30 @@ class ScenarioRunner(Node):
             req = InjectFault.Request()
             req.fault = ev.value
             req.at_time_s = ev.t_s
-            self.cli_fault.call_async(req)
-            from parkact_plant.plant import Fault
             self.log.append((ev.t_s, f"fault {Fault(ev.value).name.lower()}"))
+            return self.cli_fault.call_async(req)
         elif ev.kind == "reset":
-            self.cli_reset.call_async(Trigger.Request())
-            self.log.append((ev.t_s, "reset"))
+            raise ValueError("a scheduled controller reset is not supported over ROS yet "
+                             "(the reset service has no time); use it in closed-loop runs")
+        return None
 
     def run(self, progress=None, wall_timeout_s: float = 120.0) -> None:
-        pending = list(self.events)
         start = time.monotonic()
         next_progress = 0.0
         while self.t_s < self.duration_s:
-            rclpy.spin_once(self, timeout_sec=0.01)
-            while pending and pending[0].t_s - self.lead_s <= self.t_s:
-                self.send(pending.pop(0))
+            self.spin_once(0.01)
             if progress and self.t_s >= next_progress:
                 progress(self)
                 next_progress += 0.25
             if time.monotonic() - start > wall_timeout_s:
                 raise TimeoutError(f"scenario did not finish within {wall_timeout_s:.0f} s wall time "
                                    f"(sim time {self.t_s:.3f} s)")
+        # /clock runs ahead of the truth samples: take those still queued
+        deadline = time.monotonic() + 5.0
+        while (not self.trace or self.trace[-1][0] < self.duration_s - 1e-9) and time.monotonic() < deadline:
+            self.spin_once(0.01)
         for _ in range(20):            # last status updates
-            rclpy.spin_once(self, timeout_sec=0.01)
+            self.spin_once(0.01)
 
     def trace_array(self) -> dict[str, np.ndarray]:
         rows = sorted(set(self.trace))
