@@ -22,15 +22,22 @@ controller:
       resume_band_m: 0.5e-3
     load_profile: customer          # customer | test_gearbox: which shift gains
     gains:                          # kp V/m, ki V/(m s), kd V s/m
-      # survey of closed-loop simulations (P -> not-P, chosen motor set): a pure PI overshoots
-      # >= 11 % at this speed; the D term on the measurement brings it below 1 %
-      no_load: {kp: 8000.0, ki: 2000.0, kd: 60.0}
+      # p_to_not_p, not_p_to_p: from `parkact tune` (both thesis motor sets, conditional
+      # anti-windup, each with its reference limits); the others share the p_to_not_p set.
+      # A pure PI on a step overshoots >= 11 %: the D term acts on the measurement.
+      no_load: {kp: 29220.0, ki: 93.48, kd: 168.8, max_speed_m_s: 0.1132, max_accel_m_s2: 1.634}
       spring_loading: {kp: 20000.0, ki: 1000.0, kd: 0.0}   # settling irrelevant: the latch stops it
-      p_to_not_p: {kp: 8000.0, ki: 2000.0, kd: 60.0}
-      not_p_to_p: {kp: 8000.0, ki: 2000.0, kd: 60.0}
-      test_gearbox: {kp: 8000.0, ki: 2000.0, kd: 60.0}
+      p_to_not_p: {kp: 29220.0, ki: 93.48, kd: 168.8, max_speed_m_s: 0.1132, max_accel_m_s2: 1.634}
+      not_p_to_p: {kp: 178900.0, ki: 12.11, kd: 12.38, max_speed_m_s: 0.1374, max_accel_m_s2: 19.83}
+      test_gearbox: {kp: 29220.0, ki: 93.48, kd: 168.8, max_speed_m_s: 0.1132, max_accel_m_s2: 1.634}
+    profile:                        # reference generator for shifts (profile.py)
+      enabled: true
+      max_speed_m_s: 0.15           # default limits where a gain set names none
+      max_accel_m_s2: 4.0
+      max_lag_m: 1.0e-3             # the reference waits while the actuator lags it by more
     pid:
-      anti_windup: back_calculation # back_calculation | conditional
+      anti_windup: conditional      # conditional | back_calculation (with kp*stroke >> supply, back-calculation
+                                    # winds the integral the wrong way during saturation: a stall short of target)
       tracking_gain_per_s: 200.0
       integral_limit_v: 6.0
       derivative_filter_s: 1.0e-3

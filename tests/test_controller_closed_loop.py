@@ -12,9 +12,7 @@ from parkact_tools.closed_loop import ClosedLoop, Event, ready_in
 
 MOTOR_SETS = [
     pytest.param([], id="chosen_R0.7"),
-    pytest.param(["presets/motor_filtered_test.yaml"], id="filtered_R1.1", marks=pytest.mark.xfail(
-        strict=True, reason="shipped gains overshoot ~11 % on the filtered R/L set: robust tuning "
-                            "(parkact tune) is still open")),
+    pytest.param(["presets/motor_filtered_test.yaml"], id="filtered_R1.1"),
 ]
 
 

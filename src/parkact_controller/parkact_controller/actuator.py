@@ -17,6 +17,7 @@ from parkact_common.codes import FaultBit, Gear, State, check_requested_gear, fa
 
 from .params import ControllerParams
 from .pid import Pid
+from .profile import TrapezoidalProfile
 from .supervisor import Supervisor
 
 
@@ -66,6 +67,7 @@ class ActuatorController:
         self._confirm_ref = 0.0
         self._attempt = 0
         self._correcting = False
+        self._profile: TrapezoidalProfile | None = None
         self._speed_m_s = 0.0
         self._last_r: float | None = None
         self.events: list[tuple[float, str]] = []
@@ -101,6 +103,9 @@ class ActuatorController:
         self.pid.set_gains(p.gains[cond])
         if self.state != State.SHIFTING:
             self.pid.reset()
+        self._profile = None
+        if p.profile_enabled and math.isfinite(self.position_m):
+            self._profile = TrapezoidalProfile(self.position_m, self.target_m, t_s, *p.profiles[cond])
         self.state = State.SHIFTING
         self._phase_start = t_s
         self._in_band_since = None
@@ -225,12 +230,15 @@ class ActuatorController:
                     self._event(t_s, f"reached {self.target_gear.name}")
                 self.state = State.READY
                 self._correcting = False
+                self._profile = None
                 self.message = f"ready in {self.target_gear.name}"
                 self.pid.reset()
                 return OFF
         else:
             self._in_band_since = None
-        u = self._limit_current(self.pid.update(self.target_m, r, dt))
+        setpoint = (self._profile.advance(dt, r, p.profile_max_lag_m) if self._profile is not None
+                    else self.target_m)
+        u = self._limit_current(self.pid.update(setpoint, r, dt))
         return Command(u, True)
 
     def _spring_loading(self, t_s: float, r: float, dt: float) -> Command:

@@ -57,6 +57,7 @@ class ControllerParams:
     resume_band_m: float
     load_profile: str
     gains: Mapping[str, PidGains]
+    profiles: Mapping[str, tuple[float, float]]    # condition -> (max speed m/s, max accel m/s^2)
     anti_windup: str
     tracking_gain_per_s: float
     integral_limit_v: float
@@ -66,6 +67,8 @@ class ControllerParams:
     latch_confirm_s: float
     release_rise_m: float
     max_attempts: int
+    profile_enabled: bool
+    profile_max_lag_m: float
     current_limit_a: float
     limiter_resistance_ohm: float
     back_emf_v_s_per_m: float
@@ -80,9 +83,14 @@ def parse_controller_params(raw: Mapping) -> ControllerParams:
     hyst = r.sub("gear_hysteresis")
     stop = r.sub("stop")
     gains = {}
+    profiles = {}
+    prof = r.sub("profile")
     g = r.sub("gains")
     for cond in CONDITIONS:
         gc = g.sub(cond)
+        # a condition may set its own reference limits; else the profile group's
+        profiles[cond] = (gc.positive("max_speed_m_s") if gc.has("max_speed_m_s") else prof.positive("max_speed_m_s"),
+                          gc.positive("max_accel_m_s2") if gc.has("max_accel_m_s2") else prof.positive("max_accel_m_s2"))
         try:
             gains[cond] = PidGains(gc.number("kp", 0.0), gc.number("ki", 0.0),
                                    gc.number("kd", 0.0) if gc.has("kd") else 0.0)
@@ -109,6 +117,7 @@ def parse_controller_params(raw: Mapping) -> ControllerParams:
         resume_band_m=stop.positive("resume_band_m"),
         load_profile=r.choice("load_profile", ("customer", "test_gearbox")),
         gains=gains,
+        profiles=profiles,
         anti_windup=pid.choice("anti_windup", ANTI_WINDUP_MODES),
         tracking_gain_per_s=pid.positive("tracking_gain_per_s"),
         integral_limit_v=pid.positive("integral_limit_v"),
@@ -116,6 +125,8 @@ def parse_controller_params(raw: Mapping) -> ControllerParams:
         spring_timeout_s=sl.positive("timeout_s"), latch_tolerance_m=sl.positive("latch_tolerance_m"),
         latch_confirm_s=sl.positive("latch_confirm_s"), release_rise_m=sl.positive("release_rise_m"),
         max_attempts=sl.integer("max_attempts", 1, 10),
+        profile_enabled=prof.boolean("enabled"),
+        profile_max_lag_m=prof.positive("max_lag_m"),
         current_limit_a=r.sub("current_limit").positive("limit_a"),
         limiter_resistance_ohm=r.sub("current_limit").positive("resistance_ohm"),
         back_emf_v_s_per_m=r.sub("current_limit").number("back_emf_v_s_per_m", 0.0),

@@ -265,9 +265,34 @@ def cmd_fault(args) -> int:
 
 # ---------------------------------------------------------------------------- bench
 def cmd_bench(args) -> int:
-    issue = {"plant": "the plant issue's benchmark", "control": "the controller issue's benchmark",
-             "stack": "the nodes issue's benchmark", "record": "the MCAP issue"}[args.what]
+    if args.what == "control":
+        from .control_metrics import control_report
+        rows = control_report()
+        if args.json:
+            print(json.dumps(rows["chosen"] | {"filtered_test": rows["filtered_test"]}))
+        else:
+            print("P -> not-P, customer gearbox, 12 mm (closed-loop simulation of the plant and controller cores)")
+            for name, r in rows.items():
+                print(f"  {name:14s} settle {r['settle_s'] * 1e3:6.1f} ms  bang-bang {r['bangbang_s'] * 1e3:6.1f} ms  "
+                      f"ratio {r['settle_ratio']:.2f}  overshoot {r['overshoot_frac'] * 100:.2f} %  "
+                      f"final error {r['final_error_m'] * 1e6:+.1f} um  spring loading {r['spring_load_s'] * 1e3:.0f} ms, "
+                      f"peak {r['spring_load_peak_a']:.1f} A")
+        return 0
+    issue = {"plant": "the plant issue's benchmark", "stack": "the nodes issue's benchmark",
+             "record": "the MCAP issue"}[args.what]
     return not_yet(f"bench {args.what}", issue)
+
+
+def cmd_tune(args) -> int:
+    import yaml
+
+    from .control_metrics import tune
+    gains = tune(max_iter=args.iterations, samples=args.samples, seed=args.seed)
+    out = {"controller": {"ros__parameters": {"gains": gains}}}
+    Path(args.out).write_text("# written by `parkact tune`: PID gains and reference limits per condition\n"
+                              + yaml.safe_dump(out, sort_keys=False))
+    print(f"parkact: gains written to {args.out} (use it with --params, or copy it into config/controller.yaml)")
+    return 0
 
 
 # ---------------------------------------------------------------------------- parser
@@ -323,8 +348,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("what", choices=("plant", "control", "stack", "record"))
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_bench)
-    p = sub.add_parser("tune", help="optimise PI gains per condition (comes with the controller issue's tuner)")
-    p.set_defaults(func=lambda a: not_yet("tune", "the controller issue's tuning step"))
+    p = sub.add_parser("tune", help="optimise PID gains and reference limits per shift condition on both motor sets")
+    p.add_argument("--out", default="runs/tuned_gains.yaml", help="ROS 2 params file to write")
+    p.add_argument("--samples", type=int, default=200, help="global random-search samples per condition")
+    p.add_argument("--iterations", type=int, default=120, help="Nelder-Mead iterations per condition")
+    p.add_argument("--seed", type=int, default=1)
+    p.set_defaults(func=cmd_tune)
     return ap
 
 

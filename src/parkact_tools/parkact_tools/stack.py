@@ -77,8 +77,10 @@ class Stack:
 
     def start_one(self, package, name, file):
         log = open(self.log_dir / f"{name}.log", "w")
+        # logs line by line: a node's log file is read while it runs, and after a crash
+        env = dict(os.environ, RCUTILS_LOGGING_BUFFERED_STREAM="0", PYTHONUNBUFFERED="1")
         self.procs[name] = subprocess.Popen(self.command(package, name, file), stdout=log, stderr=subprocess.STDOUT,
-                                            start_new_session=True)
+                                            start_new_session=True, env=env)
 
     def check_alive(self):
         for name, p in self.procs.items():

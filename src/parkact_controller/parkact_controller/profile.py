@@ -1,0 +1,71 @@
+"""Reference generator: the position setpoint moved to the target on a trapezoidal profile.
+
+A PI(D) that is handed a 12 mm step runs the motor flat out and only starts braking once
+the error is small: with this motor's inertia that means overshoot, or gains so soft that
+the shift is slow. Moving the setpoint instead at a speed ``v_max`` and acceleration
+``a_max`` the actuator can follow (on the slower of the thesis's motor sets) gives the loop
+a braking curve to track; the PI then only corrects the tracking error. The profile is the
+minimum-time trajectory under those two limits (bang-bang in acceleration).
+"""
+from __future__ import annotations
+
+import math
+
+
+class TrapezoidalProfile:
+    """Setpoint ``x(t)`` from ``start_m`` to ``target_m`` with ``|v| <= v_max``, ``|a| <= a_max``.
+
+    Parameters
+    ----------
+    v_max_m_s, a_max_m_s2 : float
+        Speed and acceleration limits (> 0).
+    """
+
+    def __init__(self, start_m: float, target_m: float, t0_s: float, v_max_m_s: float, a_max_m_s2: float):
+        if not (v_max_m_s > 0 and a_max_m_s2 > 0 and math.isfinite(v_max_m_s) and math.isfinite(a_max_m_s2)):
+            raise ValueError("profile limits must be finite and > 0")
+        self.start_m = start_m
+        self.target_m = target_m
+        self.t0_s = t0_s
+        self.sign = 1.0 if target_m >= start_m else -1.0
+        d = abs(target_m - start_m)
+        t_acc = v_max_m_s / a_max_m_s2
+        if a_max_m_s2 * t_acc * t_acc >= d:       # triangular: never reaches v_max
+            t_acc = math.sqrt(d / a_max_m_s2)
+            v_peak = a_max_m_s2 * t_acc
+            t_cruise = 0.0
+        else:
+            v_peak = v_max_m_s
+            t_cruise = (d - a_max_m_s2 * t_acc * t_acc) / v_max_m_s
+        self.a = a_max_m_s2
+        self.t_acc = t_acc
+        self.t_cruise = t_cruise
+        self.v_peak = v_peak
+        self.duration_s = 2 * t_acc + t_cruise
+        self._tau = 0.0                      # profile time, held while the actuator lags
+
+    def advance(self, dt_s: float, measured_m: float, max_lag_m: float) -> float:
+        """Move the profile on by ``dt_s`` and return the setpoint, unless the actuator lags the
+        setpoint by more than ``max_lag_m``: then the profile waits for it (time scaling), so a
+        blocked or slow actuator never leaves the loop with a large step to catch up on."""
+        if self.sign * (self.position(self.t0_s + self._tau) - measured_m) <= max_lag_m:
+            self._tau += dt_s
+        return self.position(self.t0_s + self._tau)
+
+
+    def position(self, t_s: float) -> float:
+        """Setpoint at time ``t_s`` (m); the target from ``t0 + duration`` on."""
+        t = t_s - self.t0_s
+        a, ta, tc, v = self.a, self.t_acc, self.t_cruise, self.v_peak
+        if t <= 0.0:
+            s = 0.0
+        elif t < ta:
+            s = 0.5 * a * t * t
+        elif t < ta + tc:
+            s = 0.5 * a * ta * ta + v * (t - ta)
+        elif t < 2 * ta + tc:
+            td = 2 * ta + tc - t
+            s = abs(self.target_m - self.start_m) - 0.5 * a * td * td
+        else:
+            return self.target_m
+        return self.start_m + self.sign * s

@@ -1,0 +1,47 @@
+"""The shift reference generator and the time-optimal yardstick."""
+import numpy as np
+import pytest
+
+from parkact_common.codes import Gear
+from parkact_controller.params import load_controller_params
+from parkact_controller.profile import TrapezoidalProfile
+from parkact_plant.params import load_plant_params
+from parkact_tools.control_metrics import bang_bang_time, shift_metrics
+
+
+@pytest.mark.parametrize("start, target", [(0.0, 12e-3), (12e-3, 0.0), (0.0, 1e-3)])
+def test_profile_respects_its_limits_and_ends_at_the_target(start, target):
+    v_max, a_max, dt = 0.12, 3.0, 1e-4
+    prof = TrapezoidalProfile(start, target, 0.0, v_max, a_max)
+    t = np.arange(0.0, prof.duration_s + 0.01, dt)
+    x = np.array([prof.position(tk) for tk in t])
+    v = np.diff(x) / dt
+    a = np.diff(v) / dt
+    assert x[0] == start and x[-1] == target
+    assert np.abs(v).max() <= v_max * (1 + 1e-6)
+    assert np.abs(a).max() <= a_max * (1 + 1e-3)
+    assert np.all(np.sign(target - start) * np.diff(x) >= -1e-15)        # monotonic, no overshoot
+    # minimum time under both limits
+    d = abs(target - start)
+    expected = 2 * np.sqrt(d / a_max) if d <= v_max ** 2 / a_max else d / v_max + v_max / a_max
+    assert prof.duration_s == pytest.approx(expected)
+
+
+def test_profile_waits_for_a_lagging_actuator():
+    prof = TrapezoidalProfile(0.0, 12e-3, 0.0, 0.12, 3.0)
+    for _ in range(500):                      # the actuator is held at 0 for 0.5 s
+        sp = prof.advance(1e-3, 0.0, 1e-3)
+    assert 0.0 < sp <= 1e-3 + 0.12 * 1e-3     # waits at the lag limit (plus one period of motion)
+    for k in range(400):                      # released: it follows the reference
+        sp = prof.advance(1e-3, sp, 1e-3)
+    assert sp == 12e-3
+
+
+def test_bang_bang_is_the_floor_and_the_pi_meets_overshoot_and_error_specs():
+    p, c = load_plant_params(), load_controller_params()
+    bb = bang_bang_time(p, 0.0, 12e-3, c.supply_voltage_v)
+    # model.md: ~95 ms at full voltage *without* braking; stopping on the target costs more
+    assert 0.095 < bb < 0.14
+    m = shift_metrics(p, c, Gear.NOT_P)
+    assert m.reached and m.settle_s > bb
+    assert m.overshoot_frac <= 0.02 and abs(m.final_error_m) <= 50e-6
