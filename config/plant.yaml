@@ -60,7 +60,7 @@ plant:
       pwm_frequency_hz: 10000.0    # 4.3.1
       mode: averaged               # averaged | switching
       switching_substeps_per_period: 20   # thesis: solver 50x finer than 1/f_pwm
-      averaged_substep_s: 50.0e-6
+      averaged_substep_s: 100.0e-6    # exact ZOH: 1.7 um from solve_ivp over the bench cycle (parkact bench plant)
       max_current_a: 40.0          # BTS7960 limit
       diode_drop_v: 0.7            # freewheel body diode, assumed
       undervoltage_v: 5.5          # BTS7960 undervoltage shutdown

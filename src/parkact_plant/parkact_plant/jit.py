@@ -14,7 +14,9 @@ try:
     ENABLED = True
 
     def njit(func):
-        return numba.njit(cache=True, nogil=True)(func)
+        # numpy error model: no ZeroDivisionError checks in the hot loop (the divisors are
+        # validated parameters); no fastmath, so the arithmetic stays IEEE and reproducible
+        return numba.njit(cache=True, nogil=True, error_model="numpy")(func)
 
 except ImportError:  # pragma: no cover - exercised only without numba
     ENABLED = False

@@ -551,3 +551,20 @@ def new_state() -> np.ndarray:
     s[S_DIR] = 1.0
     s[S_MODE] = SEPARATE
     return s
+
+
+@njit
+def simulate(s, kc, u, tables, ad_c, bd_c, ad_s, bd_s, stuck_a, stuck_b, dt, n_sub, volts, out):
+    """Run a whole voltage schedule (one value per control period, bridge enabled) in one call.
+
+    ``out[k] = (t, cable, drive runner, current, speed)`` after period k. For benchmarks and
+    open-loop studies: no Python between periods.
+    """
+    for k in range(volts.shape[0]):
+        u[U_V_CMD] = volts[k]
+        advance(s, kc, u, tables, ad_c, bd_c, ad_s, bd_s, stuck_a, stuck_b, dt, n_sub)
+        out[k, 0] = s[S_T]
+        out[k, 1] = s[S_C]
+        out[k, 2] = s[S_R]
+        out[k, 3] = s[S_I]
+        out[k, 4] = s[S_W]

@@ -202,6 +202,26 @@ class Plant:
         K.advance(self.state, self._kc, u, self._tables, ad_c, bd_c, ad_s, bd_s, sa, sb, sub, n_sub)
         return self.read()
 
+    def run_schedule(self, period_s: float, volts) -> np.ndarray:
+        """Open loop: one voltage per period (bridge enabled), all in one compiled call.
+
+        Returns an array of rows ``(t, cable, drive runner, current, speed)`` per period.
+        """
+        volts = np.ascontiguousarray(volts, dtype=float)
+        if not np.all(np.isfinite(volts)):
+            raise ValueError("volts must be finite")
+        n_sub = max(1, int(round(period_s / self.substep_s)))
+        sub = period_s / n_sub
+        u = self._u
+        u[K.U_ENABLE] = 1.0
+        u[K.U_SUPPLY] = self.supply_voltage_v
+        u[K.U_MAGNET] = 1.0 if self.magnet_powered else 0.0
+        u[K.U_BLOCKED] = 1.0 if self.cable_blocked else 0.0
+        self.enabled = True
+        out = np.zeros((len(volts), 5))
+        K.simulate(self.state, self._kc, u, self._tables, *self._discretisation(sub), sub, n_sub, volts, out)
+        return out
+
     def read(self) -> StepResult:
         """Sample both sensors now (no time passes)."""
         s = self.state

@@ -265,6 +265,9 @@ def cmd_fault(args) -> int:
 
 # ---------------------------------------------------------------------------- bench
 def cmd_bench(args) -> int:
+    if args.what == "plant":
+        from .bench import bench_plant
+        return bench_plant(args.json)
     if args.what == "control":
         from .control_metrics import control_report
         rows = control_report()
@@ -278,8 +281,7 @@ def cmd_bench(args) -> int:
                       f"final error {r['final_error_m'] * 1e6:+.1f} um  spring loading {r['spring_load_s'] * 1e3:.0f} ms, "
                       f"peak {r['spring_load_peak_a']:.1f} A")
         return 0
-    issue = {"plant": "the plant issue's benchmark", "stack": "the nodes issue's benchmark",
-             "record": "the MCAP issue"}[args.what]
+    issue = {"stack": "the nodes issue's benchmark", "record": "the MCAP issue"}[args.what]
     return not_yet(f"bench {args.what}", issue)
 
 
