@@ -87,3 +87,4 @@ plant:
       lockstep_idle_s: 0.2         # wall time without a command before lockstep free-runs (bridge off)
       wait_for_clock_subscriber: false  # lockstep starts only once someone (a scenario runner) listens to /clock
       diagnostics_period_s: 1.0
+      truth_every_n: 1             # publish joint_states and plant/state every n periods

@@ -54,6 +54,9 @@ class PlantNode(Node):
         self.command_timeout_s = float(node["command_timeout_s"])
         self.idle_s = float(node["lockstep_idle_s"])
         self.wait_for_clock = bool(node["wait_for_clock_subscriber"])
+        self.truth_every_n = int(node["truth_every_n"])
+        if self.truth_every_n < 1:
+            raise ParameterError("parameter 'node.truth_every_n' must be >= 1")
 
         self.plant = Plant(self.params)
         self.t_s = 0.0
@@ -177,6 +180,8 @@ class PlantNode(Node):
         cur.current = out.current_a
         self.pub_cur.publish(cur)
         self.pub_pos.publish(pos)
+        if self.steps % self.truth_every_n:
+            return
         js = JointState()
         js.header.stamp = stamp_src
         js.name = ["motor", "drive_runner", "cable"]

@@ -65,3 +65,59 @@ def bench_plant(as_json: bool, repeats: int = 20) -> int:
           f"final cable {out_avg[-1, 1] * 1e3:.3f} / {out_ref[-1, 1] * 1e3:.3f} mm, latched at "
           f"{out_avg[np.argmax(out_avg[:, 2] <= 1e-9), 0] * 1e3:.0f} ms")
     return 0
+
+
+def bench_stack(as_json: bool, realtime_s: float = 60.0) -> int:
+    """Three processes over DDS: lockstep real-time factor on the demo scenario (first to last
+    sample, start-up excluded), and the real-time plant's period error over ``realtime_s``
+    (from the stamps of its position samples: p50, p99 of |interval - period|, missed periods)."""
+    import rclpy
+    from sensor_msgs.msg import JointState
+
+    from parkact_common.ros import TRUTH_QOS, stamp_to_s
+
+    from .scenario import load_scenario
+    from .scenario_node import ScenarioRunner
+    from .stack import Stack
+
+    sc = load_scenario("demo")
+    rclpy.init()
+    try:
+        with Stack(timing="lockstep", overrides={"plant": sc.plant, "controller": sc.controller}):
+            runner = ScenarioRunner(sc.events, sc.duration_s)
+            runner.wait_ready()
+            first = []
+            runner.run(progress=lambda r: first.append(time.monotonic()) if not first else None)
+            wall = time.monotonic() - first[0]
+            sim = runner.t_s - runner.trace[0][0]
+            runner.destroy_node()
+        lockstep_rtf = sim / wall
+        with Stack(timing="realtime") as stack:
+            node = rclpy.create_node("bench_probe")
+            stamps = []
+            node.create_subscription(JointState, "/parkact/position", lambda m: stamps.append(stamp_to_s(m.header.stamp)),
+                                     TRUTH_QOS)
+            t0 = time.monotonic()
+            while time.monotonic() - t0 < realtime_s + 3.0:
+                rclpy.spin_once(node, timeout_sec=0.05)
+            stack.check_alive()
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+    period = 1e-3
+    st = np.unique(np.asarray(stamps))
+    st = st[st > st[0] + 2.0] if len(st) else st          # skip the start-up
+    gaps = np.diff(st)
+    err = np.abs(gaps - period)
+    missed = int(np.sum(np.maximum(np.round(gaps / period) - 1, 0)))
+    figures = {"lockstep_rtf": lockstep_rtf, "realtime_p50_period_error_s": float(np.percentile(err, 50)),
+               "realtime_p99_period_error_s": float(np.percentile(err, 99)), "realtime_missed_periods": missed}
+    if as_json:
+        print(json.dumps(figures))
+        return 0
+    print(f"lockstep, demo scenario, 3 processes, 1 kHz: {sim:.2f} s simulated in {wall:.2f} s wall = "
+          f"{lockstep_rtf:.2f}x real time")
+    print(f"real time, {len(gaps)} periods: period error p50 {figures['realtime_p50_period_error_s'] * 1e6:.0f} us, "
+          f"p99 {figures['realtime_p99_period_error_s'] * 1e6:.0f} us, max {err.max() * 1e6:.0f} us, "
+          f"missed periods {missed}")
+    return 0

@@ -281,8 +281,10 @@ def cmd_bench(args) -> int:
                       f"final error {r['final_error_m'] * 1e6:+.1f} um  spring loading {r['spring_load_s'] * 1e3:.0f} ms, "
                       f"peak {r['spring_load_peak_a']:.1f} A")
         return 0
-    issue = {"stack": "the nodes issue's benchmark", "record": "the MCAP issue"}[args.what]
-    return not_yet(f"bench {args.what}", issue)
+    if args.what == "stack":
+        from .bench import bench_stack
+        return bench_stack(args.json, args.duration)
+    return not_yet(f"bench {args.what}", "the MCAP issue")
 
 
 def cmd_tune(args) -> int:
@@ -349,6 +351,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help="performance figures: plant, control, stack, record")
     p.add_argument("what", choices=("plant", "control", "stack", "record"))
     p.add_argument("--json", action="store_true")
+    p.add_argument("--duration", type=float, default=60.0, help="stack: seconds of the real-time run")
     p.set_defaults(func=cmd_bench)
     p = sub.add_parser("tune", help="optimise PID gains and reference limits per shift condition on both motor sets")
     p.add_argument("--out", default="runs/tuned_gains.yaml", help="ROS 2 params file to write")

@@ -122,6 +122,10 @@ class ScenarioRunner(Node):
         next_progress = 0.0
         while self.t_s < self.duration_s:
             self.spin_once(0.01)
+            if self._clock_sub is not None and self.trace:
+                # /clock only told the lockstep plant to start; 1000 msgs/s less to take
+                self.destroy_subscription(self._clock_sub)
+                self._clock_sub = None
             if progress and self.t_s >= next_progress:
                 progress(self)
                 next_progress += 0.25
