@@ -85,6 +85,6 @@ plant:
       timing: lockstep             # lockstep (publishes /clock, steps on each command) | realtime
       command_timeout_s: 0.02      # no command this long: bridge off, as a real H-bridge does
       lockstep_idle_s: 0.2         # wall time without a command before lockstep free-runs (bridge off)
-      wait_for_clock_subscriber: false  # lockstep starts only once someone (a scenario runner) listens to /clock
+      wait_for_start: false        # lockstep waits for a call of /parkact/plant/start (a scenario runner)
       diagnostics_period_s: 1.0
       truth_every_n: 1             # publish joint_states and plant/state every n periods

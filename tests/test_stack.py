@@ -103,7 +103,7 @@ class Probe:
 @pytest.fixture()
 def stack():
     rclpy.init()
-    st = Stack(timing="lockstep", wait_for_clock_subscriber=False).start()
+    st = Stack(timing="lockstep", wait_for_start=False).start()
     probe = Probe()
     try:
         assert spin_until(probe.node, lambda: probe.ready_in(Gear.P) and probe.state is not None,

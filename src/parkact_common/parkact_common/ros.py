@@ -62,42 +62,40 @@ def diagnostics(node, name: str, level: int, message: str, values, hardware_id: 
 
 
 def run_node(factory, label: str, args=None, executor_factory=None) -> int:
-    """``main`` of a parkact node: a bad parameter is one clear line and exit code 2.
+    """``main`` of a parkact node: a bad parameter is one clear line and exit code 2; SIGINT and
+    SIGTERM end it cleanly (exit code 0).
 
-    ``executor_factory`` builds the executor after ``rclpy.init`` (default: ``rclpy.spin``)."""
+    The signals only set a flag that the spin loop checks between ``spin_once`` calls: rclpy's
+    own handling raises KeyboardInterrupt asynchronously, wherever the interpreter is, and once
+    in the middle of a message take that surfaced as a RuntimeError and exit code 1.
+    ``executor_factory`` builds the executor after ``rclpy.init`` (default single-threaded).
+    """
+    import signal
     import sys
+    import threading
 
     import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
 
     from .params_io import ParameterError
-    rclpy.init(args=args)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
     try:
         node = factory()
     except (ParameterError, FileNotFoundError) as exc:
         print(f"{label}: {exc}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2
-    return spin_until_shutdown(node, executor_factory() if executor_factory else None)
-
-
-def spin_until_shutdown(node, executor=None) -> int:
-    """Spin; exit code 0 on Ctrl-C / SIGTERM without a traceback."""
-    import rclpy
-    from rclpy.executors import ExternalShutdownException
+    executor = executor_factory() if executor_factory else SingleThreadedExecutor()
+    executor.add_node(node)
     try:
-        if executor is None:
-            rclpy.spin(node)
-        else:
-            executor.add_node(node)
-            executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except Exception:  # noqa: BLE001
-        # a callback that raced the SIGINT teardown (context already invalid) is no error
-        if rclpy.ok():
-            raise
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
     finally:
+        executor.shutdown(timeout_sec=1.0)
         node.destroy_node()
-        if rclpy.ok():
-            rclpy.try_shutdown()
+        rclpy.try_shutdown()
     return 0

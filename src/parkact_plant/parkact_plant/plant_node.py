@@ -22,6 +22,7 @@ from parkact_msgs.msg import Current, MotorCommand, PlantState
 from parkact_msgs.srv import InjectFault
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
+from std_srvs.srv import Trigger
 from sensor_msgs.msg import JointState
 
 from parkact_common.config import config_path
@@ -53,7 +54,8 @@ class PlantNode(Node):
             raise ParameterError(f"parameter 'control_period_s' = {self.period_s} outside (0, 0.1] s")
         self.command_timeout_s = float(node["command_timeout_s"])
         self.idle_s = float(node["lockstep_idle_s"])
-        self.wait_for_clock = bool(node["wait_for_clock_subscriber"])
+        self.wait_for_start = bool(node["wait_for_start"])
+        self._start_requested = False
         self.truth_every_n = int(node["truth_every_n"])
         if self.truth_every_n < 1:
             raise ParameterError("parameter 'node.truth_every_n' must be >= 1")
@@ -75,6 +77,7 @@ class PlantNode(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_subscription(MotorCommand, "/parkact/motor_command", self.on_command, CONTROL_QOS)
         self.create_service(InjectFault, "/parkact/plant/inject_fault", self.on_inject)
+        self.create_service(Trigger, "/parkact/plant/start", self.on_start)
         self.create_timer(float(node["diagnostics_period_s"]), self.publish_diagnostics,
                           clock=rclpy.clock.Clock(clock_type=rclpy.clock.ClockType.STEADY_TIME))
         if self.timing == "lockstep":
@@ -106,6 +109,14 @@ class PlantNode(Node):
                 self.advance()
         else:
             self.last_cmd_t_s = self.t_s
+
+    def on_start(self, req, resp):
+        """Let a waiting lockstep run begin (``node.wait_for_start``): a scenario runner calls it
+        once every scheduled event is in place."""
+        self._start_requested = True
+        resp.success = self.timing == "lockstep"
+        resp.message = "starting" if resp.success else "real-time plant: already running"
+        return resp
 
     def on_inject(self, req: InjectFault.Request, resp: InjectFault.Response):
         try:
@@ -145,8 +156,8 @@ class PlantNode(Node):
         if not self._started:
             # start once the controller listens to the sensors and talks to us
             ready = self.pub_pos.get_subscription_count() > 0 and self.count_publishers("/parkact/motor_command") > 0
-            if self.wait_for_clock:
-                ready = ready and self.pub_clock.get_subscription_count() > 0
+            if self.wait_for_start:
+                ready = ready and self._start_requested
             if ready:
                 self._started = True
                 self._last_out = self.plant.read()

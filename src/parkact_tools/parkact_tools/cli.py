@@ -32,8 +32,6 @@ def not_yet(what: str, issue: str) -> int:
 # ---------------------------------------------------------------------------- sim / demo
 def cmd_sim(args) -> int:
     from .scenario import ScenarioError, load_scenario
-    if args.record:
-        return not_yet("--record (MCAP recording)", "the MCAP record/replay issue")
     try:
         sc = load_scenario(args.scenario)
     except ScenarioError as exc:
@@ -46,7 +44,14 @@ def cmd_sim(args) -> int:
     timing = "realtime" if args.realtime else "lockstep"
     extra = {n: [Path(p) for p in args.params] for n in ("plant", "controller", "selector")}
     print(f"parkact: scenario {sc.name} ({sc.description}); {timing}, {sc.duration_s:.2f} s")
-    stack = Stack(timing=timing, overrides={"plant": sc.plant, "controller": sc.controller}, extra_params=extra)
+    record = args.record
+    if record is None and args.default_record:
+        record = str(runs_dir() / f"{sc.name}-{datetime.datetime.now():%Y%m%d-%H%M%S}.mcap")
+    if record and Path(record).exists():
+        print(f"parkact: {record} exists: refusing to overwrite a recording", file=sys.stderr)
+        return 2
+    stack = Stack(timing=timing, overrides={"plant": sc.plant, "controller": sc.controller}, extra_params=extra,
+                  record=record)
     rclpy.init()
     runner = None
     interrupted = False
@@ -60,7 +65,7 @@ def cmd_sim(args) -> int:
     try:
         stack.start()
         runner = ScenarioRunner(sc.events, sc.duration_s)
-        runner.wait_ready()
+        runner.wait_ready(recorder=bool(record))
         stack.check_alive()
 
         def progress(r):
@@ -103,8 +108,10 @@ def cmd_sim(args) -> int:
         import numpy as np
         np.savez(args.trace, **trace)
         print(f"parkact: trace written to {args.trace}")
+    if record:
+        print(f"parkact: recorded to {record} (parkact report {record})")
     if args.json:
-        print(json.dumps({"phases": phases, "sim_s": runner.t_s, "wall_s": wall}))
+        print(json.dumps({"phases": phases, "sim_s": runner.t_s, "wall_s": wall, "record": record}))
     plot = args.plot
     if plot is None and args.default_plot:
         plot = str(runs_dir() / f"{sc.name}-{datetime.datetime.now():%Y%m%d-%H%M%S}.png")
@@ -167,6 +174,7 @@ def cmd_demo(args) -> int:
     args.scenario = "demo"
     args.realtime = False
     args.default_plot = True
+    args.default_record = True
     return cmd_sim(args)
 
 
@@ -174,7 +182,7 @@ def cmd_demo(args) -> int:
 def cmd_up(args) -> int:
     from .stack import Stack
     timing = "lockstep" if args.lockstep else "realtime"
-    stack = Stack(timing=timing, wait_for_clock_subscriber=False,
+    stack = Stack(timing=timing, wait_for_start=False,
                   extra_params={n: [Path(p) for p in args.params] for n in ("plant", "controller", "selector")})
     stack.start()
     print(f"parkact: plant, controller and selector running ({timing}); Ctrl-C stops them; logs in {stack.log_dir}")
@@ -263,6 +271,116 @@ def cmd_fault(args) -> int:
         rclpy.try_shutdown()
 
 
+# ---------------------------------------------------------------------------- record / replay / report
+def cmd_record(args) -> int:
+    """The recorder node in the foreground; Ctrl-C finalises the file."""
+    from .stack import executable
+    if Path(args.file).exists():
+        print(f"parkact: {args.file} exists: refusing to overwrite a recording", file=sys.stderr)
+        return 2
+    cmd = [str(executable("parkact_tools", "recorder")), "--ros-args", "-p", f"output:={args.file}",
+           "-p", f"compression:={args.compression}"]
+    if args.topics:
+        cmd += ["-p", "topics:=[" + ",".join(args.topics) + "]"]
+    os.execv(cmd[0], cmd)
+
+
+def _load_bag(path, topics=None):
+    from .bag import BagError, read_bag
+    try:
+        bag = read_bag(path, topics)
+    except BagError as exc:
+        print(f"parkact: {exc}", file=sys.stderr)
+        return None
+    if bag.recovered:
+        print(f"parkact: {bag.note}", file=sys.stderr)
+    return bag
+
+
+def cmd_replay(args) -> int:
+    bag = _load_bag(args.file, args.topics)
+    if bag is None:
+        return 2
+    if args.topics:
+        missing = [t for t in args.topics if t not in bag.topics]
+        if missing:
+            print(f"parkact: {args.file} has no {', '.join(missing)} (topics: {', '.join(sorted(bag.topics))})",
+                  file=sys.stderr)
+            return 2
+    if not args.rate > 0:
+        print("parkact: --rate must be > 0", file=sys.stderr)
+        return 2
+    import rclpy
+
+    from .replay_node import Replayer
+    rclpy.init()
+    node = Replayer(bag, args.rate, args.topics, args.clock)
+    try:
+        node.wait_for_subscribers(list(node.pubs), timeout_s=args.wait)
+        loops = 0
+        while True:
+            n = node.play_once()
+            loops += 1
+            print(f"parkact: replayed {n} messages ({loops})", flush=True)
+            if not args.loop:
+                break
+    except KeyboardInterrupt:
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def cmd_report(args) -> int:
+    from .bag import BagError
+    from .report import compare, plot, report
+    bag = _load_bag(args.file)
+    if bag is None:
+        return 2
+    try:
+        sig, phs, rows = report(bag)
+        other = None
+        if args.compare:
+            ob = _load_bag(args.compare)
+            if ob is None:
+                return 2
+            osig, ophs, _ = report(ob)
+            other = (osig, ophs)
+    except BagError as exc:
+        print(f"parkact: {exc}", file=sys.stderr)
+        return 2
+    print(f"{args.file}: {len(bag.messages)} messages on {len(bag.topics)} topics; signals from {sig.source}")
+    for topic, n in sorted(bag.undecodable.items()):
+        print(f"parkact: {n} messages on {topic} do not decode with the recorded schema: skipped", file=sys.stderr)
+    print(f"{'phase':18s} {'start s':>8s} {'dur s':>7s} {'rise ms':>8s} {'settle ms':>9s} {'over %':>7s} "
+          f"{'peak A':>7s} {'rms A':>6s} {'final mm':>9s} {'return ms':>9s}")
+
+    def f(row, key, scale=1.0, fmt="{:.1f}"):
+        v = row.get(key)
+        return fmt.format(v * scale) if v is not None else "-"
+    for r in rows:
+        print(f"{r['phase'][:18]:18s} {r['start_s']:8.3f} {r['duration_s']:7.3f} {f(r, 'rise_s', 1e3):>8s} "
+              f"{f(r, 'settle_s', 1e3):>9s} {f(r, 'overshoot_frac', 100, '{:.2f}'):>7s} {f(r, 'peak_current_a'):>7s} "
+              f"{f(r, 'rms_current_a', 1, '{:.2f}'):>6s} {f(r, 'final_position_m', 1e3, '{:.3f}'):>9s} "
+              f"{f(r, 'return_s', 1e3):>9s}")
+    result = {"phases": rows, "recovered": bag.recovered}
+    if other is not None:
+        cmp = compare((sig, phs), other)
+        print(f"NRMSE against {args.compare} (aligned on the phase starts):")
+        for r in cmp:
+            print("  " + f"{r['phase'][:18]:18s} " + "  ".join(f"{k} {v * 100:.2f} %" for k, v in r.items() if k != "phase"))
+        result["compare"] = cmp
+    if args.plot:
+        plot(sig, phs, args.plot, f"parkact report: {Path(args.file).name}",
+             other[0] if other else None, other[1] if other else None,
+             (Path(args.file).stem, Path(args.compare).stem if args.compare else ""))
+        print(f"parkact: plot written to {args.plot}")
+    if args.json:
+        print(json.dumps(result))
+    return 0
+
+
 # ---------------------------------------------------------------------------- bench
 def cmd_bench(args) -> int:
     if args.what == "plant":
@@ -307,7 +425,7 @@ def build_parser() -> argparse.ArgumentParser:
     def sim_options(p):
         p.add_argument("--params", action="append", default=[], metavar="FILE",
                        help="extra ROS 2 parameter file for the nodes (e.g. config/presets/motor_filtered_test.yaml)")
-        p.add_argument("--record", metavar="FILE", help="record to MCAP (comes with the MCAP issue)")
+        p.add_argument("--record", metavar="FILE", help="record every topic to this MCAP file (rosbag2 layout)")
         p.add_argument("--plot", metavar="PNG", help="write a plot of the run")
         p.add_argument("--trace", metavar="NPZ", help="write the ground-truth trace (numpy .npz)")
         p.add_argument("--json", action="store_true", help="also print the summary as JSON")
@@ -320,7 +438,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scenario", required=True, metavar="NAME_OR_FILE")
     p.add_argument("--realtime", action="store_true", help="wall-clock timing instead of lockstep sim time")
     sim_options(p)
-    p.set_defaults(func=cmd_sim, default_plot=False)
+    p.set_defaults(func=cmd_sim, default_plot=False, default_record=False)
     p = sub.add_parser("up", help="start the three nodes and keep them running (real time)")
     p.add_argument("--lockstep", action="store_true", help="lockstep sim time (runs as fast as it can)")
     p.add_argument("--params", action="append", default=[], metavar="FILE")
@@ -334,20 +452,25 @@ def build_parser() -> argparse.ArgumentParser:
                                 "current_sensor_open, cable_blocked, clear")
     p.add_argument("--timeout", type=float, default=5.0)
     p.set_defaults(func=cmd_fault)
-    p = sub.add_parser("record", help="record topics to an MCAP file (comes with the MCAP issue)")
+    p = sub.add_parser("record", help="record topics to a rosbag2-compatible MCAP file until Ctrl-C")
     p.add_argument("file")
-    p.add_argument("--topics", nargs="*")
-    p.set_defaults(func=lambda a: not_yet("record", "the MCAP record/replay issue"))
-    p = sub.add_parser("replay", help="replay an MCAP file (comes with the MCAP issue)")
+    p.add_argument("--topics", nargs="*", help="only these topics (default: all)")
+    p.add_argument("--compression", choices=("zstd", "none"), default="zstd")
+    p.set_defaults(func=cmd_record)
+    p = sub.add_parser("replay", help="republish a recording with its original timing")
     p.add_argument("file")
-    p.add_argument("--rate", type=float, default=1.0)
+    p.add_argument("--rate", type=float, default=1.0, help="time scale (2: twice as fast)")
     p.add_argument("--loop", action="store_true")
-    p.set_defaults(func=lambda a: not_yet("replay", "the MCAP record/replay issue"))
-    p = sub.add_parser("report", help="metrics and plots of a recorded run (comes with the MCAP issue)")
+    p.add_argument("--topics", nargs="*", help="only these topics")
+    p.add_argument("--clock", action="store_true", help="publish /clock from the recording")
+    p.add_argument("--wait", type=float, default=2.0, help="seconds to wait for subscribers first")
+    p.set_defaults(func=cmd_replay)
+    p = sub.add_parser("report", help="per-phase metrics and a plot of a recorded run; --compare another")
     p.add_argument("file")
-    p.add_argument("--plot")
-    p.add_argument("--compare")
-    p.set_defaults(func=lambda a: not_yet("report", "the MCAP record/replay issue"))
+    p.add_argument("--plot", metavar="PNG")
+    p.add_argument("--compare", metavar="OTHER")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_report)
     p = sub.add_parser("bench", help="performance figures: plant, control, stack, record")
     p.add_argument("what", choices=("plant", "control", "stack", "record"))
     p.add_argument("--json", action="store_true")

@@ -16,11 +16,10 @@ from parkact_msgs.msg import ActuatorStatus, GearRequest, PlantState
 from parkact_msgs.srv import InjectFault
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
 from parkact_common.codes import Gear, State, fault_names
-from parkact_common.ros import CLOCK_QOS, REQUEST_QOS, STATUS_QOS, TRUTH_QOS, s_to_stamp, stamp_to_s
+from parkact_common.ros import REQUEST_QOS, STATUS_QOS, TRUTH_QOS, s_to_stamp, stamp_to_s
 
 from parkact_plant.plant import Fault
 
@@ -44,7 +43,6 @@ class ScenarioRunner(Node):
         self.cli_reset = self.create_client(Trigger, "/parkact/controller/reset")
         self.create_subscription(PlantState, "/parkact/plant/state", self.on_state, TRUTH_QOS)
         self.create_subscription(ActuatorStatus, "/parkact/status", self.on_status, STATUS_QOS)
-        self._clock_sub = None
         # one executor for the node's life: rclpy.spin_once(node) sets one up per call, too slow
         # for ~1000 messages/s of wall time
         self._spinner = SingleThreadedExecutor()
@@ -65,10 +63,25 @@ class ScenarioRunner(Node):
         if not self.status_log or self.status_log[-1][1:] != key:
             self.status_log.append((stamp_to_s(msg.header.stamp), *key))
 
-    def on_clock(self, msg: Clock):
-        self.t_s = max(self.t_s, stamp_to_s(msg.clock))
+    RECORDED = ("/parkact/position", "/parkact/current", "/parkact/motor_command", "/parkact/status",
+                "/parkact/plant/state", "/parkact/joint_states", "/parkact/gear_request", "/parkact/gear_command",
+                "/clock")
 
-    def wait_ready(self, timeout_s: float = 20.0) -> None:
+    def wait_recorder(self, deadline: float) -> None:
+        """Until the recorder subscribes to every topic of the run (before the clock starts)."""
+        cli = self.create_client(Trigger, "/parkact/recorder/status")
+        while True:
+            if time.monotonic() > deadline:
+                raise TimeoutError("the recorder did not subscribe to the run's topics in time")
+            if cli.service_is_ready():
+                fut = cli.call_async(Trigger.Request())
+                while not fut.done() and time.monotonic() < deadline:
+                    self.spin_once(0.02)
+                if fut.done() and set(self.RECORDED) <= set(fut.result().message.split(",")):
+                    return
+            self.spin_once(0.1)
+
+    def wait_ready(self, timeout_s: float = 20.0, recorder: bool = False) -> None:
         """Wait until the stack is discovered, then subscribe /clock (a lockstep plant starts then)."""
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
@@ -80,6 +93,8 @@ class ScenarioRunner(Node):
         else:
             raise TimeoutError("the stack did not come up (selector, plant services) within "
                                f"{timeout_s:.0f} s")
+        if recorder:
+            self.wait_recorder(deadline)
         futures = [f for f in (self.send(ev) for ev in self.events) if f is not None]
         while not all(f.done() for f in futures):
             if time.monotonic() > deadline:
@@ -96,7 +111,14 @@ class ScenarioRunner(Node):
                 raise TimeoutError(f"the controller holds {held} of the {n_gear} scheduled gear requests "
                                    "(refused by the selector? see its log)")
             self.spin_once(0.05)
-        self._clock_sub = self.create_subscription(Clock, "/clock", self.on_clock, CLOCK_QOS)
+        start = self.create_client(Trigger, "/parkact/plant/start")
+        if not start.wait_for_service(timeout_sec=max(0.1, deadline - time.monotonic())):
+            raise TimeoutError("no /parkact/plant/start service")
+        fut = start.call_async(Trigger.Request())
+        while not fut.done():
+            if time.monotonic() > deadline:
+                raise TimeoutError("the plant did not answer /parkact/plant/start")
+            self.spin_once(0.05)
 
     def send(self, ev: Event):
         if ev.kind == "gear":
@@ -122,10 +144,6 @@ class ScenarioRunner(Node):
         next_progress = 0.0
         while self.t_s < self.duration_s:
             self.spin_once(0.01)
-            if self._clock_sub is not None and self.trace:
-                # /clock only told the lockstep plant to start; 1000 msgs/s less to take
-                self.destroy_subscription(self._clock_sub)
-                self._clock_sub = None
             if progress and self.t_s >= next_progress:
                 progress(self)
                 next_progress += 0.25

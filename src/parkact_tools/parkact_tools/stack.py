@@ -44,14 +44,15 @@ class Stack:
     """
 
     def __init__(self, timing: str = "lockstep", overrides: dict | None = None, extra_params: dict | None = None,
-                 log_dir: Path | None = None, wait_for_clock_subscriber: bool = True):
+                 log_dir: Path | None = None, wait_for_start: bool = True, record: Path | None = None):
         self.timing = timing
         self.overrides = overrides or {}
         self.extra_params = extra_params or {}
         self.procs: dict[str, subprocess.Popen] = {}
         self._tmp = tempfile.TemporaryDirectory(prefix="parkact-")
         self.log_dir = Path(log_dir) if log_dir else Path(self._tmp.name)
-        self.wait_for_clock_subscriber = wait_for_clock_subscriber
+        self.wait_for_start = wait_for_start
+        self.record = Path(record) if record else None
 
     def command(self, package: str, name: str, file: str) -> list[str]:
         cmd = [str(executable(package, name)), "--ros-args", "--params-file", str(config_path(file))]
@@ -62,24 +63,27 @@ class Stack:
             node = dict(over.get("node", {}))
             node.setdefault("timing", self.timing)
             if self.timing == "lockstep":
-                node.setdefault("wait_for_clock_subscriber", self.wait_for_clock_subscriber)
+                node.setdefault("wait_for_start", self.wait_for_start)
             over["node"] = node
         if over:
             cmd += ["--params-file", str(write_overrides(name, over, Path(self._tmp.name)))]
         return cmd
 
     def start(self, names=None):
+        if self.record is not None:
+            self.start_process("recorder", [str(executable("parkact_tools", "recorder")), "--ros-args",
+                                            "-p", f"output:={self.record}"])
         for package, name, file in NODES:
             if names and name not in names:
                 continue
-            self.start_one(package, name, file)
+            self.start_process(name, self.command(package, name, file))
         return self
 
-    def start_one(self, package, name, file):
+    def start_process(self, name, cmd):
         log = open(self.log_dir / f"{name}.log", "w")
         # logs line by line: a node's log file is read while it runs, and after a crash
         env = dict(os.environ, RCUTILS_LOGGING_BUFFERED_STREAM="0", PYTHONUNBUFFERED="1")
-        self.procs[name] = subprocess.Popen(self.command(package, name, file), stdout=log, stderr=subprocess.STDOUT,
+        self.procs[name] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT,
                                             start_new_session=True, env=env)
 
     def check_alive(self):
@@ -94,8 +98,17 @@ class Stack:
         p.wait(5)
 
     def stop(self, timeout_s: float = 5.0) -> dict[str, int]:
-        """SIGINT to every process group, then SIGKILL what is left; returns the exit codes."""
-        for p in self.procs.values():
+        """SIGINT to every process group (the recorder last, so it sees everything), then
+        SIGKILL what is left; returns the exit codes."""
+        codes = {}
+        order = [n for n in self.procs if n != "recorder"] + (["recorder"] if "recorder" in self.procs else [])
+        for group in (order[:-1], order[-1:]) if "recorder" in self.procs else (order,):
+            codes.update(self._stop(group, timeout_s))
+        return codes
+
+    def _stop(self, names, timeout_s):
+        for name in names:
+            p = self.procs[name]
             if p.poll() is None:
                 try:
                     os.killpg(p.pid, signal.SIGINT)
@@ -103,7 +116,8 @@ class Stack:
                     pass
         deadline = time.monotonic() + timeout_s
         codes = {}
-        for name, p in self.procs.items():
+        for name in names:
+            p = self.procs[name]
             try:
                 codes[name] = p.wait(max(0.1, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:

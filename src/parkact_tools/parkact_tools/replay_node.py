@@ -1,0 +1,78 @@
+"""Replay an MCAP recording: the serialized messages again, with their original timing.
+
+Each message is published as recorded (no deserialization) when ``(log_time - t0) / rate``
+has passed, on a publisher with the QoS the topic was recorded with (reliability,
+durability). ``clock`` publishes ``/clock`` from the recording's publish times, so nodes with
+``use_sim_time`` run on the recorded time (the recorded ``/clock`` itself is then skipped).
+"""
+from __future__ import annotations
+
+import importlib
+import time
+
+import rclpy
+import yaml
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+
+from .bag import Bag
+
+
+def _qos_from_yaml(text: str) -> QoSProfile:
+    try:
+        items = yaml.safe_load(text) or []
+    except yaml.YAMLError:
+        items = []
+    q = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000)
+    if items and isinstance(items, list) and isinstance(items[0], dict):
+        first = items[0]
+        if str(first.get("reliability", "reliable")).lower() in ("best_effort", "2"):
+            q.reliability = ReliabilityPolicy.BEST_EFFORT
+        if str(first.get("durability", "volatile")).lower() in ("transient_local", "1"):
+            q.durability = DurabilityPolicy.TRANSIENT_LOCAL
+    return q
+
+
+class Replayer(Node):
+    def __init__(self, bag: Bag, rate: float = 1.0, topics=None, clock: bool = False):
+        super().__init__("replay")
+        if not rate > 0:
+            raise ValueError("rate must be > 0")
+        self.bag = bag
+        self.rate = rate
+        self.clock = clock
+        self.messages = [m for m in bag.messages if (topics is None or m.topic in topics)
+                         and not (clock and m.topic == "/clock")]
+        self.messages.sort(key=lambda m: m.log_time_ns)
+        self.pubs = {}
+        for topic in {m.topic for m in self.messages}:
+            pkg, ns, name = bag.topics[topic].split("/")
+            cls = getattr(importlib.import_module(f"{pkg}.{ns}"), name)
+            self.pubs[topic] = self.create_publisher(cls, topic, _qos_from_yaml(bag.qos.get(topic, "")))
+        self.clock_pub = self.create_publisher(Clock, "/clock", 10) if clock else None
+
+    def wait_for_subscribers(self, topics, timeout_s: float = 10.0) -> bool:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if all(self.pubs[t].get_subscription_count() > 0 for t in topics if t in self.pubs):
+                return True
+            rclpy.spin_once(self, timeout_sec=0.05)
+        return False
+
+    def play_once(self) -> int:
+        if not self.messages:
+            return 0
+        t0 = self.messages[0].log_time_ns
+        wall0 = time.monotonic_ns()
+        clk = Clock()
+        for m in self.messages:
+            due = wall0 + (m.log_time_ns - t0) / self.rate
+            delay = (due - time.monotonic_ns()) * 1e-9
+            if delay > 0:
+                time.sleep(delay)
+            if self.clock_pub is not None:
+                clk.clock.sec, clk.clock.nanosec = divmod(m.publish_time_ns, 1_000_000_000)
+                self.clock_pub.publish(clk)
+            self.pubs[m.topic].publish(m.data)       # serialized bytes, as recorded
+        return len(self.messages)

@@ -1,0 +1,226 @@
+"""Recording, replay and report of rosbag2-compatible MCAP (issue 6)."""
+import hashlib
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rclpy
+from parkact_msgs.msg import ActuatorStatus, Current, PlantState
+from rclpy.serialization import serialize_message
+
+from parkact_common.codes import State
+from parkact_tools.bag import BagWriter, read_bag
+from parkact_tools.stack import executable
+from ros_util import spin_until
+
+CLI = [sys.executable, "-m", "parkact_tools.cli"]
+CONTROL_TOPICS = ("/parkact/position", "/parkact/current", "/parkact/motor_command", "/parkact/plant/state",
+                  "/parkact/joint_states", "/clock")
+
+
+def sha(path):
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+@pytest.fixture(scope="module")
+def demo_bag(tmp_path_factory):
+    path = tmp_path_factory.mktemp("rec") / "demo.mcap"
+    proc = subprocess.run([*CLI, "sim", "--scenario", "demo", "--quiet", "--record", str(path)],
+                          capture_output=True, text=True, timeout=240)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    return path
+
+
+def test_rosbags_reads_the_recorded_demo(demo_bag):
+    from rosbags.highlevel import AnyReader
+    with AnyReader([demo_bag]) as reader:
+        conns = {c.topic: c for c in reader.connections}
+        assert conns["/parkact/plant/state"].msgtype == "parkact_msgs/msg/PlantState"
+        assert conns["/parkact/position"].msgtype == "sensor_msgs/msg/JointState"
+        last = {}
+        counts = {}
+        for conn, t_ns, raw in reader.messages():
+            reader.deserialize(raw, conn.msgtype)         # every message decodes
+            assert t_ns >= last.get(conn.topic, 0)          # log times never go back, per topic
+            last[conn.topic] = t_ns
+            counts[conn.topic] = counts.get(conn.topic, 0) + 1
+    for topic in CONTROL_TOPICS:                            # 2 s at 1 kHz
+        assert counts[topic] >= 2000, (topic, counts[topic])
+
+
+def test_embedded_schemas_alone_decode_every_message(demo_bag):
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    with open(demo_bag, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        summary = reader.get_summary()
+        assert reader.get_header().profile == "ros2"
+        assert summary.statistics.message_count > 12000
+        for ch in summary.channels.values():
+            assert ch.message_encoding == "cdr"
+            assert summary.schemas[ch.schema_id].encoding == "ros2msg"
+            assert "history:" in ch.metadata["offered_qos_profiles"]
+        n = 0
+        stamps = []
+        for schema, channel, message, decoded in reader.iter_decoded_messages(topics=["/parkact/plant/state"]):
+            n += 1
+            stamp = decoded.header.stamp.sec * 10 ** 9 + decoded.header.stamp.nanosec
+            assert message.publish_time == stamp                 # publish time = header stamp
+            stamps.append(stamp)
+        assert n >= 2000
+        gaps = np.diff(stamps)
+        assert np.all(gaps == 1_000_000)                         # every period, none dropped
+
+
+def test_schema_text_is_what_rosbag2_writes():
+    from parkact_tools.bag import message_definition
+    text = message_definition("parkact_msgs/msg/Current")
+    installed = (Path(os.environ["PARKACT_ROOT"]) / "src/parkact_msgs/msg/Current.msg").read_text()
+    assert text.startswith(installed)
+    parts = text.split("\n" + "=" * 80 + "\n")
+    assert [p.splitlines()[0] for p in parts[1:]] == ["MSG: std_msgs/Header", "MSG: builtin_interfaces/Time"]
+
+
+def test_replay_recorded_again_gives_the_same_messages(demo_bag, tmp_path):
+    topics = ["/parkact/plant/state", "/parkact/position"]
+    again = tmp_path / "again.mcap"
+    rec = subprocess.Popen([str(executable("parkact_tools", "recorder")), "--ros-args", "-p", f"output:={again}",
+                            "-p", "topics:=[" + ",".join(topics) + "]"], stdout=subprocess.PIPE,
+                           stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    try:
+        time.sleep(0.5)
+        play = subprocess.run([*CLI, "replay", str(demo_bag), "--rate", "4", "--topics", *topics, "--wait", "10"],
+                              capture_output=True, text=True, timeout=120)
+        assert play.returncode == 0, play.stdout + play.stderr
+        time.sleep(1.0)
+    finally:
+        os.killpg(rec.pid, signal.SIGINT)
+        out, _ = rec.communicate(timeout=20)
+    assert rec.returncode == 0, out
+    a, b = read_bag(demo_bag, topics), read_bag(again, topics)
+    assert not b.recovered
+    for t in topics:
+        assert [m.data for m in a.of(t)] == [m.data for m in b.of(t)], t
+
+
+def test_sigkill_mid_recording_is_recovered_up_to_the_last_chunk(tmp_path):
+    path = tmp_path / "killed.mcap"
+    rec = subprocess.Popen([str(executable("parkact_tools", "recorder")), "--ros-args", "-p", f"output:={path}",
+                            "-p", "topics:=[/test/counter]", "-p", "chunk_size:=4096"],
+                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
+    rclpy.init()
+    node = rclpy.create_node("counter")
+    pub = node.create_publisher(Current, "/test/counter", 1000)
+    try:
+        assert spin_until(node, lambda: pub.get_subscription_count() > 0, timeout_s=15)
+        for k in range(1, 3001):
+            msg = Current()
+            msg.header.stamp.sec = k
+            msg.current = float(k)
+            pub.publish(msg)
+            if k % 100 == 0:
+                rclpy.spin_once(node, timeout_sec=0.0)
+                time.sleep(0.01)
+        time.sleep(0.5)
+        os.killpg(rec.pid, signal.SIGKILL)
+        rec.wait(10)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    before = sha(path)
+    bag = read_bag(path)
+    assert bag.recovered and "not finalised" in bag.note
+    from parkact_tools.bag import iter_topic
+    values = [d.current for _, d in iter_topic(bag, "/test/counter")]
+    assert len(values) > 1000                            # all but the unfinished chunk
+    assert values == [float(k) for k in range(1, len(values) + 1)]   # a complete, intact prefix
+    assert sha(path) == before                           # reading never modifies the file
+    rep = subprocess.run([*CLI, "report", str(path)], capture_output=True, text=True, timeout=60)
+    assert "not finalised" in rep.stderr and "Traceback" not in rep.stderr
+
+
+def _synthetic_bag(path, ramp_s=0.1, stroke_m=12e-3, t_start=1.0, peak_a=5.0):
+    """A run with known figures: the cable moves linearly 0 -> stroke over ramp_s."""
+    w = BagWriter(path)
+    w.add_topic("/parkact/plant/state", "parkact_msgs/msg/PlantState", "")
+    w.add_topic("/parkact/status", "parkact_msgs/msg/ActuatorStatus", "")
+    for k in range(0, 2000):
+        t = k * 1e-3
+        s = PlantState()
+        s.header.stamp.sec, s.header.stamp.nanosec = int(t), int(round((t - int(t)) * 1e9))
+        frac = min(max((t - t_start) / ramp_s, 0.0), 1.0)
+        s.cable_position = s.drive_runner_position = stroke_m * frac
+        s.motor_current = peak_a if 0.0 < t - t_start < ramp_s else 0.0
+        w.write("/parkact/plant/state", serialize_message(s), int(t * 1e9))
+    for t, state, target in ((0.5, State.READY, 0), (t_start, State.SHIFTING, 1), (t_start + 0.3, State.READY, 1)):
+        st = ActuatorStatus()
+        st.header.stamp.sec, st.header.stamp.nanosec = int(t), int(round((t - int(t)) * 1e9))
+        st.state, st.target_gear = int(state), target
+        w.write("/parkact/status", serialize_message(st), int(t * 1e9))
+    w.close()
+
+
+def test_report_metrics_on_a_run_with_known_values(tmp_path):
+    import json
+    path = tmp_path / "known.mcap"
+    _synthetic_bag(path)
+    proc = subprocess.run([*CLI, "report", str(path), "--json", "--plot", str(tmp_path / "r.png")],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    rows = json.loads(proc.stdout.strip().splitlines()[-1])["phases"]
+    shift = [r for r in rows if r["phase"] == "shift to not-P"][0]
+    assert shift["rise_s"] == pytest.approx(0.08, abs=1.5e-3)              # 10 -> 90 % of a 100 ms ramp
+    assert shift["settle_s"] == pytest.approx(0.1 * (1 - 0.1e-3 / 12e-3), abs=1.5e-3)
+    assert shift["overshoot_frac"] == 0.0
+    assert shift["peak_current_a"] == pytest.approx(5.0)
+    assert shift["final_position_m"] == pytest.approx(12e-3)
+    assert (tmp_path / "r.png").stat().st_size > 10_000
+    # comparing a run with itself: no error at all
+    cmp = subprocess.run([*CLI, "report", str(path), "--compare", str(path), "--json"], capture_output=True,
+                         text=True, timeout=60)
+    result = json.loads(cmp.stdout.strip().splitlines()[-1])
+    assert all(v == 0.0 for row in result["compare"] for k, v in row.items() if k in ("cable", "current"))
+
+
+def _bad_files(tmp_path, good):
+    data = Path(good).read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[:40])
+    garbage = tmp_path / "garbage.mcap"
+    garbage.write_bytes(b"\x89MCAP0\r\n" + os.urandom(5000))
+    not_mcap = tmp_path / "notes.mcap"
+    not_mcap.write_text("hello")
+    other = tmp_path / "other.mcap"
+    from mcap.writer import Writer
+    with open(other, "wb") as f:
+        w = Writer(f)
+        w.start(profile="ros1")
+        w.finish()
+    return [cut, garbage, not_mcap, other, tmp_path / "missing.mcap"]
+
+
+def test_bad_bags_give_one_line_errors_and_stay_untouched(tmp_path):
+    good = tmp_path / "known.mcap"
+    _synthetic_bag(good)
+    no_status = tmp_path / "no_status.mcap"
+    w = BagWriter(no_status)
+    w.add_topic("/parkact/current", "parkact_msgs/msg/Current", "")
+    w.write("/parkact/current", serialize_message(Current()), 1)
+    w.close()
+    cases = [(bad, (["report", str(bad)], ["replay", str(bad), "--wait", "0"])) for bad in _bad_files(tmp_path, good)]
+    # a valid bag without the topic asked for
+    cases.append((no_status, (["report", str(no_status)],
+                              ["replay", str(no_status), "--topics", "/parkact/status", "--wait", "0"])))
+    for bad, cmds in cases:
+        before = sha(bad) if bad.exists() else None
+        for cmd in cmds:
+            proc = subprocess.run([*CLI, *cmd], capture_output=True, text=True, timeout=60)
+            assert proc.returncode != 0, (bad, cmd, proc.stdout)
+            assert "Traceback" not in proc.stderr + proc.stdout, (bad, proc.stderr)
+            assert proc.stderr.strip().startswith("parkact:"), (bad, proc.stderr)
+        assert (sha(bad) if bad.exists() else None) == before
