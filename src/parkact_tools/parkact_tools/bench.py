@@ -121,3 +121,90 @@ def bench_stack(as_json: bool, realtime_s: float = 60.0) -> int:
           f"p99 {figures['realtime_p99_period_error_s'] * 1e6:.0f} us, max {err.max() * 1e6:.0f} us, "
           f"missed periods {missed}")
     return 0
+
+
+def bench_record(as_json: bool, n_messages: int = 20000) -> int:
+    """Recorder throughput against the raw mcap writer, and drops while recording the demo.
+
+    Raw: ``n_messages`` serialized PlantState through :class:`BagWriter` alone. Recorder: the
+    same count published as fast as rclpy can from this process to the recorder node (another
+    process), from its first to its last log time. Drops: gaps in the 1 kHz topics of a
+    recorded lockstep demo (every period must be there).
+    """
+    import os
+    import signal
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    import rclpy
+    from parkact_msgs.msg import PlantState
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from rclpy.serialization import serialize_message
+
+    from .bag import BagWriter, read_bag
+    from .stack import executable
+
+    tmp = Path(tempfile.mkdtemp(prefix="parkact-bench-"))
+    data = serialize_message(PlantState())
+    w = BagWriter(tmp / "raw.mcap")
+    w.add_topic("/bench", "parkact_msgs/msg/PlantState", "")
+    t0 = time.perf_counter()
+    for k in range(n_messages):
+        w.write("/bench", data, k * 1000, k * 1000)
+    w.close()
+    raw_rate = n_messages / (time.perf_counter() - t0)
+
+    out = tmp / "rec.mcap"
+    rec = subprocess.Popen([str(executable("parkact_tools", "recorder")), "--ros-args", "-p", f"output:={out}",
+                            "-p", "topics:=[/bench]"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                           start_new_session=True)
+    rclpy.init()
+    node = rclpy.create_node("bench_publisher")
+    pub = node.create_publisher(PlantState, "/bench",
+                                QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                                           reliability=ReliabilityPolicy.RELIABLE))
+    try:
+        deadline = time.monotonic() + 20
+        while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+            rclpy.spin_once(node, timeout_sec=0.05)
+        msg = PlantState()
+        for k in range(n_messages):
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(k, 1000)[0], (k % 1000) * 1_000_000
+            pub.publish(msg)
+            if k % 500 == 499:
+                time.sleep(0.001)                 # let reliable acknowledgements flow
+        time.sleep(2.0)
+    finally:
+        os.killpg(rec.pid, signal.SIGINT)
+        rec.wait(20)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    got = read_bag(out).of("/bench")
+    span_s = (got[-1].log_time_ns - got[0].log_time_ns) * 1e-9 if len(got) > 1 else float("inf")
+    rec_rate = len(got) / span_s
+    lost_bench = n_messages - len(got)
+
+    demo = tmp / "demo.mcap"
+    proc = subprocess.run([sys.executable, "-m", "parkact_tools.cli", "sim", "--scenario", "demo", "--quiet",
+                           "--record", str(demo)], capture_output=True, text=True, timeout=300)
+    if proc.returncode != 0:
+        print(proc.stdout + proc.stderr, file=sys.stderr)
+        return 1
+    bag = read_bag(demo)
+    drops = 0
+    for topic in ("/parkact/position", "/parkact/current", "/parkact/motor_command", "/parkact/plant/state",
+                  "/parkact/joint_states", "/clock"):
+        stamps = np.unique([m.publish_time_ns for m in bag.of(topic)])
+        drops += int(np.sum(np.round(np.diff(stamps) / 1e6) - 1))
+    figures = {"recorder_msgs_per_s": rec_rate, "raw_writer_msgs_per_s": raw_rate, "demo_drops": drops,
+               "recorder_lost_in_burst": lost_bench}
+    if as_json:
+        print(json.dumps(figures))
+        return 0
+    print(f"raw mcap writer (BagWriter, zstd, {n_messages} PlantState): {raw_rate:10.0f} msgs/s")
+    print(f"recorder node (another process, reliable, as fast as rclpy publishes): {rec_rate:10.0f} msgs/s, "
+          f"{lost_bench} of {n_messages} lost")
+    print(f"recorded lockstep demo at 1 kHz: {drops} periods missing on the six 1 kHz topics")
+    return 0

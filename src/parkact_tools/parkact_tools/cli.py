@@ -402,7 +402,8 @@ def cmd_bench(args) -> int:
     if args.what == "stack":
         from .bench import bench_stack
         return bench_stack(args.json, args.duration)
-    return not_yet(f"bench {args.what}", "the MCAP issue")
+    from .bench import bench_record
+    return bench_record(args.json)
 
 
 def cmd_tune(args) -> int:

@@ -71,6 +71,22 @@ class Recorder(Node):
             self.subs[topic] = self.create_subscription(
                 msg_cls, topic, lambda data, t=topic: self.bag.write(t, data, time.time_ns()), qos, raw=True)
 
+    def drain(self) -> int:
+        """Take every queued message of every subscription directly, without the executor's
+        per-message callback dispatch (which limits rclpy to a few thousand messages a second)."""
+        n = 0
+        for topic, sub in self.subs.items():
+            if sub is None:
+                continue
+            with sub.handle:
+                while True:
+                    taken = sub.handle.take_message(sub.msg_type, True)
+                    if taken is None:
+                        break
+                    self.bag.write(topic, taken[0], time.time_ns())
+                    n += 1
+        return n
+
     def on_status(self, req, resp):
         recorded = sorted(t for t, s in self.subs.items() if s is not None)
         resp.success = True
@@ -104,11 +120,13 @@ def main(args=None) -> int:
     executor.add_node(node)
     try:
         while not stop and rclpy.ok():
-            executor.spin_once(timeout_sec=0.05)
+            executor.spin_once(timeout_sec=0.05)      # wakes on data, services, the discovery timer
+            node.drain()
         # take what is still queued before closing
         deadline = time.monotonic() + 0.5
         while time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.01)
+            node.drain()
     finally:
         node.close()
         node.destroy_node()
