@@ -61,6 +61,22 @@ def diagnostics(node, name: str, level: int, message: str, values, hardware_id: 
     return arr
 
 
+def drain(subscriptions) -> int:
+    """Take and handle every queued message of ``subscriptions`` directly: rclpy's executor
+    dispatches one message per wake-up through a coroutine, the main cost of a 1 kHz loop.
+    A node lists the subscriptions of its hot path in ``drained_subscriptions``."""
+    n = 0
+    for sub in subscriptions:
+        with sub.handle:
+            while True:
+                taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                if taken is None:
+                    break
+                sub.callback(taken[0])
+                n += 1
+    return n
+
+
 def run_node(factory, label: str, args=None, executor_factory=None) -> int:
     """``main`` of a parkact node: a bad parameter is one clear line and exit code 2; SIGINT and
     SIGTERM end it cleanly (exit code 0).
@@ -91,9 +107,12 @@ def run_node(factory, label: str, args=None, executor_factory=None) -> int:
         return 2
     executor = executor_factory() if executor_factory else SingleThreadedExecutor()
     executor.add_node(node)
+    drained = list(getattr(node, "drained_subscriptions", ()))
     try:
         while not stop.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
+            if drained:
+                drain(drained)
     finally:
         executor.shutdown(timeout_sec=1.0)
         node.destroy_node()

@@ -49,8 +49,9 @@ class ControllerNode(Node):
         self.pub_cmd = self.create_publisher(MotorCommand, "/parkact/motor_command", CONTROL_QOS)
         self.pub_status = self.create_publisher(ActuatorStatus, "/parkact/status", STATUS_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(JointState, "/parkact/position", self.on_position, CONTROL_QOS)
-        self.create_subscription(Current, "/parkact/current", self.on_current, CONTROL_QOS)
+        self.drained_subscriptions = [
+            self.create_subscription(JointState, "/parkact/position", self.on_position, CONTROL_QOS),
+            self.create_subscription(Current, "/parkact/current", self.on_current, CONTROL_QOS)]
         self.create_subscription(GearRequest, "/parkact/gear_command", self.on_gear, REQUEST_QOS)
         self.create_service(Trigger, "/parkact/controller/reset", self.on_reset)
         steady = rclpy.clock.Clock(clock_type=rclpy.clock.ClockType.STEADY_TIME)

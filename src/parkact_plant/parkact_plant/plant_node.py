@@ -75,7 +75,8 @@ class PlantNode(Node):
         self.pub_js = self.create_publisher(JointState, "/parkact/joint_states", TRUTH_QOS)
         self.pub_state = self.create_publisher(PlantState, "/parkact/plant/state", TRUTH_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(MotorCommand, "/parkact/motor_command", self.on_command, CONTROL_QOS)
+        self.drained_subscriptions = [
+            self.create_subscription(MotorCommand, "/parkact/motor_command", self.on_command, CONTROL_QOS)]
         self.create_service(InjectFault, "/parkact/plant/inject_fault", self.on_inject)
         self.create_service(Trigger, "/parkact/plant/start", self.on_start)
         self.create_timer(float(node["diagnostics_period_s"]), self.publish_diagnostics,
