@@ -22,6 +22,12 @@ PERIOD_S = 1e-3
 CYCLE = ((-12.0, 0.17), (0.0, 0.05), (12.0, 0.09), (0.0, 0.10), (-12.0, 0.09), (0.0, 0.10))
 
 
+def missing_periods(stamps_s, period_s: float) -> int:
+    """Periods absent from a stream that should have one sample each (from the stamp gaps)."""
+    stamps = np.unique(np.asarray(stamps_s, dtype=float))
+    return int(np.sum(np.maximum(np.round(np.diff(stamps) / period_s) - 1, 0))) if len(stamps) > 1 else 0
+
+
 def schedule() -> np.ndarray:
     return np.concatenate([np.full(int(round(d / PERIOD_S)), v) for v, d in CYCLE])
 
@@ -109,7 +115,7 @@ def bench_stack(as_json: bool, realtime_s: float = 60.0) -> int:
     st = st[st > st[0] + 2.0] if len(st) else st          # skip the start-up
     gaps = np.diff(st)
     err = np.abs(gaps - period)
-    missed = int(np.sum(np.maximum(np.round(gaps / period) - 1, 0)))
+    missed = missing_periods(st, period)
     figures = {"lockstep_rtf": lockstep_rtf, "realtime_p50_period_error_s": float(np.percentile(err, 50)),
                "realtime_p99_period_error_s": float(np.percentile(err, 99)), "realtime_missed_periods": missed}
     if as_json:
@@ -196,8 +202,7 @@ def bench_record(as_json: bool, n_messages: int = 20000) -> int:
     drops = 0
     for topic in ("/parkact/position", "/parkact/current", "/parkact/motor_command", "/parkact/plant/state",
                   "/parkact/joint_states", "/clock"):
-        stamps = np.unique([m.publish_time_ns for m in bag.of(topic)])
-        drops += int(np.sum(np.round(np.diff(stamps) / 1e6) - 1))
+        drops += missing_periods([m.publish_time_ns * 1e-9 for m in bag.of(topic)], PERIOD_S)
     figures = {"recorder_msgs_per_s": rec_rate, "raw_writer_msgs_per_s": raw_rate, "demo_drops": drops,
                "recorder_lost_in_burst": lost_bench}
     if as_json:
