@@ -1,8 +1,8 @@
 """ROS plumbing shared by the nodes: QoS per topic, parameter binding, stamps, diagnostics.
 
 QoS (documented per topic in the README):
-- control loop (motor_command, position, current): RELIABLE, KEEP_LAST 1, VOLATILE — only the
-  newest sample matters and lockstep needs every one delivered;
+- control loop (motor_command, position, current): RELIABLE, VOLATILE; readers KEEP_LAST 1 (only
+  the newest sample matters), writers KEEP_LAST 10 (a recorder lagging a moment loses nothing);
 - status and gear requests/commands: RELIABLE, KEEP_LAST 10, TRANSIENT_LOCAL for status so a
   late joiner (the selector, the CLI) gets the current state at once;
 - ground truth (joint_states, plant/state): RELIABLE, KEEP_LAST 1000 (a recorder that falls
@@ -17,12 +17,18 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 CONTROL_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1,
                          durability=DurabilityPolicy.VOLATILE)
+# the writers of the control topics keep 10: a reader that lags a moment (a recorder) still gets
+# every sample, while the loop's own readers (CONTROL_QOS, depth 1) only ever see the newest
+CONTROL_PUB_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10,
+                             durability=DurabilityPolicy.VOLATILE)
 STATUS_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
 REQUEST_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10,
                          durability=DurabilityPolicy.VOLATILE)
 TRUTH_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1000)
-CLOCK_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=1)
+# /clock: a reliable writer matches best-effort readers (rclpy's time source) and reliable ones
+# (a recorder, which then loses no tick)
+CLOCK_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10)
 
 
 def stamp_to_s(stamp) -> float:

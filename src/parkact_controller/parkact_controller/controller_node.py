@@ -21,7 +21,7 @@ from std_srvs.srv import Trigger
 from parkact_common.codes import FaultBit, State, fault_names
 from parkact_common.config import config_path
 from parkact_common.params_io import load_params
-from parkact_common.ros import (CONTROL_QOS, REQUEST_QOS, STATUS_QOS, declare_nested, diagnostics, read_nested,
+from parkact_common.ros import (CONTROL_PUB_QOS, CONTROL_QOS, REQUEST_QOS, STATUS_QOS, declare_nested, diagnostics, read_nested,
                                 run_node, s_to_stamp, stamp_to_s)
 
 from .actuator import ActuatorController
@@ -46,7 +46,7 @@ class ControllerNode(Node):
         self.pending: list[tuple[float, int, str]] = []
         self._last_status_key = None
 
-        self.pub_cmd = self.create_publisher(MotorCommand, "/parkact/motor_command", CONTROL_QOS)
+        self.pub_cmd = self.create_publisher(MotorCommand, "/parkact/motor_command", CONTROL_PUB_QOS)
         self.pub_status = self.create_publisher(ActuatorStatus, "/parkact/status", STATUS_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.drained_subscriptions = [

@@ -27,7 +27,7 @@ from sensor_msgs.msg import JointState
 
 from parkact_common.config import config_path
 from parkact_common.params_io import ParameterError, load_params
-from parkact_common.ros import (CLOCK_QOS, CONTROL_QOS, TRUTH_QOS, declare_nested, diagnostics, read_nested,
+from parkact_common.ros import (CLOCK_QOS, CONTROL_PUB_QOS, CONTROL_QOS, TRUTH_QOS, declare_nested, diagnostics, read_nested,
                                 run_node, s_to_stamp, stamp_to_s)
 
 from .params import NODE_NAME, parse_plant_params
@@ -70,8 +70,8 @@ class PlantNode(Node):
         self.steps = 0
         self.bad_commands = 0
 
-        self.pub_pos = self.create_publisher(JointState, "/parkact/position", CONTROL_QOS)
-        self.pub_cur = self.create_publisher(Current, "/parkact/current", CONTROL_QOS)
+        self.pub_pos = self.create_publisher(JointState, "/parkact/position", CONTROL_PUB_QOS)
+        self.pub_cur = self.create_publisher(Current, "/parkact/current", CONTROL_PUB_QOS)
         self.pub_js = self.create_publisher(JointState, "/parkact/joint_states", TRUTH_QOS)
         self.pub_state = self.create_publisher(PlantState, "/parkact/plant/state", TRUTH_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
