@@ -65,8 +65,12 @@ controller:
       position_sensor_min_m: -1.0e-3    # pot range (plant: zero_offset_m, + stroke_m)
       position_sensor_max_m: 29.0e-3
       max_speed_m_s: 0.5            # faster than the mechanism can move: implausible
-      stuck_voltage_v: 8.0          # driven this hard ...
-      stuck_time_s: 0.05            # ... with the reading frozen this long: stuck sensor
+      stuck_voltage_v: 4.0          # driven this hard (a free motor then moves ~9 ADC counts per ms) ...
+      stuck_time_s: 0.003           # ... with the reading frozen this long ...
+      stuck_current_fraction: 0.6   # ... and the current below this fraction of |V|/R (the motor
+                                    # turns: back-emf), not stalled against a block: stuck sensor
+      stall_model_resistance_ohm: 0.7   # R of that |V|/R (chosen set, thesis 5.1)
+      stuck_current_rise_a: 0.05    # a current rising faster than this per period: still the L/R transient
       current_range_a: 20.0         # ACS712-20A: beyond this, the sensor is open/shorted ...
       current_range_time_s: 0.003   # ... for this long (a surge is shorter)
       measurement_timeout_s: 0.01   # watchdog on position/current

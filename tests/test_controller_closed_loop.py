@@ -170,3 +170,26 @@ def test_pid_anti_windup_bounds_integral_under_saturation(mode):
     assert pid.u_i <= 12.0
     # the error reverses: the output leaves saturation at once, not after unwinding
     assert pid.update(-0.5, 0.0, 1e-3) < 12.0
+
+
+def test_position_sensor_stuck_mid_shift_stops_before_the_mechanism_end():
+    # a frozen reading while the motor turns used to go unnoticed for 50 ms: the loop, seeing
+    # no progress, drove the runner into the 28 mm screw stop, far past not-P
+    loop = loaded(make_loop())
+    loop.controller.request(Gear.NOT_P, loop.t_s)
+    loop.run(0.05)
+    loop.plant.inject(Fault.POSITION_SENSOR_STUCK)
+    t_f = loop.t_s
+    tr = loop.run(0.3)
+    assert loop.controller.status.faults & FaultBit.POSITION_SENSOR
+    off = tr["t"][(tr["t"] > t_f) & ~tr["enable"]]
+    assert off[0] - t_f <= 0.010                                    # 10 periods
+    assert loop.plant.truth.cable_position_m < loop.controller.p.not_p_m
+
+
+def test_open_position_sensor_while_holding_is_a_sensor_fault_not_a_power_loss():
+    loop = loaded(make_loop())
+    loop.plant.inject(Fault.POSITION_SENSOR_OPEN)
+    loop.run(0.05)
+    st = loop.controller.status
+    assert st.state == State.FAULT and st.faults == FaultBit.POSITION_SENSOR

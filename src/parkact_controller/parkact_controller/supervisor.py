@@ -39,6 +39,7 @@ class Supervisor:
         self._stuck_since: float | None = None
         self._noi_since: float | None = None
         self._range_since: float | None = None
+        self._last_current: float | None = None
         self._last_pos: float | None = None
         self._last_pos_t: float | None = None
         self._hold_ref: float | None = None
@@ -102,7 +103,8 @@ class Supervisor:
         if position_m is not None:
             lo = p.position_sensor_min_m + p.position_rail_margin_m
             hi = p.position_sensor_max_m - p.position_rail_margin_m
-            if position_m <= lo or position_m >= hi:
+            at_rail = position_m <= lo or position_m >= hi
+            if at_rail:
                 self.trip(FaultBit.POSITION_SENSOR, f"position reading {position_m * 1e3:.2f} mm at a rail of the pot")
             elif self._last_pos is not None and position_stamp_s != self._last_pos_t:
                 dt_meas = max(position_stamp_s - self._last_pos_t, dt_s)
@@ -112,14 +114,21 @@ class Supervisor:
                               f"position moved {speed:.2f} m/s, faster than the mechanism can")
                 driven = motor_on and abs(command_v) > p.stuck_voltage_v
                 frozen = position_m == self._last_pos
-                if self._timer("_stuck_since", driven and frozen, t_s, p.stuck_time_s):
-                    self.trip(FaultBit.POSITION_SENSOR, "position reading frozen while driven hard")
+                # a blocked actuator draws near |V|/R; one that turns (back-emf) much less, and
+                # less and less as it speeds up. A current still rising is the electrical
+                # transient (L/R, up to ~5 ms with the filtered set): no verdict yet
+                rising = (current_a is not None and self._last_current is not None
+                          and abs(current_a) > abs(self._last_current) + p.stuck_current_rise_a)
+                turning = (current_a is not None and not rising and abs(current_a) <
+                           p.stuck_current_fraction * abs(command_v) / p.stall_model_resistance_ohm)
+                if self._timer("_stuck_since", driven and frozen and turning, t_s, p.stuck_time_s):
+                    self.trip(FaultBit.POSITION_SENSOR, "position reading frozen while the motor turns")
                 if not frozen:
                     self._stuck_since = None
                 slow = motor_on and abs(command_v) > p.stall_voltage_v and speed < p.stall_speed_m_s
                 if self._timer("_stall_since", slow, t_s, p.stall_time_s):
                     self.trip(FaultBit.STALL, "high command and no motion")
-            if holding:
+            if holding and not at_rail:          # a rail reading is a sensor fault, not a release
                 if self._hold_ref is None:
                     self._hold_ref = position_m
                 elif abs(position_m - self._hold_ref) > p.release_jump_m:
@@ -129,4 +138,6 @@ class Supervisor:
             if position_stamp_s != self._last_pos_t:
                 self._last_pos = position_m
                 self._last_pos_t = position_stamp_s
+        if current_a is not None:
+            self._last_current = current_a
         return self.faults
