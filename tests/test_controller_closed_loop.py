@@ -193,3 +193,17 @@ def test_open_position_sensor_while_holding_is_a_sensor_fault_not_a_power_loss()
     loop.run(0.05)
     st = loop.controller.status
     assert st.state == State.FAULT and st.faults == FaultBit.POSITION_SENSOR
+
+
+def test_fault_matrix_power_loss_always_ends_at_p_and_sensor_faults_cut_the_motor():
+    """The matrix's rows that hold today, as a guard; the coasting after a sensor fault in
+    mid-shift P -> not-P (3.7-7.5 mm) is a known open finding, not asserted here."""
+    from parkact_tools.fault_matrix import PHASES, run_case
+    for fault in ("power_loss", "power_restore"):
+        for phase in PHASES:
+            row = run_case(fault, phase)
+            assert row.passed, row
+    for fault in ("position_sensor_open", "current_sensor_open", "position_sensor_stuck"):
+        for phase in ("spring_loading", "shift_not_p_to_p"):
+            row = run_case(fault, phase)
+            assert row.passed, row

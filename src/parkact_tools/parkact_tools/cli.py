@@ -381,6 +381,23 @@ def cmd_report(args) -> int:
     return 0
 
 
+def cmd_faults(args) -> int:
+    from .fault_matrix import run_matrix
+    rows = run_matrix()
+    if args.json:
+        print(json.dumps([r.as_dict() for r in rows]))
+    else:
+        print("fault x phase on the closed-loop core (plant + controller, no DDS; process kills and the "
+              "network partition are not in it yet)")
+        for r in rows:
+            det = "-" if r.detect_s is None else f"{r.detect_s * 1e3:.0f} ms"
+            print(f"{'PASS' if r.passed else 'FAIL'} {r.fault:22s} {r.phase:17s} {det:>7s}  {r.observed}")
+            if not r.passed:
+                print(f"     required: {r.required}")
+        print(f"{sum(r.passed for r in rows)} of {len(rows)} as required")
+    return 0 if all(r.passed for r in rows) else 1
+
+
 # ---------------------------------------------------------------------------- bench
 def cmd_bench(args) -> int:
     if args.what == "plant":
@@ -472,6 +489,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--compare", metavar="OTHER")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_report)
+    p = sub.add_parser("faults", help="fault x phase matrix: detection, reaction, outcome (closed-loop core)")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_faults)
     p = sub.add_parser("bench", help="performance figures: plant, control, stack, record")
     p.add_argument("what", choices=("plant", "control", "stack", "record"))
     p.add_argument("--json", action="store_true")
