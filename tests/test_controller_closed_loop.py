@@ -1,4 +1,6 @@
 """The controller core closed-loop against the plant core (no ROS): issue 4's behaviour."""
+import re
+
 import numpy as np
 import pytest
 
@@ -207,3 +209,30 @@ def test_fault_matrix_power_loss_always_ends_at_p_and_sensor_faults_cut_the_moto
         for phase in ("spring_loading", "shift_not_p_to_p"):
             row = run_case(fault, phase)
             assert row.passed, row
+
+
+def test_every_shipped_scenario_is_valid_and_runs_on_the_core():
+    from parkact_common.config import config_dir
+    from parkact_tools.scenario import load_scenario
+    files = sorted((config_dir() / "scenarios").glob("*.yaml"))
+    assert {f.stem for f in files} >= {"demo", "spring_loading", "shift_cycle", "emergency", "no_load",
+                                       "blocked_cable", "test_gearbox_rn"}
+    for f in files:
+        sc = load_scenario(str(f))
+        pp = load_plant_params(overrides=sc.plant)
+        loop = ClosedLoop(Plant(pp), ActuatorController(load_controller_params(overrides=sc.controller)))
+        loop.run(sc.duration_s, events=sc.events)
+        assert loop.controller.status.spring_loaded or loop.controller.status.state in (State.FAULT, State.EMERGENCY)
+
+
+@pytest.mark.parametrize("doc, fragment", [
+    ({"duration_s": 1.0, "events": [{"t": 0.1, "gear": "X"}]}, "unknown gear"),
+    ({"duration_s": 1.0, "events": [{"t": 2.0, "gear": "P"}]}, "within [0, duration_s]"),
+    ({"duration_s": float("nan")}, "duration_s"),
+    ({"duration_s": 1.0, "events": [{"t": 0.1, "fault": "meteor"}]}, "unknown fault"),
+    ({"duration_s": 1.0, "colour": "red"}, "unknown key"),
+])
+def test_bad_scenarios_are_refused_with_the_reason(doc, fragment):
+    from parkact_tools.scenario import ScenarioError, parse_scenario
+    with pytest.raises(ScenarioError, match=re.escape(fragment)):
+        parse_scenario(doc)

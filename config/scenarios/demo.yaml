@@ -1,5 +1,5 @@
 # The main job: spring loading, not-P, P, not-P, power loss -> emergency return to P.
-description: spring loading, P -> not-P -> P -> not-P, then power loss (the spring returns the cable to P)
+description: "spring loading, P -> not-P -> P -> not-P, then power loss (the spring returns the cable to P)"
 duration_s: 2.0
 events:
   - {t: 0.40, gear: notP}

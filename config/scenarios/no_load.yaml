@@ -1,4 +1,4 @@
-description: the thesis's no-load test (7.1): no gearbox, runners only
+description: "the thesis's no-load test (7.1): no gearbox, runners only"
 duration_s: 1.6
 plant: {load: {gearbox: none}}
 controller: {load_profile: customer}

@@ -1,4 +1,4 @@
-description: three P <-> not-P cycles with the spring loaded
+description: "three P <-> not-P cycles with the spring loaded"
 duration_s: 2.8
 events:
   - {t: 0.40, gear: notP}

@@ -1,3 +1,3 @@
-description: power-up spring loading only (door opening)
+description: "power-up spring loading only (door opening)"
 duration_s: 0.6
 events: []

@@ -1,4 +1,4 @@
-description: the test gearbox of the thesis (3.3.3, 7.3), R -> N -> R over its 10.45 mm stroke
+description: "the test gearbox of the thesis (3.3.3, 7.3), R -> N -> R over its 10.45 mm stroke"
 duration_s: 1.4
 plant: {load: {gearbox: test_rn}, cable: {not_p_position_m: 10.45e-3}}
 controller:

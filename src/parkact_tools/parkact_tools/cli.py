@@ -45,7 +45,7 @@ def cmd_sim(args) -> int:
     extra = {n: [Path(p) for p in args.params] for n in ("plant", "controller", "selector")}
     print(f"parkact: scenario {sc.name} ({sc.description}); {timing}, {sc.duration_s:.2f} s")
     record = args.record
-    if record is None and args.default_record:
+    if record == "" or (record is None and args.default_record):
         record = str(runs_dir() / f"{sc.name}-{datetime.datetime.now():%Y%m%d-%H%M%S}.mcap")
     if record and Path(record).exists():
         print(f"parkact: {record} exists: refusing to overwrite a recording", file=sys.stderr)
@@ -443,7 +443,8 @@ def build_parser() -> argparse.ArgumentParser:
     def sim_options(p):
         p.add_argument("--params", action="append", default=[], metavar="FILE",
                        help="extra ROS 2 parameter file for the nodes (e.g. config/presets/motor_filtered_test.yaml)")
-        p.add_argument("--record", metavar="FILE", help="record every topic to this MCAP file (rosbag2 layout)")
+        p.add_argument("--record", metavar="FILE", nargs="?", const="",
+                       help="record every topic to this MCAP file (rosbag2 layout); no FILE: runs/<scenario>-<time>.mcap")
         p.add_argument("--plot", metavar="PNG", help="write a plot of the run")
         p.add_argument("--trace", metavar="NPZ", help="write the ground-truth trace (numpy .npz)")
         p.add_argument("--json", action="store_true", help="also print the summary as JSON")

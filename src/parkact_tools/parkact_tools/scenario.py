@@ -51,7 +51,9 @@ def load_scenario(name_or_path: str) -> Scenario:
     try:
         doc = yaml.safe_load(path.read_text())
     except yaml.YAMLError as exc:
-        raise ScenarioError(f"scenario {path}: not valid YAML: {exc}") from None
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        raise ScenarioError(f"scenario {path}: not valid YAML{where}: {getattr(exc, 'problem', None) or exc}") from None
     return parse_scenario(doc, path)
 
 
