@@ -83,7 +83,7 @@ def drain(subscriptions) -> int:
     return n
 
 
-def run_node(factory, label: str, args=None, executor_factory=None) -> int:
+def run_node(factory, label: str, args=None, executor_factory=None, setup_errors=()) -> int:
     """``main`` of a parkact node: a bad parameter is one clear line and exit code 2; SIGINT and
     SIGTERM end it cleanly (exit code 0).
 
@@ -91,6 +91,9 @@ def run_node(factory, label: str, args=None, executor_factory=None) -> int:
     own handling raises KeyboardInterrupt asynchronously, wherever the interpreter is, and once
     in the middle of a message take that surfaced as a RuntimeError and exit code 1.
     ``executor_factory`` builds the executor after ``rclpy.init`` (default single-threaded).
+    A node may list hot-path subscriptions in ``drained_subscriptions`` (see :func:`drain`) and
+    have a ``close()`` that runs on the way out (the recorder finalises its file there).
+    ``setup_errors``: further exception types a node raises for bad setup (one line, exit 2).
     """
     import signal
     import sys
@@ -107,19 +110,21 @@ def run_node(factory, label: str, args=None, executor_factory=None) -> int:
         signal.signal(sig, lambda *_: stop.set())
     try:
         node = factory()
-    except (ParameterError, FileNotFoundError) as exc:
+    except (ParameterError, FileNotFoundError, *setup_errors) as exc:
         print(f"{label}: {exc}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2
     executor = executor_factory() if executor_factory else SingleThreadedExecutor()
     executor.add_node(node)
-    drained = list(getattr(node, "drained_subscriptions", ()))
     try:
         while not stop.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
-            if drained:
-                drain(drained)
+            # read each time: a node may subscribe as it goes (the recorder)
+            drain(getattr(node, "drained_subscriptions", ()))
+        drain(getattr(node, "drained_subscriptions", ()))     # what is still queued
     finally:
+        if hasattr(node, "close"):
+            node.close()
         executor.shutdown(timeout_sec=1.0)
         node.destroy_node()
         rclpy.try_shutdown()

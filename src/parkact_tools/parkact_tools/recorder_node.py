@@ -12,7 +12,6 @@ recorded topics, so a scenario runner can wait until the recording is complete.
 """
 from __future__ import annotations
 
-import signal
 import sys
 import time
 
@@ -20,6 +19,8 @@ import rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
+
+from parkact_common.ros import run_node
 
 from .bag import BagError, BagWriter, qos_yaml
 
@@ -71,21 +72,11 @@ class Recorder(Node):
             self.subs[topic] = self.create_subscription(
                 msg_cls, topic, lambda data, t=topic: self.bag.write(t, data, time.time_ns()), qos, raw=True)
 
-    def drain(self) -> int:
-        """Take every queued message of every subscription directly, without the executor's
-        per-message callback dispatch (which limits rclpy to a few thousand messages a second)."""
-        n = 0
-        for topic, sub in self.subs.items():
-            if sub is None:
-                continue
-            with sub.handle:
-                while True:
-                    taken = sub.handle.take_message(sub.msg_type, True)
-                    if taken is None:
-                        break
-                    self.bag.write(topic, taken[0], time.time_ns())
-                    n += 1
-        return n
+    @property
+    def drained_subscriptions(self):
+        """Taken directly by the spin loop (``parkact_common.ros.drain``): the executor's
+        per-message dispatch would cap the recorder at a few thousand messages a second."""
+        return [s for s in self.subs.values() if s is not None]
 
     def on_status(self, req, resp):
         recorded = sorted(t for t, s in self.subs.items() if s is not None)
@@ -106,32 +97,7 @@ def _import_type(type_name: str):
 
 
 def main(args=None) -> int:
-    rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-    try:
-        node = Recorder()
-    except BagError as exc:
-        print(f"recorder: {exc}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    stop = []
-    signal.signal(signal.SIGINT, lambda *a: stop.append(1))
-    signal.signal(signal.SIGTERM, lambda *a: stop.append(1))
-    executor = rclpy.executors.SingleThreadedExecutor()
-    executor.add_node(node)
-    try:
-        while not stop and rclpy.ok():
-            executor.spin_once(timeout_sec=0.05)      # wakes on data, services, the discovery timer
-            node.drain()
-        # take what is still queued before closing
-        deadline = time.monotonic() + 0.5
-        while time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.01)
-            node.drain()
-    finally:
-        node.close()
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node(Recorder, "recorder", args, setup_errors=(BagError,))
 
 
 if __name__ == "__main__":
