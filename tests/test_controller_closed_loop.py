@@ -10,7 +10,7 @@ from parkact_controller.params import load_controller_params
 from parkact_controller.pid import Pid, PidGains
 from parkact_plant.params import load_plant_params
 from parkact_plant.plant import Fault, Plant
-from parkact_tools.closed_loop import ClosedLoop, Event, ready_in
+from parkact_tools.closed_loop import ClosedLoop, ready_in
 
 MOTOR_SETS = [
     pytest.param([], id="chosen_R0.7"),

@@ -417,9 +417,9 @@ def cmd_bench(args) -> int:
                       f"peak {r['spring_load_peak_a']:.1f} A")
         return 0
     if args.what == "stack":
-        from .bench import bench_stack
+        from .bench_ros import bench_stack
         return bench_stack(args.json, args.duration)
-    from .bench import bench_record
+    from .bench_ros import bench_record
     return bench_record(args.json)
 
 

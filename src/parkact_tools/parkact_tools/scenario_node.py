@@ -11,7 +11,6 @@ from __future__ import annotations
 import time
 
 import numpy as np
-import rclpy
 from parkact_msgs.msg import ActuatorStatus, GearRequest, PlantState
 from parkact_msgs.srv import InjectFault
 from rclpy.executors import SingleThreadedExecutor

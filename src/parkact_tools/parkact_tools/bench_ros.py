@@ -1,0 +1,151 @@
+"""``parkact bench stack`` and ``parkact bench record``: figures of the ROS processes over DDS."""
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+
+from .bench import PERIOD_S, missing_periods
+
+
+def bench_stack(as_json: bool, realtime_s: float = 60.0) -> int:
+    """Three processes over DDS: lockstep real-time factor on the demo scenario (first to last
+    sample, start-up excluded), and the real-time plant's period error over ``realtime_s``
+    (from the stamps of its position samples: p50, p99 of |interval - period|, missed periods)."""
+    import rclpy
+    from sensor_msgs.msg import JointState
+
+    from parkact_common.ros import TRUTH_QOS, stamp_to_s
+
+    from .scenario import load_scenario
+    from .scenario_node import ScenarioRunner
+    from .stack import Stack
+
+    sc = load_scenario("demo")
+    rclpy.init()
+    try:
+        with Stack(timing="lockstep", overrides={"plant": sc.plant, "controller": sc.controller}):
+            runner = ScenarioRunner(sc.events, sc.duration_s)
+            runner.wait_ready()
+            first = []
+            runner.run(progress=lambda r: first.append(time.monotonic()) if not first else None)
+            wall = time.monotonic() - first[0]
+            sim = runner.t_s - runner.trace[0][0]
+            runner.destroy_node()
+        lockstep_rtf = sim / wall
+        with Stack(timing="realtime") as stack:
+            node = rclpy.create_node("bench_probe")
+            stamps = []
+            node.create_subscription(JointState, "/parkact/position", lambda m: stamps.append(stamp_to_s(m.header.stamp)),
+                                     TRUTH_QOS)
+            t0 = time.monotonic()
+            while time.monotonic() - t0 < realtime_s + 3.0:
+                rclpy.spin_once(node, timeout_sec=0.05)
+            stack.check_alive()
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+    period = 1e-3
+    st = np.unique(np.asarray(stamps))
+    st = st[st > st[0] + 2.0] if len(st) else st          # skip the start-up
+    gaps = np.diff(st)
+    err = np.abs(gaps - period)
+    missed = missing_periods(st, period)
+    figures = {"lockstep_rtf": lockstep_rtf, "realtime_p50_period_error_s": float(np.percentile(err, 50)),
+               "realtime_p99_period_error_s": float(np.percentile(err, 99)), "realtime_missed_periods": missed}
+    if as_json:
+        print(json.dumps(figures))
+        return 0
+    print(f"lockstep, demo scenario, 3 processes, 1 kHz: {sim:.2f} s simulated in {wall:.2f} s wall = "
+          f"{lockstep_rtf:.2f}x real time")
+    print(f"real time, {len(gaps)} periods: period error p50 {figures['realtime_p50_period_error_s'] * 1e6:.0f} us, "
+          f"p99 {figures['realtime_p99_period_error_s'] * 1e6:.0f} us, max {err.max() * 1e6:.0f} us, "
+          f"missed periods {missed}")
+    return 0
+
+
+def bench_record(as_json: bool, n_messages: int = 20000) -> int:
+    """Recorder throughput against the raw mcap writer, and drops while recording the demo.
+
+    Raw: ``n_messages`` serialized PlantState through :class:`BagWriter` alone. Recorder: the
+    same count published as fast as rclpy can from this process to the recorder node (another
+    process), from its first to its last log time. Drops: gaps in the 1 kHz topics of a
+    recorded lockstep demo (every period must be there).
+    """
+    import os
+    import signal
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    import rclpy
+    from parkact_msgs.msg import PlantState
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from rclpy.serialization import serialize_message
+
+    from .bag import BagWriter, read_bag
+    from .stack import executable
+
+    tmp = Path(tempfile.mkdtemp(prefix="parkact-bench-"))
+    data = serialize_message(PlantState())
+    w = BagWriter(tmp / "raw.mcap")
+    w.add_topic("/bench", "parkact_msgs/msg/PlantState", "")
+    t0 = time.perf_counter()
+    for k in range(n_messages):
+        w.write("/bench", data, k * 1000, k * 1000)
+    w.close()
+    raw_rate = n_messages / (time.perf_counter() - t0)
+
+    out = tmp / "rec.mcap"
+    rec = subprocess.Popen([str(executable("parkact_tools", "recorder")), "--ros-args", "-p", f"output:={out}",
+                            "-p", "topics:=[/bench]"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                           start_new_session=True)
+    rclpy.init()
+    node = rclpy.create_node("bench_publisher")
+    pub = node.create_publisher(PlantState, "/bench",
+                                QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                                           reliability=ReliabilityPolicy.RELIABLE))
+    try:
+        deadline = time.monotonic() + 20
+        while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+            rclpy.spin_once(node, timeout_sec=0.05)
+        msg = PlantState()
+        for k in range(n_messages):
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(k, 1000)[0], (k % 1000) * 1_000_000
+            pub.publish(msg)
+            if k % 500 == 499:
+                time.sleep(0.001)                 # let reliable acknowledgements flow
+        time.sleep(2.0)
+    finally:
+        os.killpg(rec.pid, signal.SIGINT)
+        rec.wait(20)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    got = read_bag(out).of("/bench")
+    span_s = (got[-1].log_time_ns - got[0].log_time_ns) * 1e-9 if len(got) > 1 else float("inf")
+    rec_rate = len(got) / span_s
+    lost_bench = n_messages - len(got)
+
+    demo = tmp / "demo.mcap"
+    proc = subprocess.run([sys.executable, "-m", "parkact_tools.cli", "sim", "--scenario", "demo", "--quiet",
+                           "--record", str(demo)], capture_output=True, text=True, timeout=300)
+    if proc.returncode != 0:
+        print(proc.stdout + proc.stderr, file=sys.stderr)
+        return 1
+    bag = read_bag(demo)
+    drops = 0
+    for topic in ("/parkact/position", "/parkact/current", "/parkact/motor_command", "/parkact/plant/state",
+                  "/parkact/joint_states", "/clock"):
+        drops += missing_periods([m.publish_time_ns * 1e-9 for m in bag.of(topic)], PERIOD_S)
+    figures = {"recorder_msgs_per_s": rec_rate, "raw_writer_msgs_per_s": raw_rate, "demo_drops": drops,
+               "recorder_lost_in_burst": lost_bench}
+    if as_json:
+        print(json.dumps(figures))
+        return 0
+    print(f"raw mcap writer (BagWriter, zstd, {n_messages} PlantState): {raw_rate:10.0f} msgs/s")
+    print(f"recorder node (another process, reliable, as fast as rclpy publishes): {rec_rate:10.0f} msgs/s, "
+          f"{lost_bench} of {n_messages} lost")
+    print(f"recorded lockstep demo at 1 kHz: {drops} periods missing on the six 1 kHz topics")
+    return 0
