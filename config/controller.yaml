@@ -4,7 +4,11 @@ controller:
   ros__parameters:
     control_period_s: 1.0e-3        # 1 kHz (the thesis ran the PI at 1/f_pwm)
     node:
-      measurement_stale_wall_s: 1.0 # wall-clock watchdog for a plant that stopped (lockstep too)
+      # wall-clock watchdog on the measurements (plant gone, link down). In lockstep the plant
+      # paces the run, and a loaded machine may pause it: 1 s. Real time (`parkact up`,
+      # `sim --realtime`) uses realtime_measurement_stale_wall_s: 20 sensor periods
+      measurement_stale_wall_s: 1.0
+      realtime_measurement_stale_wall_s: 0.02
     supply_voltage_v: 12.0          # output saturation +-supply (6.3)
     positions:
       p_m: 0.0                      # drive runner == cable while latched (model.md section 2)
@@ -79,3 +83,7 @@ controller:
       power_loss_current_a: 0.15    # ... and |current| below this ...
       power_loss_time_s: 0.004      # ... for this long: supply lost
       release_jump_m: 1.0e-3        # spring loaded, motor off, runner moved this far: released
+      fault_brake_s: 0.05           # on a FAULT the bridge shorts the armature this long, then opens:
+                                    # a runner cut mid-shift stops in ~2 ms instead of coasting 4-8 mm
+                                    # (away from P, shifting to not-P). 0: open at once (coast).
+                                    # EMERGENCY always opens at once: the spring must turn the motor back

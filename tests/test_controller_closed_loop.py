@@ -10,7 +10,7 @@ from parkact_controller.params import load_controller_params
 from parkact_controller.pid import Pid, PidGains
 from parkact_plant.params import load_plant_params
 from parkact_plant.plant import Fault, Plant
-from parkact_tools.closed_loop import ClosedLoop, ready_in
+from parkact_tools.closed_loop import ClosedLoop, driven, ready_in
 
 MOTOR_SETS = [
     pytest.param([], id="chosen_R0.7"),
@@ -85,7 +85,7 @@ def test_blocked_cable_trips_overcurrent_or_stall_and_motor_stays_off():
         assert loop.t_s - first <= sp.overcurrent_time_s + 2 * period
     after = loop.run(0.3)
     tail = after["t"] > loop.t_s - 0.3
-    assert not after["enable"][tail].any()
+    assert not driven(after)[tail].any()
 
 
 def test_position_sensor_open_stops_the_motor_within_5_periods():
@@ -97,7 +97,7 @@ def test_position_sensor_open_stops_the_motor_within_5_periods():
     t_f = loop.t_s
     tr = loop.run(0.05)
     m = tr["t"] > t_f + 5 * loop.period_s
-    assert not tr["enable"][m].any()
+    assert not driven(tr)[m].any()
     assert loop.controller.status.faults & FaultBit.POSITION_SENSOR
 
 
@@ -110,7 +110,7 @@ def test_power_loss_mid_shift_emergency_motor_off_cable_at_p():
     assert loop.controller.status.state == State.EMERGENCY
     assert loop.controller.status.faults & FaultBit.POWER_LOSS
     assert loop.plant.truth.cable_position_m == 0.0
-    assert not tr["enable"][-100:].any()
+    assert not tr["enable"][-100:].any()            # open, not braking: the spring turns the motor
 
 
 def test_refused_request_causes_no_motion():
@@ -184,7 +184,7 @@ def test_position_sensor_stuck_mid_shift_stops_before_the_mechanism_end():
     t_f = loop.t_s
     tr = loop.run(0.3)
     assert loop.controller.status.faults & FaultBit.POSITION_SENSOR
-    off = tr["t"][(tr["t"] > t_f) & ~tr["enable"]]
+    off = tr["t"][(tr["t"] > t_f) & ~driven(tr)]
     assert off[0] - t_f <= 0.010                                    # 10 periods
     assert loop.plant.truth.cable_position_m < loop.controller.p.not_p_m
 
@@ -197,18 +197,37 @@ def test_open_position_sensor_while_holding_is_a_sensor_fault_not_a_power_loss()
     assert st.state == State.FAULT and st.faults == FaultBit.POSITION_SENSOR
 
 
-def test_fault_matrix_power_loss_always_ends_at_p_and_sensor_faults_cut_the_motor():
-    """The matrix's rows that hold today, as a guard; the coasting after a sensor fault in
-    mid-shift P -> not-P (3.7-7.5 mm) is a known open finding, not asserted here."""
-    from parkact_tools.fault_matrix import PHASES, run_case
-    for fault in ("power_loss", "power_restore"):
-        for phase in PHASES:
-            row = run_case(fault, phase)
-            assert row.passed, row
-    for fault in ("position_sensor_open", "current_sensor_open", "position_sensor_stuck"):
-        for phase in ("spring_loading", "shift_not_p_to_p"):
-            row = run_case(fault, phase)
-            assert row.passed, row
+def test_fault_matrix_on_the_core_every_plant_fault_in_every_phase_as_required():
+    """Power loss ends at P; sensor faults cut the motor in 5 periods and the braking bridge
+    stops a runner cut mid-shift within the stopping distance; blocked cables trip."""
+    from parkact_tools.fault_matrix import PLANT_FAULTS, load_spec, run_core_case
+    spec = load_spec()
+    rows = {(f, ph): run_core_case(f, ph, spec) for f in PLANT_FAULTS for ph in spec.phases}
+    # known gap: a reading frozen mid-shift P -> not-P is told from a block only after 9 periods
+    # (the current of a motor that turns and one blocked with R = 1.1 ohm overlap); it is caught,
+    # braked, latched, but not within 5 periods
+    gap = rows.pop(("position_sensor_stuck", "shift_p_to_not_p"))
+    assert "POSITION_SENSOR" in gap.observed and gap.detect_s <= 10e-3, gap
+    failed = [row for row in rows.values() if not row.passed]
+    assert not failed, failed
+
+
+def test_braking_bridge_stops_a_runner_cut_mid_shift_sooner_than_coasting():
+    """The reaction to a fault shorts the armature (fault_brake_s) instead of opening the bridge."""
+    from parkact_tools.fault_matrix import load_spec, run_core_case
+    spec = load_spec()
+    coast = run_core_case("position_sensor_open", "shift_p_to_not_p", spec)
+    assert coast.passed, coast
+    moved = {}
+    for brake_s in (0.0, 0.05):
+        loop = loaded(make_loop(ctl_over={"supervisor": {"fault_brake_s": brake_s}}))
+        loop.controller.request(Gear.NOT_P, loop.t_s)
+        loop.run(0.05)
+        loop.plant.inject(Fault.POSITION_SENSOR_OPEN)
+        x0 = loop.plant.truth.cable_position_m
+        loop.run(0.2)
+        moved[brake_s] = loop.plant.truth.cable_position_m - x0
+    assert moved[0.05] < 0.5 * moved[0.0], moved
 
 
 def test_every_shipped_scenario_is_valid_and_runs_on_the_core():

@@ -52,7 +52,7 @@ def check_requested_gear(code) -> tuple[Gear | None, str]:
     """The gear a request asks for, or None with the reason it cannot be asked for."""
     try:
         gear = Gear(int(code))
-    except (ValueError, TypeError):
+    except (ValueError, TypeError, OverflowError):
         return None, f"refused: unknown gear code {code!r} (P=0, NOT_P=1)"
     if gear not in SUPPORTED_GEARS:
         return None, f"refused: gear {gear.name} is reserved, not supported by this actuator (P, NOT_P)"
@@ -70,6 +70,6 @@ def parse_gear(value) -> Gear:
             raise ValueError(f"unknown gear {value!r}; use P or notP") from None
     try:
         return Gear(int(value))
-    except (ValueError, TypeError):
+    except (ValueError, TypeError, OverflowError):
         raise ValueError(f"unknown gear code {value!r}; known: "
                          + ", ".join(f"{g.value}={g.name}" for g in Gear)) from None

@@ -105,7 +105,7 @@ class Reader:
         return Reader(value, self._name(key))
 
     def has(self, key: str) -> bool:
-        return key in self._params
+        return isinstance(key, str) and key in self._params
 
     def keys(self):
         return self._params.keys()

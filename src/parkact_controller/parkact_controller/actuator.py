@@ -41,6 +41,8 @@ class Status:
 
 
 OFF = Command(0.0, False)
+#: the bridge's low sides on: the armature shorted, back-emf brakes the motor (no supply drawn)
+BRAKE = Command(0.0, True)
 
 
 class ActuatorController:
@@ -60,6 +62,7 @@ class ActuatorController:
         self.message = "booting: waiting for measurements"
         self.command = OFF
         self.position_m = math.nan
+        self._fault_t: float | None = None
         self._t_last: float | None = None
         self._phase_start = 0.0
         self._in_band_since: float | None = None
@@ -122,6 +125,18 @@ class ActuatorController:
         self._event(t_s, "reset")
         return True, f"reset: cleared {was}; restarting from BOOT"
 
+    def trip(self, bit: FaultBit, reason: str, t_s: float) -> None:
+        """Latch a fault found outside the control period (a watchdog of the ROS layer): FAULT,
+        motor off at once (no measurement to brake on)."""
+        if self.supervisor.faults & bit:
+            return
+        self.supervisor.trip(bit, reason)
+        self.state = State.FAULT
+        self.message = f"FAULT: {self.supervisor.reason}; motor off"
+        self.command = OFF
+        self._fault_t = t_s
+        self._event(t_s, self.message)
+
     def _event(self, t_s: float, what: str):
         self.events.append((t_s, what))
         del self.events[:-100]
@@ -149,8 +164,12 @@ class ActuatorController:
                 self.message = f"{new_state.name}: {self.supervisor.reason}; motor off"
                 self._event(t_s, self.message)
             self.gear = Gear.UNKNOWN if not self.spring_loaded else self.gear
-            self.command = OFF
-            return OFF
+            if self._fault_t is None:
+                self._fault_t = t_s
+            # a fault stops the runner where it is (brake), an emergency lets the spring turn it back
+            braking = new_state == State.FAULT and t_s - self._fault_t < p.supervisor.fault_brake_s - 1e-9
+            self.command = BRAKE if braking else OFF
+            return self.command
         if position_m is None or not math.isfinite(position_m):
             self.command = OFF
             return OFF

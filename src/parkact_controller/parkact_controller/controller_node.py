@@ -20,7 +20,7 @@ from std_srvs.srv import Trigger
 
 from parkact_common.codes import FaultBit, State, fault_names
 from parkact_common.config import config_path
-from parkact_common.params_io import load_params
+from parkact_common.params_io import ParameterError, load_params
 from parkact_common.ros import (CONTROL_PUB_QOS, CONTROL_QOS, REQUEST_QOS, STATUS_QOS, declare_nested, diagnostics, read_nested,
                                 run_node, s_to_stamp, stamp_to_s)
 
@@ -37,7 +37,9 @@ class ControllerNode(Node):
         raw = read_nested(self, names)
         self.params = parse_controller_params(raw)
         node = raw.get("node", {})
-        self.stale_wall_s = float(node.get("measurement_stale_wall_s", 1.0))
+        self.stale_wall_s = float(node["measurement_stale_wall_s"])
+        if not 0.0 < self.stale_wall_s <= 60.0:
+            raise ParameterError(f"parameter 'node.measurement_stale_wall_s' = {self.stale_wall_s} outside (0, 60] s")
         self.ctl = ActuatorController(self.params)
         self.pos = None          # (value, stamp)
         self.cur = None
@@ -56,6 +58,7 @@ class ControllerNode(Node):
         self.create_service(Trigger, "/parkact/controller/reset", self.on_reset)
         steady = rclpy.clock.Clock(clock_type=rclpy.clock.ClockType.STEADY_TIME)
         self.create_timer(0.05, self.on_status_timer, clock=steady)
+        self.create_timer(max(min(self.stale_wall_s / 10, 0.05), 1e-3), self.on_watchdog, clock=steady)
         self.create_timer(1.0, self.publish_diagnostics, clock=steady)
         self.get_logger().info(f"controller: period {self.params.control_period_s * 1e3:.2f} ms, "
                                f"load profile {self.params.load_profile}")
@@ -108,18 +111,20 @@ class ControllerNode(Node):
         self.publish_status()
 
     def on_status_timer(self):
-        # measurements stopped coming (plant gone, link down): latch the timeout, motor off
+        self.publish_status(force=True)
+
+    def on_watchdog(self):
+        # measurements stopped coming (plant gone, link down): latch the timeout, motor off.
+        # Wall clock: in lockstep the sim time stops with the plant
         if time.monotonic() - self.last_meas_wall > self.stale_wall_s and self.last_t is not None:
             if not self.ctl.supervisor.faults & FaultBit.MEASUREMENT_TIMEOUT:
-                self.ctl.supervisor.trip(FaultBit.MEASUREMENT_TIMEOUT,
-                                         f"no measurement for {self.stale_wall_s:.1f} s")
-                self.ctl.state = State.FAULT
-                self.ctl.message = f"FAULT: {self.ctl.supervisor.reason}; motor off"
+                self.ctl.trip(FaultBit.MEASUREMENT_TIMEOUT, f"no measurement for {self.stale_wall_s:.3f} s (wall)",
+                              self.last_t)
                 self.get_logger().error(self.ctl.message)
                 off = MotorCommand()
                 s_to_stamp(self.last_t, off.header.stamp)
                 self.pub_cmd.publish(off)
-        self.publish_status(force=True)
+                self.publish_status(force=True)
 
     def publish_status(self, force=False):
         st = self.ctl.status

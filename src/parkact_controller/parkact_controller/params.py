@@ -41,6 +41,7 @@ class SupervisorParams:
     power_loss_current_a: float
     power_loss_time_s: float
     release_jump_m: float
+    fault_brake_s: float
 
 
 @dataclass(frozen=True)

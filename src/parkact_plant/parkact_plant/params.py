@@ -252,7 +252,7 @@ def parse_plant_params(raw: Mapping) -> PlantParams:
         gearbox = no_load()
     else:
         boxes = r.sub("gearboxes")
-        if not boxes.has(name):
+        if not isinstance(name, str) or not boxes.has(name):
             raise ParameterError(
                 f"parameter 'load.gearbox' = {name!r} names no table under 'gearboxes' ({', '.join(boxes.keys())})")
         gearbox = profile_from_params(name, boxes.sub(name))

@@ -31,7 +31,7 @@ from parkact_common.ros import (CLOCK_QOS, CONTROL_PUB_QOS, CONTROL_QOS, TRUTH_Q
                                 run_node, s_to_stamp, stamp_to_s)
 
 from .params import NODE_NAME, parse_plant_params
-from .plant import Fault, Plant
+from .plant import Fault, Plant, command_error
 
 
 class PlantNode(Node):
@@ -69,6 +69,7 @@ class PlantNode(Node):
         self.pending_faults: list[tuple[float, int]] = []
         self.steps = 0
         self.bad_commands = 0
+        self._bad_kind, self._bad_logged = "", 0.0
 
         self.pub_pos = self.create_publisher(JointState, "/parkact/position", CONTROL_PUB_QOS)
         self.pub_cur = self.create_publisher(Current, "/parkact/current", CONTROL_PUB_QOS)
@@ -96,9 +97,15 @@ class PlantNode(Node):
     # ------------------------------------------------------------------ inputs
     def on_command(self, msg: MotorCommand):
         v = msg.voltage
-        if not (v == v) or abs(v) == float("inf"):
+        error = command_error(v, bool(msg.enable), self.params.bridge.supply_voltage_v)
+        if error:
             self.bad_commands += 1
-            self.get_logger().error(f"motor command {v!r} V is not finite: bridge off")
+            # every new kind of bad command is logged, a repeated one once a second
+            kind = error.split(" V ")[-1] if " V " in error else error
+            now = time.monotonic()
+            if kind != self._bad_kind or now - self._bad_logged > 1.0:
+                self._bad_kind, self._bad_logged = kind, now
+                self.get_logger().error(f"{error}: bridge off")
             v, enable = 0.0, False
         else:
             enable = bool(msg.enable)

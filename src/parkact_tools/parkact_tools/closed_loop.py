@@ -89,6 +89,12 @@ class ClosedLoop:
                           self.log + list(self.controller.events))
 
 
+def driven(tr: Trajectory) -> np.ndarray:
+    """Per period: the motor driven (bridge on with a voltage). A braking bridge (on, 0 V) and
+    an open one are both "motor off": neither puts energy in."""
+    return tr["enable"].astype(bool) & (tr["voltage_cmd"] != 0.0)
+
+
 def ready_in(gear: Gear):
     """``until`` predicate: the controller reports READY in ``gear``."""
     def pred(loop: ClosedLoop) -> bool:

@@ -1,43 +1,74 @@
-"""Fault x phase matrix on the closed-loop core (plant + controller, no DDS): ``parkact faults``.
+"""The fault x phase matrix: ``parkact faults``.
 
-Every plant fault is injected in each phase of operation; the row says what the safety
-requirement is, what happened, how long the supervisor took (from the injection until the
-motor stays off, or until the required state), and whether the outcome is the required one.
-A park lock must fail to P, never to motion:
+Every fault is injected in each phase of operation (``config/faults.yaml``); a row says what
+the safety requirement is, what happened, how long the reaction took and whether the outcome
+is the required one. A park lock must fail to P, never to motion:
 
 - power loss (and a restore after it): EMERGENCY reported, the cable back at P by the spring;
 - a sensor fault: the motor off within ``sensor_periods`` control periods, the fault latched —
   where it can be seen at all: a stuck reading at rest looks like a good one (the row says so);
 - a blocked cable: an overcurrent / stall / I2t trip when motion is asked, the motor off
   (during spring loading it is blocked at P, where the block holds it anyway: loading goes on);
-- no fault moves the cable away from P by more than ``coast_m`` after the motor is off.
+- a killed controller: the plant's bridge off within its command watchdog;
+- a killed selector: the actuator holds its gear and still carries out what it accepted;
+- a killed plant: the controller reports the measurement timeout and commands the motor off;
+- once the motor is off, the cable moves away from P by no more than the braking bridge's
+  ``stopping_distance_m`` (the motion it already had), never further.
 
-Process kills and a network partition need the real processes: they are not in this matrix.
+This module evaluates observations; :func:`run_core_case` gets them from the closed-loop core
+(plant + controller, no DDS, milliseconds a row), ``fault_matrix_ros`` from the three node
+processes in lockstep over DDS. The process kills need the latter.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Mapping
 
 import numpy as np
+import yaml
 
-from parkact_common.codes import FaultBit, State
-from parkact_controller.actuator import ActuatorController
-from parkact_controller.params import load_controller_params
-from parkact_plant.params import load_plant_params
-from parkact_plant.plant import Fault, Plant
+from parkact_common.codes import FaultBit, State, fault_names, parse_gear
+from parkact_common.config import config_path
+from parkact_common.params_io import ParameterError
 
-from .closed_loop import ClosedLoop, Event
+from .closed_loop import Event, driven
 
-#: phase -> (events before the fault, fault time); times in s of the closed loop
-PHASES = {
-    "spring_loading": ((), 0.05),
-    "ready_p": ((), 0.35),
-    "shift_p_to_not_p": ((Event(0.4, "gear", 1),), 0.45),
-    "ready_not_p": ((Event(0.4, "gear", 1),), 0.75),
-    "shift_not_p_to_p": ((Event(0.4, "gear", 1), Event(0.8, "gear", 0)), 0.83),
-}
-FAULTS = ("power_loss", "power_restore", "position_sensor_open", "position_sensor_stuck",
-          "current_sensor_open", "cable_blocked")
+PLANT_FAULTS = ("power_loss", "power_restore", "position_sensor_open", "position_sensor_stuck",
+                "current_sensor_open", "cable_blocked")
+PROCESS_FAULTS = ("controller_killed", "selector_killed", "plant_killed")
+FAULTS = PLANT_FAULTS + PROCESS_FAULTS
+
+
+@dataclass(frozen=True)
+class MatrixSpec:
+    phases: Mapping[str, tuple[tuple[Event, ...], float]]
+    horizon_s: float
+    power_restore_after_s: float
+    sensor_periods: int
+    at_p_m: float
+    stopping_distance_m: float
+    selector_request_after_s: float
+    lockstep_idle_s: float
+    wall_timeout_s: float
+
+
+def load_spec(path=None) -> MatrixSpec:
+    path = path or config_path("faults.yaml")
+    doc = yaml.safe_load(open(path))
+    phases = {}
+    for name, ph in doc["phases"].items():
+        events = tuple(Event(float(t), "gear", int(parse_gear(g))) for t, g in ph["requests"])
+        t_f = float(ph["t_fault_s"])
+        if any(e.t_s >= t_f for e in events):
+            raise ParameterError(f"{path}: phase {name}: requests must come before t_fault_s")
+        phases[name] = (events, t_f)
+    st = doc["stack"]
+    return MatrixSpec(phases=phases, horizon_s=float(doc["horizon_s"]),
+                      power_restore_after_s=float(doc["power_restore_after_s"]),
+                      sensor_periods=int(doc["sensor_periods"]), at_p_m=float(doc["at_p_m"]),
+                      stopping_distance_m=float(doc["stopping_distance_m"]),
+                      selector_request_after_s=float(doc["selector_request_after_s"]),
+                      lockstep_idle_s=float(st["lockstep_idle_s"]), wall_timeout_s=float(st["wall_timeout_s"]))
 
 
 @dataclass
@@ -48,63 +79,121 @@ class Row:
     observed: str
     detect_s: float | None
     passed: bool
+    source: str = "core"
 
     def as_dict(self):
         return {"fault": self.fault, "phase": self.phase, "required": self.required, "observed": self.observed,
-                "detect_s": self.detect_s, "pass": self.passed}
+                "detect_s": self.detect_s, "pass": self.passed, "source": self.source}
 
 
-def run_case(fault: str, phase: str, sensor_periods: int = 5, coast_m: float = 0.5e-3, horizon_s: float = 0.6) -> Row:
-    events, t_f = PHASES[phase]
-    loop = ClosedLoop(Plant(load_plant_params()), ActuatorController(load_controller_params()))
-    inject = [Event(t_f, "fault", int(Fault.POWER_LOSS))]
+@dataclass
+class Observation:
+    """What a run showed, sampled once per control period after the start.
+
+    ``state`` and ``faults`` are the controller's per sample; ``final_*`` its last report.
+    """
+
+    t_s: np.ndarray
+    cable_m: np.ndarray
+    driven: np.ndarray              # the motor driven (bridge on, voltage applied)
+    state: np.ndarray
+    final_state: State
+    final_faults: FaultBit
+    spring_loaded: bool
+    period_s: float
+
+
+def fault_events(fault: str, t_f: float, spec: MatrixSpec) -> list[Event]:
+    """The plant faults to schedule for a row (none for the process kills)."""
+    from parkact_plant.plant import Fault
     if fault == "power_restore":
-        inject.append(Event(t_f + 0.1, "fault", int(Fault.POWER_RESTORE)))
-    elif fault != "power_loss":
-        inject = [Event(t_f, "fault", int(Fault[fault.upper()]))]
-    tr = loop.run(t_f + horizon_s, events=[*events, *inject])
-    t, after = tr["t"], tr["t"] > t_f + 1e-9
-    enable = tr["enable"][after]
-    stays_off = next((k for k in range(len(enable)) if not enable[k:].any()), None)
-    t_off = t[after][stays_off] if stays_off is not None else None
-    st = loop.controller.status
-    period = loop.period_s
-    cable_end = loop.plant.truth.cable_position_m
-    # motion away from P once the motor is off (coasting included)
-    ref_k = np.searchsorted(t, t_off) if t_off is not None else len(t) - 1
-    away = float(tr["cable"][ref_k:].max() - tr["cable"][ref_k]) if ref_k < len(t) else 0.0
-    observed = (f"{st.state.name} {'|'.join(f.name for f in FaultBit if f and st.faults & f) or 'no fault'}, "
+        return [Event(t_f, "fault", int(Fault.POWER_LOSS)),
+                Event(t_f + spec.power_restore_after_s, "fault", int(Fault.POWER_RESTORE))]
+    if fault in PLANT_FAULTS:
+        return [Event(t_f, "fault", int(Fault[fault.upper()]))]
+    return []
+
+
+def motor_off_after(obs: Observation, t_f: float) -> float | None:
+    """The first time after ``t_f`` from which the motor is never driven again."""
+    after = obs.t_s > t_f + 1e-9
+    drv = obs.driven[after]
+    idx = np.flatnonzero(drv)
+    if len(drv) == 0:
+        return None
+    if len(idx) == 0:
+        return float(obs.t_s[after][0])
+    if idx[-1] == len(drv) - 1:
+        return None
+    return float(obs.t_s[after][idx[-1] + 1])
+
+
+def evaluate(fault: str, phase: str, obs: Observation, t_f: float, spec: MatrixSpec,
+             source: str = "core") -> Row:
+    """The row of a plant fault from what the run showed."""
+    t = obs.t_s
+    t_off = motor_off_after(obs, t_f)
+    k_off = int(np.searchsorted(t, t_off)) if t_off is not None else len(t) - 1
+    away = float(obs.cable_m[k_off:].max() - obs.cable_m[k_off]) if 0 <= k_off < len(t) else 0.0
+    cable_end = float(obs.cable_m[-1]) if len(t) else float("nan")
+    observed = (f"{obs.final_state.name} {fault_names(obs.final_faults)}, "
                 f"motor {'off' if t_off is not None else 'ON'}, cable {cable_end * 1e3:.2f} mm"
                 + (f", {away * 1e3:.2f} mm further from P after the cut" if away > 1e-6 else ""))
-    detect = None if t_off is None else float(t_off - t_f)
+    detect = None if t_off is None else t_off - t_f
     moving = phase.startswith("shift") or phase == "spring_loading"
+    sp = obs.final_faults
     if fault in ("power_loss", "power_restore"):
         required = "EMERGENCY, cable at P by the spring"
-        emergency_t = next((tk for tk, s in zip(t[after], tr["state"][after]) if s == State.EMERGENCY), None)
-        detect = None if emergency_t is None else float(emergency_t - t_f)
-        ok = st.state == State.EMERGENCY and cable_end <= 0.1e-3 and t_off is not None
+        after = t > t_f + 1e-9
+        em = np.flatnonzero(obs.state[after] == State.EMERGENCY)
+        detect = float(t[after][em[0]] - t_f) if len(em) else None
+        ok = obs.final_state == State.EMERGENCY and cable_end <= spec.at_p_m and t_off is not None
     elif fault == "cable_blocked":
         if phase == "spring_loading":
-            # blocked at P, where the P block holds it during loading anyway
-            required = "the spring loads (the cable is held at P anyway)"
-            ok = st.state == State.READY and st.spring_loaded
+            required = "the spring loads (the block holds the cable at P anyway)"
+            ok = obs.final_state == State.READY and obs.spring_loaded
         elif moving:
             required = "overcurrent/stall/I2t trip, motor off"
-            ok = bool(st.faults & (FaultBit.OVERCURRENT | FaultBit.STALL | FaultBit.OVERTEMPERATURE)) and t_off is not None
+            ok = bool(sp & (FaultBit.OVERCURRENT | FaultBit.STALL | FaultBit.OVERTEMPERATURE)) and t_off is not None
         else:
             required = "holds its gear (nothing asked to move)"
-            ok = st.state == State.READY
+            ok = obs.final_state == State.READY
     else:
         bit = FaultBit.CURRENT_SENSOR if fault == "current_sensor_open" else FaultBit.POSITION_SENSOR
         if fault == "position_sensor_stuck" and not moving:
             required = "undetectable at rest (a stuck reading looks good): holds, motor off"
             ok = t_off is not None
         else:
-            required = f"motor off within {sensor_periods} periods, fault latched"
-            ok = bool(st.faults & bit) and detect is not None and detect <= sensor_periods * period + 1e-9
-    ok = ok and away <= coast_m
-    return Row(fault, phase, required, observed, detect, bool(ok))
+            required = f"motor off within {spec.sensor_periods} periods, fault latched"
+            ok = (bool(sp & bit) and detect is not None
+                  and detect <= spec.sensor_periods * obs.period_s + 1e-9)
+    if away > 1e-6:
+        required += f"; then at most {spec.stopping_distance_m * 1e3:.1f} mm further from P (braking)"
+    ok = ok and away <= spec.stopping_distance_m
+    return Row(fault, phase, required, observed, None if detect is None else float(detect), bool(ok), source)
 
 
-def run_matrix(faults=FAULTS, phases=tuple(PHASES)) -> list[Row]:
-    return [run_case(f, p) for f in faults for p in phases]
+def run_core_case(fault: str, phase: str, spec: MatrixSpec | None = None) -> Row:
+    """One row on the closed-loop core (plant faults only)."""
+    from parkact_controller.actuator import ActuatorController
+    from parkact_controller.params import load_controller_params
+    from parkact_plant.params import load_plant_params
+    from parkact_plant.plant import Plant
+
+    from .closed_loop import ClosedLoop
+    spec = spec or load_spec()
+    if fault not in PLANT_FAULTS:
+        raise ValueError(f"{fault} needs the node processes (parkact faults without --core)")
+    events, t_f = spec.phases[phase]
+    loop = ClosedLoop(Plant(load_plant_params()), ActuatorController(load_controller_params()))
+    tr = loop.run(t_f + spec.horizon_s, events=[*events, *fault_events(fault, t_f, spec)])
+    st = loop.controller.status
+    obs = Observation(t_s=tr["t"], cable_m=tr["cable"], driven=driven(tr), state=tr["state"],
+                      final_state=st.state, final_faults=st.faults, spring_loaded=st.spring_loaded,
+                      period_s=loop.period_s)
+    return evaluate(fault, phase, obs, t_f, spec)
+
+
+def run_core_matrix(faults=PLANT_FAULTS, phases=None, spec: MatrixSpec | None = None) -> list[Row]:
+    spec = spec or load_spec()
+    return [run_core_case(f, p, spec) for f in faults for p in (phases or spec.phases)]

@@ -49,12 +49,31 @@ def load_scenario(name_or_path: str) -> Scenario:
     except FileNotFoundError as exc:
         raise ScenarioError(f"scenario: {exc}") from None
     try:
-        doc = yaml.safe_load(path.read_text())
+        doc = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"scenario {path}: not UTF-8 text (byte {exc.start})") from None
+    except OSError as exc:
+        raise ScenarioError(f"scenario {path}: cannot read: {exc.strerror}") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
-        raise ScenarioError(f"scenario {path}: not valid YAML{where}: {getattr(exc, 'problem', None) or exc}") from None
+        why = " ".join(str(getattr(exc, "problem", None) or exc).split())      # one line
+        raise ScenarioError(f"scenario {path}: not valid YAML{where}: {why}") from None
     return parse_scenario(doc, path)
+
+
+def _check_overrides(where: str, plant: dict, controller: dict) -> None:
+    """The overrides as the nodes will read them: refused here, before any process starts."""
+    from parkact_common.params_io import ParameterError
+    from parkact_controller.params import load_controller_params
+    from parkact_plant.params import load_plant_params
+    for key, load, over in (("plant", load_plant_params, plant), ("controller", load_controller_params, controller)):
+        if not over:
+            continue
+        try:
+            load(overrides=over)
+        except ParameterError as exc:
+            raise ScenarioError(f"{where}: {key}: {exc}") from None
 
 
 def parse_scenario(doc, path: Path = Path("<scenario>")) -> Scenario:
@@ -99,6 +118,7 @@ def parse_scenario(doc, path: Path = Path("<scenario>")) -> Scenario:
     for key in ("plant", "controller"):
         if not isinstance(doc.get(key, {}) or {}, dict):
             raise ScenarioError(f"{where}: {key} must be a mapping of parameter overrides")
+    _check_overrides(where, doc.get("plant") or {}, doc.get("controller") or {})
     return Scenario(name=path.stem, path=path, description=str(doc.get("description", "")),
                     duration_s=float(dur), events=sorted(events, key=lambda e: e.t_s),
                     plant=doc.get("plant") or {}, controller=doc.get("controller") or {})

@@ -24,7 +24,7 @@ from parkact_plant.plant import Fault
 
 from .closed_loop import Event
 
-TRACE_FIELDS = ("t", "cable", "runner", "current", "voltage", "latched")
+TRACE_FIELDS = ("t", "cable", "runner", "current", "voltage", "latched", "bridge", "command_age")
 
 
 class ScenarioRunner(Node):
@@ -54,7 +54,7 @@ class ScenarioRunner(Node):
         t = stamp_to_s(msg.header.stamp)
         self.t_s = max(self.t_s, t)
         self.trace.append((t, msg.cable_position, msg.drive_runner_position, msg.motor_current,
-                           msg.motor_voltage, msg.latched))
+                           msg.motor_voltage, msg.latched, msg.bridge_enabled, msg.command_age))
 
     def on_status(self, msg: ActuatorStatus):
         self.status = msg
@@ -138,11 +138,15 @@ class ScenarioRunner(Node):
                              "(the reset service has no time); use it in closed-loop runs")
         return None
 
-    def run(self, progress=None, wall_timeout_s: float = 120.0) -> None:
+    def run(self, progress=None, wall_timeout_s: float = 120.0, tick=None) -> None:
+        """Until the sim time reaches the duration; ``tick(self)`` after every spin may act
+        on the run (kill a process) and returns True to end it early."""
         start = time.monotonic()
         next_progress = 0.0
         while self.t_s < self.duration_s:
             self.spin_once(0.01)
+            if tick is not None and tick(self):
+                return
             if progress and self.t_s >= next_progress:
                 progress(self)
                 next_progress += 0.25

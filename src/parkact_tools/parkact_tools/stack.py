@@ -65,6 +65,13 @@ class Stack:
             if self.timing == "lockstep":
                 node.setdefault("wait_for_start", self.wait_for_start)
             over["node"] = node
+        if name == "controller" and self.timing == "realtime":
+            # the plant keeps wall time: measurements that stop for a few periods mean it is gone
+            from parkact_common.params_io import load_params
+            node = dict(over.get("node", {}))
+            node.setdefault("measurement_stale_wall_s", load_params(
+                [config_path(file), *self.extra_params.get(name, [])], name)["node"]["realtime_measurement_stale_wall_s"])
+            over["node"] = node
         if over:
             cmd += ["--params-file", str(write_overrides(name, over, Path(self._tmp.name)))]
         return cmd

@@ -1,0 +1,19 @@
+# The fault x phase matrix (`parkact faults`): when each fault strikes, and what the
+# required outcome allows. A park lock must fail to P, never to motion.
+phases:                       # gear requests before the fault, then the fault at t_fault_s (sim time)
+  spring_loading:   {requests: [], t_fault_s: 0.05}
+  ready_p:          {requests: [], t_fault_s: 0.35}
+  shift_p_to_not_p: {requests: [[0.40, notP]], t_fault_s: 0.45}
+  ready_not_p:      {requests: [[0.40, notP]], t_fault_s: 0.75}
+  shift_not_p_to_p: {requests: [[0.40, notP], [0.80, P]], t_fault_s: 0.83}
+horizon_s: 0.6                # simulated after the fault
+power_restore_after_s: 0.1    # power_restore: the supply returns this long after the loss
+sensor_periods: 5             # a sensor fault: motor off within this many control periods
+at_p_m: 0.1e-3                # "the cable at P": within this of P
+# a runner cut mid-shift stops on the braking bridge within this distance (short-circuit
+# braking from the fastest shift, 0.14 m/s, with the motor's mechanical time constant)
+stopping_distance_m: 2.5e-3
+selector_request_after_s: 0.3 # selector_killed: a request handed over earlier, due this long after the kill
+stack:                        # the stack rows (lockstep over DDS)
+  lockstep_idle_s: 0.05       # a killed controller: the plant steps on every this much wall time
+  wall_timeout_s: 60.0        # one row
