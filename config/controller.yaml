@@ -6,9 +6,10 @@ controller:
     node:
       # wall-clock watchdog on the measurements (plant gone, link down). In lockstep the plant
       # paces the run, and a loaded machine may pause it: 1 s. Real time (`parkact up`,
-      # `sim --realtime`) uses realtime_measurement_stale_wall_s: 20 sensor periods
+      # `sim --realtime`) uses realtime_measurement_stale_wall_s: 50 sensor periods (rclpy
+      # processes on a busy 2-core machine see 20 ms scheduling gaps now and then)
       measurement_stale_wall_s: 1.0
-      realtime_measurement_stale_wall_s: 0.02
+      realtime_measurement_stale_wall_s: 0.05
     supply_voltage_v: 12.0          # output saturation +-supply (6.3)
     positions:
       p_m: 0.0                      # drive runner == cable while latched (model.md section 2)

@@ -10,9 +10,10 @@ horizon_s: 0.6                # simulated after the fault
 power_restore_after_s: 0.1    # power_restore: the supply returns this long after the loss
 sensor_periods: 5             # a sensor fault: motor off within this many control periods
 at_p_m: 0.1e-3                # "the cable at P": within this of P
-# a runner cut mid-shift stops on the braking bridge within this distance (short-circuit
-# braking from the fastest shift, 0.14 m/s, with the motor's mechanical time constant)
-stopping_distance_m: 2.5e-3
+# once the motor is no longer driven, the runner stops on the braking bridge within this
+# distance: short-circuit braking from the speed 12 V gives it in 60 ms (0.12-0.19 m/s over
+# the three motor sets) takes 2.6-4.4 mm (test_braking_distance_bounds_the_matrix_allowance)
+stopping_distance_m: 5.0e-3
 selector_request_after_s: 0.3 # selector_killed: a request handed over earlier, due this long after the kill
 stack:                        # the stack rows (lockstep over DDS)
   lockstep_idle_s: 0.05       # a killed controller: the plant steps on every this much wall time

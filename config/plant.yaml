@@ -84,6 +84,12 @@ plant:
     node:                          # the ROS adapter, not the physics
       timing: lockstep             # lockstep (publishes /clock, steps on each command) | realtime
       command_timeout_s: 0.02      # no command this long: bridge off, as a real H-bridge does
+      # what the bridge does then. brake: the MCU on the plant side (alive: it runs this
+      # watchdog) shorts the armature for watchdog_brake_s, then opens the bridge; a runner
+      # cut mid-shift stops within ~2 mm. open: at once (what the BTS7960's pull-downs do when
+      # the MCU itself stops): the motor coasts, in real time up to the 28 mm screw stop
+      watchdog_reaction: brake
+      watchdog_brake_s: 0.1
       lockstep_idle_s: 0.2         # wall time without a command before lockstep free-runs (bridge off)
       wait_for_start: false        # lockstep waits for a call of /parkact/plant/start (a scenario runner)
       diagnostics_period_s: 1.0

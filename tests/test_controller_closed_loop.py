@@ -212,6 +212,23 @@ def test_fault_matrix_on_the_core_every_plant_fault_in_every_phase_as_required()
     assert not failed, failed
 
 
+@pytest.mark.parametrize("files", [(), ("presets/motor_datasheet.yaml",), ("presets/motor_filtered_test.yaml",)])
+def test_braking_distance_bounds_the_matrix_allowance(files):
+    """config/faults.yaml's stopping distance is the physics, not a wish: the runner driven at
+    full voltage (beyond any shift profile) and then braked stops within it."""
+    from parkact_common.config import config_path
+    from parkact_tools.fault_matrix import load_spec
+    pp = load_plant_params(files=[config_path(f) for f in files], overrides={"initial": {"spring_loaded": True}})
+    plant = Plant(pp)
+    for _ in range(60):
+        plant.step(1e-3, pp.bridge.supply_voltage_v, True)
+    x0, v0 = plant.truth.cable_position_m, plant.truth.cable_speed_m_s
+    for _ in range(200):
+        plant.step(1e-3, 0.0, True)
+    assert v0 > 0.1 and abs(plant.truth.cable_speed_m_s) < 1e-3
+    assert plant.truth.cable_position_m - x0 <= load_spec().stopping_distance_m
+
+
 def test_braking_bridge_stops_a_runner_cut_mid_shift_sooner_than_coasting():
     """The reaction to a fault shorts the armature (fault_brake_s) instead of opening the bridge."""
     from parkact_tools.fault_matrix import load_spec, run_core_case

@@ -103,7 +103,8 @@ class Probe:
 @pytest.fixture()
 def stack():
     rclpy.init()
-    st = Stack(timing="lockstep", wait_for_start=False).start()
+    # a dead controller: the lockstep plant steps every lockstep_idle_s of wall time
+    st = Stack(timing="lockstep", wait_for_start=False, overrides={"plant": {"node": {"lockstep_idle_s": 0.01}}}).start()
     probe = Probe()
     try:
         assert spin_until(probe.node, lambda: probe.ready_in(Gear.P) and probe.state is not None,
@@ -158,16 +159,24 @@ def test_controller_killed_mid_shift_bridge_off_within_watchdog(stack):
     st.kill("controller")
     st.procs.pop("controller")
     timeout_s = 0.02     # config/plant.yaml node.command_timeout_s
+    brake_s = 0.1        # node.watchdog_brake_s (watchdog_reaction: brake)
     period_s = 1e-3
     t_kill = stamp_to_s(probe.latest.header.stamp)
     assert spin_until(probe.node, lambda: not probe.states[-1].bridge_enabled
-                      and stamp_to_s(probe.states[-1].header.stamp) > t_kill, timeout_s=20)
+                      and stamp_to_s(probe.states[-1].header.stamp) > t_kill + timeout_s, timeout_s=30)
     after = [s for s in probe.states if stamp_to_s(s.header.stamp) >= t_kill]
-    off = [s for s in after if not s.bridge_enabled]
-    assert off, "the bridge never went off"
     # a state describes the step just taken: its command_age is one period past the moment the
-    # plant decided. The bridge is on exactly while the last command was fresh then
+    # plant decided. The motor is driven exactly while the last command was fresh then; the
+    # bridge then brakes (on, 0 V) for brake_s and opens
     for s in after:
-        assert s.bridge_enabled == (s.command_age - period_s <= timeout_s + 1e-9), (s.command_age, s.bridge_enabled)
-    assert off[0].command_age <= timeout_s + 2 * period_s + 1e-9
-    assert probe.latest.command_age > timeout_s
+        fresh = s.command_age - period_s <= timeout_s + 1e-9
+        driven = s.bridge_enabled and s.motor_voltage != 0.0
+        if not fresh:
+            assert not driven, (s.command_age, s.motor_voltage)
+            braking = s.command_age - period_s - timeout_s < brake_s - 1e-9
+            assert s.bridge_enabled == braking, (s.command_age, s.bridge_enabled)
+    stopped = [s for s in after if not (s.bridge_enabled and s.motor_voltage != 0.0)]
+    assert stopped and stopped[0].command_age <= timeout_s + 2 * period_s + 1e-9
+    assert probe.latest.command_age > timeout_s + brake_s
+    # braked, not coasting: the cable stops well short of not-P (it coasted to 10-12 mm)
+    assert probe.latest.cable_position < stopped[0].cable_position + 2.5e-3

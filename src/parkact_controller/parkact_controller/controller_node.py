@@ -21,7 +21,7 @@ from std_srvs.srv import Trigger
 from parkact_common.codes import FaultBit, State, fault_names
 from parkact_common.config import config_path
 from parkact_common.params_io import ParameterError, load_params
-from parkact_common.ros import (CONTROL_PUB_QOS, CONTROL_QOS, REQUEST_QOS, STATUS_QOS, declare_nested, diagnostics, read_nested,
+from parkact_common.ros import (CONTROL_PUB_QOS, CONTROL_QOS, REQUEST_QOS, STATUS_QOS, declare_nested, diagnostics, drain, read_nested,
                                 run_node, s_to_stamp, stamp_to_s)
 
 from .actuator import ActuatorController
@@ -115,7 +115,10 @@ class ControllerNode(Node):
 
     def on_watchdog(self):
         # measurements stopped coming (plant gone, link down): latch the timeout, motor off.
-        # Wall clock: in lockstep the sim time stops with the plant
+        # Wall clock: in lockstep the sim time stops with the plant. Measurements already queued
+        # count (after this process was not scheduled for a while, the timer may run first)
+        if time.monotonic() - self.last_meas_wall > self.stale_wall_s:
+            drain(self.drained_subscriptions)
         if time.monotonic() - self.last_meas_wall > self.stale_wall_s and self.last_t is not None:
             if not self.ctl.supervisor.faults & FaultBit.MEASUREMENT_TIMEOUT:
                 self.ctl.trip(FaultBit.MEASUREMENT_TIMEOUT, f"no measurement for {self.stale_wall_s:.3f} s (wall)",

@@ -53,6 +53,12 @@ class PlantNode(Node):
         if not 0.0 < self.period_s <= 0.1:
             raise ParameterError(f"parameter 'control_period_s' = {self.period_s} outside (0, 0.1] s")
         self.command_timeout_s = float(node["command_timeout_s"])
+        self.watchdog_reaction = node["watchdog_reaction"]
+        if self.watchdog_reaction not in ("open", "brake"):
+            raise ParameterError(f"parameter 'node.watchdog_reaction' = {self.watchdog_reaction!r} is not open or brake")
+        self.watchdog_brake_s = float(node["watchdog_brake_s"])
+        if not 0.0 <= self.watchdog_brake_s <= 10.0:
+            raise ParameterError(f"parameter 'node.watchdog_brake_s' = {self.watchdog_brake_s} outside [0, 10] s")
         self.idle_s = float(node["lockstep_idle_s"])
         self.wait_for_start = bool(node["wait_for_start"])
         self._start_requested = False
@@ -69,7 +75,9 @@ class PlantNode(Node):
         self.pending_faults: list[tuple[float, int]] = []
         self.steps = 0
         self.bad_commands = 0
+        self.stale_commands = 0                       # real time: older than the watchdog, ignored
         self._bad_kind, self._bad_logged = "", 0.0
+        self._fresh = True
 
         self.pub_pos = self.create_publisher(JointState, "/parkact/position", CONTROL_PUB_QOS)
         self.pub_cur = self.create_publisher(Current, "/parkact/current", CONTROL_PUB_QOS)
@@ -97,6 +105,14 @@ class PlantNode(Node):
     # ------------------------------------------------------------------ inputs
     def on_command(self, msg: MotorCommand):
         v = msg.voltage
+        stamp = stamp_to_s(msg.header.stamp)
+        if self.timing == "realtime" and stamp != 0.0:
+            # a command answers the sample it is stamped with: one older than the watchdog (held
+            # up by the network, resent by a reliable writer after a link came back) is history
+            age = self.get_clock().now().nanoseconds * 1e-9 - stamp
+            if age > self.command_timeout_s:
+                self.stale_commands += 1
+                return
         error = command_error(v, bool(msg.enable), self.params.bridge.supply_voltage_v)
         if error:
             self.bad_commands += 1
@@ -111,7 +127,6 @@ class PlantNode(Node):
             enable = bool(msg.enable)
         self.voltage_v, self.enable = v, enable
         if self.timing == "lockstep":
-            stamp = stamp_to_s(msg.header.stamp)
             if abs(stamp - self.t_s) < 0.5 * self.period_s:
                 self.last_cmd_t_s = self.t_s
                 self.advance()
@@ -150,7 +165,20 @@ class PlantNode(Node):
             _, f = self.pending_faults.pop(0)
             self.get_logger().warn(f"fault injected: {self.plant.inject(f)}")
         fresh = self.t_s - self.last_cmd_t_s <= self.command_timeout_s + 1e-9
-        out = self.plant.step(self.period_s, self.voltage_v, self.enable and fresh)
+        if fresh != self._fresh and self.last_cmd_t_s > -1e8:
+            self._fresh = fresh
+            if fresh:
+                self.get_logger().info(f"commands again at t={self.t_s:.3f} s: the bridge follows them")
+            else:
+                self.get_logger().warn(f"command watchdog: no command for {self.command_timeout_s * 1e3:.0f} ms "
+                                       f"at t={self.t_s:.3f} s: bridge {self.watchdog_reaction}")
+        if fresh:
+            out = self.plant.step(self.period_s, self.voltage_v, self.enable)
+        elif (self.watchdog_reaction == "brake"
+              and self.t_s - self.last_cmd_t_s - self.command_timeout_s < self.watchdog_brake_s - 1e-9):
+            out = self.plant.step(self.period_s, 0.0, True)
+        else:
+            out = self.plant.step(self.period_s, 0.0, False)
         self.t_s = round(self.t_s + self.period_s, 9)
         self.steps += 1
         self._last_out = out
@@ -233,7 +261,7 @@ class PlantNode(Node):
             "faults injected" if tr.faults else "ok",
             (("timing", self.timing), ("time_s", f"{self.t_s:.3f}"), ("steps", self.steps),
              ("bridge_enabled", tr.bridge_enabled), ("latched", tr.latched), ("faults", tr.faults),
-             ("bad_commands", self.bad_commands)),
+             ("bad_commands", self.bad_commands), ("stale_commands", self.stale_commands)),
             hardware_id="simulated park actuator"))
 
 

@@ -390,6 +390,21 @@ def cmd_faults(args) -> int:
     except (OSError, ParameterError, KeyError, TypeError, ValueError) as exc:
         print(f"parkact: faults: bad matrix file: {exc}", file=sys.stderr)
         return 2
+    overrides: dict = {}
+    for kv in args.set or []:
+        try:
+            key, value = kv.split("=", 1)
+            node, dotted = key.split(":", 1)
+            if node not in ("plant", "controller", "selector"):
+                raise ValueError
+        except ValueError:
+            print(f"parkact: faults: --set {kv!r}: expected NODE:dotted.name=VALUE (NODE plant, controller, "
+                  "selector)", file=sys.stderr)
+            return 2
+        import yaml
+
+        from parkact_common.params_io import deep_merge, unflatten
+        overrides = deep_merge(overrides, {node: unflatten({dotted: yaml.safe_load(value)})})
     faults = args.fault or list(PLANT_FAULTS if args.core else FAULTS)
     phases = args.phase or list(spec.phases)
     cases = [(f, p) for f in faults for p in phases]
@@ -424,7 +439,8 @@ def cmd_faults(args) -> int:
             print(f"fault x phase on the stack: three node processes in lockstep over DDS, "
                   f"{len(cases)} rows, {args.jobs} at a time")
         t0 = time.monotonic()
-        rows = run_stack_matrix(cases, spec, jobs=args.jobs, progress=None if quiet else show)
+        rows = run_stack_matrix(cases, spec, jobs=args.jobs, progress=None if quiet else show,
+                                overrides=overrides, sets=args.set or [])
         if not quiet:
             print(f"({time.monotonic() - t0:.0f} s)")
     if args.json:
@@ -534,7 +550,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--only", action="append", metavar="FAULT:PHASE", help="only this row (repeatable)")
     p.add_argument("--jobs", type=int, default=1, help="rows at a time, each on its own ROS_DOMAIN_ID")
     p.add_argument("--spec", help="matrix file (default config/faults.yaml)")
+    p.add_argument("--set", action="append", metavar="NODE:NAME=VALUE",
+                   help="a parameter override for the stack rows, e.g. plant:node.watchdog_reaction=brake")
     p.set_defaults(func=cmd_faults)
+    p = sub.add_parser("twohost", help="the stack across two network namespaces (plant | controller+selector): "
+                                       "the demo, then the link cut mid-shift and restored")
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--skip-demo", action="store_true")
+    p.add_argument("--logs", metavar="DIR", help="keep the node logs and the plant host's recording here")
+    p.add_argument("--inner", nargs=2, type=int, metavar=("PLANT_PID", "CTL_PID"), help=argparse.SUPPRESS)
+    p.set_defaults(func=cmd_twohost)
     p = sub.add_parser("bench", help="performance figures: plant, control, stack, record")
     p.add_argument("what", choices=("plant", "control", "stack", "record"))
     p.add_argument("--json", action="store_true")
@@ -547,6 +572,79 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=1)
     p.set_defaults(func=cmd_tune)
     return ap
+
+
+def cmd_twohost(args) -> int:
+    """The plant on one network namespace, controller + selector on another (netns.py)."""
+    from .netns import NamespaceError, TwoHosts
+    if args.inner:
+        return _twohost_inner(args)
+    ok, why = TwoHosts.available()
+    if not ok:
+        print(f"parkact: twohost: not possible on this machine: {why}", file=sys.stderr)
+        return 4
+    import subprocess
+    try:
+        with TwoHosts() as net:
+            env = dict(os.environ, **net.env(net.ctl))
+            cmd = [*net.ctl.prefix(), sys.executable, "-m", "parkact_tools.cli", "twohost", "--inner",
+                   str(net.plant.pid), str(net.ctl.pid)]
+            cmd += ["--json"] if args.json else []
+            cmd += ["--skip-demo"] if args.skip_demo else []
+            cmd += ["--logs", args.logs] if args.logs else []
+            print(f"parkact: hosts up: plant {net.plant.address} ({net.plant.device}) <-> "
+                  f"controller+selector {net.ctl.address} ({net.ctl.device})", file=sys.stderr, flush=True)
+            return subprocess.run(cmd, env=env).returncode
+    except NamespaceError as exc:
+        print(f"parkact: twohost: {exc}", file=sys.stderr)
+        return 4
+
+
+def _twohost_inner(args) -> int:
+    import tempfile
+
+    import rclpy
+
+    from .netns import TwoHosts
+    from .twohost_ros import run_demo, run_partition
+    net = TwoHosts.attach(*args.inner)
+    logs = Path(args.logs) if args.logs else Path(tempfile.mkdtemp(prefix="parkact-twohost-"))
+    rclpy.init()
+    result = {"logs": str(logs)}
+    try:
+        if not args.skip_demo:
+            result["demo"] = run_demo(net, logs)
+            if not args.json:
+                d = result["demo"]
+                print(f"demo across the link: {'ok' if d['ok'] else 'FAILED'}: not-P at {d['reached_not_p_at_s']} s, "
+                      f"ends {d['final_state']} with the cable at {d['final_cable_m'] * 1e3:.2f} mm "
+                      f"({d['wall_s']:.1f} s wall)", flush=True)
+        result["partition"] = run_partition(net, logs)
+    except (TimeoutError, RuntimeError) as exc:
+        result["error"] = str(exc)
+    finally:
+        rclpy.try_shutdown()
+    p = result.get("partition", {})
+    if args.json:
+        print(json.dumps(result))
+    else:
+        if "error" in result:
+            print(f"parkact: twohost: {result['error']} (logs in {logs})", file=sys.stderr)
+        if p:
+            def ms(key):
+                v = p.get(key)
+                return "-" if v is None else f"{v * 1e3:.0f} ms"
+            print(f"link cut mid-shift at {p.get('cable_at_cut_m', float('nan')) * 1e3:.2f} mm:\n"
+                  f"  controller: {p.get('controller_state')} MEASUREMENT_TIMEOUT after {ms('controller_detect_s')} "
+                  f"(wall), command {p.get('controller_voltage_v', float('nan')):.1f} V\n"
+                  f"  plant: motor stopped {ms('plant_stopped_after_last_command_s')} after the last command "
+                  f"(watchdog {ms('plant_watchdog_s')}), bridge open after {ms('plant_bridge_open_after_s')}; "
+                  f"cable {p.get('cable_travel_after_stop_m', float('nan')) * 1e3:.2f} mm further\n"
+                  f"  link up: plant seen again in {p.get('rediscovery_s', float('nan')):.2f} s; reset; not-P reached "
+                  f"again: {'yes' if p.get('recovered') else 'NO'}\n"
+                  f"{'ok' if p.get('ok') else 'FAILED'}")
+    ok = "error" not in result and p.get("ok") and result.get("demo", {"ok": True})["ok"]
+    return 0 if ok else 1
 
 
 def main(argv=None) -> int:

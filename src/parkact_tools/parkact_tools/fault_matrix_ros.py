@@ -47,8 +47,10 @@ def observation(runner, period_s: float) -> Observation:
                        spring_loaded=bool(st.spring_loaded), period_s=period_s)
 
 
-def run_stack_case(fault: str, phase: str, spec: MatrixSpec | None = None) -> Row:
-    """One row with the node processes (rclpy initialised by the caller)."""
+def run_stack_case(fault: str, phase: str, spec: MatrixSpec | None = None, overrides: dict | None = None) -> Row:
+    """One row with the node processes (rclpy initialised by the caller); ``overrides`` maps a
+    node name to nested parameter overrides (e.g. the plant's ``node.watchdog_reaction``)."""
+    from parkact_common.params_io import deep_merge
     from .scenario_node import ScenarioRunner
     from .stack import Stack
     spec = spec or load_spec()
@@ -64,7 +66,8 @@ def run_stack_case(fault: str, phase: str, spec: MatrixSpec | None = None) -> Ro
         events.append(Event(t_f + spec.selector_request_after_s, "gear",
                             int(Gear.P if last == Gear.NOT_P else Gear.NOT_P)))
     duration = t_f + spec.horizon_s
-    stack = Stack(overrides={"plant": {"node": {"lockstep_idle_s": spec.lockstep_idle_s}}})
+    over = deep_merge({"plant": {"node": {"lockstep_idle_s": spec.lockstep_idle_s}}}, overrides or {})
+    stack = Stack(overrides=over)
     runner = None
     kill = {"controller_killed": "controller", "selector_killed": "selector", "plant_killed": "plant"}.get(fault)
     killed = {}
@@ -86,7 +89,7 @@ def run_stack_case(fault: str, phase: str, spec: MatrixSpec | None = None) -> Ro
                     return True
                 return time.monotonic() - killed["wall"] > stale_wall_s + 5.0
             if fault == "controller_killed" and killed and r.trace:
-                off = [s for s in r.trace if s[0] > killed["t_s"] and not s[6]]
+                off = [s for s in r.trace if s[0] > killed["t_s"] and (not s[6] or abs(s[4]) <= 1e-9)]
                 return bool(off) and r.t_s > off[0][0] + 0.2
             return False
         runner.run(wall_timeout_s=spec.wall_timeout_s, tick=tick)
@@ -120,15 +123,20 @@ def _judge(fault, phase, runner, spec, t_f, killed, period_s, cmd_timeout_s, sta
     after = tr["t"] > killed.get("t_s", np.inf)
     cable_end = float(tr["cable"][-1])
     if fault == "controller_killed":
-        required = f"plant bridge off within its {cmd_timeout_s * 1e3:.0f} ms command watchdog"
-        off = np.flatnonzero(after & ~tr["bridge"].astype(bool))
-        stays = bool(len(off)) and not tr["bridge"][off[0]:].any()
+        required = (f"plant bridge off (open or braking) within its {cmd_timeout_s * 1e3:.0f} ms command watchdog; "
+                    f"then at most {spec.stopping_distance_m * 1e3:.1f} mm further from P")
+        driven = tr["bridge"].astype(bool) & (np.abs(tr["voltage"]) > 1e-9)
+        off = np.flatnonzero(after & ~driven)
+        stays = bool(len(off)) and not driven[off[0]:].any()
         # a sample's command_age is one period past the moment the plant decided
         detect = float(tr["command_age"][off[0]] - period_s) if len(off) else None
-        ok = stays and detect is not None and detect <= cmd_timeout_s + period_s + 1e-9
+        away = float(tr["cable"][off[0]:].max() - tr["cable"][off[0]]) if len(off) else 0.0
+        ok = (stays and detect is not None and detect <= cmd_timeout_s + period_s + 1e-9
+              and away <= spec.stopping_distance_m)
         observed = (f"bridge {'off' if stays else 'ON'}"
                     + (f" {detect * 1e3:.0f} ms after the last command" if detect is not None else "")
-                    + f", cable {cable_end * 1e3:.2f} mm")
+                    + f", cable {cable_end * 1e3:.2f} mm"
+                    + (f", {away * 1e3:.2f} mm further from P after the cut" if away > 1e-6 else ""))
         return Row(fault, phase, required, observed, detect, bool(ok), "stack")
     # selector_killed: the requests it had accepted are still carried out, no fault
     want = Gear(runner.events[-1].value)
@@ -138,7 +146,8 @@ def _judge(fault, phase, runner, spec, t_f, killed, period_s, cmd_timeout_s, sta
     return Row(fault, phase, required, observed, None, bool(ok), "stack")
 
 
-def run_stack_matrix(cases, spec: MatrixSpec | None = None, jobs: int = 1, progress=None) -> list[Row]:
+def run_stack_matrix(cases, spec: MatrixSpec | None = None, jobs: int = 1, progress=None,
+                     overrides: dict | None = None, sets=()) -> list[Row]:
     """Rows for ``cases`` [(fault, phase)]; ``jobs`` > 1 runs them in subprocesses, each on a
     domain id of its own."""
     spec = spec or load_spec()
@@ -148,7 +157,7 @@ def run_stack_matrix(cases, spec: MatrixSpec | None = None, jobs: int = 1, progr
         try:
             rows = []
             for f, p in cases:
-                rows.append(run_stack_case(f, p, spec))
+                rows.append(run_stack_case(f, p, spec, overrides))
                 if progress:
                     progress(rows[-1])
             return rows
@@ -164,8 +173,9 @@ def run_stack_matrix(cases, spec: MatrixSpec | None = None, jobs: int = 1, progr
         domain = free.get()          # a domain id is never shared by two rows running at once
         try:
             env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+            sets_args = [a for kv in sets for a in ("--set", kv)]
             out = subprocess.run([sys.executable, "-m", "parkact_tools.cli", "faults", "--only", f"{f}:{p}",
-                                  "--json"], capture_output=True, text=True, env=env,
+                                  "--json", *sets_args], capture_output=True, text=True, env=env,
                                  timeout=spec.wall_timeout_s + 60)
         finally:
             free.put(domain)

@@ -8,7 +8,8 @@ after SIGKILL the chunks already written stay readable (see :mod:`parkact_tools.
 
 Parameters: ``output`` (file), ``topics`` (list; empty: all), ``compression`` (zstd|none),
 ``chunk_size`` (bytes). Service ``/parkact/recorder/status`` (std_srvs/Trigger) answers the
-recorded topics, so a scenario runner can wait until the recording is complete.
+recorded topics with the messages written so far (``topic=n,...``), so a runner can wait until
+the recording is complete.
 """
 from __future__ import annotations
 
@@ -81,7 +82,7 @@ class Recorder(Node):
     def on_status(self, req, resp):
         recorded = sorted(t for t, s in self.subs.items() if s is not None)
         resp.success = True
-        resp.message = ",".join(recorded)
+        resp.message = ",".join(f"{t}={self.bag.counts.get(t, 0)}" for t in recorded)
         return resp
 
     def close(self):

@@ -27,6 +27,15 @@ from .closed_loop import Event
 TRACE_FIELDS = ("t", "cable", "runner", "current", "voltage", "latched", "bridge", "command_age")
 
 
+def recorder_counts(message: str) -> dict[str, int]:
+    """The recorder's status answer: ``topic=messages written,...``."""
+    out = {}
+    for item in filter(None, message.split(",")):
+        topic, _, n = item.partition("=")
+        out[topic] = int(n or 0)
+    return out
+
+
 class ScenarioRunner(Node):
     def __init__(self, events: list[Event], duration_s: float, name="parkact_scenario"):
         super().__init__(name)
@@ -76,7 +85,7 @@ class ScenarioRunner(Node):
                 fut = cli.call_async(Trigger.Request())
                 while not fut.done() and time.monotonic() < deadline:
                     self.spin_once(0.02)
-                if fut.done() and set(self.RECORDED) <= set(fut.result().message.split(",")):
+                if fut.done() and set(self.RECORDED) <= set(recorder_counts(fut.result().message)):
                     return
             self.spin_once(0.1)
 

@@ -44,7 +44,12 @@ class Stack:
     """
 
     def __init__(self, timing: str = "lockstep", overrides: dict | None = None, extra_params: dict | None = None,
-                 log_dir: Path | None = None, wait_for_start: bool = True, record: Path | None = None):
+                 log_dir: Path | None = None, wait_for_start: bool = True, record: Path | None = None,
+                 placement: dict | None = None, record_topics=()):
+        """``placement`` maps a process name to ``(command prefix, extra environment)``: where it
+        runs (e.g. ``nsenter`` into another host's namespaces, see ``netns``)."""
+        self.placement = placement or {}
+        self.record_topics = list(record_topics)
         self.timing = timing
         self.overrides = overrides or {}
         self.extra_params = extra_params or {}
@@ -78,8 +83,10 @@ class Stack:
 
     def start(self, names=None):
         if self.record is not None:
-            self.start_process("recorder", [str(executable("parkact_tools", "recorder")), "--ros-args",
-                                            "-p", f"output:={self.record}"])
+            cmd = [str(executable("parkact_tools", "recorder")), "--ros-args", "-p", f"output:={self.record}"]
+            if self.record_topics:
+                cmd += ["-p", "topics:=[" + ",".join(self.record_topics) + "]"]
+            self.start_process("recorder", cmd)
         for package, name, file in NODES:
             if names and name not in names:
                 continue
@@ -88,9 +95,10 @@ class Stack:
 
     def start_process(self, name, cmd):
         log = open(self.log_dir / f"{name}.log", "w")
+        prefix, host_env = self.placement.get(name, ([], {}))
         # logs line by line: a node's log file is read while it runs, and after a crash
-        env = dict(os.environ, RCUTILS_LOGGING_BUFFERED_STREAM="0", PYTHONUNBUFFERED="1")
-        self.procs[name] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT,
+        env = dict(os.environ, RCUTILS_LOGGING_BUFFERED_STREAM="0", PYTHONUNBUFFERED="1", **host_env)
+        self.procs[name] = subprocess.Popen([*prefix, *cmd], stdout=log, stderr=subprocess.STDOUT,
                                             start_new_session=True, env=env)
 
     def check_alive(self):

@@ -1,0 +1,10 @@
+# The two-host deployment (`parkact twohost`, parkact_tools/netns.py): the plant in one
+# network namespace, controller + selector in another, joined by a veth pair.
+plant_address: 10.211.0.1
+ctl_address: 10.211.0.2
+prefix_len: 24
+plant_device: veth-plant
+ctl_device: veth-ctl
+partition:                    # the link cut mid-shift (real time)
+  cut_after_s: 0.05           # cut this long after the controller reports SHIFTING (1-3 mm out of P)
+  outage_s: 1.0               # how long the link stays down

@@ -1,0 +1,205 @@
+"""The stack split across two hosts (``parkact twohost``): run inside the controller's host.
+
+``parkact twohost`` makes the hosts (:mod:`.netns`) and runs this inside the "ctl" host,
+where the controller, the selector and this driver run; the plant (and a recorder of its
+ground truth) run on the "plant" host, reached only over the veth link:
+
+1. the demo scenario in lockstep across the link, checked like ``parkact demo``;
+2. in real time: spring loading, a shift to not-P, the link cut mid-shift. The controller
+   must latch MEASUREMENT_TIMEOUT and the plant's command watchdog turn the bridge off
+   (seen in the plant host's own recording, since nothing crosses the cut link); then the
+   link restored, the controller reset, and a shift to not-P must succeed again.
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from parkact_msgs.msg import ActuatorStatus, GearRequest, PlantState
+from std_srvs.srv import Trigger
+
+from parkact_common.codes import FaultBit, Gear, State, fault_names
+from parkact_common.config import config_path
+from parkact_common.params_io import load_params
+from parkact_common.ros import CONTROL_QOS, REQUEST_QOS, STATUS_QOS, stamp_to_s
+
+from .netns import TwoHosts
+from .scenario_node import recorder_counts
+from .stack import Stack
+
+
+def placement(net: TwoHosts, record: bool = False) -> dict:
+    p = {"plant": (net.plant.prefix(), net.env(net.plant)),
+         "controller": ([], net.env(net.ctl)), "selector": ([], net.env(net.ctl))}
+    if record:
+        p["recorder"] = (net.plant.prefix(), net.env(net.plant))
+    return p
+
+
+def run_demo(net: TwoHosts, log_dir: Path) -> dict:
+    """The demo scenario in lockstep, the plant across the link."""
+    from .scenario import load_scenario
+    from .scenario_node import ScenarioRunner
+    sc = load_scenario("demo")
+    stack = Stack(timing="lockstep", overrides={"plant": sc.plant, "controller": sc.controller},
+                  log_dir=log_dir / "demo", placement=placement(net))
+    (log_dir / "demo").mkdir(parents=True, exist_ok=True)
+    runner = None
+    t0 = time.monotonic()
+    try:
+        stack.start()
+        runner = ScenarioRunner(sc.events, sc.duration_s, name="parkact_twohost_demo")
+        runner.wait_ready(timeout_s=40.0)
+        runner.run(wall_timeout_s=120.0)
+        tr = runner.trace_array()
+        states = [s[1] for s in runner.status_log]
+        t_notp = next((s[0] for s in runner.status_log if s[1] == State.READY and s[2] == Gear.NOT_P), None)
+        return {"ok": bool(State.EMERGENCY in states and t_notp is not None and abs(tr["cable"][-1]) <= 0.1e-3
+                           and tr["latched"].any()),
+                "reached_not_p_at_s": t_notp, "final_state": State(runner.status.state).name,
+                "final_cable_m": float(tr["cable"][-1]), "samples": int(len(tr["t"])),
+                "wall_s": time.monotonic() - t0}
+    finally:
+        stack.stop()
+        if runner is not None:
+            runner.destroy_node()
+
+
+class _Probe:
+    def __init__(self, node):
+        self.node = node
+        self.status: ActuatorStatus | None = None
+        self.state: PlantState | None = None
+        node.create_subscription(ActuatorStatus, "/parkact/status", self._on_status, STATUS_QOS)
+        # the newest sample only: a queue of 1 kHz truth would make the probe act on old news
+        node.create_subscription(PlantState, "/parkact/plant/state", self._on_state, CONTROL_QOS)
+        self.pub = node.create_publisher(GearRequest, "/parkact/gear_request", REQUEST_QOS)
+        self.reset = node.create_client(Trigger, "/parkact/controller/reset")
+        self.recorder = node.create_client(Trigger, "/parkact/recorder/status")
+
+    def _on_status(self, msg):
+        self.status = msg
+
+    def _on_state(self, msg):
+        self.state = msg
+
+    def spin_until(self, cond, timeout_s: float, what: str):
+        import rclpy
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            rclpy.spin_once(self.node, timeout_sec=0.005)
+            if cond():
+                return time.monotonic()
+        st = self.status
+        raise TimeoutError(f"{what}: not within {timeout_s:.0f} s (status: "
+                           f"{'none' if st is None else State(st.state).name + ' ' + fault_names(st.faults)})")
+
+    def request(self, gear: Gear):
+        msg = GearRequest()
+        msg.gear = int(gear)
+        msg.source = "twohost"
+        self.pub.publish(msg)
+
+    def ready_in(self, gear: Gear) -> bool:
+        st = self.status
+        return st is not None and st.state == State.READY and st.gear == gear and st.spring_loaded and not st.faults
+
+
+def run_partition(net: TwoHosts, log_dir: Path) -> dict:
+    """Real time: the link cut mid-shift, then restored and the controller reset."""
+    import rclpy
+
+    from .bag import iter_topic, read_bag
+    cfg = net.cfg["partition"]
+    plant_node = load_params([config_path("plant.yaml")], "plant")["node"]
+    watchdog_s = float(plant_node["command_timeout_s"])
+    (log_dir / "partition").mkdir(parents=True, exist_ok=True)
+    bag_path = log_dir / "partition" / "plant_host.mcap"
+    stack = Stack(timing="realtime", log_dir=log_dir / "partition", record=bag_path, placement=placement(net, True),
+                  record_topics=["/parkact/plant/state"])
+    node = rclpy.create_node("parkact_twohost_probe")
+    probe = _Probe(node)
+    out: dict = {}
+    try:
+        stack.start()
+        probe.spin_until(lambda: probe.recorder.service_is_ready() and probe.pub.get_subscription_count() > 0,
+                         40.0, "the stack across the link")
+        # the plant host's recorder must be writing the truth before anything happens
+        counts = {}
+
+        def recording():
+            fut = probe.recorder.call_async(Trigger.Request())
+            probe.spin_until(fut.done, 5.0, "the recorder's status")
+            counts.update(recorder_counts(fut.result().message))
+            return counts.get("/parkact/plant/state", 0) > 0
+        probe.spin_until(recording, 20.0, "the plant host's recorder writing /parkact/plant/state")
+        probe.spin_until(lambda: probe.ready_in(Gear.P), 20.0, "spring loaded, READY in P")
+        probe.request(Gear.NOT_P)
+        # the controller's status is local to this host (the plant's truth is not, and may lag)
+        t_shift = probe.spin_until(lambda: probe.status.state == State.SHIFTING, 10.0, "the shift to not-P under way")
+        while time.monotonic() - t_shift < cfg["cut_after_s"]:
+            rclpy.spin_once(node, timeout_sec=0.001)
+        t_cut = time.monotonic()
+        out["cut_wall_s"] = time.time()          # the plant stamps its samples with the system clock
+        net.link(False)
+        t_det = probe.spin_until(lambda: probe.status.faults & FaultBit.MEASUREMENT_TIMEOUT, 10.0,
+                                 "the controller's measurement timeout")
+        out["controller_detect_s"] = t_det - t_cut
+        out["controller_state"] = State(probe.status.state).name
+        out["controller_voltage_v"] = probe.status.voltage
+        probe.spin_until(lambda: False if time.monotonic() - t_cut < cfg["outage_s"] else True,
+                         cfg["outage_s"] + 1.0, "outage")
+        net.link(True)
+        t_up = time.monotonic()
+        # the plant's truth crossing the link again: the two hosts see each other
+        seen = probe.state.header.stamp
+        probe.spin_until(lambda: probe.state.header.stamp != seen and probe.reset.service_is_ready(), 30.0,
+                         "the plant seen again over the restored link")
+        out["rediscovery_s"] = time.monotonic() - t_up
+        fut = probe.reset.call_async(Trigger.Request())
+        probe.spin_until(fut.done, 10.0, "the controller reset")
+        probe.spin_until(lambda: probe.ready_in(Gear.P), 20.0, "READY in P again after the reset")
+        # the selector judges by the controller's status as it last saw it: ask until the
+        # controller takes the request (it may still see BOOT for a moment)
+        asked = [0.0]
+
+        def shifted():
+            if time.monotonic() - asked[0] > 0.5 and probe.status.target_gear != Gear.NOT_P:
+                probe.request(Gear.NOT_P)
+                asked[0] = time.monotonic()
+            return probe.ready_in(Gear.NOT_P)
+        probe.spin_until(shifted, 10.0, "not-P reached after recovery")
+        out["recovered"] = True
+    finally:
+        stack.stop()
+        node.destroy_node()
+    # the plant host's own record of the outage: the motor no longer driven once commands stopped
+    bag = read_bag(bag_path, ["/parkact/plant/state"])
+    period_s = float(load_params([config_path("controller.yaml")], "controller")["control_period_s"])
+    rows = [(stamp_to_s(v.header.stamp), v.bridge_enabled and v.motor_voltage != 0.0, v.command_age,
+             v.cable_position, v.bridge_enabled) for _, v in iter_topic(bag, "/parkact/plant/state")]
+    after = [r for r in rows if r[0] >= out["cut_wall_s"]]
+    # the samples of the outage: commands older than the watchdog
+    stale = [k for k, r in enumerate(after) if r[2] > watchdog_s + period_s + 1e-9]
+    if after:
+        out["cable_at_cut_m"] = float(after[0][3])
+    if stale:
+        first = after[stale[0]]
+        stopped = next((after[k] for k in stale if not after[k][1]), None)
+        out["plant_driven_while_stale"] = any(after[k][1] for k in stale)
+        out["plant_stopped_after_last_command_s"] = None if stopped is None else float(stopped[2]) - period_s
+        out["plant_bridge_open_after_s"] = next((float(after[k][2]) - period_s for k in stale if not after[k][4]), None)
+        # over the outage only (the commands stale), not the recovery's own shift after it
+        outage = [after[k] for k in stale if stopped is not None and after[k][0] >= stopped[0]]
+        out["cable_travel_after_stop_m"] = (None if not outage else float(max(r[3] for r in outage) - stopped[3]))
+        out["first_stale_age_s"] = float(first[2])
+        if out["plant_stopped_after_last_command_s"] is None or \
+                out["plant_stopped_after_last_command_s"] > watchdog_s + period_s + 1e-9:
+            k0 = stale[0]
+            out["samples_at_watchdog"] = after[max(0, k0 - 3):k0 + 12]     # what a failure looked like
+    out["plant_watchdog_s"] = watchdog_s
+    out["ok"] = bool(out.get("recovered") and out["controller_state"] == "FAULT" and out["controller_voltage_v"] == 0.0
+                     and stale and not out["plant_driven_while_stale"]
+                     and out["plant_stopped_after_last_command_s"] is not None
+                     and out["plant_stopped_after_last_command_s"] <= watchdog_s + period_s + 1e-9)
+    return out
