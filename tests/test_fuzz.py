@@ -191,7 +191,8 @@ def test_bad_motor_commands_over_dds_turn_the_bridge_off_and_nothing_moves(tmp_p
         n0 = len(states)
         assert spin_until(node, lambda: len(states) > n0 + 20, timeout_s=10)
         stack.check_alive()
-        assert not any(s.bridge_enabled for s in states[-200:])
+        # never driven (the watchdog may brake, at 0 V, once the refused commands stop)
+        assert not any(s.bridge_enabled and s.motor_voltage != 0.0 for s in states)
         assert max(abs(s.drive_runner_position - x0) for s in states) < 1e-6
         assert all(abs(s.motor_current) < 1e-6 for s in states)
         log = (tmp_path / "plant.log").read_text()

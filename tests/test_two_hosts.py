@@ -24,7 +24,8 @@ pytestmark = pytest.mark.skipif(not AVAILABLE, reason=f"network namespaces not p
 def test_demo_across_the_link_then_link_cut_mid_shift_detected_and_recovered(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "parkact_tools.cli", "twohost", "--json", "--logs", str(tmp_path)],
                           capture_output=True, text=True, timeout=300, env=dict(os.environ))
-    assert "Traceback" not in proc.stderr + proc.stdout, proc.stderr
+    print(proc.stderr)                                   # shown in full if the test fails
+    assert "Traceback" not in proc.stderr + proc.stdout
     result = json.loads(proc.stdout.strip().splitlines()[-1])
     assert "error" not in result, (result, proc.stderr)
     demo, part = result["demo"], result["partition"]

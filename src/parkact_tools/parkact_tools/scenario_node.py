@@ -103,7 +103,21 @@ class ScenarioRunner(Node):
                                f"{timeout_s:.0f} s")
         if recorder:
             self.wait_recorder(deadline)
-        futures = [f for f in (self.send(ev) for ev in self.events) if f is not None]
+        # the request topics keep 10 samples per writer: with more in flight some would be
+        # lost, so the gear requests go out with at most a few unconfirmed by the controller
+        futures, sent = [], 0
+        for ev in self.events:
+            if ev.kind == "gear":
+                while self.status is None or sent - self.status.pending_requests >= 4:
+                    if time.monotonic() > deadline:
+                        held = self.status.pending_requests if self.status else 0
+                        raise TimeoutError(f"the controller holds {held} of the {sent} gear requests sent "
+                                           "(refused by the selector? see its log)")
+                    self.spin_once(0.01)
+                sent += 1
+            f = self.send(ev)
+            if f is not None:
+                futures.append(f)
         while not all(f.done() for f in futures):
             if time.monotonic() > deadline:
                 raise TimeoutError("the plant did not acknowledge the scheduled faults")

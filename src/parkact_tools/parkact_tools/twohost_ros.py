@@ -100,6 +100,19 @@ class _Probe:
         msg.source = "twohost"
         self.pub.publish(msg)
 
+    def asking(self, gear: Gear, done):
+        """A condition that asks for ``gear`` until the controller takes it, then waits for
+        ``done``: the selector judges by the controller's status as it last saw it, which may
+        still say spring loading for a moment, and refuses."""
+        asked = [0.0]
+
+        def cond():
+            if self.status.target_gear != gear and time.monotonic() - asked[0] > 0.5:
+                self.request(gear)
+                asked[0] = time.monotonic()
+            return done()
+        return cond
+
     def ready_in(self, gear: Gear) -> bool:
         st = self.status
         return st is not None and st.state == State.READY and st.gear == gear and st.spring_loaded and not st.faults
@@ -134,9 +147,9 @@ def run_partition(net: TwoHosts, log_dir: Path) -> dict:
             return counts.get("/parkact/plant/state", 0) > 0
         probe.spin_until(recording, 20.0, "the plant host's recorder writing /parkact/plant/state")
         probe.spin_until(lambda: probe.ready_in(Gear.P), 20.0, "spring loaded, READY in P")
-        probe.request(Gear.NOT_P)
         # the controller's status is local to this host (the plant's truth is not, and may lag)
-        t_shift = probe.spin_until(lambda: probe.status.state == State.SHIFTING, 10.0, "the shift to not-P under way")
+        t_shift = probe.spin_until(probe.asking(Gear.NOT_P, lambda: probe.status.state == State.SHIFTING), 10.0,
+                                   "the shift to not-P under way")
         while time.monotonic() - t_shift < cfg["cut_after_s"]:
             rclpy.spin_once(node, timeout_sec=0.001)
         t_cut = time.monotonic()
@@ -159,16 +172,8 @@ def run_partition(net: TwoHosts, log_dir: Path) -> dict:
         fut = probe.reset.call_async(Trigger.Request())
         probe.spin_until(fut.done, 10.0, "the controller reset")
         probe.spin_until(lambda: probe.ready_in(Gear.P), 20.0, "READY in P again after the reset")
-        # the selector judges by the controller's status as it last saw it: ask until the
-        # controller takes the request (it may still see BOOT for a moment)
-        asked = [0.0]
-
-        def shifted():
-            if time.monotonic() - asked[0] > 0.5 and probe.status.target_gear != Gear.NOT_P:
-                probe.request(Gear.NOT_P)
-                asked[0] = time.monotonic()
-            return probe.ready_in(Gear.NOT_P)
-        probe.spin_until(shifted, 10.0, "not-P reached after recovery")
+        probe.spin_until(probe.asking(Gear.NOT_P, lambda: probe.ready_in(Gear.NOT_P)), 10.0,
+                         "not-P reached after recovery")
         out["recovered"] = True
     finally:
         stack.stop()

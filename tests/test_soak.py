@@ -1,0 +1,39 @@
+"""``parkact soak`` (issue 7) on a few cycles: the command's figures are real measurements.
+
+The target (1000 cycles: no fault, shift-time spread <= 1 %, memory growth <= 5 MB per
+process) is a benchmark: ``parkact soak --cycles 1000``. Here: it runs, every shift is
+accounted for, nothing faults, and the figures are consistent.
+"""
+import json
+import os
+import subprocess
+import sys
+
+from parkact_tools.soak_ros import shift_times
+from parkact_tools.closed_loop import Event
+from parkact_common.codes import Gear, State
+
+
+def test_soak_runs_every_cycle_without_a_fault_and_reports_its_figures():
+    proc = subprocess.run([sys.executable, "-m", "parkact_tools.cli", "soak", "--cycles", "6", "--json"],
+                          capture_output=True, text=True, timeout=300, env=dict(os.environ))
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    res = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert res["faults"] == [] and res["final_state"] == "READY" and res["final_gear"] == "P"
+    assert res["shifts"]["p_to_not_p"]["n"] == 6 and res["shifts"]["not_p_to_p"]["n"] == 6
+    for s in res["shifts"].values():
+        assert 0.05 < s["min_s"] <= s["mean_s"] <= s["max_s"] < 0.3          # a shift, not a timeout
+    assert set(res["memory"]) == {"plant", "controller", "selector"}
+    for m in res["memory"].values():
+        assert 20 < m["start_mb"] < 1000 and abs(m["growth_mb"]) < 50
+
+
+def test_shift_times_come_from_the_ready_report_after_each_request():
+    events = [Event(1.0, "gear", int(Gear.NOT_P)), Event(2.0, "gear", int(Gear.P))]
+    log = [(0.5, State.READY, Gear.P, 0, ""), (1.001, State.SHIFTING, Gear.P, 0, ""),
+           (1.18, State.READY, Gear.NOT_P, 0, ""), (2.001, State.SHIFTING, Gear.UNKNOWN, 0, ""),
+           (2.11, State.READY, Gear.P, 0, "")]
+    times = shift_times(events, log)
+    assert abs(times["p_to_not_p"][0] - 0.18) < 1e-9 and abs(times["not_p_to_p"][0] - 0.11) < 1e-9
+    # a shift that never reports READY in its gear is missing, not invented
+    assert shift_times(events, log[:3])["not_p_to_p"] == []
