@@ -22,17 +22,20 @@ controller:
       not_p_enter_m: 11.0e-3
       not_p_leave_m: 10.0e-3
     stop:                           # stop condition (6.4)
-      tolerance_m: 0.08e-3
+      tolerance_m: 0.04e-3          # inside the 50 um final-error spec: an 80 um band let overshoot stand
       hold_s: 0.01
       resume_band_m: 0.5e-3
     load_profile: customer          # customer | test_gearbox: which shift gains
     gains:                          # kp V/m, ki V/(m s), kd V s/m
-      # p_to_not_p, not_p_to_p: from `parkact tune` (both thesis motor sets, conditional
-      # anti-windup, each with its reference limits); the others share the p_to_not_p set.
+      # p_to_not_p: PID from `parkact tune` (both thesis motor sets, conditional anti-windup);
+      # its reference accelerates at 20 m/s^2 (as hard as the motor can: the reference waits
+      # while the actuator lags) and brakes at 2.3 m/s^2 (the filtered-test set overshoots
+      # 2.8 % from 2.8 m/s^2 on). not_p_to_p: from `parkact tune`. no_load shares p_to_not_p;
+      # test_gearbox keeps the symmetric 1.6 m/s^2 reference (its lever load differs).
       # A pure PI on a step overshoots >= 11 %: the D term acts on the measurement.
-      no_load: {kp: 29220.0, ki: 93.48, kd: 168.8, max_speed_m_s: 0.1132, max_accel_m_s2: 1.634}
+      no_load: {kp: 29220.0, ki: 93.48, kd: 168.8, max_speed_m_s: 0.2, max_accel_m_s2: 20.0, max_decel_m_s2: 2.3}
       spring_loading: {kp: 20000.0, ki: 1000.0, kd: 0.0}   # settling irrelevant: the latch stops it
-      p_to_not_p: {kp: 29220.0, ki: 93.48, kd: 168.8, max_speed_m_s: 0.1132, max_accel_m_s2: 1.634}
+      p_to_not_p: {kp: 29220.0, ki: 93.48, kd: 168.8, max_speed_m_s: 0.2, max_accel_m_s2: 20.0, max_decel_m_s2: 2.3}
       not_p_to_p: {kp: 178900.0, ki: 12.11, kd: 12.38, max_speed_m_s: 0.1374, max_accel_m_s2: 19.83}
       test_gearbox: {kp: 29220.0, ki: 93.48, kd: 168.8, max_speed_m_s: 0.1132, max_accel_m_s2: 1.634}
     profile:                        # reference generator for shifts (profile.py)
@@ -49,6 +52,8 @@ controller:
     current_limit:                  # keeps braking/plugging current within the sensor and the motor
       limit_a: 16.0
       resistance_ohm: 0.7           # motor model of the limiter (chosen set, thesis 5.1)
+      min_resistance_ohm: 0.32      # a measured current above the limit scales the model R down to this
+      recovery_per_s: 2.0           # (datasheet R) at most; the scale recovers at this rate below it
       back_emf_v_s_per_m: 58.33     # kv / tr_tot: armature volts per m/s of the drive runner
       speed_filter_s: 2.0e-3        # low-pass of the speed estimate from the position
     spring_loading:

@@ -57,6 +57,26 @@ def test_shifts_reach_targets_within_spec_on_both_motor_sets(files):
         assert abs(loop.plant.truth.cable_position_m - target) <= 0.1e-3
 
 
+def test_the_current_limiter_adapts_to_the_datasheet_motor_without_a_sensor_fault():
+    """R = 0.32 ohm lets twice the chosen set's current through the model-based clamp: the
+    measured current scales it down, the shifts still arrive, nothing trips."""
+    loop = loaded(make_loop(("presets/motor_datasheet.yaml",)))
+    cp = loop.controller.p
+    for gear in (Gear.NOT_P, Gear.P):
+        loop.controller.request(gear, loop.t_s)
+        tr = loop.run(0.6, until=ready_in(gear))
+        assert loop.controller.status.state == State.READY and not loop.controller.status.faults, \
+            loop.controller.status.message
+        # the first period's surge (before any measurement) is shorter than the range check's time
+        above = np.abs(tr["current_meas"]) > cp.supervisor.current_range_a
+        longest = max((len(run) for run in "".join("x" if a else " " for a in above).split()), default=0)
+        assert longest * loop.period_s < cp.supervisor.current_range_time_s
+    # without the adaptation the spring loading already trips the current sensor's range check
+    loop = make_loop(("presets/motor_datasheet.yaml",), ctl_over={"current_limit": {"min_resistance_ohm": 0.7}})
+    loop.run(1.0, until=ready_in(Gear.P))
+    assert loop.controller.status.faults & FaultBit.CURRENT_SENSOR
+
+
 def test_test_gearbox_r_to_n_and_back():
     x = 10.45e-3
     loop = loaded(make_loop(plant_over={"load": {"gearbox": "test_rn"}, "cable": {"not_p_position_m": x}},

@@ -9,21 +9,27 @@ from parkact_plant.params import load_plant_params
 from parkact_tools.control_metrics import bang_bang_time, shift_metrics
 
 
-@pytest.mark.parametrize("start, target", [(0.0, 12e-3), (12e-3, 0.0), (0.0, 1e-3)])
-def test_profile_respects_its_limits_and_ends_at_the_target(start, target):
+@pytest.mark.parametrize("start, target, d_max", [(0.0, 12e-3, 3.0), (12e-3, 0.0, 3.0), (0.0, 1e-3, 3.0),
+                                                   (0.0, 12e-3, 1.5), (12e-3, 0.0, 1.5), (0.0, 1e-3, 1.5)])
+def test_profile_respects_its_limits_and_ends_at_the_target(start, target, d_max):
     v_max, a_max, dt = 0.12, 3.0, 1e-4
-    prof = TrapezoidalProfile(start, target, 0.0, v_max, a_max)
+    prof = TrapezoidalProfile(start, target, 0.0, v_max, a_max, d_max)
     t = np.arange(0.0, prof.duration_s + 0.01, dt)
     x = np.array([prof.position(tk) for tk in t])
     v = np.diff(x) / dt
-    a = np.diff(v) / dt
+    speed = np.abs(v)
+    dv = np.diff(speed) / dt
     assert x[0] == start and x[-1] == target
-    assert np.abs(v).max() <= v_max * (1 + 1e-6)
-    assert np.abs(a).max() <= a_max * (1 + 1e-3)
+    assert speed.max() <= v_max * (1 + 1e-6)
+    assert dv.max() <= a_max * (1 + 1e-3) and -dv.min() <= d_max * (1 + 1e-3)   # speeding up / braking
     assert np.all(np.sign(target - start) * np.diff(x) >= -1e-15)        # monotonic, no overshoot
-    # minimum time under both limits
+    # minimum time under the limits
     d = abs(target - start)
-    expected = 2 * np.sqrt(d / a_max) if d <= v_max ** 2 / a_max else d / v_max + v_max / a_max
+    if v_max ** 2 * (0.5 / a_max + 0.5 / d_max) >= d:
+        v_peak = np.sqrt(2 * d * a_max * d_max / (a_max + d_max))
+        expected = v_peak / a_max + v_peak / d_max
+    else:
+        expected = d / v_max + v_max / (2 * a_max) + v_max / (2 * d_max)
     assert prof.duration_s == pytest.approx(expected)
 
 

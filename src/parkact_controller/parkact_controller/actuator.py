@@ -63,6 +63,8 @@ class ActuatorController:
         self.command = OFF
         self.position_m = math.nan
         self._fault_t: float | None = None
+        self._current_a: float | None = None
+        self._limit_scale = 1.0
         self._t_last: float | None = None
         self._phase_start = 0.0
         self._in_band_since: float | None = None
@@ -149,6 +151,7 @@ class ActuatorController:
         self._t_last = t_s
         if position_m is not None and math.isfinite(position_m):
             self.position_m = position_m
+        self._current_a = current_a if current_a is not None and math.isfinite(current_a) else None
         holding = self.state == State.READY and self.spring_loaded
         faults = self.supervisor.check(t_s, position_m, position_stamp_s, current_a, current_stamp_s,
                                        self.command.voltage_v, self.command.enable, holding,
@@ -214,11 +217,23 @@ class ActuatorController:
             self._speed_m_s += alpha * ((r - self._last_r) / dt - self._speed_m_s)
         self._last_r = r
 
-    def _limit_current(self, u: float) -> float:
-        """Clamp the voltage so that |V - E| / R <= I_lim with E the estimated back-emf."""
+    def _limit_current(self, u: float, dt_s: float) -> float:
+        """Clamp the voltage so that |V - E| <= R_lim I_lim, E the estimated back-emf.
+
+        R_lim starts as the chosen motor set's resistance. A motor of lower resistance (the
+        datasheet's 0.32 ohm lets twice the current through) shows a measured current above
+        the limit: R_lim is then scaled down by I_lim / |i| (never below the lowest resistance
+        of thesis 5.1) and recovers at ``recovery_per_s`` while the current stays below.
+        """
         p = self.p
+        floor = p.limiter_min_resistance_ohm / p.limiter_resistance_ohm
+        i = self._current_a
+        if i is not None and abs(i) > p.current_limit_a:
+            self._limit_scale = max(floor, self._limit_scale * p.current_limit_a / abs(i))
+        else:
+            self._limit_scale = min(1.0, self._limit_scale + p.limiter_recovery_per_s * dt_s)
         emf = p.back_emf_v_s_per_m * self._speed_m_s
-        span = p.limiter_resistance_ohm * p.current_limit_a
+        span = self._limit_scale * p.limiter_resistance_ohm * p.current_limit_a
         return min(max(u, emf - span), emf + span)
 
     def _update_gear(self, r: float):
@@ -257,7 +272,7 @@ class ActuatorController:
             self._in_band_since = None
         setpoint = (self._profile.advance(dt, r, p.profile_max_lag_m) if self._profile is not None
                     else self.target_m)
-        u = self._limit_current(self.pid.update(setpoint, r, dt))
+        u = self._limit_current(self.pid.update(setpoint, r, dt), dt)
         return Command(u, True)
 
     def _spring_loading(self, t_s: float, r: float, dt: float) -> Command:
@@ -275,7 +290,7 @@ class ActuatorController:
                 self._confirm_since = t_s
                 self._confirm_ref = r
                 return OFF
-            return Command(self._limit_current(self.pid.update(self.target_m, r, dt)), True)
+            return Command(self._limit_current(self.pid.update(self.target_m, r, dt), dt), True)
         if r - self._confirm_ref > p.release_rise_m:
             self._confirm_since = None
             self._attempt += 1

@@ -61,7 +61,7 @@ class ControllerParams:
     resume_band_m: float
     load_profile: str
     gains: Mapping[str, PidGains]
-    profiles: Mapping[str, tuple[float, float]]    # condition -> (max speed m/s, max accel m/s^2)
+    profiles: Mapping[str, tuple[float, float, float]]  # condition -> (max speed m/s, accel, decel m/s^2)
     anti_windup: str
     tracking_gain_per_s: float
     integral_limit_v: float
@@ -75,6 +75,8 @@ class ControllerParams:
     profile_max_lag_m: float
     current_limit_a: float
     limiter_resistance_ohm: float
+    limiter_min_resistance_ohm: float
+    limiter_recovery_per_s: float
     back_emf_v_s_per_m: float
     speed_filter_s: float
     supervisor: SupervisorParams
@@ -93,8 +95,9 @@ def parse_controller_params(raw: Mapping) -> ControllerParams:
     for cond in CONDITIONS:
         gc = g.sub(cond)
         # a condition may set its own reference limits; else the profile group's
+        accel = gc.positive("max_accel_m_s2") if gc.has("max_accel_m_s2") else prof.positive("max_accel_m_s2")
         profiles[cond] = (gc.positive("max_speed_m_s") if gc.has("max_speed_m_s") else prof.positive("max_speed_m_s"),
-                          gc.positive("max_accel_m_s2") if gc.has("max_accel_m_s2") else prof.positive("max_accel_m_s2"))
+                          accel, gc.positive("max_decel_m_s2") if gc.has("max_decel_m_s2") else accel)
         try:
             gains[cond] = PidGains(gc.number("kp", 0.0), gc.number("ki", 0.0),
                                    gc.number("kd", 0.0) if gc.has("kd") else 0.0)
@@ -133,6 +136,8 @@ def parse_controller_params(raw: Mapping) -> ControllerParams:
         profile_max_lag_m=prof.positive("max_lag_m"),
         current_limit_a=r.sub("current_limit").positive("limit_a"),
         limiter_resistance_ohm=r.sub("current_limit").positive("resistance_ohm"),
+        limiter_min_resistance_ohm=r.sub("current_limit").positive("min_resistance_ohm"),
+        limiter_recovery_per_s=r.sub("current_limit").positive("recovery_per_s"),
         back_emf_v_s_per_m=r.sub("current_limit").number("back_emf_v_s_per_m", 0.0),
         speed_filter_s=r.sub("current_limit").positive("speed_filter_s"),
         supervisor=sup, raw=dict(raw))

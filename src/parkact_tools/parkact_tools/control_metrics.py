@@ -127,14 +127,15 @@ def _plant_sets(extra_files=()):
     return [load_plant_params(files=[*extra_files, *([config_path(f)] if f else [])]) for f in MOTOR_SETS]
 
 
-#: search box of the tuner, log-uniform: kp V/m, ki V/(m s), kd V s/m, reference m/s and m/s^2
-TUNE_BOUNDS = ((1e3, 5e4), (10.0, 2e4), (1.0, 400.0), (0.06, 0.22), (1.0, 12.0))
+#: search box of the tuner, log-uniform: kp V/m, ki V/(m s), kd V s/m, reference speed m/s,
+#: acceleration and deceleration m/s^2
+TUNE_BOUNDS = ((1e3, 5e5), (10.0, 2e4), (1.0, 400.0), (0.06, 0.25), (1.0, 40.0), (1.0, 40.0))
 
 
 def tune(condition_gears=(("p_to_not_p", Gear.NOT_P), ("not_p_to_p", Gear.P)), max_iter: int = 120,
          samples: int = 200, seed: int = 1, overshoot_spec: float = 0.015, error_spec_m: float = 40e-6,
          log=print) -> dict:
-    """Nelder-Mead over log (kp, ki, kd, reference speed, reference acceleration) per condition,
+    """Nelder-Mead over log (kp, ki, kd, reference speed, acceleration, deceleration) per condition,
     on both thesis motor sets (the gains must hold for the R/L uncertainty of thesis 5.1).
 
     Cost: the worse motor set's settle time over its bang-bang time, plus penalties for
@@ -153,8 +154,8 @@ def tune(condition_gears=(("p_to_not_p", Gear.NOT_P), ("not_p_to_p", Gear.P)), m
         g0 = base.gains[cond]
 
         def gains_of(x):
-            kp, ki, kd, v, a = (float(e) for e in np.exp(x))
-            return {"kp": kp, "ki": ki, "kd": kd, "max_speed_m_s": v, "max_accel_m_s2": a}
+            kp, ki, kd, v, a, d = (float(e) for e in np.exp(x))
+            return {"kp": kp, "ki": ki, "kd": kd, "max_speed_m_s": v, "max_accel_m_s2": a, "max_decel_m_s2": d}
 
         def cost(x):
             cp = load_controller_params(overrides={"gains": {cond: gains_of(x)}})
@@ -179,7 +180,7 @@ def tune(condition_gears=(("p_to_not_p", Gear.NOT_P), ("not_p_to_p", Gear.P)), m
                 best_x, best_c = x, c
         log(f"tune {cond}: best of {samples} samples costs {best_c:.3f}; polishing")
         x0 = best_x
-        simplex = [x0] + [x0 + step for step in np.diag([0.5, 0.7, 0.5, 0.2, 0.3])]
+        simplex = [x0] + [x0 + step for step in np.diag([0.5, 0.7, 0.5, 0.2, 0.3, 0.3])]
         res = minimize(cost, x0, method="Nelder-Mead",
                        options={"maxiter": max_iter, "xatol": 0.01, "fatol": 1e-3, "initial_simplex": simplex})
         g = gains_of(res.x)
