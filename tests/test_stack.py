@@ -177,6 +177,7 @@ def test_controller_killed_mid_shift_bridge_off_within_watchdog(stack):
             assert s.bridge_enabled == braking, (s.command_age, s.bridge_enabled)
     stopped = [s for s in after if not (s.bridge_enabled and s.motor_voltage != 0.0)]
     assert stopped and stopped[0].command_age <= timeout_s + 2 * period_s + 1e-9
-    assert probe.latest.command_age > timeout_s + brake_s
+    last = probe.states[-1]                  # the first sample with the bridge open
+    assert last.command_age - period_s >= timeout_s + brake_s - 1e-9, last.command_age
     # braked, not coasting: the cable stops well short of not-P (it coasted to 10-12 mm)
-    assert probe.latest.cable_position < stopped[0].cable_position + 2.5e-3
+    assert last.cable_position < stopped[0].cable_position + 2.5e-3

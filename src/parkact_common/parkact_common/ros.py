@@ -83,6 +83,63 @@ def drain(subscriptions) -> int:
     return n
 
 
+class HotPath:
+    """The spin of a node with a hot path (``drained_subscriptions``): wait on those alone.
+
+    rclpy's executor builds a wait set of every entity of the node on each call (the node's
+    parameter services, its timers, its other subscriptions), then dispatches one message
+    through a coroutine: at 1 kHz that is most of a lockstep period. Here one small wait set
+    holds the hot subscriptions; their messages are taken directly (:func:`drain`); the
+    executor runs, without waiting, every ``housekeeping_s`` for the rest (services, timers,
+    other subscriptions), and after each idle wait. A node whose period comes from a timer
+    (the real-time plant) sets ``use_hot_path = False``.
+    """
+
+    def __init__(self, node, housekeeping_s: float = 0.002, asleep_after_s: float = 0.1, idle_wait_s: float = 0.01):
+        self.node = node
+        self.housekeeping_s = housekeeping_s
+        self.asleep_after_s = asleep_after_s
+        self.idle_wait_s = idle_wait_s
+        self._ws = None
+        self._n = -1
+        self._last_spin = 0.0
+        self._last_hot = 0.0
+
+    def spin(self, executor) -> bool:
+        """One round; False when the node has no hot path (spin it the usual way)."""
+        import contextlib
+        import time
+
+        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+        hot = list(getattr(self.node, "drained_subscriptions", ()))   # read each time: it may grow
+        if not hot or not getattr(self.node, "use_hot_path", True):
+            return False
+        n = drain(hot)
+        if n == 0:
+            # idle for a while: wait longer (timers and services then run up to idle_wait_s late)
+            idle = time.monotonic() - self._last_hot > self.asleep_after_s
+            ctx = self.node.context
+            with contextlib.ExitStack() as stack:
+                stack.enter_context(ctx.handle)
+                for sub in hot:
+                    stack.enter_context(sub.handle)
+                if self._ws is None or self._n != len(hot):
+                    self._ws = _rclpy.WaitSet(len(hot), 0, 0, 0, 0, 0, ctx.handle)
+                    self._n = len(hot)
+                self._ws.clear_entities()
+                for sub in hot:
+                    self._ws.add_subscription(sub.handle)
+                self._ws.wait(int((self.idle_wait_s if idle else self.housekeeping_s) * 1e9))
+            n = drain(hot)
+        now = time.monotonic()
+        if n:
+            self._last_hot = now
+        if n == 0 or now - self._last_spin >= self.housekeeping_s:
+            executor.spin_once(timeout_sec=0.0)
+            self._last_spin = now
+        return True
+
+
 def run_node(factory, label: str, args=None, executor_factory=None, setup_errors=()) -> int:
     """``main`` of a parkact node: a bad parameter is one clear line and exit code 2; SIGINT and
     SIGTERM end it cleanly (exit code 0).
@@ -116,11 +173,11 @@ def run_node(factory, label: str, args=None, executor_factory=None, setup_errors
         return 2
     executor = executor_factory() if executor_factory else SingleThreadedExecutor()
     executor.add_node(node)
+    hot_path = HotPath(node)
     try:
         while not stop.is_set() and rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
-            # read each time: a node may subscribe as it goes (the recorder)
-            drain(getattr(node, "drained_subscriptions", ()))
+            if not hot_path.spin(executor):
+                executor.spin_once(timeout_sec=0.1)
         drain(getattr(node, "drained_subscriptions", ()))     # what is still queued
     finally:
         if hasattr(node, "close"):

@@ -78,6 +78,8 @@ class PlantNode(Node):
         self.stale_commands = 0                       # real time: older than the watchdog, ignored
         self._bad_kind, self._bad_logged = "", 0.0
         self._fresh = True
+        self._t_published = None                      # where a lockstep period's wall time goes
+        self._wait_s = self._work_s = 0.0
 
         self.pub_pos = self.create_publisher(JointState, "/parkact/position", CONTROL_PUB_QOS)
         self.pub_cur = self.create_publisher(Current, "/parkact/current", CONTROL_PUB_QOS)
@@ -98,6 +100,7 @@ class PlantNode(Node):
         else:
             self.pub_clock = None
             self.create_timer(self.period_s, self.realtime_tick)
+            self.use_hot_path = False         # the period is the timer's: the executor must wait on it
         self.get_logger().info(
             f"plant: {self.timing}, period {self.period_s * 1e3:.2f} ms, {self.plant.pwm_mode} PWM, "
             f"gearbox {self.params.gearbox.name}, spring {'loaded' if self.params.initial_spring_loaded else 'relaxed'}")
@@ -161,6 +164,9 @@ class PlantNode(Node):
 
     # ------------------------------------------------------------------ stepping
     def advance(self):
+        t_in = time.perf_counter()
+        if self._t_published is not None:
+            self._wait_s += t_in - self._t_published      # sensors out -> command back
         while self.pending_faults and self.pending_faults[0][0] <= self.t_s + 1e-9:
             _, f = self.pending_faults.pop(0)
             self.get_logger().warn(f"fault injected: {self.plant.inject(f)}")
@@ -183,6 +189,8 @@ class PlantNode(Node):
         self.steps += 1
         self._last_out = out
         self.publish(out)
+        self._t_published = time.perf_counter()
+        self._work_s += self._t_published - t_in
         self.waiting_since = time.monotonic()
 
     def realtime_tick(self):
@@ -254,6 +262,20 @@ class PlantNode(Node):
         st.command_age = max(0.0, self.t_s - self.last_cmd_t_s) if self.last_cmd_t_s > -1e8 else float("inf")
         self.pub_state.publish(st)
 
+    def period_budget(self) -> dict[str, str]:
+        """Mean wall time per step: the plant's own (step + publish) and, in lockstep, the wait
+        from its sensors going out to the command coming back (DDS both ways + the controller)."""
+        n = max(self.steps, 1)
+        out = {"step_and_publish_us": f"{self._work_s / n * 1e6:.0f}"}
+        if self.timing == "lockstep":
+            out["wait_for_command_us"] = f"{self._wait_s / n * 1e6:.0f}"
+        return out
+
+    def close(self):
+        if self.steps:
+            self.get_logger().info(f"{self.steps} steps; per step: "
+                                   + ", ".join(f"{k} {v}" for k, v in self.period_budget().items()))
+
     def publish_diagnostics(self):
         tr = self.plant.truth
         self.pub_diag.publish(diagnostics(
@@ -261,7 +283,8 @@ class PlantNode(Node):
             "faults injected" if tr.faults else "ok",
             (("timing", self.timing), ("time_s", f"{self.t_s:.3f}"), ("steps", self.steps),
              ("bridge_enabled", tr.bridge_enabled), ("latched", tr.latched), ("faults", tr.faults),
-             ("bad_commands", self.bad_commands), ("stale_commands", self.stale_commands)),
+             ("bad_commands", self.bad_commands), ("stale_commands", self.stale_commands),
+             *self.period_budget().items()),
             hardware_id="simulated park actuator"))
 
 

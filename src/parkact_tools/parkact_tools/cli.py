@@ -605,7 +605,8 @@ def cmd_soak(args) -> int:
         for k, s in res["shifts"].items():
             if s["n"]:
                 print(f"  {k:11s} {s['n']:5d} shifts  mean {s['mean_s'] * 1e3:7.2f} ms  min {s['min_s'] * 1e3:7.2f}  "
-                      f"max {s['max_s'] * 1e3:7.2f}  spread {s['spread_frac'] * 100:.2f} %")
+                      f"p99 {s['p99_s'] * 1e3:7.2f}  max {s['max_s'] * 1e3:7.2f}  spread (max-min)/mean "
+                      f"{s['spread_frac'] * 100:.2f} %, std/mean {s['cv_frac'] * 100:.2f} %  (slowest requested at {', '.join(f'{t:.1f}' for t in s['slowest_at_s'])} s)")
         for n, m in res["memory"].items():
             g = m["growth_mb"]
             print(f"  {n:11s} RSS {m['start_mb'] or 0:7.1f} -> {m['end_mb'] or 0:7.1f} MB"

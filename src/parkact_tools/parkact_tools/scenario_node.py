@@ -18,7 +18,7 @@ from rclpy.node import Node
 from std_srvs.srv import Trigger
 
 from parkact_common.codes import Gear, State, fault_names
-from parkact_common.ros import REQUEST_QOS, STATUS_QOS, TRUTH_QOS, s_to_stamp, stamp_to_s
+from parkact_common.ros import REQUEST_QOS, STATUS_QOS, TRUTH_QOS, drain, s_to_stamp, stamp_to_s
 
 from parkact_plant.plant import Fault
 
@@ -49,15 +49,28 @@ class ScenarioRunner(Node):
         self.pub_req = self.create_publisher(GearRequest, "/parkact/gear_request", REQUEST_QOS)
         self.cli_fault = self.create_client(InjectFault, "/parkact/plant/inject_fault")
         self.cli_reset = self.create_client(Trigger, "/parkact/controller/reset")
-        self.create_subscription(PlantState, "/parkact/plant/state", self.on_state, TRUTH_QOS)
+        self._state_sub = self.create_subscription(PlantState, "/parkact/plant/state", self.on_state, TRUTH_QOS)
         self.create_subscription(ActuatorStatus, "/parkact/status", self.on_status, STATUS_QOS)
         # one executor for the node's life: rclpy.spin_once(node) sets one up per call, too slow
         # for ~1000 messages/s of wall time
         self._spinner = SingleThreadedExecutor()
         self._spinner.add_node(self)
+        self._last_spin = 0.0
 
     def spin_once(self, timeout_s: float):
-        self._spinner.spin_once(timeout_sec=timeout_s)
+        # the 1 kHz truth is taken directly (drain), and the executor (which rebuilds a wait set
+        # of every entity per call) only runs every few ms while it flows: else this process
+        # would be the busiest of a lockstep run
+        n = drain([self._state_sub])
+        now = time.monotonic()
+        if n == 0:
+            self._spinner.spin_once(timeout_sec=timeout_s)
+            self._last_spin = now
+        elif now - self._last_spin > 0.005:
+            self._spinner.spin_once(timeout_sec=0.0)
+            self._last_spin = now
+        else:
+            time.sleep(0.0005)                  # let the truth queue up: drained in batches
 
     def on_state(self, msg: PlantState):
         t = stamp_to_s(msg.header.stamp)

@@ -1,8 +1,9 @@
 """``parkact soak``: N P <-> not-P cycles in lockstep; faults, shift-time spread, memory growth.
 
 Every request is scheduled before the run starts (as a scenario is), so the shift times come
-from the controller's own status stamps: request time to READY in the asked gear, exact to a
-control period. Memory is each node process's resident set (``/proc/PID/status`` VmRSS) after
+from the controller's own status stamps: request time to READY in the asked gear (what the
+driver is told), exact to a control period. Their spread is given as (max - min) / mean and as
+std / mean. Memory is each node process's resident set (``/proc/PID/status`` VmRSS) after
 the warm-up cycles and at the end.
 """
 from __future__ import annotations
@@ -90,17 +91,27 @@ def run_soak(cycles: int, progress=None, cfg: dict | None = None) -> dict:
         log = list(runner.status_log)
         faults = sorted({fault_names(f) for _, _, _, f, _ in log if f})
         times = shift_times(events, log)
+        events_of = {"p_to_not_p": [e for e in events if e.value == Gear.NOT_P],
+                     "not_p_to_p": [e for e in events if e.value == Gear.P]}
         spread = {}
         for k, v in times.items():
             a = np.asarray(v)
             spread[k] = {"n": int(len(a)), "mean_s": float(a.mean()) if len(a) else None,
                          "min_s": float(a.min()) if len(a) else None, "max_s": float(a.max()) if len(a) else None,
-                         "spread_frac": float((a.max() - a.min()) / a.mean()) if len(a) else None}
+                         "p1_s": float(np.percentile(a, 1)) if len(a) else None,
+                         "p99_s": float(np.percentile(a, 99)) if len(a) else None,
+                         # (max - min) / mean: the issue's figure, every shift counted
+                         "spread_frac": float((a.max() - a.min()) / a.mean()) if len(a) else None,
+                         # std / mean: one control period is 0.6-0.9 % of a shift, so the range
+                         # above is never below that; this one is
+                         "cv_frac": float(a.std() / a.mean()) if len(a) else None,
+                         "slowest_at_s": [float(events_of[k][i].t_s) for i in np.argsort(a)[-3:][::-1]] if len(a) else []}
         st = runner.status
         return {"cycles": cycles, "sim_s": runner.t_s, "wall_s": time.monotonic() - wall0,
                 "faults": faults, "final_state": State(st.state).name, "final_gear": Gear(st.gear).name,
                 "shifts": spread, "shifts_expected": 2 * cycles,
                 "shift_spread_frac": max((s["spread_frac"] or 0.0) for s in spread.values()),
+                "shift_cv_frac": max((s["cv_frac"] or 0.0) for s in spread.values()),
                 "memory": mem,
                 "max_growth_mb": max((m["growth_mb"] or 0.0) for m in mem.values()) if mem else None}
     finally:
