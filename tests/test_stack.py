@@ -179,5 +179,7 @@ def test_controller_killed_mid_shift_bridge_off_within_watchdog(stack):
     assert stopped and stopped[0].command_age <= timeout_s + 2 * period_s + 1e-9
     last = probe.states[-1]                  # the first sample with the bridge open
     assert last.command_age - period_s >= timeout_s + brake_s - 1e-9, last.command_age
-    # braked, not coasting: the cable stops well short of not-P (it coasted to 10-12 mm)
-    assert last.cable_position < stopped[0].cable_position + 2.5e-3
+    # braked, not coasting: within the braking distance of config/faults.yaml
+    from parkact_tools.fault_matrix import load_spec
+    assert last.cable_position < stopped[0].cable_position + load_spec().stopping_distance_m
+    assert abs(last.cable_speed) < 1e-3
