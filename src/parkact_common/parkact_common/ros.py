@@ -91,12 +91,17 @@ class HotPath:
     through a coroutine: at 1 kHz that is most of a lockstep period. Here one small wait set
     holds the hot subscriptions; their messages are taken directly (:func:`drain`); the
     executor runs, without waiting, every ``housekeeping_s`` for the rest (services, timers,
-    other subscriptions), and after each idle wait. A node whose period comes from a timer
-    (the real-time plant) sets ``use_hot_path = False``.
+    other subscriptions), and after each idle wait. A node with ``periodic = (Deadlines,
+    tick)`` (the real-time plant) ticks on absolute deadlines in the same thread (see
+    ``deadline.py``).
     """
 
-    def __init__(self, node, housekeeping_s: float = 0.002, asleep_after_s: float = 0.1, idle_wait_s: float = 0.01):
+    def __init__(self, node, housekeeping_s: float = 0.002, asleep_after_s: float = 0.1, idle_wait_s: float = 0.01,
+                 executor_budget_s: float = 8e-4, spin_s: float = 2e-4, periodic_housekeeping_s: float = 0.01):
         self.node = node
+        self.periodic_housekeeping_s = periodic_housekeeping_s
+        self.executor_budget_s = executor_budget_s      # periodic: run the executor only with this much left
+        self.spin_s = spin_s
         self.housekeeping_s = housekeeping_s
         self.asleep_after_s = asleep_after_s
         self.idle_wait_s = idle_wait_s
@@ -107,29 +112,19 @@ class HotPath:
 
     def spin(self, executor) -> bool:
         """One round; False when the node has no hot path (spin it the usual way)."""
-        import contextlib
         import time
-
-        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
         hot = list(getattr(self.node, "drained_subscriptions", ()))   # read each time: it may grow
-        if not hot or not getattr(self.node, "use_hot_path", True):
+        periodic = getattr(self.node, "periodic", None)                # (Deadlines, tick)
+        if periodic is not None:
+            self._periodic(executor, hot, *periodic)
+            return True
+        if not hot:
             return False
         n = drain(hot)
         if n == 0:
             # idle for a while: wait longer (timers and services then run up to idle_wait_s late)
             idle = time.monotonic() - self._last_hot > self.asleep_after_s
-            ctx = self.node.context
-            with contextlib.ExitStack() as stack:
-                stack.enter_context(ctx.handle)
-                for sub in hot:
-                    stack.enter_context(sub.handle)
-                if self._ws is None or self._n != len(hot):
-                    self._ws = _rclpy.WaitSet(len(hot), 0, 0, 0, 0, 0, ctx.handle)
-                    self._n = len(hot)
-                self._ws.clear_entities()
-                for sub in hot:
-                    self._ws.add_subscription(sub.handle)
-                self._ws.wait(int((self.idle_wait_s if idle else self.housekeeping_s) * 1e9))
+            self._wait(hot, self.idle_wait_s if idle else self.housekeeping_s)
             n = drain(hot)
         now = time.monotonic()
         if n:
@@ -138,6 +133,50 @@ class HotPath:
             executor.spin_once(timeout_sec=0.0)
             self._last_spin = now
         return True
+
+    def _periodic(self, executor, hot, deadlines, tick):
+        """A node that ticks on deadlines (the real-time plant): between ticks it takes hot
+        messages and, when a period has room for it, lets the executor run."""
+        import time
+        until = deadlines.until_next()
+        if until <= 0.0:
+            tick()
+            deadlines.done()
+            return
+        drain(hot)
+        now = time.monotonic()
+        # the executor (services, timers) costs ~0.6 ms a call here: only right after a tick,
+        # and only every periodic_housekeeping_s
+        if until > self.executor_budget_s and now - self._last_spin >= self.periodic_housekeeping_s:
+            executor.spin_once(timeout_sec=0.0)
+            self._last_spin = now
+            until = deadlines.until_next()
+        if until > self.spin_s:
+            self._wait(hot, until - self.spin_s)
+        else:
+            while deadlines.until_next() > 0.0:      # the last stretch: sleep is only good to ~0.1 ms
+                pass
+
+    def _wait(self, hot, timeout_s: float):
+        import contextlib
+
+        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+        ctx = self.node.context
+        if not hot:
+            import time
+            time.sleep(timeout_s)
+            return
+        with contextlib.ExitStack() as stack:
+            stack.enter_context(ctx.handle)
+            for sub in hot:
+                stack.enter_context(sub.handle)
+            if self._ws is None or self._n != len(hot):
+                self._ws = _rclpy.WaitSet(len(hot), 0, 0, 0, 0, 0, ctx.handle)
+                self._n = len(hot)
+            self._ws.clear_entities()
+            for sub in hot:
+                self._ws.add_subscription(sub.handle)
+            self._ws.wait(int(timeout_s * 1e9))
 
 
 def run_node(factory, label: str, args=None, executor_factory=None, setup_errors=()) -> int:

@@ -26,6 +26,7 @@ from std_srvs.srv import Trigger
 from sensor_msgs.msg import JointState
 
 from parkact_common.config import config_path
+from parkact_common.deadline import Deadlines, set_fifo_priority
 from parkact_common.params_io import ParameterError, load_params
 from parkact_common.ros import (CLOCK_QOS, CONTROL_PUB_QOS, CONTROL_QOS, TRUTH_QOS, declare_nested, diagnostics, read_nested,
                                 run_node, s_to_stamp, stamp_to_s)
@@ -67,6 +68,8 @@ class PlantNode(Node):
             raise ParameterError("parameter 'node.truth_every_n' must be >= 1")
 
         self.plant = Plant(self.params)
+        # compile the kernel now (numba, ~0.2 s), on a throwaway copy: not in the first period
+        Plant(self.params).step(self.period_s, 0.0, False)
         self.t_s = 0.0
         self.voltage_v = 0.0
         self.enable = False
@@ -99,8 +102,15 @@ class PlantNode(Node):
             self._started = False
         else:
             self.pub_clock = None
-            self.create_timer(self.period_s, self.realtime_tick)
-            self.use_hot_path = False         # the period is the timer's: the executor must wait on it
+            # ticks on absolute deadlines in the spin loop (parkact_common.ros.HotPath), under
+            # SCHED_FIFO where permitted: an rclpy timer drops late ticks
+            self.periodic = (Deadlines(self.period_s), self.realtime_tick)
+            self.priority_note = set_fifo_priority(int(node["realtime_fifo_priority"]))
+            # what exists now (numba, rclpy, the model) is never garbage: a full collection
+            # over it pauses the loop for milliseconds
+            import gc
+            gc.collect()
+            gc.freeze()
         self.get_logger().info(
             f"plant: {self.timing}, period {self.period_s * 1e3:.2f} ms, {self.plant.pwm_mode} PWM, "
             f"gearbox {self.params.gearbox.name}, spring {'loaded' if self.params.initial_spring_loaded else 'relaxed'}")
@@ -129,12 +139,12 @@ class PlantNode(Node):
         else:
             enable = bool(msg.enable)
         self.voltage_v, self.enable = v, enable
+        if self.timing != "lockstep":
+            self.last_cmd_t_s = self.t_s
         if self.timing == "lockstep":
             if abs(stamp - self.t_s) < 0.5 * self.period_s:
                 self.last_cmd_t_s = self.t_s
                 self.advance()
-        else:
-            self.last_cmd_t_s = self.t_s
 
     def on_start(self, req, resp):
         """Let a waiting lockstep run begin (``node.wait_for_start``): a scenario runner calls it
@@ -272,6 +282,10 @@ class PlantNode(Node):
         return out
 
     def close(self):
+        if self.timing == "realtime":
+            d = self.periodic[0]
+            self.get_logger().info(f"real-time loop ({self.priority_note}): {d.ticks} ticks, {d.late} late, "
+                                   f"{d.lost} periods lost")
         if self.steps:
             self.get_logger().info(f"{self.steps} steps; per step: "
                                    + ", ".join(f"{k} {v}" for k, v in self.period_budget().items()))
