@@ -76,7 +76,10 @@ controller:
       position_sensor_max_m: 29.0e-3
       max_speed_m_s: 0.5            # faster than the mechanism can move: implausible
       stuck_voltage_v: 4.0          # driven this hard (a free motor then moves ~9 ADC counts per ms) ...
-      stuck_time_s: 0.003           # ... with the reading frozen this long ...
+      stuck_time_s: 0.001           # ... with the reading frozen this long (a turning runner moves ~9
+                                    # counts a period: two equal readings are already a verdict; 3 ms
+                                    # took 7 periods to cut the motor; no false trip in 2 x 2000
+                                    # core shifts on both motor sets) ...
       stuck_current_fraction: 0.6   # ... and the current below this fraction of |V|/R (the motor
                                     # turns: back-emf), not stalled against a block: stuck sensor
       stall_model_resistance_ohm: 0.7   # R of that |V|/R (chosen set, thesis 5.1)

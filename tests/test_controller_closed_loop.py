@@ -223,11 +223,6 @@ def test_fault_matrix_on_the_core_every_plant_fault_in_every_phase_as_required()
     from parkact_tools.fault_matrix import PLANT_FAULTS, load_spec, run_core_case
     spec = load_spec()
     rows = {(f, ph): run_core_case(f, ph, spec) for f in PLANT_FAULTS for ph in spec.phases}
-    # known gap: a reading frozen mid-shift P -> not-P is told from a block only after 9 periods
-    # (the current of a motor that turns and one blocked with R = 1.1 ohm overlap); it is caught,
-    # braked, latched, but not within 5 periods
-    gap = rows.pop(("position_sensor_stuck", "shift_p_to_not_p"))
-    assert "POSITION_SENSOR" in gap.observed and gap.detect_s <= 10e-3, gap
     failed = [row for row in rows.values() if not row.passed]
     assert not failed, failed
 

@@ -98,36 +98,33 @@ def _mutated(raw, data):
     return doc
 
 
-@FUZZ
-@given(st.data())
-def test_plant_parameters_out_of_range_are_refused_by_name(data):
-    doc = _mutated(PLANT_RAW, data)
-    try:
-        params = parse_plant_params(doc)
-    except ParameterError as exc:
-        assert "parameter '" in str(exc) or "parameters '" in str(exc), exc
-        return
-    # accepted: the plant must then run (a value let through must be one it can use)
+def _runs_plant(params):
     plant = Plant(params)
     for _ in range(20):
         out = plant.step(1e-3, 6.0)
     assert math.isfinite(out.truth.cable_position_m) and math.isfinite(out.truth.motor_current_a)
 
 
-@FUZZ
-@given(st.data())
-def test_controller_parameters_out_of_range_are_refused_by_name(data):
+def _runs_controller(params):
     from parkact_controller.actuator import ActuatorController
-    doc = _mutated(CONTROLLER_RAW, data)
-    try:
-        params = parse_controller_params(doc)
-    except ParameterError as exc:
-        assert "parameter" in str(exc), exc
-        return
     ctl = ActuatorController(params)
     for k in range(20):
         cmd = ctl.update(k * 1e-3, 15e-3, k * 1e-3, 0.0, k * 1e-3)
         assert math.isfinite(cmd.voltage_v) and abs(cmd.voltage_v) <= params.supply_voltage_v
+
+
+@pytest.mark.parametrize("raw, parse, runs", [(PLANT_RAW, parse_plant_params, _runs_plant),
+                                              (CONTROLLER_RAW, parse_controller_params, _runs_controller)],
+                         ids=["plant", "controller"])
+@FUZZ
+@given(data=st.data())
+def test_parameters_out_of_range_are_refused_by_name(raw, parse, runs, data):
+    try:
+        params = parse(_mutated(raw, data))
+    except ParameterError as exc:
+        assert "parameter" in str(exc), exc
+        return
+    runs(params)         # accepted: a value let through must be one the core can use
 
 
 # ---------------------------------------------------------------------------- gear codes

@@ -68,7 +68,7 @@ def run_soak(cycles: int, progress=None, cfg: dict | None = None) -> dict:
     try:
         stack.start()
         runner = ScenarioRunner(events, duration, name="parkact_soak")
-        runner.wait_ready(timeout_s=60.0)
+        runner.wait_ready(timeout_s=60.0 + 0.1 * len(events))      # the requests are handed over first
         pids = {n: p.pid for n, p in stack.procs.items()}
         marks = {"next": 0.0}
 
