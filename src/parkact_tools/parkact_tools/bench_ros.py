@@ -22,10 +22,17 @@ def bench_stack(as_json: bool, realtime_s: float = 60.0) -> int:
     from .scenario_node import ScenarioRunner
     from .stack import Stack
 
+    import tempfile
+    from pathlib import Path
+
+    from parkact_common.params_io import deep_merge
     sc = load_scenario("demo")
     rclpy.init()
-    try:
-        with Stack(timing="lockstep", overrides={"plant": sc.plant, "controller": sc.controller}):
+
+    def lockstep(plant_over):
+        with tempfile.TemporaryDirectory() as logs, \
+                Stack(timing="lockstep", overrides={"plant": deep_merge(sc.plant, plant_over),
+                                                    "controller": sc.controller}, log_dir=Path(logs)) as st:
             runner = ScenarioRunner(sc.events, sc.duration_s)
             runner.wait_ready()
             first = []
@@ -33,6 +40,14 @@ def bench_stack(as_json: bool, realtime_s: float = 60.0) -> int:
             wall = time.monotonic() - first[0]
             sim = runner.t_s - runner.trace[0][0]
             runner.destroy_node()
+            st.stop()
+            budget = [ln.split("per step: ")[-1] for ln in (Path(logs) / "plant.log").read_text().splitlines()
+                      if "per step:" in ln]
+        return sim, wall, (budget or ["?"])[-1]
+    try:
+        sim, wall, budget = lockstep({})
+        # the same with the ground truth at 100 Hz: what the 1 kHz truth costs
+        sim10, wall10, budget10 = lockstep({"node": {"truth_every_n": 10}})
         lockstep_rtf = sim / wall
         with Stack(timing="realtime") as stack:
             node = rclpy.create_node("bench_probe")
@@ -52,13 +67,15 @@ def bench_stack(as_json: bool, realtime_s: float = 60.0) -> int:
     gaps = np.diff(st)
     err = np.abs(gaps - period)
     missed = missing_periods(st, period)
-    figures = {"lockstep_rtf": lockstep_rtf, "realtime_p50_period_error_s": float(np.percentile(err, 50)),
+    figures = {"lockstep_rtf": lockstep_rtf, "lockstep_rtf_truth_every_10": sim10 / wall10,
+               "realtime_p50_period_error_s": float(np.percentile(err, 50)),
                "realtime_p99_period_error_s": float(np.percentile(err, 99)), "realtime_missed_periods": missed}
     if as_json:
         print(json.dumps(figures))
         return 0
     print(f"lockstep, demo scenario, 3 processes, 1 kHz: {sim:.2f} s simulated in {wall:.2f} s wall = "
-          f"{lockstep_rtf:.2f}x real time")
+          f"{lockstep_rtf:.2f}x real time (plant per step: {budget})")
+    print(f"  the same, ground truth at 100 Hz (node.truth_every_n 10): {sim10 / wall10:.2f}x (plant per step: {budget10})")
     print(f"real time, {len(gaps)} periods: period error p50 {figures['realtime_p50_period_error_s'] * 1e6:.0f} us, "
           f"p99 {figures['realtime_p99_period_error_s'] * 1e6:.0f} us, max {err.max() * 1e6:.0f} us, "
           f"missed periods {missed}")
