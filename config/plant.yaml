@@ -92,6 +92,7 @@ plant:
       watchdog_brake_s: 0.1
       lockstep_idle_s: 0.2         # wall time without a command before lockstep free-runs (bridge off)
       realtime_fifo_priority: 50   # real time: SCHED_FIFO for the loop where permitted (0: never)
+      realtime_stats_after_s: 2.0  # real time: the loop's timing figures leave out start-up (discovery)
       wait_for_start: false        # lockstep waits for a call of /parkact/plant/start (a scenario runner)
       diagnostics_period_s: 1.0
       truth_every_n: 1             # publish joint_states and plant/state every n periods

@@ -7,4 +7,6 @@ plant_device: veth-plant
 ctl_device: veth-ctl
 partition:                    # the link cut mid-shift (real time)
   cut_after_s: 0.05           # cut this long after the controller reports SHIFTING (1-3 mm out of P)
-  outage_s: 1.0               # how long the link stays down
+  outage_s: 3.0               # how long the link stays down (at least the controller watchdog + 0.5 s; in
+                              # lockstep the plant steps at 50-100 Hz meanwhile: its watchdog opens after 1.2-2.4 s)
+  lockstep_idle_s: 0.01       # lockstep: the plant steps on every this much wall time without commands

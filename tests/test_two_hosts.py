@@ -1,7 +1,9 @@
 """The stack split across two hosts (issue 7): the plant in one network namespace, controller
 and selector in another, joined by a veth pair the test makes itself (``parkact twohost``).
 
-The demo runs across the link; then, in real time, the link is cut mid-shift: the controller
+The demo runs across the link; then the link is cut mid-shift (lockstep: the plant's watchdog
+runs on plant time, so a busy CI machine cannot fake a timeout; ``--realtime`` does it in real
+time): the controller
 must latch MEASUREMENT_TIMEOUT, the plant's watchdog stop driving the motor; link up and a
 reset, the stack shifts again. Skipped, with the reason, where namespaces are not permitted.
 """
@@ -34,13 +36,13 @@ def test_demo_across_the_link_then_link_cut_mid_shift_detected_and_recovered(tmp
 
     plant = load_params([config_path("plant.yaml")], "plant")["node"]
     ctl = load_params([config_path("controller.yaml")], "controller")
-    stale_s = ctl["node"]["realtime_measurement_stale_wall_s"]
     period_s = ctl["control_period_s"]
     not_p_m = ctl["positions"]["not_p_m"]
     assert 0.0 < part["cable_at_cut_m"] < not_p_m - 2e-3, part            # cut mid-shift
     # controller side: its wall-clock watchdog latched the timeout, motor commanded off
     assert part["controller_state"] == "FAULT" and part["controller_voltage_v"] == 0.0
-    assert part["controller_detect_s"] <= stale_s + 0.1, part
+    assert part["timing"] == "lockstep" and part["controller_watchdog_s"] == ctl["node"]["measurement_stale_wall_s"]
+    assert part["controller_detect_s"] <= part["controller_watchdog_s"] + 0.15, part
     # plant side, from its own host's recording: not driven once the commands were too old,
     # braked, then open; the runner stopped within the braking distance
     assert not part["plant_driven_while_stale"], part

@@ -9,6 +9,7 @@ other then waits for a whole scheduler slice.)
 """
 from __future__ import annotations
 
+import math
 import os
 import time
 
@@ -18,6 +19,9 @@ class Deadlines:
     periods, beyond which the count starts afresh from now (the periods given up are ``lost``).
     """
 
+    #: lateness histogram: 1 us bins up to this, then one overflow bin
+    HIST_MAX_S = 0.02
+
     def __init__(self, period_s: float, max_catch_up: int = 5, clock=time.perf_counter):
         if not period_s > 0.0:
             raise ValueError("period_s must be > 0")
@@ -26,24 +30,54 @@ class Deadlines:
         self.clock = clock
         self.next_s = clock() + period_s
         self.ticks = 0
-        self.late = 0            # ticks started more than half a period after their deadline
+        self.late = 0            # ticks started more than a whole period after their deadline
         self.lost = 0
+        self.max_lateness_s = 0.0
+        self._hist = [0] * (int(self.HIST_MAX_S * 1e6) + 1)     # constant memory however long it runs
+
+    def reset_stats(self) -> None:
+        """Count from now on (after a warm-up: discovery and the first connections)."""
+        self.ticks = self.late = self.lost = 0
+        self.max_lateness_s = 0.0
+        self._hist = [0] * len(self._hist)
 
     def until_next(self) -> float:
         return self.next_s - self.clock()
 
-    def done(self) -> None:
-        """A tick ran for the current deadline: move on to the next one."""
-        now = self.clock()
+    def lateness(self) -> float:
+        """How long after the current deadline it is now, s (call it as a tick starts)."""
+        return max(0.0, self.clock() - self.next_s)
+
+    def done(self, lateness_s: float) -> None:
+        """A tick that started ``lateness_s`` after the current deadline ran: on to the next."""
         self.ticks += 1
-        if now - self.next_s > 0.5 * self.period_s:
+        self._hist[min(int(lateness_s * 1e6), len(self._hist) - 1)] += 1
+        self.max_lateness_s = max(self.max_lateness_s, lateness_s)
+        if lateness_s > self.period_s:
             self.late += 1
+        now = self.clock()
         self.next_s += self.period_s
         behind = now - self.next_s
         if behind > self.max_catch_up * self.period_s:
-            lost = int(behind // self.period_s)
+            # skip every deadline up to now: the next one is within a period from now
+            lost = int(math.floor(behind / self.period_s + 1e-9)) + 1
             self.lost += lost
             self.next_s += lost * self.period_s
+
+    def percentile_s(self, q: float) -> float:
+        """The ``q``-th percentile of the ticks' lateness (1 us resolution), s."""
+        target = q / 100.0 * self.ticks
+        seen = 0
+        for us, n in enumerate(self._hist):
+            seen += n
+            if n and seen >= target:
+                return us * 1e-6
+        return 0.0
+
+    def summary(self) -> str:
+        return (f"{self.ticks} ticks, lateness p50 {self.percentile_s(50) * 1e6:.0f} us, "
+                f"p99 {self.percentile_s(99) * 1e6:.0f} us, max {self.max_lateness_s * 1e6:.0f} us; "
+                f"{self.late} ticks a period or more late, {self.lost} periods lost")
 
 
 def set_fifo_priority(priority: int) -> str:

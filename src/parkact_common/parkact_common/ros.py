@@ -93,7 +93,7 @@ class HotPath:
     executor runs, without waiting, every ``housekeeping_s`` for the rest (services, timers,
     other subscriptions), and after each idle wait. A node with ``periodic = (Deadlines,
     tick)`` (the real-time plant) ticks on absolute deadlines in the same thread (see
-    ``deadline.py``).
+    ``deadline.py``); ``tick(lateness_s)`` learns how late after its deadline it runs.
     """
 
     def __init__(self, node, housekeeping_s: float = 0.002, asleep_after_s: float = 0.1, idle_wait_s: float = 0.01,
@@ -140,8 +140,9 @@ class HotPath:
         import time
         until = deadlines.until_next()
         if until <= 0.0:
-            tick()
-            deadlines.done()
+            late_s = deadlines.lateness()
+            tick(late_s)
+            deadlines.done(late_s)
             return
         drain(hot)
         now = time.monotonic()

@@ -101,7 +101,10 @@ class ControllerNode(Node):
             log = self.get_logger().info if ok else self.get_logger().warn
             log(f"gear {gear} from {source or '?'}: {why}")
             self.ctl.message = why if not ok else self.ctl.message
+        faults_before = self.ctl.supervisor.faults
         cmd = self.ctl.update(t, self.pos[0], self.pos[1], self.cur[0], self.cur[1])
+        if self.ctl.supervisor.faults != faults_before:
+            self.get_logger().error(f"t={t:.3f} s: {self.ctl.message}")
         self.last_t = t
         msg = MotorCommand()
         s_to_stamp(t, msg.header.stamp)

@@ -119,7 +119,9 @@ class Supervisor:
                 # transient (L/R, up to ~5 ms with the filtered set): no verdict yet
                 rising = (current_a is not None and self._last_current is not None
                           and abs(current_a) > abs(self._last_current) + p.stuck_current_rise_a)
-                turning = (current_a is not None and not rising and abs(current_a) <
+                # ... and some current: a turning motor draws its friction current at least; none
+                # at all is a bridge that is not driving (power lost, a watchdog), not a sensor
+                turning = (current_a is not None and not rising and p.power_loss_current_a < abs(current_a) <
                            p.stuck_current_fraction * abs(command_v) / p.stall_model_resistance_ohm)
                 if self._timer("_stuck_since", driven and frozen and turning, t_s, p.stuck_time_s):
                     self.trip(FaultBit.POSITION_SENSOR, "position reading frozen while the motor turns")

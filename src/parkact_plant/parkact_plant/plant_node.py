@@ -82,6 +82,7 @@ class PlantNode(Node):
         self._bad_kind, self._bad_logged = "", 0.0
         self._fresh = True
         self._t_published = None                      # where a lockstep period's wall time goes
+        self._sample_ns = 0                           # real time: the stamp of the sample being taken
         self._wait_s = self._work_s = 0.0
 
         self.pub_pos = self.create_publisher(JointState, "/parkact/position", CONTROL_PUB_QOS)
@@ -105,6 +106,8 @@ class PlantNode(Node):
             # ticks on absolute deadlines in the spin loop (parkact_common.ros.HotPath), under
             # SCHED_FIFO where permitted: an rclpy timer drops late ticks
             self.periodic = (Deadlines(self.period_s), self.realtime_tick)
+            self._stats_warmup_s = float(node["realtime_stats_after_s"])
+            self._stats_from_step = int(round(self._stats_warmup_s / self.period_s))
             self.priority_note = set_fifo_priority(int(node["realtime_fifo_priority"]))
             # what exists now (numba, rclpy, the model) is never garbage: a full collection
             # over it pauses the loop for milliseconds
@@ -203,8 +206,13 @@ class PlantNode(Node):
         self._work_s += self._t_published - t_in
         self.waiting_since = time.monotonic()
 
-    def realtime_tick(self):
+    def realtime_tick(self, lateness_s: float = 0.0):
+        # the samples are stamped with their deadline, the instant they describe: a tick that
+        # runs late (caught up back to back) must not look like a runner moving faster
+        self._sample_ns = self.get_clock().now().nanoseconds - int(lateness_s * 1e9)
         self.advance()
+        if self.steps == self._stats_from_step:
+            self.periodic[0].reset_stats()
 
     def lockstep_idle_check(self):
         if not self._started:
@@ -235,7 +243,7 @@ class PlantNode(Node):
             self.pub_clock.publish(clk)
             stamp_src = clk.clock
         else:
-            stamp_src = self.get_clock().now().to_msg()
+            stamp_src = rclpy.time.Time(nanoseconds=self._sample_ns).to_msg()
         pos = JointState()
         pos.header.stamp = stamp_src
         pos.name = ["drive_runner"]
@@ -283,9 +291,8 @@ class PlantNode(Node):
 
     def close(self):
         if self.timing == "realtime":
-            d = self.periodic[0]
-            self.get_logger().info(f"real-time loop ({self.priority_note}): {d.ticks} ticks, {d.late} late, "
-                                   f"{d.lost} periods lost")
+            self.get_logger().info(f"real-time loop ({self.priority_note}), after the first "
+                                   f"{self._stats_warmup_s:g} s: {self.periodic[0].summary()}")
         if self.steps:
             self.get_logger().info(f"{self.steps} steps; per step: "
                                    + ", ".join(f"{k} {v}" for k, v in self.period_budget().items()))

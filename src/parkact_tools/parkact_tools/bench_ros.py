@@ -12,11 +12,9 @@ from .bench import PERIOD_S, missing_periods
 def bench_stack(as_json: bool, realtime_s: float = 60.0) -> int:
     """Three processes over DDS: lockstep real-time factor on the demo scenario (first to last
     sample, start-up excluded), and the real-time plant's period error over ``realtime_s``
-    (from the stamps of its position samples: p50, p99 of |interval - period|, missed periods)."""
+    (the plant's own record of each tick's start after its deadline: p50, p99; a tick a period
+    or more late, or a period given up, is a missed one)."""
     import rclpy
-    from sensor_msgs.msg import JointState
-
-    from parkact_common.ros import TRUTH_QOS, stamp_to_s
 
     from .scenario import load_scenario
     from .scenario_node import ScenarioRunner
@@ -49,36 +47,42 @@ def bench_stack(as_json: bool, realtime_s: float = 60.0) -> int:
         # the same with the ground truth at 100 Hz: what the 1 kHz truth costs
         sim10, wall10, budget10 = lockstep({"node": {"truth_every_n": 10}})
         lockstep_rtf = sim / wall
-        with Stack(timing="realtime") as stack:
-            node = rclpy.create_node("bench_probe")
-            stamps = []
-            node.create_subscription(JointState, "/parkact/position", lambda m: stamps.append(stamp_to_s(m.header.stamp)),
-                                     TRUTH_QOS)
-            t0 = time.monotonic()
-            while time.monotonic() - t0 < realtime_s + 3.0:
-                rclpy.spin_once(node, timeout_sec=0.05)
-            stack.check_alive()
-            node.destroy_node()
+        # real time: the plant's own record of how late each tick ran after its deadline (its
+        # samples are stamped with the deadline, so stamps would hide it)
+        from parkact_common.config import config_path
+        from parkact_common.params_io import load_params
+        warmup_s = float(load_params([config_path("plant.yaml")], "plant")["node"]["realtime_stats_after_s"])
+        with tempfile.TemporaryDirectory() as logs:
+            with Stack(timing="realtime", log_dir=Path(logs)) as stack:
+                t0 = time.monotonic()
+                while time.monotonic() - t0 < realtime_s + warmup_s:       # the plant's figures skip it
+                    time.sleep(0.2)
+                    stack.check_alive()
+                stack.stop()
+                line = [ln for ln in (Path(logs) / "plant.log").read_text().splitlines() if "real-time loop" in ln]
     finally:
         rclpy.try_shutdown()
-    period = 1e-3
-    st = np.unique(np.asarray(stamps))
-    st = st[st > st[0] + 2.0] if len(st) else st          # skip the start-up
-    gaps = np.diff(st)
-    err = np.abs(gaps - period)
-    missed = missing_periods(st, period)
+    import re
+    text = line[-1] if line else ""
+    m = re.search(r"\((.*)\), after the first [0-9.]+ s: (\d+) ticks, lateness p50 (\d+) us, p99 (\d+) us, max (\d+) us; (\d+) ticks a period "
+                  r"or more late, (\d+) periods lost", text)
+    if m is None:
+        raise RuntimeError(f"no real-time summary in the plant's log: {text!r}")
+    priority, ticks, p50, p99, worst, late, lost = m.groups()
     figures = {"lockstep_rtf": lockstep_rtf, "lockstep_rtf_truth_every_10": sim10 / wall10,
-               "realtime_p50_period_error_s": float(np.percentile(err, 50)),
-               "realtime_p99_period_error_s": float(np.percentile(err, 99)), "realtime_missed_periods": missed}
+               "realtime_p50_period_error_s": int(p50) * 1e-6, "realtime_p99_period_error_s": int(p99) * 1e-6,
+               "realtime_max_period_error_s": int(worst) * 1e-6,
+               "realtime_missed_periods": int(late) + int(lost), "realtime_ticks": int(ticks),
+               "realtime_priority": priority}
     if as_json:
         print(json.dumps(figures))
         return 0
     print(f"lockstep, demo scenario, 3 processes, 1 kHz: {sim:.2f} s simulated in {wall:.2f} s wall = "
           f"{lockstep_rtf:.2f}x real time (plant per step: {budget})")
     print(f"  the same, ground truth at 100 Hz (node.truth_every_n 10): {sim10 / wall10:.2f}x (plant per step: {budget10})")
-    print(f"real time, {len(gaps)} periods: period error p50 {figures['realtime_p50_period_error_s'] * 1e6:.0f} us, "
-          f"p99 {figures['realtime_p99_period_error_s'] * 1e6:.0f} us, max {err.max() * 1e6:.0f} us, "
-          f"missed periods {missed}")
+    print(f"real time, {ticks} periods ({priority}): period error (tick start after its deadline) p50 "
+          f"{int(p50)} us, p99 {int(p99)} us, max {int(worst)} us; missed periods {int(late) + int(lost)} "
+          f"({late} ticks a period or more late, {lost} lost)")
     return 0
 
 

@@ -561,6 +561,8 @@ def build_parser() -> argparse.ArgumentParser:
                                        "the demo, then the link cut mid-shift and restored")
     p.add_argument("--json", action="store_true")
     p.add_argument("--skip-demo", action="store_true")
+    p.add_argument("--realtime", action="store_true", help="the link cut in real time (default: lockstep, whose "
+                                                          "outcome does not depend on the machine's load)")
     p.add_argument("--logs", metavar="DIR", help="keep the node logs and the plant host's recording here")
     p.add_argument("--inner", nargs=2, type=int, metavar=("PLANT_PID", "CTL_PID"), help=argparse.SUPPRESS)
     p.set_defaults(func=cmd_twohost)
@@ -633,6 +635,7 @@ def cmd_twohost(args) -> int:
                    str(net.plant.pid), str(net.ctl.pid)]
             cmd += ["--json"] if args.json else []
             cmd += ["--skip-demo"] if args.skip_demo else []
+            cmd += ["--realtime"] if args.realtime else []
             cmd += ["--logs", args.logs] if args.logs else []
             print(f"parkact: hosts up: plant {net.plant.address} ({net.plant.device}) <-> "
                   f"controller+selector {net.ctl.address} ({net.ctl.device})", file=sys.stderr, flush=True)
@@ -661,7 +664,7 @@ def _twohost_inner(args) -> int:
                 print(f"demo across the link: {'ok' if d['ok'] else 'FAILED'}: not-P at {d['reached_not_p_at_s']} s, "
                       f"ends {d['final_state']} with the cable at {d['final_cable_m'] * 1e3:.2f} mm "
                       f"({d['wall_s']:.1f} s wall)", flush=True)
-        result["partition"] = run_partition(net, logs)
+        result["partition"] = run_partition(net, logs, "realtime" if args.realtime else "lockstep")
     except (TimeoutError, RuntimeError) as exc:
         result["error"] = str(exc)
     finally:

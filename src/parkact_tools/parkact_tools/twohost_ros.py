@@ -113,26 +113,41 @@ class _Probe:
             return done()
         return cond
 
+    def state_stamp_s(self) -> float:
+        return stamp_to_s(self.state.header.stamp) if self.state is not None else 0.0
+
     def ready_in(self, gear: Gear) -> bool:
         st = self.status
         return st is not None and st.state == State.READY and st.gear == gear and st.spring_loaded and not st.faults
 
 
-def run_partition(net: TwoHosts, log_dir: Path) -> dict:
-    """Real time: the link cut mid-shift, then restored and the controller reset."""
+def run_partition(net: TwoHosts, log_dir: Path, timing: str = "lockstep") -> dict:
+    """The link cut mid-shift, then restored and the controller reset.
+
+    ``lockstep`` (default): the plant waits for commands, and once none come steps on every
+    ``lockstep_idle_s`` of wall time (the world goes on), so its watchdog runs on plant time:
+    the outcome does not depend on how busy the machine is. ``realtime``: the real thing; on
+    a 2-core machine shared with the test's other processes, command round trips of 20 ms and
+    more happen now and then, and the plant's watchdog then rightly cuts the drive.
+    """
     import rclpy
 
     from .bag import iter_topic, read_bag
     cfg = net.cfg["partition"]
     plant_node = load_params([config_path("plant.yaml")], "plant")["node"]
+    ctl_node = load_params([config_path("controller.yaml")], "controller")["node"]
     watchdog_s = float(plant_node["command_timeout_s"])
     (log_dir / "partition").mkdir(parents=True, exist_ok=True)
     bag_path = log_dir / "partition" / "plant_host.mcap"
-    stack = Stack(timing="realtime", log_dir=log_dir / "partition", record=bag_path, placement=placement(net, True),
-                  record_topics=["/parkact/plant/state"])
+    over = {}
+    if timing == "lockstep":
+        over = {"plant": {"node": {"lockstep_idle_s": cfg["lockstep_idle_s"], "wait_for_start": False}}}
+    stack = Stack(timing=timing, log_dir=log_dir / "partition", record=bag_path, placement=placement(net, True),
+                  record_topics=["/parkact/plant/state"], overrides=over)
+    out: dict = {"timing": timing, "controller_watchdog_s": float(
+        ctl_node["measurement_stale_wall_s"] if timing == "lockstep" else ctl_node["realtime_measurement_stale_wall_s"])}
     node = rclpy.create_node("parkact_twohost_probe")
     probe = _Probe(node)
-    out: dict = {}
     try:
         stack.start()
         probe.spin_until(lambda: probe.recorder.service_is_ready() and probe.pub.get_subscription_count() > 0,
@@ -146,22 +161,24 @@ def run_partition(net: TwoHosts, log_dir: Path) -> dict:
             counts.update(recorder_counts(fut.result().message))
             return counts.get("/parkact/plant/state", 0) > 0
         probe.spin_until(recording, 20.0, "the plant host's recorder writing /parkact/plant/state")
-        probe.spin_until(lambda: probe.ready_in(Gear.P), 20.0, "spring loaded, READY in P")
+        probe.spin_until(lambda: probe.ready_in(Gear.P) and probe.state is not None, 20.0,
+                         "spring loaded, READY in P, the plant's truth seen across the link")
         # the controller's status is local to this host (the plant's truth is not, and may lag)
         t_shift = probe.spin_until(probe.asking(Gear.NOT_P, lambda: probe.status.state == State.SHIFTING), 10.0,
                                    "the shift to not-P under way")
         while time.monotonic() - t_shift < cfg["cut_after_s"]:
             rclpy.spin_once(node, timeout_sec=0.001)
         t_cut = time.monotonic()
-        out["cut_wall_s"] = time.time()          # the plant stamps its samples with the system clock
+        # the plant stamps its samples with the system clock (real time) or its own time
+        out["cut_wall_s"] = time.time() if timing == "realtime" else probe.state_stamp_s()
         net.link(False)
         t_det = probe.spin_until(lambda: probe.status.faults & FaultBit.MEASUREMENT_TIMEOUT, 10.0,
                                  "the controller's measurement timeout")
         out["controller_detect_s"] = t_det - t_cut
         out["controller_state"] = State(probe.status.state).name
         out["controller_voltage_v"] = probe.status.voltage
-        probe.spin_until(lambda: False if time.monotonic() - t_cut < cfg["outage_s"] else True,
-                         cfg["outage_s"] + 1.0, "outage")
+        outage_s = max(cfg["outage_s"], out["controller_watchdog_s"] + 0.5)
+        probe.spin_until(lambda: time.monotonic() - t_cut >= outage_s, outage_s + 1.0, "outage")
         net.link(True)
         t_up = time.monotonic()
         # the plant's truth crossing the link again: the two hosts see each other
