@@ -121,7 +121,7 @@ class ScenarioRunner(Node):
         futures, sent = [], 0
         for ev in self.events:
             if ev.kind == "gear":
-                while self.status is None or sent - self.status.pending_requests >= 8:
+                while self.status is None or sent - self.status.pending_requests >= 4:
                     if time.monotonic() > deadline:
                         held = self.status.pending_requests if self.status else 0
                         raise TimeoutError(f"the controller holds {held} of the {sent} gear requests sent "
