@@ -6,10 +6,8 @@ import copy
 import math
 import time
 
-import numpy as np
 import pytest
 import rclpy
-import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 

@@ -18,7 +18,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from parkact_common.codes import FaultBit, State, fault_names
+from parkact_common.codes import FaultBit, fault_names
 from parkact_common.config import config_path
 from parkact_common.params_io import ParameterError, load_params
 from parkact_common.ros import (CONTROL_PUB_QOS, CONTROL_QOS, REQUEST_QOS, STATUS_QOS, declare_nested, diagnostics, drain, read_nested,

@@ -4,7 +4,6 @@ from __future__ import annotations
 import json
 import time
 
-import numpy as np
 
 from .bench import PERIOD_S, missing_periods
 
