@@ -11,8 +11,11 @@ QoS (documented per topic in the README):
 """
 from __future__ import annotations
 
+import contextlib
 import math
+import time
 
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 CONTROL_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1,
@@ -112,7 +115,6 @@ class HotPath:
 
     def spin(self, executor) -> bool:
         """One round; False when the node has no hot path (spin it the usual way)."""
-        import time
         hot = list(getattr(self.node, "drained_subscriptions", ()))   # read each time: it may grow
         periodic = getattr(self.node, "periodic", None)                # (Deadlines, tick)
         if periodic is not None:
@@ -137,7 +139,6 @@ class HotPath:
     def _periodic(self, executor, hot, deadlines, tick):
         """A node that ticks on deadlines (the real-time plant): between ticks it takes hot
         messages and, when a period has room for it, lets the executor run."""
-        import time
         until = deadlines.until_next()
         if until <= 0.0:
             late_s = deadlines.lateness()
@@ -159,12 +160,8 @@ class HotPath:
                 pass
 
     def _wait(self, hot, timeout_s: float):
-        import contextlib
-
-        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
         ctx = self.node.context
         if not hot:
-            import time
             time.sleep(timeout_s)
             return
         with contextlib.ExitStack() as stack:

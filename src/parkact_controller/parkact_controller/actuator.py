@@ -128,8 +128,9 @@ class ActuatorController:
         return True, f"reset: cleared {was}; restarting from BOOT"
 
     def trip(self, bit: FaultBit, reason: str, t_s: float) -> None:
-        """Latch a fault found outside the control period (a watchdog of the ROS layer): FAULT,
-        motor off at once (no measurement to brake on)."""
+        """Latch a fault the supervisor's own checks do not see (the sequencer's timeouts, a
+        watchdog of the ROS layer): FAULT, motor off at once; the brake window of
+        ``fault_brake_s`` counts from here."""
         if self.supervisor.faults & bit:
             return
         self.supervisor.trip(bit, reason)
@@ -193,12 +194,8 @@ class ActuatorController:
         elif self.state == State.SHIFTING:
             self.command = self._position_control(t_s, position_m, dt)
             if t_s - self._phase_start > p.supervisor.shift_timeout_s and self.state == State.SHIFTING:
-                self.supervisor.trip(FaultBit.SHIFT_TIMEOUT,
-                                     f"{self.target_gear.name} not reached in {p.supervisor.shift_timeout_s:.2f} s")
-                self.state = State.FAULT
-                self.message = f"FAULT: {self.supervisor.reason}; motor off"
-                self._event(t_s, self.message)
-                self.command = OFF
+                self.trip(FaultBit.SHIFT_TIMEOUT,
+                          f"{self.target_gear.name} not reached in {p.supervisor.shift_timeout_s:.2f} s", t_s)
         elif self.state == State.READY:
             if abs(position_m - self.target_m) > p.resume_band_m or self._correcting:
                 if not self._correcting:
@@ -278,11 +275,7 @@ class ActuatorController:
     def _spring_loading(self, t_s: float, r: float, dt: float) -> Command:
         p = self.p
         if t_s - self._phase_start > p.spring_timeout_s:
-            self.supervisor.trip(FaultBit.SPRING_LOAD_TIMEOUT,
-                                 f"spring not latched within {p.spring_timeout_s:.2f} s")
-            self.state = State.FAULT
-            self.message = f"FAULT: {self.supervisor.reason}; motor off"
-            self._event(t_s, self.message)
+            self.trip(FaultBit.SPRING_LOAD_TIMEOUT, f"spring not latched within {p.spring_timeout_s:.2f} s", t_s)
             return OFF
         if self._confirm_since is None:
             if r <= self.target_m + p.latch_tolerance_m:
@@ -296,10 +289,7 @@ class ActuatorController:
             self._attempt += 1
             self._event(t_s, f"latch did not hold (attempt {self._attempt - 1})")
             if self._attempt > p.max_attempts:
-                self.supervisor.trip(FaultBit.SPRING_LOAD_TIMEOUT,
-                                     f"latch did not hold after {p.max_attempts} attempts")
-                self.state = State.FAULT
-                self.message = f"FAULT: {self.supervisor.reason}; motor off"
+                self.trip(FaultBit.SPRING_LOAD_TIMEOUT, f"latch did not hold after {p.max_attempts} attempts", t_s)
                 return OFF
             self.pid.reset()
             return Command(self.pid.update(self.target_m, r, dt), True)

@@ -2,10 +2,11 @@
 
 A PI(D) that is handed a 12 mm step runs the motor flat out and only starts braking once
 the error is small: with this motor's inertia that means overshoot, or gains so soft that
-the shift is slow. Moving the setpoint instead at a speed ``v_max`` and acceleration
-``a_max`` the actuator can follow (on the slower of the thesis's motor sets) gives the loop
-a braking curve to track; the PI then only corrects the tracking error. The profile is the
-minimum-time trajectory under those two limits (bang-bang in acceleration).
+the shift is slow. Moving the setpoint instead at a speed ``v_max``, acceleration ``a_max``
+and deceleration ``d_max`` the actuator can follow (braking: on the slower of the thesis's
+motor sets) gives the loop a braking curve to track; the PI then only corrects the tracking
+error. The profile is the minimum-time trajectory under those limits (bang-bang in
+acceleration).
 """
 from __future__ import annotations
 

@@ -142,12 +142,12 @@ class PlantNode(Node):
         else:
             enable = bool(msg.enable)
         self.voltage_v, self.enable = v, enable
-        if self.timing != "lockstep":
-            self.last_cmd_t_s = self.t_s
         if self.timing == "lockstep":
             if abs(stamp - self.t_s) < 0.5 * self.period_s:
                 self.last_cmd_t_s = self.t_s
                 self.advance()
+        else:
+            self.last_cmd_t_s = self.t_s
 
     def on_start(self, req, resp):
         """Let a waiting lockstep run begin (``node.wait_for_start``): a scenario runner calls it

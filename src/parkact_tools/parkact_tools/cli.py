@@ -409,10 +409,7 @@ def cmd_faults(args) -> int:
     phases = args.phase or list(spec.phases)
     cases = [(f, p) for f in faults for p in phases]
     if args.only:
-        try:
-            cases = [tuple(c.split(":", 1)) for c in args.only]
-        except ValueError:
-            cases = []
+        cases = [tuple(c.split(":", 1)) for c in args.only]
     bad = [c for c in cases if len(c) != 2 or c[0] not in FAULTS or c[1] not in spec.phases
            or (args.core and c[0] not in PLANT_FAULTS)]
     if bad:

@@ -192,8 +192,3 @@ def run_core_case(fault: str, phase: str, spec: MatrixSpec | None = None) -> Row
                       final_state=st.state, final_faults=st.faults, spring_loaded=st.spring_loaded,
                       period_s=loop.period_s)
     return evaluate(fault, phase, obs, t_f, spec)
-
-
-def run_core_matrix(faults=PLANT_FAULTS, phases=None, spec: MatrixSpec | None = None) -> list[Row]:
-    spec = spec or load_spec()
-    return [run_core_case(f, p, spec) for f in faults for p in (phases or spec.phases)]
