@@ -9,6 +9,7 @@ from parkact_msgs.srv import InjectFault
 from rclpy.action import ActionClient
 
 from parkact_common.codes import FaultBit, Gear, State
+from parkact_common.ros import call_service
 from ros_util import spin_until, start_helper, stop
 
 
@@ -66,10 +67,8 @@ def test_service_round_trip(peer):
     cli = node.create_client(InjectFault, "/test/inject_fault")
     assert cli.wait_for_service(timeout_sec=10)
     req = InjectFault.Request(fault=InjectFault.Request.FAULT_CABLE_BLOCKED, at_time_s=1.75)
-    fut = cli.call_async(req)
-    rclpy.spin_until_future_complete(node, fut, timeout_sec=10)
-    resp = fut.result()
-    assert resp.success is True
+    resp = call_service(cli, req, lambda t: rclpy.spin_once(node, timeout_sec=t), timeout_s=10)
+    assert resp is not None and resp.success is True
     assert resp.message == f"{InjectFault.Request.FAULT_CABLE_BLOCKED}:1.75"
 
 

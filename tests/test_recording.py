@@ -105,7 +105,9 @@ def test_replay_recorded_again_gives_the_same_messages(demo_bag, tmp_path):
     a, b = read_bag(demo_bag, topics), read_bag(again, topics)
     assert not b.recovered
     for t in topics:
-        assert [m.data for m in a.of(t)] == [m.data for m in b.of(t)], t
+        sent, got = [m.data for m in a.of(t)], [m.data for m in b.of(t)]
+        first_diff = next((k for k, (x, y) in enumerate(zip(sent, got)) if x != y), min(len(sent), len(got)))
+        assert sent == got, f"{t}: {len(sent)} recorded, {len(got)} re-recorded, first difference at {first_diff}"
 
 
 def test_sigkill_mid_recording_is_recovered_up_to_the_last_chunk(tmp_path):

@@ -154,8 +154,10 @@ def test_controller_killed_mid_shift_bridge_off_within_watchdog(stack):
     st, probe = stack
     assert spin_until(probe.node, lambda: probe.pub.get_subscription_count() > 0)
     probe.request(Gear.NOT_P)
-    assert spin_until(probe.node, lambda: probe.status.state == State.SHIFTING and
-                      probe.state.cable_position > 2e-3, timeout_s=20)
+    # mid-shift by the newest plant sample (status and the truth queue lag behind it on a
+    # loaded machine, and the shift to 12 mm may be over before they show it)
+    assert spin_until(probe.node, lambda: probe.latest is not None and 2e-3 < probe.latest.cable_position < 9e-3,
+                      timeout_s=20)
     st.kill("controller")
     st.procs.pop("controller")
     timeout_s = 0.02     # config/plant.yaml node.command_timeout_s

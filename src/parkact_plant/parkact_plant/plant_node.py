@@ -166,8 +166,10 @@ class PlantNode(Node):
                             + ", ".join(f"{f.value}={f.name}" for f in Fault))
             return resp
         if req.at_time_s > self.t_s:
-            self.pending_faults.append((req.at_time_s, req.fault))
-            self.pending_faults.sort()
+            # a request asked again (its answer was lost on the way) is scheduled once
+            if (req.at_time_s, req.fault) not in self.pending_faults:
+                self.pending_faults.append((req.at_time_s, req.fault))
+                self.pending_faults.sort()
             resp.message = f"{Fault(req.fault).name.lower()} scheduled at t={req.at_time_s:.4f} s"
         else:
             resp.message = self.plant.inject(req.fault)

@@ -284,14 +284,26 @@ def decoder():
     return decode
 
 
-def iter_topic(bag: Bag, topic: str) -> Iterator[tuple[BagMessage, object]]:
+def iter_topic(bag: Bag, topic: str, fields: tuple[str, ...] = ()) -> Iterator[tuple[BagMessage, object]]:
     """Decoded messages of ``topic``; one that its schema cannot decode (another layout of the
-    type on the wire, damage) is skipped and counted in ``bag.undecodable``."""
+    type on the wire, damage) is skipped and counted in ``bag.undecodable``.
+
+    ``fields``: what the caller reads. The bag's own schema decides the decoded layout, so a
+    damaged or foreign schema without one of them is a :class:`BagError`, not an AttributeError
+    later.
+    """
     dec = decoder()
+    checked = not fields
     for m in bag.of(topic):
         try:
             value = dec(bag, m)
         except Exception:  # noqa: BLE001 - struct.error, McapROS2DecodeError, ...
             bag.undecodable[topic] = bag.undecodable.get(topic, 0) + 1
             continue
+        if not checked:
+            missing = [f for f in fields if not hasattr(value, f)]
+            if missing:
+                raise BagError(f"{bag.path}: the schema of {topic} ({m.type_name}) has no field "
+                               f"{', '.join(missing)}: damaged, or another version of the type")
+            checked = True
         yield m, value

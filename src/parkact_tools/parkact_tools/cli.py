@@ -245,6 +245,8 @@ def cmd_fault(args) -> int:
     import rclpy
     from parkact_msgs.srv import InjectFault
 
+    from parkact_common.ros import call_service
+
     from .scenario import FAULT_NAMES
     if args.kind not in FAULT_NAMES:
         print(f"parkact: unknown fault {args.kind!r}; known: {', '.join(FAULT_NAMES)}", file=sys.stderr)
@@ -258,9 +260,7 @@ def cmd_fault(args) -> int:
             return 1
         req = InjectFault.Request()
         req.fault = int(FAULT_NAMES[args.kind])
-        fut = cli.call_async(req)
-        rclpy.spin_until_future_complete(node, fut, timeout_sec=args.timeout)
-        resp = fut.result()
+        resp = call_service(cli, req, lambda t: rclpy.spin_once(node, timeout_sec=t), args.timeout)
         if resp is None:
             print("parkact: no answer from the plant", file=sys.stderr)
             return 1
@@ -324,6 +324,9 @@ def cmd_replay(args) -> int:
             print(f"parkact: replayed {n} messages ({loops})", flush=True)
             if not args.loop:
                 break
+        if not node.flush(timeout_s=args.ack_wait):
+            print(f"parkact: replay: not every subscriber acknowledged the last messages in {args.ack_wait} s",
+                  file=sys.stderr)
     except KeyboardInterrupt:
         pass
     finally:
@@ -532,6 +535,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--topics", nargs="*", help="only these topics")
     p.add_argument("--clock", action="store_true", help="publish /clock from the recording")
     p.add_argument("--wait", type=float, default=2.0, help="seconds to wait for subscribers first")
+    p.add_argument("--ack-wait", type=float, default=5.0,
+                   help="seconds to wait at the end for reliable subscribers to acknowledge everything")
     p.set_defaults(func=cmd_replay)
     p = sub.add_parser("report", help="per-phase metrics and a plot of a recorded run; --compare another")
     p.add_argument("file")

@@ -12,6 +12,7 @@ import time
 
 import rclpy
 import yaml
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -76,3 +77,13 @@ class Replayer(Node):
                 self.clock_pub.publish(clk)
             self.pubs[m.topic].publish(m.data)       # serialized bytes, as recorded
         return len(self.messages)
+
+    def flush(self, timeout_s: float = 5.0) -> bool:
+        """Wait until every reliable subscriber has acknowledged all that was published.
+
+        Destroying the publishers at once would drop what a busy reader has not yet taken in:
+        a reliable writer re-sends only while it exists.
+        """
+        deadline = time.monotonic() + timeout_s
+        return all(p.wait_for_all_acked(Duration(seconds=max(0.0, deadline - time.monotonic())))
+                   for p in [*self.pubs.values(), *([self.clock_pub] if self.clock_pub else [])])

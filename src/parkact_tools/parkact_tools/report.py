@@ -35,8 +35,9 @@ class Signals:
 
 def signals(bag: Bag) -> Signals:
     if "/parkact/plant/state" in bag.topics:
-        rows = [(m.publish_time_ns * 1e-9, d.cable_position, d.drive_runner_position, d.motor_voltage, d.motor_current)
-                for m, d in iter_topic(bag, "/parkact/plant/state")]
+        truth = ("cable_position", "drive_runner_position", "motor_voltage", "motor_current")
+        rows = [(m.publish_time_ns * 1e-9, *(getattr(d, f) for f in truth))
+                for m, d in iter_topic(bag, "/parkact/plant/state", truth)]
         if rows:
             t, c, r, v, i = (np.asarray(x) for x in zip(*rows))
             return Signals(t, c, r, v, i, "plant ground truth (/parkact/plant/state)")
@@ -44,9 +45,9 @@ def signals(bag: Bag) -> Signals:
     missing = [t for t in need if t not in bag.topics]
     if missing:
         raise BagError(f"{bag.path}: no {' or '.join(missing)} recorded (topics: {', '.join(sorted(bag.topics)) or 'none'})")
-    pos = [(m.publish_time_ns * 1e-9, d.position[0]) for m, d in iter_topic(bag, "/parkact/position") if len(d.position)]
-    cur = [(m.publish_time_ns * 1e-9, d.current) for m, d in iter_topic(bag, "/parkact/current")]
-    cmd = [(m.publish_time_ns * 1e-9, d.voltage if d.enable else 0.0) for m, d in iter_topic(bag, "/parkact/motor_command")]
+    pos = [(m.publish_time_ns * 1e-9, d.position[0]) for m, d in iter_topic(bag, "/parkact/position", ("position",)) if len(d.position)]
+    cur = [(m.publish_time_ns * 1e-9, d.current) for m, d in iter_topic(bag, "/parkact/current", ("current",))]
+    cmd = [(m.publish_time_ns * 1e-9, d.voltage if d.enable else 0.0) for m, d in iter_topic(bag, "/parkact/motor_command", ("voltage", "enable"))]
     if not pos:
         raise BagError(f"{bag.path}: /parkact/position has no samples")
     t = np.array([p[0] for p in pos])
@@ -65,7 +66,7 @@ class Phase:
 def phases(bag: Bag) -> list[Phase]:
     if "/parkact/status" not in bag.topics:
         raise BagError(f"{bag.path}: no /parkact/status recorded: phases cannot be found")
-    seq = [(m.publish_time_ns * 1e-9, d.state, d.target_gear) for m, d in iter_topic(bag, "/parkact/status")]
+    seq = [(m.publish_time_ns * 1e-9, d.state, d.target_gear) for m, d in iter_topic(bag, "/parkact/status", ("state", "target_gear"))]
     seq.sort()
     out: list[Phase] = []
     current = None

@@ -18,7 +18,7 @@ from rclpy.node import Node
 from std_srvs.srv import Trigger
 
 from parkact_common.codes import Gear, State, fault_names
-from parkact_common.ros import REQUEST_QOS, STATUS_QOS, TRUTH_QOS, drain, s_to_stamp, stamp_to_s
+from parkact_common.ros import REQUEST_QOS, STATUS_QOS, TRUTH_QOS, call_service, drain, s_to_stamp, stamp_to_s
 
 from parkact_plant.plant import Fault
 
@@ -94,12 +94,9 @@ class ScenarioRunner(Node):
         while True:
             if time.monotonic() > deadline:
                 raise TimeoutError("the recorder did not subscribe to the run's topics in time")
-            if cli.service_is_ready():
-                fut = cli.call_async(Trigger.Request())
-                while not fut.done() and time.monotonic() < deadline:
-                    self.spin_once(0.02)
-                if fut.done() and set(self.RECORDED) <= set(recorder_counts(fut.result().message)):
-                    return
+            resp = call_service(cli, Trigger.Request(), self.spin_once, max(0.0, deadline - time.monotonic()))
+            if resp is not None and set(self.RECORDED) <= set(recorder_counts(resp.message)):
+                return
             self.spin_once(0.1)
 
     def wait_ready(self, timeout_s: float = 20.0, recorder: bool = False) -> None:
@@ -118,7 +115,7 @@ class ScenarioRunner(Node):
             self.wait_recorder(deadline)
         # the request topics keep 10 samples per writer: with more in flight some would be
         # lost, so the gear requests go out with at most a few unconfirmed by the controller
-        futures, sent = [], 0
+        faults, sent = [], 0
         for ev in self.events:
             if ev.kind == "gear":
                 while self.status is None or sent - self.status.pending_requests >= 4:
@@ -128,16 +125,15 @@ class ScenarioRunner(Node):
                                            "(refused by the selector? see its log)")
                     self.spin_once(0.01)
                 sent += 1
-            f = self.send(ev)
-            if f is not None:
-                futures.append(f)
-        while not all(f.done() for f in futures):
-            if time.monotonic() > deadline:
+            req = self.schedule(ev)
+            if req is not None:
+                faults.append(req)
+        for req in faults:          # scheduling is idempotent in the plant: a lost answer is asked again
+            resp = call_service(self.cli_fault, req, self.spin_once, max(0.0, deadline - time.monotonic()))
+            if resp is None:
                 raise TimeoutError("the plant did not acknowledge the scheduled faults")
-            self.spin_once(0.05)
-        for f in futures:
-            if not f.result().success:
-                raise RuntimeError(f"the plant refused a scheduled fault: {f.result().message}")
+            if not resp.success:
+                raise RuntimeError(f"the plant refused a scheduled fault: {resp.message}")
         # gear requests go selector -> controller: start only once the controller holds them all
         n_gear = sum(1 for ev in self.events if ev.kind == "gear")
         while self.status is None or self.status.pending_requests < n_gear:
@@ -147,15 +143,12 @@ class ScenarioRunner(Node):
                                    "(refused by the selector? see its log)")
             self.spin_once(0.05)
         start = self.create_client(Trigger, "/parkact/plant/start")
-        if not start.wait_for_service(timeout_sec=max(0.1, deadline - time.monotonic())):
-            raise TimeoutError("no /parkact/plant/start service")
-        fut = start.call_async(Trigger.Request())
-        while not fut.done():
-            if time.monotonic() > deadline:
-                raise TimeoutError("the plant did not answer /parkact/plant/start")
-            self.spin_once(0.05)
+        if call_service(start, Trigger.Request(), self.spin_once, max(0.1, deadline - time.monotonic())) is None:
+            raise TimeoutError("the plant did not answer /parkact/plant/start")
 
-    def send(self, ev: Event):
+    def schedule(self, ev: Event):
+        """Publish a gear request; a fault becomes the InjectFault request returned (the caller
+        sends it and waits for the plant's answer)."""
         if ev.kind == "gear":
             msg = GearRequest()
             s_to_stamp(ev.t_s, msg.header.stamp)
@@ -168,7 +161,7 @@ class ScenarioRunner(Node):
             req.fault = ev.value
             req.at_time_s = ev.t_s
             self.log.append((ev.t_s, f"fault {Fault(ev.value).name.lower()}"))
-            return self.cli_fault.call_async(req)
+            return req
         elif ev.kind == "reset":
             raise ValueError("a scheduled controller reset is not supported over ROS yet "
                              "(the reset service has no time); use it in closed-loop runs")

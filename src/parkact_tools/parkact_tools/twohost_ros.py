@@ -21,7 +21,7 @@ from std_srvs.srv import Trigger
 from parkact_common.codes import FaultBit, Gear, State, fault_names
 from parkact_common.config import config_path
 from parkact_common.params_io import load_params
-from parkact_common.ros import CONTROL_QOS, REQUEST_QOS, STATUS_QOS, stamp_to_s
+from parkact_common.ros import CONTROL_QOS, REQUEST_QOS, STATUS_QOS, call_service, stamp_to_s
 
 from .netns import TwoHosts
 from .scenario_node import recorder_counts
@@ -94,6 +94,13 @@ class _Probe:
         raise TimeoutError(f"{what}: not within {timeout_s:.0f} s (status: "
                            f"{'none' if st is None else State(st.state).name + ' ' + fault_names(st.faults)})")
 
+    def call(self, client, timeout_s: float, what: str):
+        import rclpy
+        resp = call_service(client, Trigger.Request(), lambda t: rclpy.spin_once(self.node, timeout_sec=t), timeout_s)
+        if resp is None:
+            raise TimeoutError(f"{what}: no answer within {timeout_s:.0f} s")
+        return resp
+
     def request(self, gear: Gear):
         msg = GearRequest()
         msg.gear = int(gear)
@@ -156,9 +163,8 @@ def run_partition(net: TwoHosts, log_dir: Path, timing: str = "lockstep") -> dic
         counts = {}
 
         def recording():
-            fut = probe.recorder.call_async(Trigger.Request())
-            probe.spin_until(fut.done, 5.0, "the recorder's status")
-            counts.update(recorder_counts(fut.result().message))
+            resp = probe.call(probe.recorder, 5.0, "the recorder's status")
+            counts.update(recorder_counts(resp.message))
             return counts.get("/parkact/plant/state", 0) > 0
         probe.spin_until(recording, 20.0, "the plant host's recorder writing /parkact/plant/state")
         probe.spin_until(lambda: probe.ready_in(Gear.P) and probe.state is not None, 20.0,
@@ -186,8 +192,7 @@ def run_partition(net: TwoHosts, log_dir: Path, timing: str = "lockstep") -> dic
         probe.spin_until(lambda: probe.state.header.stamp != seen and probe.reset.service_is_ready(), 30.0,
                          "the plant seen again over the restored link")
         out["rediscovery_s"] = time.monotonic() - t_up
-        fut = probe.reset.call_async(Trigger.Request())
-        probe.spin_until(fut.done, 10.0, "the controller reset")
+        probe.call(probe.reset, 10.0, "the controller reset")
         probe.spin_until(lambda: probe.ready_in(Gear.P), 20.0, "READY in P again after the reset")
         probe.spin_until(probe.asking(Gear.NOT_P, lambda: probe.ready_in(Gear.NOT_P)), 10.0,
                          "not-P reached after recovery")
@@ -198,8 +203,9 @@ def run_partition(net: TwoHosts, log_dir: Path, timing: str = "lockstep") -> dic
     # the plant host's own record of the outage: the motor no longer driven once commands stopped
     bag = read_bag(bag_path, ["/parkact/plant/state"])
     period_s = float(load_params([config_path("controller.yaml")], "controller")["control_period_s"])
+    fields = ("header", "bridge_enabled", "motor_voltage", "command_age", "cable_position")
     rows = [(stamp_to_s(v.header.stamp), v.bridge_enabled and v.motor_voltage != 0.0, v.command_age,
-             v.cable_position, v.bridge_enabled) for _, v in iter_topic(bag, "/parkact/plant/state")]
+             v.cable_position, v.bridge_enabled) for _, v in iter_topic(bag, "/parkact/plant/state", fields)]
     after = [r for r in rows if r[0] >= out["cut_wall_s"]]
     # the samples of the outage: commands older than the watchdog
     stale = [k for k, r in enumerate(after) if r[2] > watchdog_s + period_s + 1e-9]
