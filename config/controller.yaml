@@ -10,6 +10,9 @@ controller:
       # processes on a busy 2-core machine see 20 ms scheduling gaps now and then)
       measurement_stale_wall_s: 1.0
       realtime_measurement_stale_wall_s: 0.05
+      # the executor (gear commands, reset, timers) runs this often beside the measurements;
+      # each run rebuilds a wait set of every entity, ~0.3 ms here
+      housekeeping_s: 0.01
     supply_voltage_v: 12.0          # output saturation +-supply (6.3)
     positions:
       p_m: 0.0                      # drive runner == cable while latched (model.md section 2)

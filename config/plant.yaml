@@ -91,6 +91,9 @@ plant:
       watchdog_reaction: brake
       watchdog_brake_s: 0.1
       lockstep_idle_s: 0.2         # wall time without a command before lockstep free-runs (bridge off)
+      # lockstep: the executor (services, timers) runs this often beside the command; each run
+      # rebuilds a wait set of every entity, ~0.3 ms here: every 2 ms it took 15 % of the loop
+      housekeeping_s: 0.01
       realtime_fifo_priority: 50   # real time: SCHED_FIFO for the loop where permitted (0: never)
       realtime_stats_after_s: 2.0  # real time: the loop's timing figures leave out start-up (discovery)
       wait_for_start: false        # lockstep waits for a call of /parkact/plant/start (a scenario runner)

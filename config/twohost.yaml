@@ -6,7 +6,7 @@ prefix_len: 24
 plant_device: veth-plant
 ctl_device: veth-ctl
 partition:                    # the link cut mid-shift (real time)
-  cut_after_s: 0.05           # cut this long after the controller reports SHIFTING (1-3 mm out of P)
+  cut_at_cable_m: 2.0e-3      # cut once the plant's truth shows the cable this far out of P (of 12 mm)
   outage_s: 3.0               # how long the link stays down (at least the controller watchdog + 0.5 s; in
                               # lockstep the plant steps at 50-100 Hz meanwhile: its watchdog opens after 1.2-2.4 s)
   lockstep_idle_s: 0.01       # lockstep: the plant steps on every this much wall time without commands

@@ -12,7 +12,7 @@ QoS (documented per topic in the README):
 from __future__ import annotations
 
 import contextlib
-import math
+import struct
 import time
 
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -34,14 +34,28 @@ TRUTH_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPo
 CLOCK_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10)
 
 
+def cdr_header_stamp_s(data: bytes) -> float:
+    """The ``header.stamp`` of a serialized message whose first field is a std_msgs/Header, s.
+
+    CDR: a 4-byte encapsulation header (its second byte 1 for little-endian), then the stamp's
+    int32 sec and uint32 nanosec. Lets an observer take messages raw (a few us, against tens for
+    a take into Python objects) and decode them later.
+    """
+    sec, nanosec = struct.unpack_from("<iI" if data[1] & 1 else ">iI", data, 4)
+    return sec + nanosec * 1e-9
+
+
 def stamp_to_s(stamp) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
 
 
+def s_to_sec_nanosec(t_s: float) -> tuple[int, int]:
+    """``t_s`` as a stamp's (sec, nanosec), to the nearest ns."""
+    return divmod(int(round(t_s * 1e9)), 1_000_000_000)
+
+
 def s_to_stamp(t_s: float, msg_stamp):
-    sec = math.floor(t_s)
-    msg_stamp.sec = int(sec)
-    msg_stamp.nanosec = int(round((t_s - sec) * 1e9)) % 1_000_000_000
+    msg_stamp.sec, msg_stamp.nanosec = s_to_sec_nanosec(t_s)
     return msg_stamp
 
 
@@ -130,6 +144,8 @@ class HotPath:
     def __init__(self, node, housekeeping_s: float = 0.002, asleep_after_s: float = 0.1, idle_wait_s: float = 0.01,
                  executor_budget_s: float = 8e-4, spin_s: float = 2e-4, periodic_housekeeping_s: float = 0.01):
         self.node = node
+        # a node may set its own (``node.housekeeping_s`` of its parameters)
+        housekeeping_s = float(getattr(node, "housekeeping_s", housekeeping_s))
         self.periodic_housekeeping_s = periodic_housekeeping_s
         self.executor_budget_s = executor_budget_s      # periodic: run the executor only with this much left
         self.spin_s = spin_s

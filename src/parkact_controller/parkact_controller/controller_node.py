@@ -8,6 +8,7 @@ publishes the status at >= 20 Hz and watches for measurements that stop coming.
 """
 from __future__ import annotations
 
+import struct
 import sys
 import time
 
@@ -18,11 +19,12 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
+from parkact_common import cdr
 from parkact_common.codes import FaultBit, fault_names
 from parkact_common.config import config_path
 from parkact_common.params_io import ParameterError, load_params
-from parkact_common.ros import (CONTROL_PUB_QOS, CONTROL_QOS, REQUEST_QOS, STATUS_QOS, declare_nested, diagnostics, drain, read_nested,
-                                run_node, s_to_stamp, stamp_to_s)
+from parkact_common.ros import (CONTROL_PUB_QOS, CONTROL_QOS, REQUEST_QOS, STATUS_QOS, declare_nested, diagnostics, drain,
+                                read_nested, run_node, s_to_sec_nanosec, s_to_stamp, stamp_to_s)
 
 from .actuator import ActuatorController
 from .params import NODE_NAME, parse_controller_params
@@ -41,6 +43,10 @@ class ControllerNode(Node):
         if not 0.0 < self.stale_wall_s <= 60.0:
             raise ParameterError(f"parameter 'node.measurement_stale_wall_s' = {self.stale_wall_s} outside (0, 60] s")
         self.ctl = ActuatorController(self.params)
+        # the executor (services, timers, the other subscriptions) runs this often beside the hot path
+        self.housekeeping_s = float(node["housekeeping_s"])
+        if not 1e-4 <= self.housekeeping_s <= 0.05:
+            raise ParameterError(f"parameter 'node.housekeeping_s' = {self.housekeeping_s} outside [1e-4, 0.05] s")
         self.pos = None          # (value, stamp)
         self.cur = None
         self.last_t = None
@@ -51,9 +57,12 @@ class ControllerNode(Node):
         self.pub_cmd = self.create_publisher(MotorCommand, "/parkact/motor_command", CONTROL_PUB_QOS)
         self.pub_status = self.create_publisher(ActuatorStatus, "/parkact/status", STATUS_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        # the loop's messages go in and out serialized (parkact_common.cdr): rclpy's conversion
+        # to and from Python objects was a fifth of a lockstep period
         self.drained_subscriptions = [
-            self.create_subscription(JointState, "/parkact/position", self.on_position, CONTROL_QOS),
-            self.create_subscription(Current, "/parkact/current", self.on_current, CONTROL_QOS)]
+            self.create_subscription(JointState, "/parkact/position", self.on_position, CONTROL_QOS, raw=True),
+            self.create_subscription(Current, "/parkact/current", self.on_current, CONTROL_QOS, raw=True)]
+        self.bad_measurements = 0
         self.create_subscription(GearRequest, "/parkact/gear_command", self.on_gear, REQUEST_QOS)
         self.create_service(Trigger, "/parkact/controller/reset", self.on_reset)
         steady = rclpy.clock.Clock(clock_type=rclpy.clock.ClockType.STEADY_TIME)
@@ -64,15 +73,30 @@ class ControllerNode(Node):
                                f"load profile {self.params.load_profile}")
 
     # ------------------------------------------------------------------ inputs
-    def on_position(self, msg: JointState):
-        if not msg.position:
-            return
-        self.pos = (float(msg.position[0]), stamp_to_s(msg.header.stamp))
+    def on_position(self, data: bytes):
+        try:
+            t, x = cdr.decode_joint_position(data)
+        except (struct.error, ValueError):
+            return self._bad_measurement("/parkact/position")
+        if x is None:
+            return None
+        self.pos = (x, t)
         self.try_step()
 
-    def on_current(self, msg: Current):
-        self.cur = (float(msg.current), stamp_to_s(msg.header.stamp))
+    def on_current(self, data: bytes):
+        try:
+            t, i = cdr.decode_current(data)
+        except (struct.error, ValueError):
+            return self._bad_measurement("/parkact/current")
+        self.cur = (i, t)
         self.try_step()
+
+    def _bad_measurement(self, topic: str) -> None:
+        # DDS checks the type, so only a damaged or truncated sample gets here: it is no
+        # measurement, and the stale-measurement watchdog decides if they stop coming
+        self.bad_measurements += 1
+        if self.bad_measurements == 1 or self.bad_measurements % 1000 == 0:
+            self.get_logger().error(f"{topic}: undecodable sample ({self.bad_measurements} so far): ignored")
 
     def on_gear(self, msg: GearRequest):
         self.pending.append((stamp_to_s(msg.header.stamp), int(msg.gear), msg.source))
@@ -106,11 +130,7 @@ class ControllerNode(Node):
         if self.ctl.supervisor.faults != faults_before:
             self.get_logger().error(f"t={t:.3f} s: {self.ctl.message}")
         self.last_t = t
-        msg = MotorCommand()
-        s_to_stamp(t, msg.header.stamp)
-        msg.voltage = float(cmd.voltage_v)
-        msg.enable = bool(cmd.enable)
-        self.pub_cmd.publish(msg)
+        self.pub_cmd.publish(cdr.encode_motor_command(*s_to_sec_nanosec(t), float(cmd.voltage_v), bool(cmd.enable)))
         self.publish_status()
 
     def on_status_timer(self):

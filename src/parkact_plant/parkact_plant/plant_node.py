@@ -13,10 +13,12 @@ Timing (``node.timing``):
 """
 from __future__ import annotations
 
+import struct
 import sys
 import time
 
 import rclpy
+from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from parkact_msgs.msg import Current, MotorCommand, PlantState
 from parkact_msgs.srv import InjectFault
@@ -25,11 +27,12 @@ from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 from sensor_msgs.msg import JointState
 
+from parkact_common import cdr
 from parkact_common.config import config_path
 from parkact_common.deadline import Deadlines, set_fifo_priority
 from parkact_common.params_io import ParameterError, load_params
 from parkact_common.ros import (CLOCK_QOS, CONTROL_PUB_QOS, CONTROL_QOS, TRUTH_QOS, declare_nested, diagnostics, read_nested,
-                                run_node, s_to_stamp, stamp_to_s)
+                                run_node, s_to_sec_nanosec)
 
 from .params import NODE_NAME, parse_plant_params
 from .plant import Fault, Plant, command_error
@@ -61,6 +64,10 @@ class PlantNode(Node):
         if not 0.0 <= self.watchdog_brake_s <= 10.0:
             raise ParameterError(f"parameter 'node.watchdog_brake_s' = {self.watchdog_brake_s} outside [0, 10] s")
         self.idle_s = float(node["lockstep_idle_s"])
+        # the executor (services, timers, the other subscriptions) runs this often beside the hot path
+        self.housekeeping_s = float(node["housekeeping_s"])
+        if not 1e-4 <= self.housekeeping_s <= 0.05:
+            raise ParameterError(f"parameter 'node.housekeeping_s' = {self.housekeeping_s} outside [1e-4, 0.05] s")
         self.wait_for_start = bool(node["wait_for_start"])
         self._start_requested = False
         self.truth_every_n = int(node["truth_every_n"])
@@ -90,8 +97,11 @@ class PlantNode(Node):
         self.pub_js = self.create_publisher(JointState, "/parkact/joint_states", TRUTH_QOS)
         self.pub_state = self.create_publisher(PlantState, "/parkact/plant/state", TRUTH_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        # the loop's messages go in and out serialized (parkact_common.cdr): rclpy's conversion
+        # to and from Python objects was a fifth of a lockstep period
         self.drained_subscriptions = [
-            self.create_subscription(MotorCommand, "/parkact/motor_command", self.on_command, CONTROL_QOS)]
+            self.create_subscription(MotorCommand, "/parkact/motor_command", self.on_command, CONTROL_QOS, raw=True)]
+        self._sensor_name = b"drive_runner"
         self.create_service(InjectFault, "/parkact/plant/inject_fault", self.on_inject)
         self.create_service(Trigger, "/parkact/plant/start", self.on_start)
         self.create_timer(float(node["diagnostics_period_s"]), self.publish_diagnostics,
@@ -119,9 +129,11 @@ class PlantNode(Node):
             f"gearbox {self.params.gearbox.name}, spring {'loaded' if self.params.initial_spring_loaded else 'relaxed'}")
 
     # ------------------------------------------------------------------ inputs
-    def on_command(self, msg: MotorCommand):
-        v = msg.voltage
-        stamp = stamp_to_s(msg.header.stamp)
+    def on_command(self, data: bytes):
+        try:
+            stamp, v, enable = cdr.decode_motor_command(data)
+        except (struct.error, ValueError):
+            stamp, v, enable = float("nan"), float("nan"), False       # refused below, bridge off
         if self.timing == "realtime" and stamp != 0.0:
             # a command answers the sample it is stamped with: one older than the watchdog (held
             # up by the network, resent by a reliable writer after a link came back) is history
@@ -129,7 +141,7 @@ class PlantNode(Node):
             if age > self.command_timeout_s:
                 self.stale_commands += 1
                 return
-        error = command_error(v, bool(msg.enable), self.params.bridge.supply_voltage_v)
+        error = command_error(v, enable, self.params.bridge.supply_voltage_v)
         if error:
             self.bad_commands += 1
             # every new kind of bad command is logged, a repeated one once a second
@@ -139,11 +151,9 @@ class PlantNode(Node):
                 self._bad_kind, self._bad_logged = kind, now
                 self.get_logger().error(f"{error}: bridge off")
             v, enable = 0.0, False
-        else:
-            enable = bool(msg.enable)
         self.voltage_v, self.enable = v, enable
         if self.timing == "lockstep":
-            if abs(stamp - self.t_s) < 0.5 * self.period_s:
+            if abs(stamp - self.t_s) < 0.5 * self.period_s:     # (a NaN stamp never is)
                 self.last_cmd_t_s = self.t_s
                 self.advance()
         else:
@@ -239,24 +249,23 @@ class PlantNode(Node):
     # ------------------------------------------------------------------ outputs
     def publish(self, out):
         tr = out.truth
-        if self.pub_clock is not None:
-            clk = Clock()
-            s_to_stamp(self.t_s, clk.clock)
-            self.pub_clock.publish(clk)
-            stamp_src = clk.clock
-        else:
-            stamp_src = rclpy.time.Time(nanoseconds=self._sample_ns).to_msg()
-        pos = JointState()
-        pos.header.stamp = stamp_src
-        pos.name = ["drive_runner"]
-        pos.position = [out.position_m]
-        cur = Current()
-        cur.header.stamp = stamp_src
-        cur.current = out.current_a
-        self.pub_cur.publish(cur)
-        self.pub_pos.publish(pos)
+        sec, nanosec = (s_to_sec_nanosec(self.t_s) if self.pub_clock is not None
+                        else divmod(self._sample_ns, 1_000_000_000))
+        # the controller's inputs first: they are the lockstep loop's critical path; what
+        # nobody listens to is not built (a publish costs tens of us even with no reader)
+        self.pub_cur.publish(cdr.encode_current(sec, nanosec, out.current_a))
+        self.pub_pos.publish(cdr.encode_joint_position(sec, nanosec, self._sensor_name, out.position_m))
+        stamp_src = TimeMsg(sec=sec, nanosec=nanosec)
+        if self.pub_clock is not None and self.pub_clock.get_subscription_count():
+            self.pub_clock.publish(Clock(clock=stamp_src))
         if self.steps % self.truth_every_n:
             return
+        if self.pub_js.get_subscription_count():
+            self._publish_joint_states(tr, stamp_src)
+        if self.pub_state.get_subscription_count():
+            self._publish_state(tr, stamp_src)
+
+    def _publish_joint_states(self, tr, stamp_src):
         js = JointState()
         js.header.stamp = stamp_src
         js.name = ["motor", "drive_runner", "cable"]
@@ -264,6 +273,8 @@ class PlantNode(Node):
         js.velocity = [tr.motor_speed_rad_s, tr.motor_speed_rad_s * self.params.transmission.ratio_m_per_rad,
                        tr.cable_speed_m_s]
         self.pub_js.publish(js)
+
+    def _publish_state(self, tr, stamp_src):
         st = PlantState()
         st.header.stamp = stamp_src
         st.cable_position = tr.cable_position_m

@@ -15,10 +15,12 @@ from parkact_msgs.msg import ActuatorStatus, GearRequest, PlantState
 from parkact_msgs.srv import InjectFault
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from std_srvs.srv import Trigger
 
 from parkact_common.codes import Gear, State, fault_names
-from parkact_common.ros import REQUEST_QOS, STATUS_QOS, TRUTH_QOS, call_service, drain, s_to_stamp, stamp_to_s
+from parkact_common.ros import (REQUEST_QOS, STATUS_QOS, TRUTH_QOS, call_service, cdr_header_stamp_s, drain, s_to_stamp,
+                                stamp_to_s)
 
 from parkact_plant.plant import Fault
 
@@ -42,41 +44,61 @@ class ScenarioRunner(Node):
         self.events = list(events)
         self.duration_s = duration_s
         self.t_s = 0.0
-        self.trace: list[tuple] = []
         self.status: ActuatorStatus | None = None
         self.status_log: list[tuple[float, int, int, int, str]] = []
         self.log: list[tuple[float, str]] = []
         self.pub_req = self.create_publisher(GearRequest, "/parkact/gear_request", REQUEST_QOS)
         self.cli_fault = self.create_client(InjectFault, "/parkact/plant/inject_fault")
         self.cli_reset = self.create_client(Trigger, "/parkact/controller/reset")
-        self._state_sub = self.create_subscription(PlantState, "/parkact/plant/state", self.on_state, TRUTH_QOS)
+        # the truth is taken raw and decoded when read (``trace``): this observer then costs the
+        # lockstep loop, whose two processes it shares two cores with, little
+        self._raw_truth: list[bytes] = []
+        self._trace: list[tuple] = []
+        self._state_sub = self.create_subscription(PlantState, "/parkact/plant/state", self.on_state, TRUTH_QOS,
+                                                   raw=True)
         self.create_subscription(ActuatorStatus, "/parkact/status", self.on_status, STATUS_QOS)
         # one executor for the node's life: rclpy.spin_once(node) sets one up per call, too slow
         # for ~1000 messages/s of wall time
         self._spinner = SingleThreadedExecutor()
         self._spinner.add_node(self)
         self._last_spin = 0.0
+        self._last_truth = 0.0
 
     def spin_once(self, timeout_s: float):
-        # the 1 kHz truth is taken directly (drain), and the executor (which rebuilds a wait set
-        # of every entity per call) only runs every few ms while it flows: else this process
-        # would be the busiest of a lockstep run
+        # while the truth flows it is taken in batches (drain) and the executor (which rebuilds
+        # a wait set of every entity per call) runs every HOUSEKEEPING_S: waking for each 1 kHz
+        # sample would make this observer as busy as the loop it watches
         n = drain([self._state_sub])
         now = time.monotonic()
-        if n == 0:
-            self._spinner.spin_once(timeout_sec=timeout_s)
+        if n:
+            self._last_truth = now
+        if now - self._last_truth > self.IDLE_AFTER_S:
+            self._spinner.spin_once(timeout_sec=timeout_s)      # nothing flows: wait for anything
             self._last_spin = now
-        elif now - self._last_spin > 0.005:
+            return
+        if now - self._last_spin >= self.HOUSEKEEPING_S:
             self._spinner.spin_once(timeout_sec=0.0)
             self._last_spin = now
-        else:
-            time.sleep(0.0005)                  # let the truth queue up: drained in batches
+        time.sleep(min(timeout_s, self.BATCH_S))
 
-    def on_state(self, msg: PlantState):
-        t = stamp_to_s(msg.header.stamp)
-        self.t_s = max(self.t_s, t)
-        self.trace.append((t, msg.cable_position, msg.drive_runner_position, msg.motor_current,
-                           msg.motor_voltage, msg.latched, msg.bridge_enabled, msg.command_age))
+    #: s: the truth is taken this often while it flows; the executor runs every HOUSEKEEPING_S;
+    #: IDLE_AFTER_S without truth, spin_once waits in the executor instead
+    BATCH_S, HOUSEKEEPING_S, IDLE_AFTER_S = 0.002, 0.005, 0.05
+
+    def on_state(self, data: bytes):
+        self.t_s = max(self.t_s, cdr_header_stamp_s(data))
+        self._raw_truth.append(data)
+
+    @property
+    def trace(self) -> list[tuple]:
+        """Per truth sample: ``TRACE_FIELDS``."""
+        for data in self._raw_truth:
+            msg = deserialize_message(data, PlantState)
+            self._trace.append((stamp_to_s(msg.header.stamp), msg.cable_position, msg.drive_runner_position,
+                                msg.motor_current, msg.motor_voltage, msg.latched, msg.bridge_enabled,
+                                msg.command_age))
+        self._raw_truth.clear()
+        return self._trace
 
     def on_status(self, msg: ActuatorStatus):
         self.status = msg
@@ -100,7 +122,7 @@ class ScenarioRunner(Node):
             self.spin_once(0.1)
 
     def wait_ready(self, timeout_s: float = 20.0, recorder: bool = False) -> None:
-        """Wait until the stack is discovered, then subscribe /clock (a lockstep plant starts then)."""
+        """Wait until the stack is discovered and has every scenario event; then start the lockstep plant."""
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             self.spin_once(0.05)

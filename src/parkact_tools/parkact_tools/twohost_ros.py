@@ -170,10 +170,12 @@ def run_partition(net: TwoHosts, log_dir: Path, timing: str = "lockstep") -> dic
         probe.spin_until(lambda: probe.ready_in(Gear.P) and probe.state is not None, 20.0,
                          "spring loaded, READY in P, the plant's truth seen across the link")
         # the controller's status is local to this host (the plant's truth is not, and may lag)
-        t_shift = probe.spin_until(probe.asking(Gear.NOT_P, lambda: probe.status.state == State.SHIFTING), 10.0,
-                                   "the shift to not-P under way")
-        while time.monotonic() - t_shift < cfg["cut_after_s"]:
-            rclpy.spin_once(node, timeout_sec=0.001)
+        probe.spin_until(probe.asking(Gear.NOT_P, lambda: probe.status.state == State.SHIFTING), 10.0,
+                         "the shift to not-P under way")
+        # by the plant's own truth, not by wall time: how far a lockstep run gets in a given
+        # wall time depends on the machine
+        probe.spin_until(lambda: probe.state is not None and probe.state.cable_position >= cfg["cut_at_cable_m"],
+                         10.0, f"the cable {cfg['cut_at_cable_m'] * 1e3:g} mm out of P")
         t_cut = time.monotonic()
         # the plant stamps its samples with the system clock (real time) or its own time
         out["cut_wall_s"] = time.time() if timing == "realtime" else probe.state_stamp_s()

@@ -1,0 +1,73 @@
+"""The hand-packed CDR of the control loop's messages against rclpy's own serialization."""
+import math
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from parkact_msgs.msg import Current, MotorCommand
+from rclpy.serialization import deserialize_message, serialize_message
+from sensor_msgs.msg import JointState
+
+from parkact_common import cdr
+from parkact_common.ros import cdr_header_stamp_s
+
+secs = st.integers(-2**31, 2**31 - 1)
+nanos = st.integers(0, 999_999_999)
+floats = st.floats(allow_nan=False)
+frame_ids = st.text(st.characters(min_codepoint=32, max_codepoint=126), max_size=12)
+names = st.text(st.characters(min_codepoint=97, max_codepoint=122), min_size=0, max_size=20)
+
+
+def stamp(m):
+    return m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+
+
+@settings(max_examples=300, deadline=None)
+@given(secs, nanos, floats, st.booleans(), frame_ids)
+def test_motor_command_both_ways(sec, nanosec, v, en, frame):
+    m = deserialize_message(cdr.encode_motor_command(sec, nanosec, v, en, frame.encode()), MotorCommand)
+    assert (m.header.stamp.sec, m.header.stamp.nanosec, m.header.frame_id, m.voltage, m.enable) == (
+        sec, nanosec, frame, v, en)
+    ref = MotorCommand(voltage=v, enable=en)
+    ref.header.stamp.sec, ref.header.stamp.nanosec, ref.header.frame_id = sec, nanosec, frame
+    assert cdr.decode_motor_command(serialize_message(ref)) == (stamp(ref), v, en)
+
+
+@settings(max_examples=300, deadline=None)
+@given(secs, nanos, floats, frame_ids)
+def test_current_both_ways(sec, nanosec, i, frame):
+    m = deserialize_message(cdr.encode_current(sec, nanosec, i, frame.encode()), Current)
+    assert (m.header.stamp.sec, m.header.stamp.nanosec, m.header.frame_id, m.current) == (sec, nanosec, frame, i)
+    ref = Current(current=i)
+    ref.header.stamp.sec, ref.header.stamp.nanosec, ref.header.frame_id = sec, nanosec, frame
+    assert cdr.decode_current(serialize_message(ref)) == (stamp(ref), i)
+    assert cdr_header_stamp_s(serialize_message(ref)) == stamp(ref)
+
+
+@settings(max_examples=300, deadline=None)
+@given(secs, nanos, names, floats, frame_ids)
+def test_joint_position_both_ways(sec, nanosec, name, x, frame):
+    m = deserialize_message(cdr.encode_joint_position(sec, nanosec, name.encode(), x, frame.encode()), JointState)
+    assert (m.header.stamp.sec, m.header.stamp.nanosec, m.header.frame_id, list(m.name), list(m.position),
+            len(m.velocity), len(m.effort)) == (sec, nanosec, frame, [name], [x], 0, 0)
+
+
+@settings(max_examples=300, deadline=None)
+@given(secs, nanos, st.lists(names, max_size=4), st.lists(floats, max_size=4), st.lists(floats, max_size=3), frame_ids)
+def test_joint_position_of_any_joint_state(sec, nanosec, joint_names, position, velocity, frame):
+    ref = JointState(name=joint_names, position=position, velocity=velocity)
+    ref.header.stamp.sec, ref.header.stamp.nanosec, ref.header.frame_id = sec, nanosec, frame
+    assert cdr.decode_joint_position(serialize_message(ref)) == (stamp(ref), position[0] if position else None)
+
+
+def test_truncated_data_is_an_error_not_a_value():
+    data = cdr.encode_motor_command(1, 2, 3.0, True)
+    for n in (0, 3, 10, len(data) - 1):
+        with pytest.raises(Exception):
+            cdr.decode_motor_command(data[:n])
+
+
+def test_nan_and_inf_survive_the_round_trip():
+    for v in (math.nan, math.inf, -math.inf):
+        t, got, en = cdr.decode_motor_command(cdr.encode_motor_command(0, 0, v, True))
+        assert (math.isnan(got) and math.isnan(v)) or got == v
