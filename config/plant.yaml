@@ -95,6 +95,10 @@ plant:
       # rebuilds a wait set of every entity, ~0.3 ms here: every 2 ms it took 15 % of the loop
       housekeeping_s: 0.01
       realtime_fifo_priority: 50   # real time: SCHED_FIFO for the loop where permitted (0: never)
+      # real time under SCHED_FIFO: the loop polls between ticks (a blocked vCPU halts and may
+      # wake ms late) and blocks this long once a period (the kernel throttles a real-time task
+      # busy more than 95 % of the time, for ~50 ms)
+      realtime_rest_s: 1.0e-4
       realtime_stats_after_s: 2.0  # real time: the loop's timing figures leave out start-up (discovery)
       wait_for_start: false        # lockstep waits for a call of /parkact/plant/start (a scenario runner)
       diagnostics_period_s: 1.0

@@ -147,6 +147,9 @@ class HotPath:
         # a node may set its own (``node.housekeeping_s`` of its parameters)
         housekeeping_s = float(getattr(node, "housekeeping_s", housekeeping_s))
         self.periodic_housekeeping_s = periodic_housekeeping_s
+        rest_s = getattr(node, "realtime_rest_s", None)
+        self.rest_s = None if rest_s is None else float(rest_s)
+        self._rested = False
         self.executor_budget_s = executor_budget_s      # periodic: run the executor only with this much left
         self.spin_s = spin_s
         self.housekeeping_s = housekeeping_s
@@ -182,21 +185,34 @@ class HotPath:
 
     def _periodic(self, executor, hot, deadlines, tick):
         """A node that ticks on deadlines (the real-time plant): between ticks it takes hot
-        messages and, when a period has room for it, lets the executor run."""
+        messages and, when a period has room for it, lets the executor run.
+
+        With ``realtime_rest_s`` set (the node runs under SCHED_FIFO) it blocks only that long
+        once a period and polls the rest: a blocked vCPU here halts and is woken up to several
+        ms late. It must block at all: the kernel throttles a real-time task that runs more than
+        95 % of the time (``sched_rt_runtime_us``), for ~50 ms. Without it, it blocks until
+        ``spin_s`` before the deadline (under the normal scheduler polling would only be
+        preempted)."""
         until = deadlines.until_next()
         if until <= 0.0:
             late_s = deadlines.lateness()
             tick(late_s)
             deadlines.done(late_s)
+            self._rested = False
             return
         drain(hot)
         now = time.monotonic()
-        # the executor (services, timers) costs ~0.6 ms a call here: only right after a tick,
-        # and only every periodic_housekeeping_s
+        # the executor (services, timers) costs ~0.3-0.6 ms a call here: only right after a
+        # tick, and only every periodic_housekeeping_s
         if until > self.executor_budget_s and now - self._last_spin >= self.periodic_housekeeping_s:
             executor.spin_once(timeout_sec=0.0)
             self._last_spin = now
             until = deadlines.until_next()
+        if self.rest_s is not None:
+            if not self._rested and until > self.rest_s + self.spin_s:
+                self._wait(hot, self.rest_s)
+                self._rested = True
+            return                                    # polled again at once by the spin loop
         if until > self.spin_s:
             self._wait(hot, until - self.spin_s)
         else:

@@ -119,6 +119,14 @@ class PlantNode(Node):
             self._stats_warmup_s = float(node["realtime_stats_after_s"])
             self._stats_from_step = int(round(self._stats_warmup_s / self.period_s))
             self.priority_note = set_fifo_priority(int(node["realtime_fifo_priority"]))
+            # under SCHED_FIFO the loop polls between ticks, blocking this long once a period
+            # (parkact_common.ros.HotPath._periodic); under the normal scheduler it blocks
+            self.realtime_rest_s = float(node["realtime_rest_s"])
+            if not 1e-5 <= self.realtime_rest_s <= 0.5 * self.period_s:
+                raise ParameterError(f"parameter 'node.realtime_rest_s' = {self.realtime_rest_s} outside "
+                                     f"[1e-5, {0.5 * self.period_s:g}] s (half the control period)")
+            if not self.priority_note.startswith("SCHED_FIFO"):
+                self.realtime_rest_s = None
             # what exists now (numba, rclpy, the model) is never garbage: a full collection
             # over it pauses the loop for milliseconds
             import gc
