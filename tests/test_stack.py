@@ -143,11 +143,14 @@ def test_invalid_gear_code_is_refused_and_nothing_moves(stack):
     t0 = stamp_to_s(probe.latest.header.stamp)
     for code in (9, Gear.R, 255):
         probe.request(code)
-    assert spin_until(probe.node, lambda: stamp_to_s(probe.state.header.stamp) > t0 + 0.3, timeout_s=30)
+    # the selector may match this probe's writer after the probe matched its reader: the
+    # requests then arrive once the reliable writer re-sends them, which can take a while
+    assert spin_until(probe.node, lambda: st.logs()["selector"].count("refused") >= 3, timeout_s=30), st.logs()
+    t_refused = stamp_to_s(probe.latest.header.stamp)
+    assert spin_until(probe.node, lambda: stamp_to_s(probe.state.header.stamp) > t_refused + 0.3, timeout_s=30)
     moved = [abs(s.cable_position - before) for s in probe.states if stamp_to_s(s.header.stamp) > t0]
     assert max(moved) == 0.0
     assert probe.status.state == State.READY and probe.status.gear == Gear.P
-    assert "refused" in st.logs()["selector"]
 
 
 def test_controller_killed_mid_shift_bridge_off_within_watchdog(stack):
