@@ -91,6 +91,8 @@ env_file="$venv/parkact.env"
     printf 'export %s=%q\n' "$var" "$val"
   done
   echo "export PARKACT_ROOT=$(printf %q "$root")"
+  # the project's Fast DDS defaults (config/fastdds.xml), unless the user has a profile of their own
+  echo "export FASTRTPS_DEFAULT_PROFILES_FILE=\"\${FASTRTPS_DEFAULT_PROFILES_FILE:-$(printf %q "$root/config/fastdds.xml")}\""
 ) > "$env_file.tmp"
 mv "$env_file.tmp" "$env_file"
 

@@ -34,6 +34,12 @@ FASTDDS_UDP_ONLY = """<?xml version="1.0" encoding="UTF-8" ?>
       <type>UDPv4</type>
     </transport_descriptor>
   </transport_descriptors>
+  <!-- as config/fastdds.xml: a lost sample is asked again within 100 ms, not 3 s -->
+  <data_writer profile_name="parkact_writer" is_default_profile="true">
+    <times>
+      <heartbeatPeriod><sec>0</sec><nanosec>100000000</nanosec></heartbeatPeriod>
+    </times>
+  </data_writer>
   <participant profile_name="parkact_two_hosts" is_default_profile="true">
     <rtps>
       <userTransports><transport_id>udp_only</transport_id></userTransports>
