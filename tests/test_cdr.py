@@ -8,8 +8,7 @@ from parkact_msgs.msg import Current, MotorCommand
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 
-from parkact_common import cdr
-from parkact_common.ros import cdr_header_stamp_s
+from parkact_common import ros_cdr as cdr
 
 secs = st.integers(-2**31, 2**31 - 1)
 nanos = st.integers(0, 999_999_999)
@@ -41,7 +40,7 @@ def test_current_both_ways(sec, nanosec, i, frame):
     ref = Current(current=i)
     ref.header.stamp.sec, ref.header.stamp.nanosec, ref.header.frame_id = sec, nanosec, frame
     assert cdr.decode_current(serialize_message(ref)) == (stamp(ref), i)
-    assert cdr_header_stamp_s(serialize_message(ref)) == stamp(ref)
+    assert cdr.header_stamp_s(serialize_message(ref)) == stamp(ref)
 
 
 @settings(max_examples=300, deadline=None)

@@ -12,7 +12,6 @@ QoS (documented per topic in the README):
 from __future__ import annotations
 
 import contextlib
-import struct
 import time
 
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -32,17 +31,6 @@ TRUTH_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPo
 # /clock: a reliable writer matches best-effort readers (rclpy's time source) and reliable ones
 # (a recorder, which then loses no tick)
 CLOCK_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10)
-
-
-def cdr_header_stamp_s(data: bytes) -> float:
-    """The ``header.stamp`` of a serialized message whose first field is a std_msgs/Header, s.
-
-    CDR: a 4-byte encapsulation header (its second byte 1 for little-endian), then the stamp's
-    int32 sec and uint32 nanosec. Lets an observer take messages raw (a few us, against tens for
-    a take into Python objects) and decode them later.
-    """
-    sec, nanosec = struct.unpack_from("<iI" if data[1] & 1 else ">iI", data, 4)
-    return sec + nanosec * 1e-9
 
 
 def stamp_to_s(stamp) -> float:

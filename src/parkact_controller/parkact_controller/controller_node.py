@@ -19,7 +19,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from parkact_common import cdr
+from parkact_common import ros_cdr as cdr
 from parkact_common.codes import FaultBit, fault_names
 from parkact_common.config import config_path
 from parkact_common.params_io import ParameterError, load_params
@@ -57,7 +57,7 @@ class ControllerNode(Node):
         self.pub_cmd = self.create_publisher(MotorCommand, "/parkact/motor_command", CONTROL_PUB_QOS)
         self.pub_status = self.create_publisher(ActuatorStatus, "/parkact/status", STATUS_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        # the loop's messages go in and out serialized (parkact_common.cdr): rclpy's conversion
+        # the loop's messages go in and out serialized (parkact_common.ros_cdr): rclpy's conversion
         # to and from Python objects was a fifth of a lockstep period
         self.drained_subscriptions = [
             self.create_subscription(JointState, "/parkact/position", self.on_position, CONTROL_QOS, raw=True),

@@ -27,7 +27,7 @@ from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 from sensor_msgs.msg import JointState
 
-from parkact_common import cdr
+from parkact_common import ros_cdr as cdr
 from parkact_common.config import config_path
 from parkact_common.deadline import Deadlines, set_fifo_priority
 from parkact_common.params_io import ParameterError, load_params
@@ -97,7 +97,7 @@ class PlantNode(Node):
         self.pub_js = self.create_publisher(JointState, "/parkact/joint_states", TRUTH_QOS)
         self.pub_state = self.create_publisher(PlantState, "/parkact/plant/state", TRUTH_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        # the loop's messages go in and out serialized (parkact_common.cdr): rclpy's conversion
+        # the loop's messages go in and out serialized (parkact_common.ros_cdr): rclpy's conversion
         # to and from Python objects was a fifth of a lockstep period
         self.drained_subscriptions = [
             self.create_subscription(MotorCommand, "/parkact/motor_command", self.on_command, CONTROL_QOS, raw=True)]

@@ -19,8 +19,8 @@ from rclpy.serialization import deserialize_message
 from std_srvs.srv import Trigger
 
 from parkact_common.codes import Gear, State, fault_names
-from parkact_common.ros import (REQUEST_QOS, STATUS_QOS, TRUTH_QOS, call_service, cdr_header_stamp_s, drain, s_to_stamp,
-                                stamp_to_s)
+from parkact_common.ros import REQUEST_QOS, STATUS_QOS, TRUTH_QOS, call_service, drain, s_to_stamp, stamp_to_s
+from parkact_common.ros_cdr import header_stamp_s
 
 from parkact_plant.plant import Fault
 
@@ -86,7 +86,7 @@ class ScenarioRunner(Node):
     BATCH_S, HOUSEKEEPING_S, IDLE_AFTER_S = 0.002, 0.005, 0.05
 
     def on_state(self, data: bytes):
-        self.t_s = max(self.t_s, cdr_header_stamp_s(data))
+        self.t_s = max(self.t_s, header_stamp_s(data))
         self._raw_truth.append(data)
 
     @property

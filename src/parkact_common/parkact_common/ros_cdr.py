@@ -1,4 +1,4 @@
-"""The control loop's messages in their serialized (CDR) form, written and read with ``struct``.
+"""The control loop's ROS messages in their serialized (CDR) form, written and read with ``struct``.
 
 In lockstep the plant and the controller do little else per period than move three small
 messages, and rclpy's conversion between Python message objects and C structs is a large part
@@ -70,6 +70,13 @@ class _Reader:
         sec, nanosec = self.take("<iI", 8, 4)
         self.string()                                   # frame_id
         return sec + nanosec * 1e-9
+
+
+def header_stamp_s(data: bytes) -> float:
+    """The ``header.stamp`` of a serialized message whose first field is a std_msgs/Header, s
+    (any such type: lets an observer take messages raw and decode them later)."""
+    sec, nanosec = struct.unpack_from("<iI" if data[1] & 1 else ">iI", data, 4)
+    return sec + nanosec * 1e-9
 
 
 def _little_endian(data: bytes) -> bool:
