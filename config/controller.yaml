@@ -27,6 +27,10 @@ controller:
     stop:                           # stop condition (6.4)
       tolerance_m: 0.04e-3          # inside the 50 um final-error spec: an 80 um band let overshoot stand
       hold_s: 0.01
+      # once in the band, out of it only beyond tolerance + this: the runner's ~40 um overshoot
+      # rests at the band's edge, where each ADC count (7.3 um) of noise restarted the hold and
+      # spread the shift times over 11 ms (7 %); two counts: 2 ms, final error still <= 43 um
+      exit_margin_m: 15.0e-6
       resume_band_m: 0.5e-3
     load_profile: customer          # customer | test_gearbox: which shift gains
     gains:                          # kp V/m, ki V/(m s), kd V s/m

@@ -287,3 +287,30 @@ def test_bad_scenarios_are_refused_with_the_reason(doc, fragment):
     from parkact_tools.scenario import ScenarioError, parse_scenario
     with pytest.raises(ScenarioError, match=re.escape(fragment)):
         parse_scenario(doc)
+
+
+def shift_times(loop, n):
+    """request -> READY, s, for n alternating shifts (not-P first)."""
+    times = {Gear.NOT_P: [], Gear.P: []}
+    for k in range(n):
+        gear = Gear.NOT_P if k % 2 == 0 else Gear.P
+        t0 = loop.t_s
+        assert loop.controller.request(int(gear), t0)[0]
+        loop.run(1.0, until=lambda lp: lp.t_s > t0 + 0.002 and lp.controller.status.state == State.READY
+                 and lp.controller.status.gear == gear)
+        times[gear].append(loop.t_s - t0)
+        loop.run(0.15)
+    return {g: np.array(v) for g, v in times.items()}
+
+
+@pytest.mark.parametrize("margin_m, max_spread_s", [(None, 3.5e-3), (0.0, None)])
+def test_stop_band_exit_margin_keeps_shift_times_repeatable(margin_m, max_spread_s):
+    # the overshoot rests at the band's edge; without the exit margin each ADC count of noise
+    # restarted the hold (shift times over ~11 ms); with it within a few periods
+    over = None if margin_m is None else {"stop": {"exit_margin_m": margin_m}}
+    times = shift_times(loaded(make_loop(ctl_over=over)), 40)
+    spread_s = max(float(v.max() - v.min()) for v in times.values())
+    if max_spread_s is not None:
+        assert spread_s <= max_spread_s, times
+    else:
+        assert spread_s > 3.5e-3, times          # the edge effect the margin is there for

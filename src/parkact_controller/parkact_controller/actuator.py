@@ -253,7 +253,10 @@ class ActuatorController:
     def _position_control(self, t_s: float, r: float, dt: float) -> Command:
         """PI toward the target; the stop condition turns the motor off (thesis 6.4)."""
         p = self.p
-        if abs(r - self.target_m) <= p.stop_tolerance_m:
+        # in the band at tolerance_m; out of it again only beyond tolerance_m + exit_margin_m: a
+        # runner resting near the edge must not restart the hold on every ADC count of noise
+        band_m = p.stop_tolerance_m + (p.stop_exit_margin_m if self._in_band_since is not None else 0.0)
+        if abs(r - self.target_m) <= band_m:
             if self._in_band_since is None:
                 self._in_band_since = t_s
             if t_s - self._in_band_since >= p.stop_hold_s:

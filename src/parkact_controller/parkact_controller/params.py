@@ -58,6 +58,7 @@ class ControllerParams:
     not_p_leave_m: float
     stop_tolerance_m: float
     stop_hold_s: float
+    stop_exit_margin_m: float
     resume_band_m: float
     load_profile: str
     gains: Mapping[str, PidGains]
@@ -121,6 +122,7 @@ def parse_controller_params(raw: Mapping) -> ControllerParams:
         p_enter_m=hyst.number("p_enter_m"), p_leave_m=hyst.number("p_leave_m"),
         not_p_enter_m=hyst.number("not_p_enter_m"), not_p_leave_m=hyst.number("not_p_leave_m"),
         stop_tolerance_m=stop.positive("tolerance_m"), stop_hold_s=stop.number("hold_s", 0.0),
+        stop_exit_margin_m=stop.number("exit_margin_m", 0.0),
         resume_band_m=stop.positive("resume_band_m"),
         load_profile=r.choice("load_profile", ("customer", "test_gearbox")),
         gains=gains,
