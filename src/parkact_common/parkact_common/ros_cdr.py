@@ -84,21 +84,25 @@ def _little_endian(data: bytes) -> bool:
 
 
 def _fallback(data: bytes, type_name: str):
+    """``(message, stamp_s)`` decoded by rclpy."""
     from rclpy.serialization import deserialize_message
+
+    from .ros import stamp_to_s
     if type_name == "MotorCommand":
         from parkact_msgs.msg import MotorCommand as cls
     elif type_name == "Current":
         from parkact_msgs.msg import Current as cls
     else:
         from sensor_msgs.msg import JointState as cls
-    return deserialize_message(data, cls)
+    m = deserialize_message(data, cls)
+    return m, stamp_to_s(m.header.stamp)
 
 
 def decode_motor_command(data: bytes) -> tuple[float, float, bool]:
     """``(stamp_s, voltage_v, enable)`` of a serialized MotorCommand."""
     if not _little_endian(data):
-        m = _fallback(data, "MotorCommand")
-        return m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, m.voltage, m.enable
+        m, t = _fallback(data, "MotorCommand")
+        return t, m.voltage, m.enable
     r = _Reader(data)
     t = r.header_s()
     (v,) = r.take("<d", 8, 8)
@@ -109,8 +113,8 @@ def decode_motor_command(data: bytes) -> tuple[float, float, bool]:
 def decode_current(data: bytes) -> tuple[float, float]:
     """``(stamp_s, current_a)`` of a serialized Current."""
     if not _little_endian(data):
-        m = _fallback(data, "Current")
-        return m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, m.current
+        m, t = _fallback(data, "Current")
+        return t, m.current
     r = _Reader(data)
     t = r.header_s()
     (i,) = r.take("<d", 8, 8)
@@ -120,8 +124,8 @@ def decode_current(data: bytes) -> tuple[float, float]:
 def decode_joint_position(data: bytes) -> tuple[float, float | None]:
     """``(stamp_s, position[0])`` of a serialized JointState; None when it has no position."""
     if not _little_endian(data):
-        m = _fallback(data, "JointState")
-        return m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, (m.position[0] if len(m.position) else None)
+        m, t = _fallback(data, "JointState")
+        return t, (m.position[0] if len(m.position) else None)
     r = _Reader(data)
     t = r.header_s()
     (n_names,) = r.take("<I", 4, 4)

@@ -130,8 +130,11 @@ class ControllerNode(Node):
         if self.ctl.supervisor.faults != faults_before:
             self.get_logger().error(f"t={t:.3f} s: {self.ctl.message}")
         self.last_t = t
-        self.pub_cmd.publish(cdr.encode_motor_command(*s_to_sec_nanosec(t), float(cmd.voltage_v), bool(cmd.enable)))
+        self.publish_command(t, float(cmd.voltage_v), bool(cmd.enable))
         self.publish_status()
+
+    def publish_command(self, t_s: float, voltage_v: float, enable: bool):
+        self.pub_cmd.publish(cdr.encode_motor_command(*s_to_sec_nanosec(t_s), voltage_v, enable))
 
     def on_status_timer(self):
         self.publish_status(force=True)
@@ -147,9 +150,7 @@ class ControllerNode(Node):
                 self.ctl.trip(FaultBit.MEASUREMENT_TIMEOUT, f"no measurement for {self.stale_wall_s:.3f} s (wall)",
                               self.last_t)
                 self.get_logger().error(self.ctl.message)
-                off = MotorCommand()
-                s_to_stamp(self.last_t, off.header.stamp)
-                self.pub_cmd.publish(off)
+                self.publish_command(self.last_t, 0.0, False)
                 self.publish_status(force=True)
 
     def publish_status(self, force=False):
