@@ -167,8 +167,11 @@ def test_controller_killed_mid_shift_bridge_off_within_watchdog(stack):
     brake_s = 0.1        # node.watchdog_brake_s (watchdog_reaction: brake)
     period_s = 1e-3
     t_kill = stamp_to_s(probe.latest.header.stamp)
+    # until the watchdog opened the bridge (on a loaded machine the controller may have ended
+    # the shift and switched the bridge off itself just before it died: that is no watchdog)
     assert spin_until(probe.node, lambda: not probe.states[-1].bridge_enabled
-                      and stamp_to_s(probe.states[-1].header.stamp) > t_kill + timeout_s, timeout_s=30)
+                      and stamp_to_s(probe.states[-1].header.stamp) > t_kill + timeout_s
+                      and probe.states[-1].command_age - period_s > timeout_s + 1e-9, timeout_s=30)
     after = [s for s in probe.states if stamp_to_s(s.header.stamp) >= t_kill]
     # a state describes the step just taken: its command_age is one period past the moment the
     # plant decided. The motor is driven exactly while the last command was fresh then; the
