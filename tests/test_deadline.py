@@ -1,7 +1,12 @@
-"""The real-time plant's deadlines (parkact_common/deadline.py), on a clock the test moves."""
+"""The real-time plant's deadlines and rest (parkact_common/deadline.py), on a clock the test
+moves; the same loop without ROS (parkact_tools/loop_floor.py), for real."""
+import subprocess
+import sys
+
 import pytest
 
-from parkact_common.deadline import Deadlines
+from parkact_common.deadline import Deadlines, Rest
+from parkact_tools.bench_ros import parse_loop_summary
 
 
 class FakeClock:
@@ -35,3 +40,53 @@ def test_late_ticks_are_caught_up_and_counted_a_long_stall_gives_periods_up():
 def test_a_period_must_be_positive():
     with pytest.raises(ValueError):
         Deadlines(0.0)
+
+
+def test_under_fifo_the_loop_rests_once_a_period_and_polls_the_rest():
+    rest = Rest(1e-4, spin_s=2e-4)
+    assert rest.block_s(9e-4) == 1e-4          # right after a tick: one rest
+    assert rest.block_s(7e-4) == 0.0           # then polls up to the deadline
+    assert rest.block_s(1e-5) == 0.0
+    rest.ticked()
+    assert rest.block_s(2.5e-4) == 0.0         # a tick that overran: no room for a rest
+    rest.ticked()
+    assert rest.block_s(5e-4) == 1e-4
+
+
+def test_under_the_normal_scheduler_the_loop_blocks_until_shortly_before_the_deadline():
+    rest = Rest(None, spin_s=2e-4)
+    assert rest.block_s(9e-4) == pytest.approx(7e-4)
+    assert rest.block_s(3e-4) == pytest.approx(1e-4)      # woken early: blocks again
+    assert rest.block_s(1.5e-4) == 0.0                    # the last stretch is polled
+
+
+def _loop_floor(*args):
+    return subprocess.run([sys.executable, "-m", "parkact_tools.loop_floor", *args],
+                          capture_output=True, text=True, timeout=60)
+
+
+def test_loop_floor_ticks_the_plant_core_on_deadlines_and_reports_as_the_plant_does():
+    out = _loop_floor("--duration", "0.4")
+    assert out.returncode == 0, out.stderr
+    f = parse_loop_summary(out.stdout, "loop_floor")
+    assert f["ticks"] == 400                   # counted after the warm-up, as the plant counts them
+    assert 0.0 <= f["p50_s"] <= f["p99_s"] <= f["max_s"]
+    assert f["missed"] == f["late"] + f["lost"] < f["ticks"]
+
+
+def test_loop_floor_refuses_a_bad_duration():
+    out = _loop_floor("--duration", "nan")
+    assert out.returncode == 2 and "--duration" in out.stderr and "Traceback" not in out.stderr
+
+
+def test_runs_of_one_loop_combine_into_summed_counts_and_the_worst_percentiles():
+    from parkact_tools.bench_ros import combine
+    line = "real-time loop (SCHED_FIFO priority 50, 3 threads), after the first 2 s: {} ticks, lateness p50 {} us, " \
+           "p99 {} us, max {} us; {} ticks a period or more late, {} periods lost"
+    a = parse_loop_summary(line.format(1000, 1, 20, 900, 0, 0), "a")
+    b = parse_loop_summary("noise\n" + line.format(2000, 3, 10, 4000, 3, 2), "b")
+    both = combine([a, b])
+    assert (both["ticks"], both["late"], both["lost"], both["missed"]) == (3000, 3, 2, 5)
+    assert (both["p50_s"], both["p99_s"], both["max_s"]) == pytest.approx((3e-6, 20e-6, 4e-3))
+    with pytest.raises(RuntimeError, match="no real-time summary"):
+        parse_loop_summary("plant: 0 steps", "c")

@@ -80,6 +80,37 @@ class Deadlines:
                 f"{self.late} ticks a period or more late, {self.lost} periods lost")
 
 
+class Rest:
+    """How a deadline loop spends the time between its ticks: when to block, and how long.
+
+    Under SCHED_FIFO (``rest_s`` given) the loop polls and blocks only ``rest_s`` once a
+    period. A blocked vCPU on this machine kind halts (cpuidle haltpoll with
+    ``guest_halt_poll_ns`` 0) and is woken up to several ms late; but it must block at all: the
+    kernel throttles a real-time task busy more than 95 % of the time (``sched_rt_runtime_us``)
+    for ~50 ms. Under the normal scheduler (``rest_s`` None) polling would only get it
+    preempted: it blocks until ``spin_s`` before the deadline and polls that last stretch
+    (a sleep is good to ~0.1 ms only).
+    """
+
+    def __init__(self, rest_s: float | None, spin_s: float = 2e-4):
+        self.rest_s = rest_s
+        self.spin_s = spin_s
+        self._rested = False
+
+    def ticked(self) -> None:
+        """A tick ran: a new period to rest in."""
+        self._rested = False
+
+    def block_s(self, until_s: float) -> float:
+        """How long to block now, ``until_s`` before the next deadline (0: poll on)."""
+        if self.rest_s is not None:
+            if not self._rested and until_s > self.rest_s + self.spin_s:
+                self._rested = True
+                return self.rest_s
+            return 0.0
+        return until_s - self.spin_s if until_s > self.spin_s else 0.0
+
+
 def set_fifo_priority(priority: int) -> str:
     """SCHED_FIFO at ``priority`` for every thread of this process (as ros2_control does for
     its loop): other processes then cannot preempt it, nor the middleware's threads the loop

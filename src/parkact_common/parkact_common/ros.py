@@ -17,6 +17,8 @@ import time
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from .deadline import Rest
+
 CONTROL_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1,
                          durability=DurabilityPolicy.VOLATILE)
 # the writers of the control topics keep 10: a reader that lags a moment (a recorder) still gets
@@ -136,10 +138,8 @@ class HotPath:
         housekeeping_s = float(getattr(node, "housekeeping_s", housekeeping_s))
         self.periodic_housekeeping_s = periodic_housekeeping_s
         rest_s = getattr(node, "realtime_rest_s", None)
-        self.rest_s = None if rest_s is None else float(rest_s)
-        self._rested = False
+        self.rest = Rest(None if rest_s is None else float(rest_s), spin_s)
         self.executor_budget_s = executor_budget_s      # periodic: run the executor only with this much left
-        self.spin_s = spin_s
         self.housekeeping_s = housekeeping_s
         self.asleep_after_s = asleep_after_s
         self.idle_wait_s = idle_wait_s
@@ -173,20 +173,15 @@ class HotPath:
 
     def _periodic(self, executor, hot, deadlines, tick):
         """A node that ticks on deadlines (the real-time plant): between ticks it takes hot
-        messages and, when a period has room for it, lets the executor run.
-
-        With ``realtime_rest_s`` set (the node runs under SCHED_FIFO) it blocks only that long
-        once a period and polls the rest: a blocked vCPU here halts and is woken up to several
-        ms late. It must block at all: the kernel throttles a real-time task that runs more than
-        95 % of the time (``sched_rt_runtime_us``), for ~50 ms. Without it, it blocks until
-        ``spin_s`` before the deadline (under the normal scheduler polling would only be
-        preempted)."""
+        messages and, when a period has room for it, lets the executor run; it blocks on the hot
+        subscriptions as :class:`parkact_common.deadline.Rest` says (``realtime_rest_s``: only
+        that long once a period under SCHED_FIFO) and otherwise returns to be polled again."""
         until = deadlines.until_next()
         if until <= 0.0:
             late_s = deadlines.lateness()
             tick(late_s)
             deadlines.done(late_s)
-            self._rested = False
+            self.rest.ticked()
             return
         drain(hot)
         now = time.monotonic()
@@ -196,16 +191,9 @@ class HotPath:
             executor.spin_once(timeout_sec=0.0)
             self._last_spin = now
             until = deadlines.until_next()
-        if self.rest_s is not None:
-            if not self._rested and until > self.rest_s + self.spin_s:
-                self._wait(hot, self.rest_s)
-                self._rested = True
-            return                                    # polled again at once by the spin loop
-        if until > self.spin_s:
-            self._wait(hot, until - self.spin_s)
-        else:
-            while deadlines.until_next() > 0.0:      # the last stretch: sleep is only good to ~0.1 ms
-                pass
+        block_s = self.rest.block_s(until)
+        if block_s > 0.0:
+            self._wait(hot, block_s)
 
     def _wait(self, hot, timeout_s: float):
         ctx = self.node.context

@@ -2,17 +2,83 @@
 from __future__ import annotations
 
 import json
+import re
 import time
 
 
 from .bench import PERIOD_S, missing_periods
 
 
-def bench_stack(as_json: bool, realtime_s: float = 60.0) -> int:
+LOOP_SUMMARY = re.compile(r"real-time loop \((.*)\), after the first [0-9.]+ s: (\d+) ticks, lateness p50 (\d+) us, "
+                          r"p99 (\d+) us, max (\d+) us; (\d+) ticks a period or more late, (\d+) periods lost")
+
+
+def parse_loop_summary(text: str, who: str) -> dict:
+    """The figures of a real-time loop's summary line (the plant node's log, ``loop_floor``)."""
+    found = LOOP_SUMMARY.findall(text)
+    if not found:
+        raise RuntimeError(f"no real-time summary from {who}: {text[-300:]!r}")
+    priority, ticks, p50, p99, worst, late, lost = found[-1]
+    return {"priority": priority, "ticks": int(ticks), "p50_s": int(p50) * 1e-6, "p99_s": int(p99) * 1e-6,
+            "max_s": int(worst) * 1e-6, "late": int(late), "lost": int(lost), "missed": int(late) + int(lost)}
+
+
+def loop_floor(duration_s: float) -> dict:
+    """The same real-time loop with no ROS (:mod:`parkact_tools.loop_floor`), in a process of
+    its own as the plant is: what the machine itself misses."""
+    import subprocess
+    import sys
+    out = subprocess.run([sys.executable, "-m", "parkact_tools.loop_floor", "--duration", f"{duration_s:g}"],
+                         capture_output=True, text=True, timeout=duration_s + 120.0)
+    if out.returncode:
+        raise RuntimeError(f"loop_floor failed ({out.returncode}): {out.stderr.strip()[-300:]}")
+    return parse_loop_summary(out.stdout, "loop_floor")
+
+
+def realtime_stack(duration_s: float) -> dict:
+    """The three nodes in real time for ``duration_s`` after the plant's warm-up: the plant's own
+    record of how late each tick ran after its deadline (its samples are stamped with the
+    deadline, so stamps would hide it)."""
+    import tempfile
+    from pathlib import Path
+
+    from parkact_common.config import config_path
+    from parkact_common.params_io import load_params
+
+    from .stack import Stack
+    warmup_s = float(load_params([config_path("plant.yaml")], "plant")["node"]["realtime_stats_after_s"])
+    with tempfile.TemporaryDirectory() as logs:
+        with Stack(timing="realtime", log_dir=Path(logs)) as stack:
+            t0 = time.monotonic()
+            while time.monotonic() - t0 < duration_s + warmup_s:       # the plant's figures skip it
+                time.sleep(0.2)
+                stack.check_alive()
+            stack.stop()
+            return parse_loop_summary((Path(logs) / "plant.log").read_text(), "the plant's log")
+
+
+def combine(runs: list[dict]) -> dict:
+    """Runs of one loop as one: counts summed, the worst max; p50 and p99 are the worst run's
+    (each run keeps only its own percentiles: an upper bound)."""
+    out = dict(runs[0])
+    for key in ("ticks", "late", "lost", "missed"):
+        out[key] = sum(r[key] for r in runs)
+    for key in ("p50_s", "p99_s", "max_s"):
+        out[key] = max(r[key] for r in runs)
+    return out
+
+
+def bench_stack(as_json: bool, realtime_s: float = 60.0, rounds: int = 3) -> int:
     """Three processes over DDS: lockstep real-time factor on the demo scenario (first to last
     sample, start-up excluded), and the real-time plant's period error over ``realtime_s``
     (the plant's own record of each tick's start after its deadline: p50, p99; a tick a period
-    or more late, or a period given up, is a missed one)."""
+    or more late, or a period given up, is a missed one).
+
+    Side by side with the real-time stack, the same loop runs with no ROS
+    (:func:`loop_floor`): the misses the machine itself sets as a floor. This machine's noise
+    drifts over minutes (the floor alone misses 9-37 periods in 20 s runs a minute apart), so the
+    two alternate in ``rounds`` runs of ``realtime_s / rounds`` each.
+    """
     import rclpy
 
     from .scenario import load_scenario
@@ -46,42 +112,36 @@ def bench_stack(as_json: bool, realtime_s: float = 60.0) -> int:
         # the same with the ground truth at 100 Hz: what the 1 kHz truth costs
         sim10, wall10, budget10 = lockstep({"node": {"truth_every_n": 10}})
         lockstep_rtf = sim / wall
-        # real time: the plant's own record of how late each tick ran after its deadline (its
-        # samples are stamped with the deadline, so stamps would hide it)
-        from parkact_common.config import config_path
-        from parkact_common.params_io import load_params
-        warmup_s = float(load_params([config_path("plant.yaml")], "plant")["node"]["realtime_stats_after_s"])
-        with tempfile.TemporaryDirectory() as logs:
-            with Stack(timing="realtime", log_dir=Path(logs)) as stack:
-                t0 = time.monotonic()
-                while time.monotonic() - t0 < realtime_s + warmup_s:       # the plant's figures skip it
-                    time.sleep(0.2)
-                    stack.check_alive()
-                stack.stop()
-                line = [ln for ln in (Path(logs) / "plant.log").read_text().splitlines() if "real-time loop" in ln]
+        floors, stacks = [], []
+        for _ in range(rounds):
+            floors.append(loop_floor(realtime_s / rounds))
+            stacks.append(realtime_stack(realtime_s / rounds))
     finally:
         rclpy.try_shutdown()
-    import re
-    text = line[-1] if line else ""
-    m = re.search(r"\((.*)\), after the first [0-9.]+ s: (\d+) ticks, lateness p50 (\d+) us, p99 (\d+) us, max (\d+) us; (\d+) ticks a period "
-                  r"or more late, (\d+) periods lost", text)
-    if m is None:
-        raise RuntimeError(f"no real-time summary in the plant's log: {text!r}")
-    priority, ticks, p50, p99, worst, late, lost = m.groups()
+    rt, floor = combine(stacks), combine(floors)
     figures = {"lockstep_rtf": lockstep_rtf, "lockstep_rtf_truth_every_10": sim10 / wall10,
-               "realtime_p50_period_error_s": int(p50) * 1e-6, "realtime_p99_period_error_s": int(p99) * 1e-6,
-               "realtime_max_period_error_s": int(worst) * 1e-6,
-               "realtime_missed_periods": int(late) + int(lost), "realtime_ticks": int(ticks),
-               "realtime_priority": priority}
+               "realtime_p50_period_error_s": rt["p50_s"], "realtime_p99_period_error_s": rt["p99_s"],
+               "realtime_max_period_error_s": rt["max_s"],
+               "realtime_missed_periods": rt["missed"], "realtime_ticks": rt["ticks"],
+               "realtime_priority": rt["priority"],
+               "floor_p50_period_error_s": floor["p50_s"], "floor_p99_period_error_s": floor["p99_s"],
+               "floor_max_period_error_s": floor["max_s"],
+               "floor_missed_periods": floor["missed"], "floor_ticks": floor["ticks"],
+               "realtime_missed_periods_by_round": [r["missed"] for r in stacks],
+               "floor_missed_periods_by_round": [r["missed"] for r in floors]}
     if as_json:
         print(json.dumps(figures))
         return 0
     print(f"lockstep, demo scenario, 3 processes, 1 kHz: {sim:.2f} s simulated in {wall:.2f} s wall = "
           f"{lockstep_rtf:.2f}x real time (plant per step: {budget})")
     print(f"  the same, ground truth at 100 Hz (node.truth_every_n 10): {sim10 / wall10:.2f}x (plant per step: {budget10})")
-    print(f"real time, {ticks} periods ({priority}): period error (tick start after its deadline) p50 "
-          f"{int(p50)} us, p99 {int(p99)} us, max {int(worst)} us; missed periods {int(late) + int(lost)} "
-          f"({late} ticks a period or more late, {lost} lost)")
+    print(f"real time, {rounds} rounds of {realtime_s / rounds:g} s, the stack and the same loop without ROS in turn "
+          f"(p50, p99: the worst round's)")
+    for label, f, runs in (("the stack", rt, stacks), ("without ROS (the machine's floor)", floor, floors)):
+        print(f"  {label}: {f['ticks']} periods ({f['priority']}): period error (tick start after its deadline) p50 "
+              f"{f['p50_s'] * 1e6:.0f} us, p99 {f['p99_s'] * 1e6:.0f} us, max {f['max_s'] * 1e6:.0f} us; "
+              f"missed periods {f['missed']} ({f['late']} ticks a period or more late, {f['lost']} lost; "
+              f"by round {', '.join(str(r['missed']) for r in runs)})")
     return 0
 
 

@@ -468,9 +468,15 @@ def cmd_bench(args) -> int:
                       f"final error {r['final_error_m'] * 1e6:+.1f} um  spring loading {r['spring_load_s'] * 1e3:.0f} ms, "
                       f"peak {r['spring_load_peak_a']:.1f} A")
         return 0
+    if args.what in ("stack", "floor") and not 0.0 < args.duration <= 3600.0:
+        print(f"parkact bench: --duration {args.duration} outside (0, 3600] s", file=sys.stderr)
+        return 2
     if args.what == "stack":
         from .bench_ros import bench_stack
         return bench_stack(args.json, args.duration)
+    if args.what == "floor":
+        from .loop_floor import bench_floor
+        return bench_floor(args.json, args.duration)
     from .bench_ros import bench_record
     return bench_record(args.json)
 
@@ -568,10 +574,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--logs", metavar="DIR", help="keep the node logs and the plant host's recording here")
     p.add_argument("--inner", nargs=2, type=int, metavar=("PLANT_PID", "CTL_PID"), help=argparse.SUPPRESS)
     p.set_defaults(func=cmd_twohost)
-    p = sub.add_parser("bench", help="performance figures: plant, control, stack, record")
-    p.add_argument("what", choices=("plant", "control", "stack", "record"))
+    p = sub.add_parser("bench", help="performance figures: plant, control, stack, floor, record")
+    p.add_argument("what", choices=("plant", "control", "stack", "floor", "record"),
+                   help="floor: the real-time plant's loop without ROS (what the machine itself misses)")
     p.add_argument("--json", action="store_true")
-    p.add_argument("--duration", type=float, default=60.0, help="stack: seconds of the real-time run")
+    p.add_argument("--duration", type=float, default=60.0, help="stack, floor: seconds of the real-time run")
     p.set_defaults(func=cmd_bench)
     p = sub.add_parser("tune", help="optimise PID gains and reference limits per shift condition on both motor sets")
     p.add_argument("--out", default="runs/tuned_gains.yaml", help="ROS 2 params file to write")
