@@ -90,3 +90,39 @@ def test_runs_of_one_loop_combine_into_summed_counts_and_the_worst_percentiles()
     assert (both["p50_s"], both["p99_s"], both["max_s"]) == pytest.approx((3e-6, 20e-6, 4e-3))
     with pytest.raises(RuntimeError, match="no real-time summary"):
         parse_loop_summary("plant: 0 steps", "c")
+
+
+def test_missed_periods_are_counted_under_what_held_the_loop_up():
+    from parkact_common.deadline import LastStep
+    clock = FakeClock()
+    d = Deadlines(1e-3, max_catch_up=5, clock=clock)
+    step = LastStep(clock)
+
+    def tick(work_s=10e-6):
+        late = d.lateness()
+        cause = step.why_late(late)
+        t0 = clock()
+        clock.t += work_s
+        d.done(late, cause)
+        step.done("tick", t0)
+
+    clock.t = d.next_s + 1e-6
+    tick()
+    t0 = clock()                                  # a 100 us rest that ends 2.5 ms late
+    clock.t = d.next_s + 2.5e-3
+    step.done("wake-up", t0)
+    for _ in range(3):                            # 2.5 and 1.5 periods late (the stall's), then 0.5
+        tick()
+    assert d.missed_by == {"wake-up": 2}
+    step.done("take", clock())                   # a short step, then 3 ms off the CPU
+    clock.t = d.next_s + 3e-3
+    while d.lateness() > 0:                       # 3, 2.01 and 1.02 periods late, then on time
+        tick()
+    assert d.missed_by == {"wake-up": 2, "preempted": 3}
+    clock.t = d.next_s
+    tick(work_s=8e-3)                             # a tick that runs 8 periods: those are given up
+    assert d.missed_by["tick"] == d.lost == 8
+    assert d.late + d.lost == sum(d.missed_by.values())
+    assert d.summary().endswith("missed by cause: tick 8, preempted 3, wake-up 2")
+    d.reset_stats()
+    assert d.missed_by == {} and "cause" not in d.summary()

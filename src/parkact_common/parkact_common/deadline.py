@@ -17,6 +17,11 @@ import time
 class Deadlines:
     """The deadlines ``t0 + k * period_s``; late ones are caught up, up to ``max_catch_up``
     periods, beyond which the count starts afresh from now (the periods given up are ``lost``).
+
+    Each missed period (a tick a period or more late, a period given up) is counted under its
+    cause in ``missed_by``: what the loop says held it up (:meth:`LastStep.why_late`) or the
+    tick itself when it ran that long; the ticks that catch up after a stall count under the
+    stall's cause.
     """
 
     #: lateness histogram: 1 us bins up to this, then one overflow bin
@@ -32,12 +37,15 @@ class Deadlines:
         self.ticks = 0
         self.late = 0            # ticks started more than a whole period after their deadline
         self.lost = 0
+        self.missed_by: dict[str, int] = {}
+        self._stall_cause = None  # the cause of the stall being caught up from
         self.max_lateness_s = 0.0
         self._hist = [0] * (int(self.HIST_MAX_S * 1e6) + 1)     # constant memory however long it runs
 
     def reset_stats(self) -> None:
         """Count from now on (after a warm-up: discovery and the first connections)."""
         self.ticks = self.late = self.lost = 0
+        self.missed_by = {}
         self.max_lateness_s = 0.0
         self._hist = [0] * len(self._hist)
 
@@ -48,14 +56,21 @@ class Deadlines:
         """How long after the current deadline it is now, s (call it as a tick starts)."""
         return max(0.0, self.clock() - self.next_s)
 
-    def done(self, lateness_s: float) -> None:
-        """A tick that started ``lateness_s`` after the current deadline ran: on to the next."""
+    def done(self, lateness_s: float, cause: str = "unknown") -> None:
+        """A tick that started ``lateness_s`` after the current deadline ran: on to the next.
+        ``cause``: what held the tick up, if it was late (:meth:`LastStep.why_late`)."""
         self.ticks += 1
         self._hist[min(int(lateness_s * 1e6), len(self._hist) - 1)] += 1
         self.max_lateness_s = max(self.max_lateness_s, lateness_s)
         if lateness_s > self.period_s:
             self.late += 1
+            if self._stall_cause is None:
+                self._stall_cause = cause
+            self._count(self._stall_cause, 1)
+        else:
+            self._stall_cause = None
         now = self.clock()
+        tick_s = now - (self.next_s + lateness_s)
         self.next_s += self.period_s
         behind = now - self.next_s
         if behind > self.max_catch_up * self.period_s:
@@ -63,6 +78,11 @@ class Deadlines:
             lost = int(math.floor(behind / self.period_s + 1e-9)) + 1
             self.lost += lost
             self.next_s += lost * self.period_s
+            self._count("tick" if tick_s > 0.5 * behind else (self._stall_cause or cause), lost)
+            self._stall_cause = None
+
+    def _count(self, cause: str, n: int) -> None:
+        self.missed_by[cause] = self.missed_by.get(cause, 0) + n
 
     def percentile_s(self, q: float) -> float:
         """The ``q``-th percentile of the ticks' lateness (1 us resolution), s."""
@@ -77,7 +97,37 @@ class Deadlines:
     def summary(self) -> str:
         return (f"{self.ticks} ticks, lateness p50 {self.percentile_s(50) * 1e6:.0f} us, "
                 f"p99 {self.percentile_s(99) * 1e6:.0f} us, max {self.max_lateness_s * 1e6:.0f} us; "
-                f"{self.late} ticks a period or more late, {self.lost} periods lost")
+                f"{self.late} ticks a period or more late, {self.lost} periods lost"
+                + ("; missed by cause: " + ", ".join(f"{k} {n}" for k, n in sorted(self.missed_by.items(),
+                                                                                 key=lambda kv: -kv[1]))
+                   if self.missed_by else ""))
+
+
+class LastStep:
+    """The deadline loop's last step and how long it took: why the next tick started late.
+
+    The loop names each step as it ends (``tick``, ``wake-up`` for a rest, ``executor``,
+    ``take`` for taking messages). A step that took at least half of a tick's lateness held it
+    up; when none did, the loop's thread was off the CPU between its steps (``preempted``: by
+    another task, by an interrupt, or the host took the vCPU away).
+    """
+
+    def __init__(self, clock=time.perf_counter):
+        self.clock = clock
+        self.name = "start"
+        self.took_s = 0.0
+
+    def done(self, name: str, started_s: float) -> None:
+        """The step ``name``, begun at ``started_s`` (``clock()``), has ended."""
+        self.name, self.took_s = name, self.clock() - started_s
+
+    def polled(self) -> None:
+        """The loop only polled the clock since the last step: nothing of its own can have held
+        a tick up."""
+        self.name, self.took_s = "poll", 0.0
+
+    def why_late(self, lateness_s: float) -> str:
+        return self.name if 0.0 < lateness_s <= 2.0 * self.took_s else "preempted"
 
 
 class Rest:

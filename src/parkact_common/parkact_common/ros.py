@@ -17,7 +17,7 @@ import time
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from .deadline import Rest
+from .deadline import LastStep, Rest
 
 CONTROL_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1,
                          durability=DurabilityPolicy.VOLATILE)
@@ -139,6 +139,7 @@ class HotPath:
         self.periodic_housekeeping_s = periodic_housekeeping_s
         rest_s = getattr(node, "realtime_rest_s", None)
         self.rest = Rest(None if rest_s is None else float(rest_s), spin_s)
+        self.step = LastStep()
         self.executor_budget_s = executor_budget_s      # periodic: run the executor only with this much left
         self.housekeeping_s = housekeeping_s
         self.asleep_after_s = asleep_after_s
@@ -175,25 +176,37 @@ class HotPath:
         """A node that ticks on deadlines (the real-time plant): between ticks it takes hot
         messages and, when a period has room for it, lets the executor run; it blocks on the hot
         subscriptions as :class:`parkact_common.deadline.Rest` says (``realtime_rest_s``: only
-        that long once a period under SCHED_FIFO) and otherwise returns to be polled again."""
+        that long once a period under SCHED_FIFO) and otherwise returns to be polled again.
+        Each step is timed (:class:`parkact_common.deadline.LastStep`): a late tick is counted
+        under what held it up."""
+        step, clock = self.step, self.step.clock
         until = deadlines.until_next()
         if until <= 0.0:
             late_s = deadlines.lateness()
+            cause = step.why_late(late_s)
+            t0 = clock()
             tick(late_s)
-            deadlines.done(late_s)
+            deadlines.done(late_s, cause)
+            step.done("tick", t0)
             self.rest.ticked()
             return
+        t0 = clock()
         drain(hot)
+        step.done("take", t0)
         now = time.monotonic()
         # the executor (services, timers) costs ~0.3-0.6 ms a call here: only right after a
         # tick, and only every periodic_housekeeping_s
         if until > self.executor_budget_s and now - self._last_spin >= self.periodic_housekeeping_s:
+            t0 = clock()
             executor.spin_once(timeout_sec=0.0)
+            step.done("executor", t0)
             self._last_spin = now
             until = deadlines.until_next()
         block_s = self.rest.block_s(until)
         if block_s > 0.0:
+            t0 = clock()
             self._wait(hot, block_s)
+            step.done("wake-up", t0)
 
     def _wait(self, hot, timeout_s: float):
         ctx = self.node.context

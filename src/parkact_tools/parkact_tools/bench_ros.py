@@ -10,7 +10,8 @@ from .bench import PERIOD_S, missing_periods
 
 
 LOOP_SUMMARY = re.compile(r"real-time loop \((.*)\), after the first [0-9.]+ s: (\d+) ticks, lateness p50 (\d+) us, "
-                          r"p99 (\d+) us, max (\d+) us; (\d+) ticks a period or more late, (\d+) periods lost")
+                          r"p99 (\d+) us, max (\d+) us; (\d+) ticks a period or more late, (\d+) periods lost"
+                          r"(?:; missed by cause: ([^\n]*))?")
 
 
 def parse_loop_summary(text: str, who: str) -> dict:
@@ -18,9 +19,11 @@ def parse_loop_summary(text: str, who: str) -> dict:
     found = LOOP_SUMMARY.findall(text)
     if not found:
         raise RuntimeError(f"no real-time summary from {who}: {text[-300:]!r}")
-    priority, ticks, p50, p99, worst, late, lost = found[-1]
+    priority, ticks, p50, p99, worst, late, lost, causes = found[-1]
+    by_cause = {name: int(n) for name, n in (c.rsplit(" ", 1) for c in causes.split(", ") if c)}
     return {"priority": priority, "ticks": int(ticks), "p50_s": int(p50) * 1e-6, "p99_s": int(p99) * 1e-6,
-            "max_s": int(worst) * 1e-6, "late": int(late), "lost": int(lost), "missed": int(late) + int(lost)}
+            "max_s": int(worst) * 1e-6, "late": int(late), "lost": int(lost), "missed": int(late) + int(lost),
+            "missed_by_cause": by_cause}
 
 
 def loop_floor(duration_s: float) -> dict:
@@ -65,6 +68,10 @@ def combine(runs: list[dict]) -> dict:
         out[key] = sum(r[key] for r in runs)
     for key in ("p50_s", "p99_s", "max_s"):
         out[key] = max(r[key] for r in runs)
+    out["missed_by_cause"] = {}
+    for r in runs:
+        for cause, n in r["missed_by_cause"].items():
+            out["missed_by_cause"][cause] = out["missed_by_cause"].get(cause, 0) + n
     return out
 
 
@@ -128,7 +135,8 @@ def bench_stack(as_json: bool, realtime_s: float = 60.0, rounds: int = 3) -> int
                "floor_max_period_error_s": floor["max_s"],
                "floor_missed_periods": floor["missed"], "floor_ticks": floor["ticks"],
                "realtime_missed_periods_by_round": [r["missed"] for r in stacks],
-               "floor_missed_periods_by_round": [r["missed"] for r in floors]}
+               "floor_missed_periods_by_round": [r["missed"] for r in floors],
+               "realtime_missed_by_cause": rt["missed_by_cause"], "floor_missed_by_cause": floor["missed_by_cause"]}
     if as_json:
         print(json.dumps(figures))
         return 0
@@ -141,7 +149,10 @@ def bench_stack(as_json: bool, realtime_s: float = 60.0, rounds: int = 3) -> int
         print(f"  {label}: {f['ticks']} periods ({f['priority']}): period error (tick start after its deadline) p50 "
               f"{f['p50_s'] * 1e6:.0f} us, p99 {f['p99_s'] * 1e6:.0f} us, max {f['max_s'] * 1e6:.0f} us; "
               f"missed periods {f['missed']} ({f['late']} ticks a period or more late, {f['lost']} lost; "
-              f"by round {', '.join(str(r['missed']) for r in runs)})")
+              f"by round {', '.join(str(r['missed']) for r in runs)}; by cause: "
+              f"{', '.join(f'{k} {n}' for k, n in f['missed_by_cause'].items()) or 'none'})")
+    print("  (causes: wake-up = a rest between ticks that ended late, tick = the tick itself ran long, "
+          "executor = ROS housekeeping, preempted = the loop's thread was off the CPU between its steps)")
     return 0
 
 

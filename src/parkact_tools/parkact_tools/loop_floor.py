@@ -22,7 +22,7 @@ import sys
 import time
 
 from parkact_common.config import config_path
-from parkact_common.deadline import Deadlines, Rest, set_fifo_priority
+from parkact_common.deadline import Deadlines, LastStep, Rest, set_fifo_priority
 from parkact_common.params_io import load_params
 from parkact_plant.params import load_plant_params
 from parkact_plant.plant import Plant
@@ -45,6 +45,7 @@ def run_floor(duration_s: float) -> tuple[Deadlines, str, float]:
     gc.collect()
     gc.freeze()
     deadlines = Deadlines(period_s)
+    step, clock = LastStep(deadlines.clock), deadlines.clock
     ticks_total = int(round((warmup_s + duration_s) / period_s))
     warmup_ticks = int(round(warmup_s / period_s))
     k = 0
@@ -52,8 +53,11 @@ def run_floor(duration_s: float) -> tuple[Deadlines, str, float]:
         until = deadlines.until_next()
         if until <= 0.0:
             late_s = deadlines.lateness()
+            cause = step.why_late(late_s)
+            t0 = clock()
             plant.step(period_s, volts[k % len(volts)], True)
-            deadlines.done(late_s)
+            deadlines.done(late_s, cause)
+            step.done("tick", t0)
             rest.ticked()
             k += 1
             if k == warmup_ticks:
@@ -61,7 +65,11 @@ def run_floor(duration_s: float) -> tuple[Deadlines, str, float]:
             continue
         block_s = rest.block_s(until)
         if block_s > 0.0:
+            t0 = clock()
             time.sleep(block_s)
+            step.done("wake-up", t0)
+        else:
+            step.polled()
     return deadlines, note, warmup_s
 
 
@@ -72,14 +80,16 @@ def bench_floor(as_json: bool, duration_s: float) -> int:
     figures = {"floor_p50_period_error_s": deadlines.percentile_s(50), "floor_p99_period_error_s": deadlines.percentile_s(99),
                "floor_max_period_error_s": deadlines.max_lateness_s,
                "floor_missed_periods": deadlines.late + deadlines.lost, "floor_ticks": deadlines.ticks,
-               "floor_priority": note}
+               "floor_priority": note, "floor_missed_by_cause": deadlines.missed_by}
     if as_json:
         print(json.dumps(figures))
     else:
         print(f"the real-time plant's loop without ROS, {deadlines.ticks} periods ({note}): period error "
               f"p50 {figures['floor_p50_period_error_s'] * 1e6:.0f} us, p99 {figures['floor_p99_period_error_s'] * 1e6:.0f} us, "
               f"max {deadlines.max_lateness_s * 1e6:.0f} us; missed periods {figures['floor_missed_periods']} "
-              f"({deadlines.late} ticks a period or more late, {deadlines.lost} lost)")
+              f"({deadlines.late} ticks a period or more late, {deadlines.lost} lost"
+              + "".join(f"; by cause: {', '.join(f'{k} {n}' for k, n in deadlines.missed_by.items())}"
+                        for _ in [0] if deadlines.missed_by) + ")")
     return 0
 
 
