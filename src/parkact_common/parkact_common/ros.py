@@ -191,8 +191,10 @@ class HotPath:
             self.rest.ticked()
             return
         t0 = clock()
-        drain(hot)
-        step.done("take", t0)
+        if drain(hot):
+            step.done("take", t0)
+        else:
+            step.polled()                     # (a stall in an empty take is the thread off the CPU)
         now = time.monotonic()
         # the executor (services, timers) costs ~0.3-0.6 ms a call here: only right after a
         # tick, and only every periodic_housekeeping_s
