@@ -10,6 +10,13 @@ controller:
       # processes on a busy 2-core machine see 20 ms scheduling gaps now and then)
       measurement_stale_wall_s: 1.0
       realtime_measurement_stale_wall_s: 0.05
+      # SCHED_FIFO for the whole process where permitted (0: the normal scheduler). Lockstep
+      # needs none (the plant waits for every command). Real time uses realtime_fifo_priority,
+      # below the plant's loop (50): on a loaded machine a controller at normal priority answered
+      # more than the plant's 20 ms watchdog late, the bridge opened under a full-voltage command,
+      # and the supervisor took the missing current for a lost supply
+      fifo_priority: 0
+      realtime_fifo_priority: 45
       # the executor (gear commands, reset, timers) runs this often beside the measurements;
       # each run rebuilds a wait set of every entity, ~0.3 ms here
       housekeeping_s: 0.01

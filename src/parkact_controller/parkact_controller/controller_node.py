@@ -22,6 +22,7 @@ from std_srvs.srv import Trigger
 from parkact_common import ros_cdr as cdr
 from parkact_common.codes import FaultBit, fault_names
 from parkact_common.config import config_path
+from parkact_common.deadline import set_fifo_priority
 from parkact_common.params_io import ParameterError, load_params
 from parkact_common.ros import (CONTROL_PUB_QOS, CONTROL_QOS, REQUEST_QOS, STATUS_QOS, declare_nested, diagnostics, drain,
                                 read_nested, run_node, s_to_sec_nanosec, s_to_stamp, stamp_to_s)
@@ -42,6 +43,9 @@ class ControllerNode(Node):
         self.stale_wall_s = float(node["measurement_stale_wall_s"])
         if not 0.0 < self.stale_wall_s <= 60.0:
             raise ParameterError(f"parameter 'node.measurement_stale_wall_s' = {self.stale_wall_s} outside (0, 60] s")
+        fifo_priority = int(node["fifo_priority"])
+        if not 0 <= fifo_priority <= 99:
+            raise ParameterError(f"parameter 'node.fifo_priority' = {fifo_priority} outside [0, 99]")
         self.ctl = ActuatorController(self.params)
         # the executor (services, timers, the other subscriptions) runs this often beside the hot path
         self.housekeeping_s = float(node["housekeeping_s"])
@@ -53,6 +57,7 @@ class ControllerNode(Node):
         self.last_meas_wall = time.monotonic()
         self.pending: list[tuple[float, int, str]] = []
         self._last_status_key = None
+        self._plant_listens = False
 
         self.pub_cmd = self.create_publisher(MotorCommand, "/parkact/motor_command", CONTROL_PUB_QOS)
         self.pub_status = self.create_publisher(ActuatorStatus, "/parkact/status", STATUS_QOS)
@@ -69,8 +74,10 @@ class ControllerNode(Node):
         self.create_timer(0.05, self.on_status_timer, clock=steady)
         self.create_timer(max(min(self.stale_wall_s / 10, 0.05), 1e-3), self.on_watchdog, clock=steady)
         self.create_timer(1.0, self.publish_diagnostics, clock=steady)
+        # every entity exists now, and with it every middleware thread the scheduling must cover
+        priority_note = set_fifo_priority(fifo_priority)
         self.get_logger().info(f"controller: period {self.params.control_period_s * 1e3:.2f} ms, "
-                               f"load profile {self.params.load_profile}")
+                               f"load profile {self.params.load_profile}, {priority_note}")
 
     # ------------------------------------------------------------------ inputs
     def on_position(self, data: bytes):
@@ -115,6 +122,8 @@ class ControllerNode(Node):
     def try_step(self):
         if self.pos is None or self.cur is None or self.pos[1] != self.cur[1]:
             return
+        if not self._plant_listens and not self.plant_listens():
+            return
         t = self.pos[1]
         if self.last_t is not None and t <= self.last_t:
             return
@@ -132,6 +141,20 @@ class ControllerNode(Node):
         self.last_t = t
         self.publish_command(t, float(cmd.voltage_v), bool(cmd.enable))
         self.publish_status()
+
+    def plant_listens(self) -> bool:
+        """Whether the node that sends the measurements takes our commands yet. Until then the
+        controller does not start (it stays in BOOT): a command sent before the plant's reader is
+        matched is lost (volatile), and in real time the plant, getting none, keeps its bridge
+        off while the supervisor takes the missing current for a lost supply."""
+        if self.pub_cmd.get_subscription_count() == 0:
+            return False
+        senders = {(i.node_namespace, i.node_name) for i in self.get_publishers_info_by_topic("/parkact/position")}
+        takers = {(i.node_namespace, i.node_name) for i in self.get_subscriptions_info_by_topic("/parkact/motor_command")}
+        self._plant_listens = bool(senders & takers)
+        if self._plant_listens:
+            self.get_logger().info(f"the plant takes the commands: control starts at t={self.pos[1]:.3f} s")
+        return self._plant_listens
 
     def publish_command(self, t_s: float, voltage_v: float, enable: bool):
         self.pub_cmd.publish(cdr.encode_motor_command(*s_to_sec_nanosec(t_s), voltage_v, enable))

@@ -71,11 +71,13 @@ class Stack:
                 node.setdefault("wait_for_start", self.wait_for_start)
             over["node"] = node
         if name == "controller" and self.timing == "realtime":
-            # the plant keeps wall time: measurements that stop for a few periods mean it is gone
+            # the plant keeps wall time: measurements that stop for a few periods mean it is gone,
+            # and the controller must answer within its watchdog however loaded the machine is
             from parkact_common.params_io import load_params
             node = dict(over.get("node", {}))
-            node.setdefault("measurement_stale_wall_s", load_params(
-                [config_path(file), *self.extra_params.get(name, [])], name)["node"]["realtime_measurement_stale_wall_s"])
+            ctl_node = load_params([config_path(file), *self.extra_params.get(name, [])], name)["node"]
+            node.setdefault("measurement_stale_wall_s", ctl_node["realtime_measurement_stale_wall_s"])
+            node.setdefault("fifo_priority", ctl_node["realtime_fifo_priority"])
             over["node"] = node
         if over:
             cmd += ["--params-file", str(write_overrides(name, over, Path(self._tmp.name)))]
