@@ -39,6 +39,9 @@ class SelectorNode(Node):
         if not self.shift_timeout_s > 0:
             raise ParameterError("parameter 'shift_timeout_s' must be > 0")
         self.status: ActuatorStatus | None = None
+        # (target gear, stamp) of the controller's latest status entering SHIFTING: where a
+        # shift's duration starts (the last status before a request can be a status period old)
+        self.shift_started = None
         self.accepted = 0
         self.refused = 0
         self.last_decision = "none yet"
@@ -56,6 +59,10 @@ class SelectorNode(Node):
                                    callback_group=group)
 
     def on_status(self, msg: ActuatorStatus):
+        prev = self.status
+        if msg.state == State.SHIFTING and (prev is None or prev.state != State.SHIFTING
+                                            or prev.target_gear != msg.target_gear):
+            self.shift_started = (msg.target_gear, msg.header.stamp)
         self.status = msg
 
     def decide(self, gear: int) -> tuple[bool, str]:
@@ -108,7 +115,7 @@ class SelectorNode(Node):
             result.success, result.message = False, why
             return result
         t0 = time.monotonic()
-        t0_stamp = self.status.header.stamp if self.status else None
+        self.shift_started = None
         self.forward(gear, "action")
         feedback = Shift.Feedback()
         started = False
@@ -140,8 +147,9 @@ class SelectorNode(Node):
         st = self.status
         result.gear = st.gear if st else Gear.UNKNOWN
         result.position = st.position if st else 0.0
-        if st is not None and t0_stamp is not None:
-            result.duration = (st.header.stamp.sec - t0_stamp.sec) + (st.header.stamp.nanosec - t0_stamp.nanosec) * 1e-9
+        shift_start = self.shift_started
+        if st is not None and shift_start is not None and shift_start[0] == gear:
+            result.duration = stamp_to_s(st.header.stamp) - stamp_to_s(shift_start[1])
         (handle.succeed if result.success else handle.abort)()
         return result
 

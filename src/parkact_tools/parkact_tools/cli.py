@@ -224,7 +224,10 @@ def cmd_shift(args) -> int:
         fut = client.send_goal_async(goal)
         rclpy.spin_until_future_complete(node, fut, timeout_sec=args.timeout)
         handle = fut.result()
-        if handle is None or not handle.accepted:
+        if handle is None:
+            print(f"parkact: no answer to the shift goal within {args.timeout:g} s", file=sys.stderr)
+            return 1
+        if not handle.accepted:
             print("parkact: shift goal rejected", file=sys.stderr)
             return 1
         res_fut = handle.get_result_async()
