@@ -5,8 +5,26 @@
      A reliable reader delivers in order: a sample lost on the way holds back every later one
      until the writer's next heartbeat makes the reader ask for it again. Fast DDS's default
      heartbeat period is 3 s; the controller's status (20 Hz) then once reached a scenario
-     runner 3 s late. 100 ms bounds that repair for every writer. -->
+     runner 3 s late. 100 ms bounds that repair for every writer.
+
+     Discovery: a participant announces itself 5 times 100 ms apart, then every 3 s by
+     default; one missed announcement held a stack's start-up back by 3 s in every other run
+     (1-4.5 s, once 8 s, to be discovered). 10 initial announcements, then one a second: 1.2-1.7 s.
+     (netns.udp_only_profile adds the two-host transport to the participant profile.) -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <participant profile_name="parkact_participant" is_default_profile="true">
+    <rtps>
+      <builtin>
+        <discovery_config>
+          <initialAnnouncements>
+            <count>10</count>
+            <period><sec>0</sec><nanosec>100000000</nanosec></period>
+          </initialAnnouncements>
+          <leaseAnnouncement><sec>1</sec><nanosec>0</nanosec></leaseAnnouncement>
+        </discovery_config>
+      </builtin>
+    </rtps>
+  </participant>
   <data_writer profile_name="parkact_writer" is_default_profile="true">
     <times>
       <heartbeatPeriod><sec>0</sec><nanosec>100000000</nanosec></heartbeatPeriod>

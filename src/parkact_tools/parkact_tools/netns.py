@@ -26,28 +26,24 @@ import yaml
 
 from parkact_common.config import config_path
 
-FASTDDS_UDP_ONLY = """<?xml version="1.0" encoding="UTF-8" ?>
-<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
-  <transport_descriptors>
+def udp_only_profile() -> str:
+    """``config/fastdds.xml`` with UDP as the only transport: shared memory does not cross
+    network namespaces (Fast DDS would take two processes on one kernel for one host)."""
+    text = config_path("fastdds.xml").read_text()
+    head = '<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">\n'
+    rtps = '<participant profile_name="parkact_participant" is_default_profile="true">\n    <rtps>\n'
+    if head not in text or rtps not in text:
+        raise NamespaceError(f"{config_path('fastdds.xml')}: no default participant profile to add UDP to")
+    text = text.replace(head, head + """  <transport_descriptors>
     <transport_descriptor>
       <transport_id>udp_only</transport_id>
       <type>UDPv4</type>
     </transport_descriptor>
   </transport_descriptors>
-  <!-- as config/fastdds.xml: a lost sample is asked again within 100 ms, not 3 s -->
-  <data_writer profile_name="parkact_writer" is_default_profile="true">
-    <times>
-      <heartbeatPeriod><sec>0</sec><nanosec>100000000</nanosec></heartbeatPeriod>
-    </times>
-  </data_writer>
-  <participant profile_name="parkact_two_hosts" is_default_profile="true">
-    <rtps>
-      <userTransports><transport_id>udp_only</transport_id></userTransports>
+""")
+    return text.replace(rtps, rtps + """      <userTransports><transport_id>udp_only</transport_id></userTransports>
       <useBuiltinTransports>false</useBuiltinTransports>
-    </rtps>
-  </participant>
-</profiles>
-"""
+""")
 
 
 class NamespaceError(RuntimeError):
@@ -164,7 +160,7 @@ class TwoHosts:
         import tempfile
         self._tmp = tempfile.TemporaryDirectory(prefix="parkact-2h-")
         self.dir = Path(self._tmp.name)
-        (self.dir / "fastdds.xml").write_text(FASTDDS_UDP_ONLY)
+        (self.dir / "fastdds.xml").write_text(udp_only_profile())
         self.profile_file = str(self.dir / "fastdds.xml")
 
     def env(self, host: Host) -> dict[str, str]:
