@@ -128,6 +128,7 @@ def test_shift_through_the_action_and_through_gear_request(stack):
     r = res.result().result
     assert r.success, (r.message, st.logs())
     assert r.gear == Gear.NOT_P and abs(r.position - 12e-3) < 0.1e-3
+    assert 0.1 < r.duration < 0.2, r.duration         # plant time, the shift alone (parkact soak: 141-143 ms)
     assert spin_until(probe.node, lambda: abs(probe.state.cable_position - 12e-3) < 0.1e-3, timeout_s=10)
     assert spin_until(probe.node, lambda: probe.pub.get_subscription_count() > 0)
     probe.request(Gear.P)
@@ -156,11 +157,28 @@ def test_invalid_gear_code_is_refused_and_nothing_moves(stack):
 def test_controller_killed_mid_shift_bridge_off_within_watchdog(stack):
     st, probe = stack
     assert spin_until(probe.node, lambda: probe.pub.get_subscription_count() > 0)
-    probe.request(Gear.NOT_P)
+
+    def mid_shift():
+        return probe.latest is not None and 2e-3 < probe.latest.cable_position < 9e-3
+
+    def refusals():
+        return st.logs()["selector"].count("refused")
+
     # mid-shift by the newest plant sample (status and the truth queue lag behind it on a
-    # loaded machine, and the shift to 12 mm may be over before they show it)
-    assert spin_until(probe.node, lambda: probe.latest is not None and 2e-3 < probe.latest.cable_position < 9e-3,
-                      timeout_s=20)
+    # loaded machine). Lockstep runs the 140 ms shift in ~60 ms of wall time: a probe that is
+    # not scheduled then misses it, and the shift is tried again from P. On a loaded machine
+    # the selector may still see the spring loading this probe saw end: refused, asked again
+    for _ in range(5):
+        refused = refusals()
+        probe.request(Gear.NOT_P)
+        assert spin_until(probe.node, lambda: mid_shift() or probe.ready_in(Gear.NOT_P) or refusals() > refused,
+                          timeout_s=20), st.logs()
+        if mid_shift():
+            break
+        if probe.ready_in(Gear.NOT_P):
+            probe.request(Gear.P)
+            assert spin_until(probe.node, lambda: probe.ready_in(Gear.P), timeout_s=20), st.logs()
+    assert mid_shift(), (probe.latest, probe.status, st.logs())
     st.kill("controller")
     st.procs.pop("controller")
     timeout_s = 0.02     # config/plant.yaml node.command_timeout_s
@@ -191,3 +209,44 @@ def test_controller_killed_mid_shift_bridge_off_within_watchdog(stack):
     from parkact_tools.fault_matrix import load_spec
     assert last.cable_position < stopped[0].cable_position + load_spec().stopping_distance_m
     assert abs(last.cable_speed) < 1e-3
+
+
+def test_real_time_stack_shifts_to_not_p_and_back_on_the_wall_clock(tmp_path):
+    """``parkact up``'s timing: the plant ticks on wall-clock deadlines (its samples stamped
+    with them, a period apart), a shift through the action ends in its gear in about the
+    lockstep shift's plant time, and on shutdown the plant reports its loop's figures."""
+    import time
+
+    from parkact_tools.bench_ros import parse_loop_summary
+    rclpy.init()
+    st = Stack(timing="realtime", log_dir=tmp_path).start()
+    probe = Probe()
+    try:
+        # (the plant's truth writer may be discovered after the controller's status writer)
+        assert spin_until(probe.node, lambda: probe.ready_in(Gear.P) and probe.latest is not None,
+                          timeout_s=30), st.logs()
+        client = ActionClient(probe.node, Shift, "/parkact/shift")
+        assert client.wait_for_server(timeout_sec=10)
+        for gear, target_m in ((Gear.NOT_P, 12e-3), (Gear.P, 0.0)):
+            fut = client.send_goal_async(Shift.Goal(gear=gear))
+            rclpy.spin_until_future_complete(probe.node, fut, timeout_sec=10)
+            assert fut.result() is not None and fut.result().accepted
+            res = fut.result().get_result_async()
+            rclpy.spin_until_future_complete(probe.node, res, timeout_sec=30)
+            r = res.result().result
+            assert r.success, (r.message, st.logs())
+            assert r.gear == gear and abs(r.position - target_m) < 0.5e-3, r
+            # lockstep: 141-143 ms to not-P, 107-110 ms back (parkact soak); real time steps the
+            # same plant a period a tick, catching up late ticks
+            assert 0.08 < r.duration < 0.3, r.duration
+        assert spin_until(probe.node, lambda: abs(stamp_to_s(probe.latest.header.stamp) - time.time()) < 0.5,
+                          timeout_s=5)                        # ROS time is the wall clock
+        stamps = np.array([stamp_to_s(s.header.stamp) for s in probe.states])
+        assert np.median(np.diff(stamps)) == pytest.approx(1e-3, abs=20e-6)
+    finally:
+        probe.node.destroy_node()
+        codes = st.stop()
+        rclpy.try_shutdown()
+    assert all(c == 0 for c in codes.values()), (codes, st.logs())
+    loop = parse_loop_summary(st.logs()["plant"], "the plant's log")
+    assert loop["ticks"] > 0 and loop["missed"] == sum(loop["missed_by_cause"].values())
