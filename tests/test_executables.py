@@ -2,6 +2,7 @@
 import os
 import signal
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -52,3 +53,41 @@ def test_bad_parameter_is_a_clear_error_not_a_traceback(tmp_path):
     assert proc.returncode == 2
     assert "motor.resistance_ohm" in proc.stderr
     assert "Traceback" not in proc.stderr + proc.stdout
+
+
+def _children(pid: int) -> list[int]:
+    kids = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                stat = Path(f"/proc/{entry}/stat").read_text()
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+                kids.append(int(entry))
+    return kids
+
+
+def test_parkact_up_runs_the_nodes_and_ctrl_c_stops_them_all():
+    """The installed command, started from inside this (venv) Python as a script or notebook
+    would: the nodes come up, and SIGINT (Ctrl-C) stops every one of them."""
+    cmd = [str(Path(sys.prefix) / "bin" / "parkact"), "up"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    rclpy.init()
+    node = rclpy.create_node("up_probe")
+    try:
+        assert "running" in proc.stdout.readline()
+        assert spin_until(node, lambda: {"plant", "controller", "selector"} <= set(node.get_node_names()),
+                          timeout_s=20), node.get_node_names()
+        nodes = _children(proc.pid)
+        assert len(nodes) == 3, nodes
+        os.kill(proc.pid, signal.SIGINT)
+        out, _ = proc.communicate(timeout=20)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 0, out
+    assert "stopped ({'plant': 0, 'controller': 0, 'selector': 0})" in out, out
+    assert not [pid for pid in nodes if Path(f"/proc/{pid}").exists()]

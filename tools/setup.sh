@@ -91,6 +91,11 @@ env_file="$venv/parkact.env"
     printf 'export %s=%q\n' "$var" "$val"
   done
   echo "export PARKACT_ROOT=$(printf %q "$root")"
+  # the ROS wheels' bootstrap (.pth) re-executes a venv Python once with their libraries on
+  # LD_LIBRARY_PATH and marks the environment done; a command started from inside such a
+  # process (a script, a notebook, a test) would inherit the mark but this file's
+  # LD_LIBRARY_PATH, without those libraries (rclpy failed to import): let it run again
+  echo "unset _ROS_WHEELS_BOOTSTRAP_COMPLETE"
   # the project's Fast DDS defaults (config/fastdds.xml), unless the user has a profile of their own
   echo "export FASTRTPS_DEFAULT_PROFILES_FILE=\"\${FASTRTPS_DEFAULT_PROFILES_FILE:-$(printf %q "$root/config/fastdds.xml")}\""
 ) > "$env_file.tmp"
