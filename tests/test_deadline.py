@@ -123,6 +123,8 @@ def test_missed_periods_are_counted_under_what_held_the_loop_up():
     tick(work_s=8e-3)                             # a tick that runs 8 periods: those are given up
     assert d.missed_by["tick"] == d.lost == 8
     assert d.late + d.lost == sum(d.missed_by.values())
+    f = d.figures()
+    assert (f["missed"], f["missed_by_cause"], f["max_s"]) == (d.late + d.lost, d.missed_by, d.max_lateness_s)
     assert d.summary().endswith("missed by cause: tick 8, preempted 3, wake-up 2")
     d.reset_stats()
     assert d.missed_by == {} and "cause" not in d.summary()

@@ -1,4 +1,5 @@
 """Each node is a proper ament executable: layout, start, graph name, clean SIGINT exit."""
+import contextlib
 import os
 import signal
 import subprocess
@@ -23,24 +24,30 @@ def test_ament_layout(package, name, params):
     assert (Path(get_package_share_directory(package)) / "package.xml").is_file()
 
 
-@pytest.mark.parametrize("package, name, params", NODES)
-def test_starts_appears_in_graph_and_exits_cleanly_on_sigint(package, name, params):
-    stack = Stack(timing="realtime")
-    proc = subprocess.Popen(stack.command(package, name, params), stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True, start_new_session=True)
+@contextlib.contextmanager
+def started(cmd, probe_name):
+    """``cmd`` in a session of its own, and a probe node; whatever is left is killed after."""
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
     rclpy.init()
-    node = rclpy.create_node(f"graph_probe_{name}")
+    node = rclpy.create_node(probe_name)
     try:
-        found = spin_until(node, lambda: name in node.get_node_names(), timeout_s=15)
-        assert found, f"{name} not in the graph: {node.get_node_names()}"
-        time.sleep(0.3)
-        os.killpg(proc.pid, signal.SIGINT)
-        out, _ = proc.communicate(timeout=10)
+        yield proc, node
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
+
+
+@pytest.mark.parametrize("package, name, params", NODES)
+def test_starts_appears_in_graph_and_exits_cleanly_on_sigint(package, name, params):
+    stack = Stack(timing="realtime")           # (it holds the parameter overrides' folder)
+    with started(stack.command(package, name, params), f"graph_probe_{name}") as (proc, node):
+        found = spin_until(node, lambda: name in node.get_node_names(), timeout_s=15)
+        assert found, f"{name} not in the graph: {node.get_node_names()}"
+        time.sleep(0.3)
+        os.killpg(proc.pid, signal.SIGINT)
+        out, _ = proc.communicate(timeout=10)
     assert proc.returncode == 0, out
     assert "Traceback" not in out, out
 
@@ -71,11 +78,7 @@ def _children(pid: int) -> list[int]:
 def test_parkact_up_runs_the_nodes_and_ctrl_c_stops_them_all():
     """The installed command, started from inside this (venv) Python as a script or notebook
     would: the nodes come up, and SIGINT (Ctrl-C) stops every one of them."""
-    cmd = [str(Path(sys.prefix) / "bin" / "parkact"), "up"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
-    rclpy.init()
-    node = rclpy.create_node("up_probe")
-    try:
+    with started([str(Path(sys.prefix) / "bin" / "parkact"), "up"], "up_probe") as (proc, node):
         assert "running" in proc.stdout.readline()
         assert spin_until(node, lambda: {"plant", "controller", "selector"} <= set(node.get_node_names()),
                           timeout_s=20), node.get_node_names()
@@ -83,11 +86,6 @@ def test_parkact_up_runs_the_nodes_and_ctrl_c_stops_them_all():
         assert len(nodes) == 3, nodes
         os.kill(proc.pid, signal.SIGINT)
         out, _ = proc.communicate(timeout=20)
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
     assert proc.returncode == 0, out
     assert "stopped ({'plant': 0, 'controller': 0, 'selector': 0})" in out, out
     assert not [pid for pid in nodes if Path(f"/proc/{pid}").exists()]

@@ -94,6 +94,13 @@ class Deadlines:
                 return us * 1e-6
         return 0.0
 
+    def figures(self) -> dict:
+        """What :meth:`summary` says, as numbers (s and counts): ``ticks``, ``p50_s``, ``p99_s``,
+        ``max_s``, ``late``, ``lost``, ``missed`` (late + lost), ``missed_by_cause``."""
+        return {"ticks": self.ticks, "p50_s": self.percentile_s(50), "p99_s": self.percentile_s(99),
+                "max_s": self.max_lateness_s, "late": self.late, "lost": self.lost, "missed": self.late + self.lost,
+                "missed_by_cause": dict(self.missed_by)}
+
     def summary(self) -> str:
         return (f"{self.ticks} ticks, lateness p50 {self.percentile_s(50) * 1e6:.0f} us, "
                 f"p99 {self.percentile_s(99) * 1e6:.0f} us, max {self.max_lateness_s * 1e6:.0f} us; "

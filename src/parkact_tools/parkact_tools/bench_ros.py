@@ -26,6 +26,29 @@ def parse_loop_summary(text: str, who: str) -> dict:
             "missed_by_cause": by_cause}
 
 
+def loop_json(prefix: str, f: dict) -> dict:
+    """A real-time loop's figures (:func:`parse_loop_summary`, ``Deadlines.figures``) as the
+    benchmarks' JSON keys, ``<prefix>_p99_period_error_s`` and so on."""
+    return {f"{prefix}_p50_period_error_s": f["p50_s"], f"{prefix}_p99_period_error_s": f["p99_s"],
+            f"{prefix}_max_period_error_s": f["max_s"], f"{prefix}_missed_periods": f["missed"],
+            f"{prefix}_ticks": f["ticks"], f"{prefix}_priority": f["priority"],
+            f"{prefix}_missed_by_cause": f["missed_by_cause"]}
+
+
+def loop_text(label: str, f: dict, extra: str = "") -> str:
+    """A real-time loop's figures as one line of text."""
+    causes = ", ".join(f"{k} {n}" for k, n in f["missed_by_cause"].items()) or "none"
+    return (f"{label}: {f['ticks']} periods ({f['priority']}): period error (tick start after its deadline) p50 "
+            f"{f['p50_s'] * 1e6:.0f} us, p99 {f['p99_s'] * 1e6:.0f} us, max {f['max_s'] * 1e6:.0f} us; "
+            f"missed periods {f['missed']} ({f['late']} ticks a period or more late, {f['lost']} lost{extra}; "
+            f"by cause: {causes})")
+
+
+LOOP_CAUSES = ("(causes: wake-up = a rest between ticks that ended late, tick = the tick itself ran long, "
+               "executor = ROS housekeeping, take = taking and handling commands, preempted = the loop's "
+               "thread was off the CPU between its steps)")
+
+
 def loop_floor(duration_s: float) -> dict:
     """The same real-time loop with no ROS (:mod:`parkact_tools.loop_floor`), in a process of
     its own as the plant is: what the machine itself misses."""
@@ -126,17 +149,10 @@ def bench_stack(as_json: bool, realtime_s: float = 60.0, rounds: int = 3) -> int
     finally:
         rclpy.try_shutdown()
     rt, floor = combine(stacks), combine(floors)
-    figures = {"lockstep_rtf": lockstep_rtf, "lockstep_rtf_truth_every_10": sim10 / wall10,
-               "realtime_p50_period_error_s": rt["p50_s"], "realtime_p99_period_error_s": rt["p99_s"],
-               "realtime_max_period_error_s": rt["max_s"],
-               "realtime_missed_periods": rt["missed"], "realtime_ticks": rt["ticks"],
-               "realtime_priority": rt["priority"],
-               "floor_p50_period_error_s": floor["p50_s"], "floor_p99_period_error_s": floor["p99_s"],
-               "floor_max_period_error_s": floor["max_s"],
-               "floor_missed_periods": floor["missed"], "floor_ticks": floor["ticks"],
-               "realtime_missed_periods_by_round": [r["missed"] for r in stacks],
-               "floor_missed_periods_by_round": [r["missed"] for r in floors],
-               "realtime_missed_by_cause": rt["missed_by_cause"], "floor_missed_by_cause": floor["missed_by_cause"]}
+    figures = ({"lockstep_rtf": lockstep_rtf, "lockstep_rtf_truth_every_10": sim10 / wall10}
+               | loop_json("realtime", rt) | loop_json("floor", floor)
+               | {"realtime_missed_periods_by_round": [r["missed"] for r in stacks],
+                  "floor_missed_periods_by_round": [r["missed"] for r in floors]})
     if as_json:
         print(json.dumps(figures))
         return 0
@@ -146,13 +162,8 @@ def bench_stack(as_json: bool, realtime_s: float = 60.0, rounds: int = 3) -> int
     print(f"real time, {rounds} rounds of {realtime_s / rounds:g} s, the stack and the same loop without ROS in turn "
           f"(p50, p99: the worst round's)")
     for label, f, runs in (("the stack", rt, stacks), ("without ROS (the machine's floor)", floor, floors)):
-        print(f"  {label}: {f['ticks']} periods ({f['priority']}): period error (tick start after its deadline) p50 "
-              f"{f['p50_s'] * 1e6:.0f} us, p99 {f['p99_s'] * 1e6:.0f} us, max {f['max_s'] * 1e6:.0f} us; "
-              f"missed periods {f['missed']} ({f['late']} ticks a period or more late, {f['lost']} lost; "
-              f"by round {', '.join(str(r['missed']) for r in runs)}; by cause: "
-              f"{', '.join(f'{k} {n}' for k, n in f['missed_by_cause'].items()) or 'none'})")
-    print("  (causes: wake-up = a rest between ticks that ended late, tick = the tick itself ran long, "
-          "executor = ROS housekeeping, preempted = the loop's thread was off the CPU between its steps)")
+        print("  " + loop_text(label, f, f"; by round {', '.join(str(r['missed']) for r in runs)}"))
+    print("  " + LOOP_CAUSES)
     return 0
 
 

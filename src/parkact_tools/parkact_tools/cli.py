@@ -471,9 +471,11 @@ def cmd_bench(args) -> int:
                       f"final error {r['final_error_m'] * 1e6:+.1f} um  spring loading {r['spring_load_s'] * 1e3:.0f} ms, "
                       f"peak {r['spring_load_peak_a']:.1f} A")
         return 0
-    if args.what in ("stack", "floor") and not 0.0 < args.duration <= 3600.0:
-        print(f"parkact bench: --duration {args.duration} outside (0, 3600] s", file=sys.stderr)
-        return 2
+    if args.what in ("stack", "floor"):
+        from .loop_floor import MAX_DURATION_S
+        if not 0.0 < args.duration <= MAX_DURATION_S:
+            print(f"parkact bench: --duration {args.duration} outside (0, {MAX_DURATION_S:g}] s", file=sys.stderr)
+            return 2
     if args.what == "stack":
         from .bench_ros import bench_stack
         return bench_stack(args.json, args.duration)

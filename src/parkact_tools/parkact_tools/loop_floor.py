@@ -30,6 +30,9 @@ from parkact_plant.plant import Plant
 from .bench import schedule
 
 
+MAX_DURATION_S = 3600.0
+
+
 def run_floor(duration_s: float) -> tuple[Deadlines, str, float]:
     """Tick the plant core for ``duration_s`` after the plant's warm-up, as the real-time plant
     node does. Returns the deadlines (their figures leave out the warm-up), the scheduling
@@ -76,20 +79,14 @@ def run_floor(duration_s: float) -> tuple[Deadlines, str, float]:
 def bench_floor(as_json: bool, duration_s: float) -> int:
     """``parkact bench floor``: the loop for ``duration_s`` in this process, then its figures
     (JSON keys as ``parkact bench stack``'s ``floor_*``)."""
+    from .bench_ros import LOOP_CAUSES, loop_json, loop_text
     deadlines, note, _ = run_floor(duration_s)
-    figures = {"floor_p50_period_error_s": deadlines.percentile_s(50), "floor_p99_period_error_s": deadlines.percentile_s(99),
-               "floor_max_period_error_s": deadlines.max_lateness_s,
-               "floor_missed_periods": deadlines.late + deadlines.lost, "floor_ticks": deadlines.ticks,
-               "floor_priority": note, "floor_missed_by_cause": deadlines.missed_by}
+    figures = deadlines.figures() | {"priority": note}
     if as_json:
-        print(json.dumps(figures))
+        print(json.dumps(loop_json("floor", figures)))
     else:
-        print(f"the real-time plant's loop without ROS, {deadlines.ticks} periods ({note}): period error "
-              f"p50 {figures['floor_p50_period_error_s'] * 1e6:.0f} us, p99 {figures['floor_p99_period_error_s'] * 1e6:.0f} us, "
-              f"max {deadlines.max_lateness_s * 1e6:.0f} us; missed periods {figures['floor_missed_periods']} "
-              f"({deadlines.late} ticks a period or more late, {deadlines.lost} lost"
-              + "".join(f"; by cause: {', '.join(f'{k} {n}' for k, n in deadlines.missed_by.items())}"
-                        for _ in [0] if deadlines.missed_by) + ")")
+        print(loop_text("the real-time plant's loop without ROS", figures))
+        print(LOOP_CAUSES)
     return 0
 
 
@@ -97,8 +94,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m parkact_tools.loop_floor", description=__doc__.split("\n\n")[0])
     ap.add_argument("--duration", type=float, default=60.0, help="seconds measured, after the warm-up (default 60)")
     args = ap.parse_args(argv)
-    if not 0.0 < args.duration <= 3600.0:
-        print(f"loop_floor: --duration {args.duration} outside (0, 3600] s", file=sys.stderr)
+    if not 0.0 < args.duration <= MAX_DURATION_S:
+        print(f"loop_floor: --duration {args.duration} outside (0, {MAX_DURATION_S:g}] s", file=sys.stderr)
         return 2
     deadlines, note, warmup_s = run_floor(args.duration)
     print(f"real-time loop ({note}), after the first {warmup_s:g} s: {deadlines.summary()}", flush=True)
