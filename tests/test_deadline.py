@@ -99,12 +99,9 @@ def test_missed_periods_are_counted_under_what_held_the_loop_up():
     step = LastStep(clock)
 
     def tick(work_s=10e-6):
-        late = d.lateness()
-        cause = step.why_late(late)
-        t0 = clock()
-        clock.t += work_s
-        d.done(late, cause)
-        step.done("tick", t0)
+        def work(_late_s):
+            clock.t += work_s
+        d.run(work, step)
 
     clock.t = d.next_s + 1e-6
     tick()

@@ -81,6 +81,16 @@ class Deadlines:
             self._count("tick" if tick_s > 0.5 * behind else (self._stall_cause or cause), lost)
             self._stall_cause = None
 
+    def run(self, tick, step: LastStep) -> None:
+        """Run ``tick(lateness_s)`` for the current deadline (it has come), timed as the loop's
+        step ``tick``; a late one is counted under what ``step`` says held it up."""
+        late_s = self.lateness()
+        cause = step.why_late(late_s)
+        t0 = step.clock()
+        tick(late_s)
+        self.done(late_s, cause)
+        step.done("tick", t0)
+
     def _count(self, cause: str, n: int) -> None:
         self.missed_by[cause] = self.missed_by.get(cause, 0) + n
 

@@ -182,12 +182,7 @@ class HotPath:
         step, clock = self.step, self.step.clock
         until = deadlines.until_next()
         if until <= 0.0:
-            late_s = deadlines.lateness()
-            cause = step.why_late(late_s)
-            t0 = clock()
-            tick(late_s)
-            deadlines.done(late_s, cause)
-            step.done("tick", t0)
+            deadlines.run(tick, step)
             self.rest.ticked()
             return
         t0 = clock()

@@ -55,12 +55,7 @@ def run_floor(duration_s: float) -> tuple[Deadlines, str, float]:
     while k < ticks_total:
         until = deadlines.until_next()
         if until <= 0.0:
-            late_s = deadlines.lateness()
-            cause = step.why_late(late_s)
-            t0 = clock()
-            plant.step(period_s, volts[k % len(volts)], True)
-            deadlines.done(late_s, cause)
-            step.done("tick", t0)
+            deadlines.run(lambda _late_s: plant.step(period_s, volts[k % len(volts)], True), step)
             rest.ticked()
             k += 1
             if k == warmup_ticks:
