@@ -5,13 +5,14 @@ controller:
     control_period_s: 1.0e-3        # 1 kHz (the thesis ran the PI at 1/f_pwm)
     node:
       # wall-clock watchdog on the measurements (plant gone, link down). In lockstep the plant
-      # paces the run, and a loaded machine may pause it: 1 s. Real time (`parkact up`,
-      # `sim --realtime`) uses realtime_measurement_stale_wall_s: 50 sensor periods (rclpy
-      # processes on a busy 2-core machine see 20 ms scheduling gaps now and then)
+      # paces the run, and a loaded machine may pause it: 1 s. Against a plant on the wall
+      # clock (real time, a rig: told by the measurements' stamps, whoever started the nodes)
+      # realtime_measurement_stale_wall_s: 50 sensor periods (rclpy processes on a busy 2-core
+      # machine see 20 ms scheduling gaps now and then)
       measurement_stale_wall_s: 1.0
       realtime_measurement_stale_wall_s: 0.05
       # SCHED_FIFO for the whole process where permitted (0: the normal scheduler). Lockstep
-      # needs none (the plant waits for every command). Real time uses realtime_fifo_priority,
+      # needs none (the plant waits for every command). Against a wall-clock plant: realtime_fifo_priority,
       # below the plant's loop (50): on a loaded machine a controller at normal priority answered
       # more than the plant's 20 ms watchdog late, the bridge opened under a full-voltage command,
       # and the supervisor took the missing current for a lost supply
@@ -20,6 +21,9 @@ controller:
       # the executor (gear commands, reset, timers) runs this often beside the measurements;
       # each run rebuilds a wait set of every entity, ~0.3 ms here
       housekeeping_s: 0.01
+      # a managed node: configure and activate itself once started (ros2 run); a launcher
+      # (parkact up, sim) sets false and drives the transitions (/controller/change_state)
+      autostart: true
     supply_voltage_v: 12.0          # output saturation +-supply (6.3)
     positions:
       p_m: 0.0                      # drive runner == cable while latched (model.md section 2)
@@ -44,10 +48,9 @@ controller:
       # p_to_not_p: PID from `parkact tune` (both thesis motor sets, conditional anti-windup);
       # its reference accelerates at 20 m/s^2 (as hard as the motor can: the reference waits
       # while the actuator lags) and brakes at 2.3 m/s^2 (the filtered-test set overshoots
-      # 2.8 % from 2.8 m/s^2 on). not_p_to_p: from `parkact tune`. no_load shares p_to_not_p;
+      # 2.8 % from 2.8 m/s^2 on). not_p_to_p: from `parkact tune`.
       # test_gearbox keeps the symmetric 1.6 m/s^2 reference (its lever load differs).
       # A pure PI on a step overshoots >= 11 %: the D term acts on the measurement.
-      no_load: {kp: 29220.0, ki: 93.48, kd: 168.8, max_speed_m_s: 0.2, max_accel_m_s2: 20.0, max_decel_m_s2: 2.3}
       spring_loading: {kp: 20000.0, ki: 1000.0, kd: 0.0}   # settling irrelevant: the latch stops it
       p_to_not_p: {kp: 29220.0, ki: 93.48, kd: 168.8, max_speed_m_s: 0.2, max_accel_m_s2: 20.0, max_decel_m_s2: 2.3}
       not_p_to_p: {kp: 178900.0, ki: 12.11, kd: 12.38, max_speed_m_s: 0.1374, max_accel_m_s2: 19.83}

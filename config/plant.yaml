@@ -11,7 +11,6 @@ plant:
       inertia_kg_m2: 7.4e-6        # table 5.1
       viscous_nm_s_per_rad: 1.0e-6 # table 5.1
       no_load_current_a: 0.25      # table 5.1, i0 threshold
-      rated_current_a: 8.0         # table 2.1
     transmission:
       gear_ratio: 3.75             # table 2.2 helical gear
       gear_efficiency: 0.947
@@ -33,8 +32,6 @@ plant:
       preload_m: 51.3e-3           # 5.2 x0
       loading_stroke_m: 15.0e-3    # s_load, assumed
     latch:
-      magnet_voltage_v: 12.0       # 2.1.3
-      magnet_current_a: 0.25
       release_delay_s: 5.0e-3      # assumed
       capture_gap_m: 0.1e-3        # runners this close (delta >= s_load - gap) and powered: latched
     cable:
@@ -61,7 +58,6 @@ plant:
       mode: averaged               # averaged | switching
       switching_substeps_per_period: 20   # thesis: solver 50x finer than 1/f_pwm
       averaged_substep_s: 100.0e-6    # exact ZOH: 1.7 um from solve_ivp over the bench cycle (parkact bench plant)
-      max_current_a: 40.0          # BTS7960 limit
       diode_drop_v: 0.7            # freewheel body diode, assumed
       undervoltage_v: 5.5          # BTS7960 undervoltage shutdown
     position_sensor:               # 4.2.1 Bourns linear pot on the drive runner
@@ -100,6 +96,9 @@ plant:
       # busy more than 95 % of the time, for ~50 ms)
       realtime_rest_s: 1.0e-4
       realtime_stats_after_s: 2.0  # real time: the loop's timing figures leave out start-up (discovery)
-      wait_for_start: false        # lockstep waits for a call of /parkact/plant/start (a scenario runner)
+      # a managed node: configure and activate itself once started (ros2 run); a launcher
+      # (parkact up, sim) sets false and drives the transitions (/plant/change_state)
+      autostart: true
+      loop_figures_file: ""        # real time: the loop's figures as JSON to this file on shutdown
       diagnostics_period_s: 1.0
       truth_every_n: 1             # publish joint_states and plant/state every n periods

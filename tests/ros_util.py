@@ -36,3 +36,10 @@ def stop(p: subprocess.Popen, timeout_s=5.0) -> int:
     except subprocess.TimeoutExpired:
         os.killpg(p.pid, signal.SIGKILL)
         return p.wait()
+
+
+def start_stack(stack, node, timeout_s=30.0):
+    """Start the stack's processes and bring its managed nodes up (as ``parkact up`` does)."""
+    stack.start()
+    stack.bring_up(node, lambda t: rclpy.spin_once(node, timeout_sec=t), timeout_s=timeout_s)
+    return stack

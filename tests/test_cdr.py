@@ -8,7 +8,7 @@ from parkact_msgs.msg import Current, MotorCommand
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 
-from parkact_common import ros_cdr as cdr
+from parkact_ros import wire as cdr
 
 secs = st.integers(-2**31, 2**31 - 1)
 nanos = st.integers(0, 999_999_999)

@@ -10,7 +10,7 @@ from parkact_controller.params import load_controller_params
 from parkact_controller.pid import Pid, PidGains
 from parkact_plant.params import load_plant_params
 from parkact_plant.plant import Fault, Plant
-from parkact_tools.closed_loop import ClosedLoop, driven, ready_in
+from parkact_sim.closed_loop import ClosedLoop, driven, ready_in
 
 MOTOR_SETS = [
     pytest.param([], id="chosen_R0.7"),
@@ -220,7 +220,7 @@ def test_open_position_sensor_while_holding_is_a_sensor_fault_not_a_power_loss()
 def test_fault_matrix_on_the_core_every_plant_fault_in_every_phase_as_required():
     """Power loss ends at P; sensor faults cut the motor in 5 periods and the braking bridge
     stops a runner cut mid-shift within the stopping distance; blocked cables trip."""
-    from parkact_tools.fault_matrix import PLANT_FAULTS, load_spec, run_core_case
+    from parkact_sim.fault_judge import PLANT_FAULTS, load_spec, run_core_case
     spec = load_spec()
     rows = {(f, ph): run_core_case(f, ph, spec) for f in PLANT_FAULTS for ph in spec.phases}
     failed = [row for row in rows.values() if not row.passed]
@@ -232,7 +232,7 @@ def test_braking_distance_bounds_the_matrix_allowance(files):
     """config/faults.yaml's stopping distance is the physics, not a wish: the runner driven at
     full voltage (beyond any shift profile) and then braked stops within it."""
     from parkact_common.config import config_path
-    from parkact_tools.fault_matrix import load_spec
+    from parkact_sim.fault_judge import load_spec
     pp = load_plant_params(files=[config_path(f) for f in files], overrides={"initial": {"spring_loaded": True}})
     plant = Plant(pp)
     for _ in range(60):
@@ -246,7 +246,7 @@ def test_braking_distance_bounds_the_matrix_allowance(files):
 
 def test_braking_bridge_stops_a_runner_cut_mid_shift_sooner_than_coasting():
     """The reaction to a fault shorts the armature (fault_brake_s) instead of opening the bridge."""
-    from parkact_tools.fault_matrix import load_spec, run_core_case
+    from parkact_sim.fault_judge import load_spec, run_core_case
     spec = load_spec()
     coast = run_core_case("position_sensor_open", "shift_p_to_not_p", spec)
     assert coast.passed, coast
@@ -264,7 +264,7 @@ def test_braking_bridge_stops_a_runner_cut_mid_shift_sooner_than_coasting():
 
 def test_every_shipped_scenario_is_valid_and_runs_on_the_core():
     from parkact_common.config import config_dir
-    from parkact_tools.scenario import load_scenario
+    from parkact_sim.scenario import load_scenario
     files = sorted((config_dir() / "scenarios").glob("*.yaml"))
     assert {f.stem for f in files} >= {"demo", "spring_loading", "shift_cycle", "emergency", "no_load",
                                        "blocked_cable", "test_gearbox_rn"}
@@ -284,7 +284,7 @@ def test_every_shipped_scenario_is_valid_and_runs_on_the_core():
     ({"duration_s": 1.0, "colour": "red"}, "unknown key"),
 ])
 def test_bad_scenarios_are_refused_with_the_reason(doc, fragment):
-    from parkact_tools.scenario import ScenarioError, parse_scenario
+    from parkact_sim.scenario import ScenarioError, parse_scenario
     with pytest.raises(ScenarioError, match=re.escape(fragment)):
         parse_scenario(doc)
 

@@ -6,7 +6,7 @@ import sys
 import pytest
 
 from parkact_common.deadline import Deadlines, Rest
-from parkact_tools.bench_ros import parse_loop_summary
+import json
 
 
 class FakeClock:
@@ -61,14 +61,14 @@ def test_under_the_normal_scheduler_the_loop_blocks_until_shortly_before_the_dea
 
 
 def _loop_floor(*args):
-    return subprocess.run([sys.executable, "-m", "parkact_tools.loop_floor", *args],
+    return subprocess.run([sys.executable, "-m", "parkact_sim.loop_floor", *args],
                           capture_output=True, text=True, timeout=60)
 
 
 def test_loop_floor_ticks_the_plant_core_on_deadlines_and_reports_as_the_plant_does():
     out = _loop_floor("--duration", "0.4")
     assert out.returncode == 0, out.stderr
-    f = parse_loop_summary(out.stdout, "loop_floor")
+    f = json.loads(out.stdout)
     assert f["ticks"] == 400                   # counted after the warm-up, as the plant counts them
     assert 0.0 <= f["p50_s"] <= f["p99_s"] <= f["max_s"]
     assert f["missed"] == f["late"] + f["lost"] < f["ticks"]
@@ -80,16 +80,15 @@ def test_loop_floor_refuses_a_bad_duration():
 
 
 def test_runs_of_one_loop_combine_into_summed_counts_and_the_worst_percentiles():
-    from parkact_tools.bench_ros import combine
-    line = "real-time loop (SCHED_FIFO priority 50, 3 threads), after the first 2 s: {} ticks, lateness p50 {} us, " \
-           "p99 {} us, max {} us; {} ticks a period or more late, {} periods lost"
-    a = parse_loop_summary(line.format(1000, 1, 20, 900, 0, 0), "a")
-    b = parse_loop_summary("noise\n" + line.format(2000, 3, 10, 4000, 3, 2), "b")
-    both = combine([a, b])
+    from parkact_sim.loop_figures import combine
+
+    def run(ticks, p50_us, p99_us, max_us, late, lost, causes):
+        return {"ticks": ticks, "p50_s": p50_us * 1e-6, "p99_s": p99_us * 1e-6, "max_s": max_us * 1e-6,
+                "late": late, "lost": lost, "missed": late + lost, "missed_by_cause": causes, "priority": "x"}
+    both = combine([run(1000, 1, 20, 900, 0, 0, {}), run(2000, 3, 10, 4000, 3, 2, {"tick": 4, "wake-up": 1})])
     assert (both["ticks"], both["late"], both["lost"], both["missed"]) == (3000, 3, 2, 5)
     assert (both["p50_s"], both["p99_s"], both["max_s"]) == pytest.approx((3e-6, 20e-6, 4e-3))
-    with pytest.raises(RuntimeError, match="no real-time summary"):
-        parse_loop_summary("plant: 0 steps", "c")
+    assert both["missed_by_cause"] == {"tick": 4, "wake-up": 1}
 
 
 def test_missed_periods_are_counted_under_what_held_the_loop_up():

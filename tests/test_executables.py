@@ -11,7 +11,7 @@ import pytest
 import rclpy
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
 
-from parkact_tools.stack import NODES, Stack
+from parkact_bringup.stack import NODES, Stack
 from ros_util import spin_until
 
 

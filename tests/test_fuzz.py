@@ -18,7 +18,7 @@ from parkact_controller.params import parse_controller_params
 from parkact_plant.params import parse_plant_params
 from parkact_plant.plant import Plant, command_error
 from parkact_selector.validation import validate
-from parkact_tools.scenario import Scenario, ScenarioError, load_scenario, parse_scenario
+from parkact_sim.scenario import Scenario, ScenarioError, load_scenario, parse_scenario
 
 FUZZ = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
@@ -163,14 +163,15 @@ def test_bad_motor_commands_over_dds_turn_the_bridge_off_and_nothing_moves(tmp_p
     """A real plant process (real time) fed NaN, +-inf and huge voltages with enable set."""
     from parkact_msgs.msg import MotorCommand, PlantState
 
-    from parkact_common.ros import CONTROL_PUB_QOS, TRUTH_QOS
-    from parkact_tools.stack import Stack
+    from parkact_ros.qos import CONTROL_PUB_QOS, TRUTH_QOS
+    from parkact_bringup.stack import Stack
     from ros_util import spin_until
     rclpy.init()
     stack = Stack(timing="realtime", log_dir=tmp_path)
     try:
         stack.start(names=("plant",))
         node = rclpy.create_node("fuzz_commands")
+        stack.bring_up(node, lambda t: rclpy.spin_once(node, timeout_sec=t))
         states = []
         node.create_subscription(PlantState, "/parkact/plant/state", states.append, TRUTH_QOS)
         pub = node.create_publisher(MotorCommand, "/parkact/motor_command", CONTROL_PUB_QOS)
@@ -232,8 +233,8 @@ def _damaged(data: bytes, how) -> bytes:
 @settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(damage)
 def test_a_damaged_bag_is_read_recovered_or_refused_and_never_written(tmp_path, good_bag, how):
-    from parkact_tools.bag import BagError, read_bag
-    from parkact_tools.report import report
+    from parkact_bag.bag import BagError, read_bag
+    from parkact_bag.report import report
     path = tmp_path / "damaged.mcap"
     blob = _damaged(good_bag, how)
     path.write_bytes(blob)

@@ -9,7 +9,7 @@ from parkact_msgs.srv import InjectFault
 from rclpy.action import ActionClient
 
 from parkact_common.codes import FaultBit, Gear, State
-from parkact_common.ros import call_service
+from parkact_ros.services import call_service
 from ros_util import spin_until, start_helper, stop
 
 

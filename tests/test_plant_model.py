@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from parkact_common.params_io import ParameterError
+from parkact_controller.params import load_controller_params
 from parkact_plant.params import load_plant_params
 from parkact_plant.plant import Fault, Plant
 
@@ -103,7 +104,7 @@ def test_spring_loading_at_full_voltage_ends_above_rating_and_latches():
     assert out.truth.latched
     assert out.truth.drive_runner_position_m == pytest.approx(0.0, abs=1e-6)
     assert out.truth.cable_position_m == 0.0
-    assert currents[-1] > p.motor.rated_current_a          # thesis 6.4: above the 8 A rating
+    assert currents[-1] > load_controller_params().supervisor.rated_current_a          # thesis 6.4: above the 8 A rating
     # the compression force at the end: k (x0 + s_load)
     assert out.truth.spring_force_n == pytest.approx(p.spring.force_n(p.spring.loading_stroke_m))
 

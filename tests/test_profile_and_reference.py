@@ -6,7 +6,7 @@ from parkact_common.codes import Gear
 from parkact_controller.params import load_controller_params
 from parkact_controller.profile import TrapezoidalProfile
 from parkact_plant.params import load_plant_params
-from parkact_tools.control_metrics import bang_bang_time, shift_metrics
+from parkact_sim.control_metrics import bang_bang_time, shift_metrics
 
 
 @pytest.mark.parametrize("start, target, d_max", [(0.0, 12e-3, 3.0), (12e-3, 0.0, 3.0), (0.0, 1e-3, 3.0),

@@ -14,11 +14,11 @@ from parkact_msgs.msg import ActuatorStatus, Current, PlantState
 from rclpy.serialization import serialize_message
 
 from parkact_common.codes import State
-from parkact_tools.bag import BagWriter, read_bag
-from parkact_tools.stack import executable
+from parkact_bag.bag import BagWriter, read_bag
+from parkact_bringup.stack import executable
 from ros_util import spin_until
 
-CLI = [sys.executable, "-m", "parkact_tools.cli"]
+CLI = [sys.executable, "-m", "parkact_cli.main"]
 CONTROL_TOPICS = ("/parkact/position", "/parkact/current", "/parkact/motor_command", "/parkact/plant/state",
                   "/parkact/joint_states", "/clock")
 
@@ -78,7 +78,7 @@ def test_embedded_schemas_alone_decode_every_message(demo_bag):
 
 
 def test_schema_text_is_what_rosbag2_writes():
-    from parkact_tools.bag import message_definition
+    from parkact_bag.bag import message_definition
     text = message_definition("parkact_msgs/msg/Current")
     installed = (Path(os.environ["PARKACT_ROOT"]) / "src/parkact_msgs/msg/Current.msg").read_text()
     assert text.startswith(installed)
@@ -89,7 +89,7 @@ def test_schema_text_is_what_rosbag2_writes():
 def test_replay_recorded_again_gives_the_same_messages(demo_bag, tmp_path):
     topics = ["/parkact/plant/state", "/parkact/position"]
     again = tmp_path / "again.mcap"
-    rec = subprocess.Popen([str(executable("parkact_tools", "recorder")), "--ros-args", "-p", f"output:={again}",
+    rec = subprocess.Popen([str(executable("parkact_bag", "recorder")), "--ros-args", "-p", f"output:={again}",
                             "-p", "topics:=[" + ",".join(topics) + "]"], stdout=subprocess.PIPE,
                            stderr=subprocess.STDOUT, text=True, start_new_session=True)
     try:
@@ -112,7 +112,7 @@ def test_replay_recorded_again_gives_the_same_messages(demo_bag, tmp_path):
 
 def test_sigkill_mid_recording_is_recovered_up_to_the_last_chunk(tmp_path):
     path = tmp_path / "killed.mcap"
-    rec = subprocess.Popen([str(executable("parkact_tools", "recorder")), "--ros-args", "-p", f"output:={path}",
+    rec = subprocess.Popen([str(executable("parkact_bag", "recorder")), "--ros-args", "-p", f"output:={path}",
                             "-p", "topics:=[/test/counter]", "-p", "chunk_size:=4096"],
                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
     rclpy.init()
@@ -137,7 +137,7 @@ def test_sigkill_mid_recording_is_recovered_up_to_the_last_chunk(tmp_path):
     before = sha(path)
     bag = read_bag(path)
     assert bag.recovered and "not finalised" in bag.note
-    from parkact_tools.bag import iter_topic
+    from parkact_bag.bag import iter_topic
     values = [d.current for _, d in iter_topic(bag, "/test/counter")]
     assert len(values) > 1000                            # all but the unfinished chunk
     assert values == [float(k) for k in range(1, len(values) + 1)]   # a complete, intact prefix

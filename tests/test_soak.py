@@ -9,13 +9,13 @@ import os
 import subprocess
 import sys
 
-from parkact_tools.soak_ros import shift_times
-from parkact_tools.closed_loop import Event
+from parkact_bringup.soak import shift_times
+from parkact_sim.closed_loop import Event
 from parkact_common.codes import Gear, State
 
 
 def test_soak_runs_every_cycle_without_a_fault_and_reports_its_figures():
-    proc = subprocess.run([sys.executable, "-m", "parkact_tools.cli", "soak", "--cycles", "6", "--json"],
+    proc = subprocess.run([sys.executable, "-m", "parkact_cli.main", "soak", "--cycles", "6", "--json"],
                           capture_output=True, text=True, timeout=300, env=dict(os.environ))
     assert proc.returncode == 0, proc.stdout + proc.stderr
     res = json.loads(proc.stdout.strip().splitlines()[-1])
@@ -34,6 +34,11 @@ def test_shift_times_come_from_the_ready_report_after_each_request():
            (1.18, State.READY, Gear.NOT_P, 0, ""), (2.001, State.SHIFTING, Gear.UNKNOWN, 0, ""),
            (2.11, State.READY, Gear.P, 0, "")]
     times = shift_times(events, log)
-    assert abs(times["p_to_not_p"][0] - 0.18) < 1e-9 and abs(times["not_p_to_p"][0] - 0.11) < 1e-9
+    assert times["p_to_not_p"][0][0] == 1.0 and abs(times["p_to_not_p"][0][1] - 0.18) < 1e-9
+    assert times["not_p_to_p"][0][0] == 2.0 and abs(times["not_p_to_p"][0][1] - 0.11) < 1e-9
     # a shift that never reports READY in its gear is missing, not invented
     assert shift_times(events, log[:3])["not_p_to_p"] == []
+    # ... and the one after it keeps its own request time (the slowest shifts are named by it)
+    late = [(0.5, State.READY, Gear.P, 0, ""), (3.2, State.READY, Gear.P, 0, "")]
+    three = events + [Event(3.0, "gear", int(Gear.P))]
+    assert [t for t, _ in shift_times(three, late)["not_p_to_p"]] == [2.0, 3.0]

@@ -12,14 +12,14 @@ from parkact_msgs.msg import ActuatorStatus, GearRequest, MotorCommand, PlantSta
 from rclpy.action import ActionClient
 
 from parkact_common.codes import Gear, State
-from parkact_common.ros import REQUEST_QOS, STATUS_QOS, TRUTH_QOS, stamp_to_s
-from parkact_tools.stack import Stack
-from ros_util import spin_until
+from parkact_ros.qos import REQUEST_QOS, STATUS_QOS, TRUTH_QOS, stamp_to_s
+from parkact_bringup.stack import Stack
+from ros_util import spin_until, start_stack
 
 
 def run_sim(scenario, tmp_path, tag):
     trace = tmp_path / f"{tag}.npz"
-    proc = subprocess.run([sys.executable, "-m", "parkact_tools.cli", "sim", "--scenario", scenario, "--quiet",
+    proc = subprocess.run([sys.executable, "-m", "parkact_cli.main", "sim", "--scenario", scenario, "--quiet",
                            "--json", "--trace", str(trace)], capture_output=True, text=True, timeout=240,
                           env=dict(os.environ))
     assert proc.returncode == 0, proc.stdout + proc.stderr
@@ -104,9 +104,10 @@ class Probe:
 def stack():
     rclpy.init()
     # a dead controller: the lockstep plant steps every lockstep_idle_s of wall time
-    st = Stack(timing="lockstep", wait_for_start=False, overrides={"plant": {"node": {"lockstep_idle_s": 0.01}}}).start()
+    st = Stack(timing="lockstep", overrides={"plant": {"node": {"lockstep_idle_s": 0.01}}})
     probe = Probe()
     try:
+        start_stack(st, probe.node)
         assert spin_until(probe.node, lambda: probe.ready_in(Gear.P) and probe.state is not None,
                           timeout_s=30), st.logs()
         yield st, probe
@@ -206,7 +207,7 @@ def test_controller_killed_mid_shift_bridge_off_within_watchdog(stack):
     last = probe.states[-1]                  # the first sample with the bridge open
     assert last.command_age - period_s >= timeout_s + brake_s - 1e-9, last.command_age
     # braked, not coasting: within the braking distance of config/faults.yaml
-    from parkact_tools.fault_matrix import load_spec
+    from parkact_sim.fault_judge import load_spec
     assert last.cable_position < stopped[0].cable_position + load_spec().stopping_distance_m
     assert abs(last.cable_speed) < 1e-3
 
@@ -217,11 +218,13 @@ def test_real_time_stack_shifts_to_not_p_and_back_on_the_wall_clock(tmp_path):
     lockstep shift's plant time, and on shutdown the plant reports its loop's figures."""
     import time
 
-    from parkact_tools.bench_ros import parse_loop_summary
+    import json
     rclpy.init()
-    st = Stack(timing="realtime", log_dir=tmp_path).start()
+    figures = tmp_path / "loop.json"
+    st = Stack(timing="realtime", log_dir=tmp_path, overrides={"plant": {"node": {"loop_figures_file": str(figures)}}})
     probe = Probe()
     try:
+        start_stack(st, probe.node)
         # (the plant's truth writer may be discovered after the controller's status writer)
         assert spin_until(probe.node, lambda: probe.ready_in(Gear.P) and probe.latest is not None,
                           timeout_s=30), st.logs()
@@ -248,5 +251,5 @@ def test_real_time_stack_shifts_to_not_p_and_back_on_the_wall_clock(tmp_path):
         codes = st.stop()
         rclpy.try_shutdown()
     assert all(c == 0 for c in codes.values()), (codes, st.logs())
-    loop = parse_loop_summary(st.logs()["plant"], "the plant's log")
+    loop = json.loads(figures.read_text())
     assert loop["ticks"] > 0 and loop["missed"] == sum(loop["missed_by_cause"].values())

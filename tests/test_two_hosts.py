@@ -16,15 +16,15 @@ import pytest
 
 from parkact_common.config import config_path
 from parkact_common.params_io import load_params
-from parkact_tools.fault_matrix import load_spec
-from parkact_tools.netns import TwoHosts
+from parkact_sim.fault_judge import load_spec
+from parkact_bringup.netns import TwoHosts
 
 AVAILABLE, WHY = TwoHosts.available()
 pytestmark = pytest.mark.skipif(not AVAILABLE, reason=f"network namespaces not permitted here: {WHY}")
 
 
 def test_demo_across_the_link_then_link_cut_mid_shift_detected_and_recovered(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "parkact_tools.cli", "twohost", "--json", "--logs", str(tmp_path)],
+    proc = subprocess.run([sys.executable, "-m", "parkact_cli.main", "twohost", "--json", "--logs", str(tmp_path)],
                           capture_output=True, text=True, timeout=300, env=dict(os.environ))
     print(proc.stderr)                                   # shown in full if the test fails
     assert "Traceback" not in proc.stderr + proc.stdout

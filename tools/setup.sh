@@ -110,7 +110,7 @@ EOF
 cat > "$venv/bin/parkact" <<EOF
 #!/usr/bin/env bash
 source $(printf %q "$env_file")
-exec $(printf %q "$venv/bin/python") -m parkact_tools.cli "\$@"
+exec $(printf %q "$venv/bin/python") -m parkact_cli.main "\$@"
 EOF
 chmod +x "$venv/bin/parkact-env" "$venv/bin/parkact"
 step "ready: $venv/bin/parkact (try: .venv/bin/parkact --help)"

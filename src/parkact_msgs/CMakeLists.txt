@@ -13,6 +13,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Current.msg"
   "msg/ActuatorStatus.msg"
   "msg/PlantState.msg"
+  "msg/SelectorDecision.msg"
   "srv/InjectFault.srv"
   "action/Shift.action"
   DEPENDENCIES std_msgs builtin_interfaces action_msgs

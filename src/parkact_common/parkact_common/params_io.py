@@ -85,6 +85,61 @@ def unflatten(flat: Mapping[str, Any]) -> dict:
     return out
 
 
+#: while :func:`recorded_ranges` runs: every range a :class:`Reader` checks, by dotted name
+_RANGES: list[dict] = []
+
+
+def recorded_ranges(parse, raw: Mapping) -> dict[str, tuple[float, float]]:
+    """Parse ``raw`` with ``parse`` (a typed parameter parser built on :class:`Reader`) and
+    return the closed range ``(lo, hi)`` it checked each number against, by dotted name: the
+    typed parameters are the one place a range is written, and a ROS parameter descriptor
+    takes it from there."""
+    _RANGES.append({})
+    try:
+        parse(raw)
+        return _RANGES[-1]
+    finally:
+        _RANGES.pop()
+
+
+def yaml_comments(path: str | Path, node_name: str) -> dict[str, str]:
+    """The trailing comment of each ``key: value  # comment`` line under ``node_name``'s
+    ``ros__parameters`` in a params file, by dotted name (comments on the lines right below a
+    key continue it): the parameter files are where a parameter is explained, and a ROS
+    parameter descriptor shows it (``ros2 param describe``)."""
+    out: dict[str, str] = {}
+    stack: list[tuple[int, str]] = []          # (indent, key) of the enclosing mappings
+    inside = False
+    last = None
+    for line in Path(path).read_text().splitlines():
+        stripped = line.strip()
+        if not stripped:
+            continue
+        indent = len(line) - len(line.lstrip())
+        if stripped.startswith("#"):
+            if last is not None and indent > last[1]:
+                out[last[0]] = (out.get(last[0], "") + " " + stripped.lstrip("# ")).strip()
+            continue
+        key, sep, rest = stripped.partition(":")
+        if not sep:
+            continue
+        while stack and stack[-1][0] >= indent:
+            stack.pop()
+        stack.append((indent, key.strip()))
+        names = [k for _, k in stack]
+        if len(names) >= 2 and names[0] == node_name and names[1] == "ros__parameters":
+            inside = True
+        elif indent == 0:
+            inside = False
+        value, _, comment = rest.partition(" #")
+        if inside and len(names) > 2:
+            dotted = ".".join(names[2:])
+            last = (dotted, indent)
+            if comment.strip():
+                out[dotted] = comment.strip()
+    return out
+
+
 class Reader:
     """Typed, range-checked access to a nested parameter dict; errors name the parameter.
 
@@ -94,6 +149,10 @@ class Reader:
     def __init__(self, params: Mapping[str, Any], section: str = ""):
         self._params = params
         self._section = section
+
+    def _record(self, key: str, lo: float, hi: float) -> None:
+        if _RANGES:
+            _RANGES[-1][self._name(key)] = (lo, hi)
 
     def _name(self, key: str) -> str:
         return f"{self._section}.{key}" if self._section else key
@@ -121,6 +180,7 @@ class Reader:
         value = self.raw(key)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ParameterError(f"parameter '{self._name(key)}' must be a number, got {value!r}")
+        self._record(key, lo, hi)
         value = float(value)
         if value != value or value in (float("inf"), float("-inf")):
             raise ParameterError(f"parameter '{self._name(key)}' must be finite, got {value}")
@@ -144,6 +204,7 @@ class Reader:
         value = self.raw(key)
         if isinstance(value, bool) or not isinstance(value, int):
             raise ParameterError(f"parameter '{self._name(key)}' must be an integer, got {value!r}")
+        self._record(key, lo, hi)
         if not lo <= value <= hi:
             raise ParameterError(f"parameter '{self._name(key)}' = {value} is outside its range [{lo}, {hi}]")
         return value
@@ -171,3 +232,21 @@ class Reader:
                 raise ParameterError(f"parameter '{self._name(key)}[{k}]' must be a finite number, got {v!r}")
             out.append(float(v))
         return out
+
+
+def parse_override(items: Iterable[str], nodes: Iterable[str]) -> dict:
+    """``NODE:dotted.name=VALUE`` strings (VALUE in YAML) as nested overrides per node,
+    ``{node: {...}}``; ParameterError says which one is malformed."""
+    nodes = tuple(nodes)
+    out: dict = {}
+    for kv in items:
+        key, sep, value = kv.partition("=")
+        node, colon, dotted = key.partition(":")
+        if not sep or not colon or node not in nodes or not dotted:
+            raise ParameterError(f"{kv!r}: expected NODE:dotted.name=VALUE (NODE one of {', '.join(nodes)})")
+        try:
+            parsed = yaml.safe_load(value)
+        except yaml.YAMLError as exc:
+            raise ParameterError(f"{kv!r}: the value is not YAML: {exc}") from None
+        out = deep_merge(out, {node: unflatten({dotted: parsed})})
+    return out

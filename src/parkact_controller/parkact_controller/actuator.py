@@ -51,7 +51,37 @@ class ActuatorController:
         self.supervisor = Supervisor(params.supervisor)
         self.pid = Pid(params.gains["spring_loading"], params.supply_voltage_v, params.anti_windup,
                        params.tracking_gain_per_s, params.integral_limit_v, params.derivative_filter_s)
+        #: gear requests waiting for their time: (at_s, gear, source), sorted
+        self.pending: list[tuple[float, int, str]] = []
+        #: what the requests applied in the last :meth:`update` got: (accepted, text)
+        self.decisions: list[tuple[bool, str]] = []
         self._init_state()
+
+    def retune(self, params: ControllerParams) -> None:
+        """Take new parameters at once (``ros2 param set``; validated by the caller): limits,
+        tolerances and the supervisor's thresholds from the next period on; gains and reference
+        limits from the next shift (the one under way keeps its own, bumpless). The control
+        period and the supply are fixed for the node's life (read-only parameters)."""
+        self.p = params
+        self.supervisor.p = params.supervisor
+        self.pid.set_limits(params.supply_voltage_v, params.anti_windup, params.tracking_gain_per_s,
+                            params.integral_limit_v, params.derivative_filter_s)
+
+    # ------------------------------------------------------------------ request queue
+    def schedule(self, gear: int, at_s: float, source: str = "") -> None:
+        """A gear request to apply at time ``at_s`` (0 or past: at the next period): a
+        scenario hands its requests over before the run, each lands on an exact period."""
+        self.pending.append((at_s, int(gear), source))
+        self.pending.sort(key=lambda p: p[0])
+
+    def _apply_due(self, t_s: float) -> None:
+        self.decisions = []
+        while self.pending and self.pending[0][0] <= t_s + 1e-9:
+            _, gear, source = self.pending.pop(0)
+            ok, why = self.request(gear, t_s)
+            if not ok:
+                self.message = why
+            self.decisions.append((ok, f"gear {gear} from {source or '?'}: {why}"))
 
     def _init_state(self):
         self.state = State.BOOT
@@ -119,8 +149,9 @@ class ActuatorController:
         self._event(t_s, f"shift to {gear.name}")
 
     def reset(self, t_s: float = 0.0) -> tuple[bool, str]:
-        """Clear latched faults and start again from BOOT (spring loading)."""
+        """Clear latched faults and the waiting requests; start again from BOOT (spring loading)."""
         was = fault_names(self.supervisor.faults)
+        self.pending.clear()
         self.supervisor.reset()
         self.pid.reset()
         self._init_state()
@@ -148,6 +179,7 @@ class ActuatorController:
     def update(self, t_s: float, position_m: float | None, position_stamp_s: float | None,
                current_a: float | None, current_stamp_s: float | None) -> Command:
         p = self.p
+        self._apply_due(t_s)
         dt = 0.0 if self._t_last is None else max(0.0, t_s - self._t_last)
         self._t_last = t_s
         if position_m is not None and math.isfinite(position_m):
@@ -295,7 +327,7 @@ class ActuatorController:
                 self.trip(FaultBit.SPRING_LOAD_TIMEOUT, f"latch did not hold after {p.max_attempts} attempts", t_s)
                 return OFF
             self.pid.reset()
-            return Command(self.pid.update(self.target_m, r, dt), True)
+            return Command(self._limit_current(self.pid.update(self.target_m, r, dt), dt), True)
         if t_s - self._confirm_since >= p.latch_confirm_s:
             self.spring_loaded = True
             self.state = State.READY

@@ -1,10 +1,16 @@
-"""ROS 2 node wrapping the controller core: ``ros2 run parkact_controller controller``.
+"""ROS 2 managed node wrapping the controller core: ``ros2 run parkact_controller controller``.
+
+Lifecycle (``/controller/change_state``; ``node.autostart`` runs configure + activate itself):
+configure validates the parameters and builds the core with its topics; activate starts
+control; deactivate sends motor-off and stops; cleanup releases the core.
 
 Event-driven like the rig's MCU on its ADC interrupt: once position and current of the same
-stamp have arrived it runs one control period and publishes the motor command with that
-stamp (in lockstep, the plant steps on it). Gear commands are applied at their stamp
+stamp have arrived it runs one control period and publishes the motor command with that stamp
+(in lockstep, the plant steps on it). Gear commands wait in the core's queue for their stamp
 (0 = now), so scheduled scenario requests land on an exact period. A steady-clock timer
-publishes the status at >= 20 Hz and watches for measurements that stop coming.
+publishes the status at >= 20 Hz and watches for measurements that stop coming: on the wall
+clock, with the lockstep or the real-time timeout as the measurements' stamps tell (a plant on
+the wall clock stamps its samples near now; lockstep sim time starts at 0), whoever started it.
 """
 from __future__ import annotations
 
@@ -13,76 +19,134 @@ import sys
 import time
 
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray
 from parkact_msgs.msg import ActuatorStatus, Current, GearRequest, MotorCommand
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from parkact_common import ros_cdr as cdr
 from parkact_common.codes import FaultBit, fault_names
 from parkact_common.config import config_path
 from parkact_common.deadline import set_fifo_priority
-from parkact_common.params_io import ParameterError, load_params
-from parkact_common.ros import (CONTROL_PUB_QOS, CONTROL_QOS, REQUEST_QOS, STATUS_QOS, declare_nested, diagnostics, drain,
-                                read_nested, run_node, s_to_sec_nanosec, s_to_stamp, stamp_to_s)
+from parkact_common.params_io import ParameterError
+from parkact_ros import wire
+from parkact_ros.diagnostics import ERROR, OK, diagnostics
+from parkact_ros.hot_path import HotPath, drain
+from parkact_ros.node_main import run_node
+from parkact_ros.parameters import TypedParameters
+from parkact_ros.qos import (CONTROL_PUB_QOS, CONTROL_QOS, DIAGNOSTICS_QOS, REQUEST_QOS, STATUS_QOS,
+                             s_to_sec_nanosec, s_to_stamp, stamp_to_s)
 
 from .actuator import ActuatorController
-from .params import NODE_NAME, parse_controller_params
+from .params import NODE_NAME, parse_controller_node_params, parse_controller_params
+
+#: what ``ros2 param set`` may change while the controller runs (the core validates each set);
+#: the period, the supply, the positions and the node's own settings need a restart
+TUNABLE = ("gains.", "profile.", "stop.", "pid.", "current_limit.", "spring_loading.", "supervisor.",
+           "gear_hysteresis.", "load_profile")
+
+#: measurement stamps within this of the wall clock: the plant runs on the wall clock
+WALL_CLOCK_PLANT_S = 60.0
+
+STEADY = rclpy.clock.ClockType.STEADY_TIME
 
 
-class ControllerNode(Node):
+def _parse(raw):
+    return parse_controller_params(raw), parse_controller_node_params(raw)
+
+
+class ControllerNode(LifecycleNode):
     def __init__(self):
         super().__init__(NODE_NAME)
-        defaults = load_params([config_path("controller.yaml")], NODE_NAME)
-        declare_nested(self, defaults)
-        names = [n for n in self._parameters if n != "use_sim_time"]
-        raw = read_nested(self, names)
-        self.params = parse_controller_params(raw)
-        node = raw.get("node", {})
-        self.stale_wall_s = float(node["measurement_stale_wall_s"])
-        if not 0.0 < self.stale_wall_s <= 60.0:
-            raise ParameterError(f"parameter 'node.measurement_stale_wall_s' = {self.stale_wall_s} outside (0, 60] s")
-        fifo_priority = int(node["fifo_priority"])
-        if not 0 <= fifo_priority <= 99:
-            raise ParameterError(f"parameter 'node.fifo_priority' = {fifo_priority} outside [0, 99]")
-        self.ctl = ActuatorController(self.params)
-        # the executor (services, timers, the other subscriptions) runs this often beside the hot path
-        self.housekeeping_s = float(node["housekeeping_s"])
-        if not 1e-4 <= self.housekeeping_s <= 0.05:
-            raise ParameterError(f"parameter 'node.housekeeping_s' = {self.housekeeping_s} outside [1e-4, 0.05] s")
-        self.pos = None          # (value, stamp)
-        self.cur = None
+        self.parameters = TypedParameters(self, NODE_NAME, [config_path("controller.yaml")], _parse, TUNABLE,
+                                          self._retune)
+        # a parameter file no configure could accept fails the start at once (exit code 2),
+        # whoever drives the transitions
+        self.parameters.typed()
+        self.autostart = bool(self.get_parameter("node.autostart").value)
+        self.hot_path = HotPath(self, float(self.get_parameter("node.housekeeping_s").value))
+        self.setup_error = ""
+        self.ctl: ActuatorController | None = None
+        self.active = False
+
+    # ------------------------------------------------------------------ lifecycle
+    def on_configure(self, state) -> TransitionCallbackReturn:
+        try:
+            params, self.node_params = self.parameters.typed()
+        except ParameterError as exc:
+            self.setup_error = str(exc)
+            self.get_logger().error(f"configure: {exc}")
+            return TransitionCallbackReturn.FAILURE
+        self.ctl = ActuatorController(params)
+        self.pos = self.cur = None          # (value, stamp)
         self.last_t = None
         self.last_meas_wall = time.monotonic()
-        self.pending: list[tuple[float, int, str]] = []
+        self.wall_clock_plant = None        # told by the first measurement
+        self.stale_wall_s = self.node_params.measurement_stale_wall_s
+        self.bad_measurements = 0
         self._last_status_key = None
-        self._plant_listens = False
-
         self.pub_cmd = self.create_publisher(MotorCommand, "/parkact/motor_command", CONTROL_PUB_QOS)
         self.pub_status = self.create_publisher(ActuatorStatus, "/parkact/status", STATUS_QOS)
-        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        # the loop's messages go in and out serialized (parkact_common.ros_cdr): rclpy's conversion
-        # to and from Python objects was a fifth of a lockstep period
-        self.drained_subscriptions = [
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
+        # the loop's messages go in and out serialized (parkact_ros.wire): rclpy's conversion to
+        # and from Python objects was a fifth of a lockstep period
+        self.hot_path.subscriptions = [
             self.create_subscription(JointState, "/parkact/position", self.on_position, CONTROL_QOS, raw=True),
             self.create_subscription(Current, "/parkact/current", self.on_current, CONTROL_QOS, raw=True)]
-        self.bad_measurements = 0
-        self.create_subscription(GearRequest, "/parkact/gear_command", self.on_gear, REQUEST_QOS)
-        self.create_service(Trigger, "/parkact/controller/reset", self.on_reset)
-        steady = rclpy.clock.Clock(clock_type=rclpy.clock.ClockType.STEADY_TIME)
-        self.create_timer(0.05, self.on_status_timer, clock=steady)
-        self.create_timer(max(min(self.stale_wall_s / 10, 0.05), 1e-3), self.on_watchdog, clock=steady)
-        self.create_timer(1.0, self.publish_diagnostics, clock=steady)
-        # every entity exists now, and with it every middleware thread the scheduling must cover
-        priority_note = set_fifo_priority(fifo_priority)
-        self.get_logger().info(f"controller: period {self.params.control_period_s * 1e3:.2f} ms, "
-                               f"load profile {self.params.load_profile}, {priority_note}")
+        self.sub_gear = self.create_subscription(GearRequest, "/parkact/gear_command", self.on_gear, REQUEST_QOS)
+        self.srv_reset = self.create_service(Trigger, "/parkact/controller/reset", self.on_reset)
+        steady = rclpy.clock.Clock(clock_type=STEADY)
+        self.timers_ = [self.create_timer(0.05, self.on_status_timer, clock=steady),
+                        self.create_timer(1e-3, self.on_watchdog, clock=steady),
+                        self.create_timer(1.0, self.publish_diagnostics, clock=steady)]
+        self.priority_note = set_fifo_priority(self.node_params.fifo_priority)
+        self.get_logger().info(f"controller: period {params.control_period_s * 1e3:.2f} ms, "
+                               f"load profile {params.load_profile}, {self.priority_note}")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state) -> TransitionCallbackReturn:
+        self.active = True
+        self.last_meas_wall = time.monotonic()
+        self.publish_status(force=True)
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_deactivate(self, state) -> TransitionCallbackReturn:
+        self.active = False
+        self.publish_command(self.last_t or 0.0, 0.0, False)
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_cleanup(self, state) -> TransitionCallbackReturn:
+        self._release()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state) -> TransitionCallbackReturn:
+        if self.active:
+            self.on_deactivate(state)
+        if self.ctl is not None:
+            self._release()
+        return TransitionCallbackReturn.SUCCESS
+
+    def _release(self):
+        for sub in self.hot_path.subscriptions:
+            self.destroy_subscription(sub)
+        self.hot_path.subscriptions = []
+        self.destroy_subscription(self.sub_gear)
+        self.destroy_service(self.srv_reset)
+        for t in self.timers_:
+            self.destroy_timer(t)
+        for pub in (self.pub_cmd, self.pub_status, self.pub_diag):
+            self.destroy_publisher(pub)
+        self.ctl = None
+
+    def _retune(self, typed, names):
+        if self.ctl is not None:
+            self.ctl.retune(typed[0])
+            self.get_logger().info(f"parameters set: {', '.join(names)}")
 
     # ------------------------------------------------------------------ inputs
     def on_position(self, data: bytes):
         try:
-            t, x = cdr.decode_joint_position(data)
+            t, x = wire.decode_joint_position(data)
         except (struct.error, ValueError):
             return self._bad_measurement("/parkact/position")
         if x is None:
@@ -92,7 +156,7 @@ class ControllerNode(Node):
 
     def on_current(self, data: bytes):
         try:
-            t, i = cdr.decode_current(data)
+            t, i = wire.decode_current(data)
         except (struct.error, ValueError):
             return self._bad_measurement("/parkact/current")
         self.cur = (i, t)
@@ -106,58 +170,60 @@ class ControllerNode(Node):
             self.get_logger().error(f"{topic}: undecodable sample ({self.bad_measurements} so far): ignored")
 
     def on_gear(self, msg: GearRequest):
-        self.pending.append((stamp_to_s(msg.header.stamp), int(msg.gear), msg.source))
-        self.pending.sort(key=lambda p: p[0])
+        self.ctl.schedule(int(msg.gear), stamp_to_s(msg.header.stamp), msg.source)
         self.publish_status()
 
     def on_reset(self, req, resp):
         ok, why = self.ctl.reset(self.last_t or 0.0)
-        self.pending.clear()
         resp.success, resp.message = ok, why
         self.get_logger().warn(why)
         self.publish_status(force=True)
         return resp
 
     # ------------------------------------------------------------------ control period
+    def _learn_timing(self, stamp_s: float) -> None:
+        """Lockstep or wall clock, from the first measurement's stamp: the measurement watchdog
+        and the scheduling follow the plant, whoever started the nodes."""
+        self.wall_clock_plant = abs(time.time() - stamp_s) < WALL_CLOCK_PLANT_S
+        n = self.node_params
+        if self.wall_clock_plant:
+            self.stale_wall_s = n.realtime_measurement_stale_wall_s
+            # the plant keeps wall time: the controller must answer within its watchdog however
+            # loaded the machine is
+            self.priority_note = set_fifo_priority(n.realtime_fifo_priority)
+        self.get_logger().info(f"plant on the {'wall clock' if self.wall_clock_plant else 'lockstep sim time'}: "
+                               f"measurement watchdog {self.stale_wall_s:g} s (wall), {self.priority_note}")
+
     def try_step(self):
-        if self.pos is None or self.cur is None or self.pos[1] != self.cur[1]:
+        if not self.active or self.pos is None or self.cur is None or self.pos[1] != self.cur[1]:
             return
-        if not self._plant_listens and not self.plant_listens():
+        # control starts once the plant takes the commands: a command sent before the plant's
+        # reader is matched is lost, and a real-time plant then keeps its bridge off while the
+        # supervisor takes the missing current for a lost supply
+        if self.last_t is None and self.pub_cmd.get_subscription_count() == 0:
             return
         t = self.pos[1]
         if self.last_t is not None and t <= self.last_t:
             return
+        if self.wall_clock_plant is None:
+            self._learn_timing(t)
         self.last_meas_wall = time.monotonic()
-        while self.pending and self.pending[0][0] <= t + 1e-9:
-            _, gear, source = self.pending.pop(0)
-            ok, why = self.ctl.request(gear, t)
-            log = self.get_logger().info if ok else self.get_logger().warn
-            log(f"gear {gear} from {source or '?'}: {why}")
-            self.ctl.message = why if not ok else self.ctl.message
         faults_before = self.ctl.supervisor.faults
         cmd = self.ctl.update(t, self.pos[0], self.pos[1], self.cur[0], self.cur[1])
+        for ok, text in self.ctl.decisions:
+            # (rclpy wants one severity per logging call site)
+            if ok:
+                self.get_logger().info(text)
+            else:
+                self.get_logger().warn(text)
         if self.ctl.supervisor.faults != faults_before:
             self.get_logger().error(f"t={t:.3f} s: {self.ctl.message}")
         self.last_t = t
         self.publish_command(t, float(cmd.voltage_v), bool(cmd.enable))
         self.publish_status()
 
-    def plant_listens(self) -> bool:
-        """Whether the node that sends the measurements takes our commands yet. Until then the
-        controller does not start (it stays in BOOT): a command sent before the plant's reader is
-        matched is lost (volatile), and in real time the plant, getting none, keeps its bridge
-        off while the supervisor takes the missing current for a lost supply."""
-        if self.pub_cmd.get_subscription_count() == 0:
-            return False
-        senders = {(i.node_namespace, i.node_name) for i in self.get_publishers_info_by_topic("/parkact/position")}
-        takers = {(i.node_namespace, i.node_name) for i in self.get_subscriptions_info_by_topic("/parkact/motor_command")}
-        self._plant_listens = bool(senders & takers)
-        if self._plant_listens:
-            self.get_logger().info(f"the plant takes the commands: control starts at t={self.pos[1]:.3f} s")
-        return self._plant_listens
-
     def publish_command(self, t_s: float, voltage_v: float, enable: bool):
-        self.pub_cmd.publish(cdr.encode_motor_command(*s_to_sec_nanosec(t_s), voltage_v, enable))
+        self.pub_cmd.publish(wire.encode_motor_command(*s_to_sec_nanosec(t_s), voltage_v, enable))
 
     def on_status_timer(self):
         self.publish_status(force=True)
@@ -166,9 +232,10 @@ class ControllerNode(Node):
         # measurements stopped coming (plant gone, link down): latch the timeout, motor off.
         # Wall clock: in lockstep the sim time stops with the plant. Measurements already queued
         # count (after this process was not scheduled for a while, the timer may run first)
+        if not self.active or self.last_t is None or time.monotonic() - self.last_meas_wall <= self.stale_wall_s:
+            return
+        drain(self.hot_path.subscriptions)
         if time.monotonic() - self.last_meas_wall > self.stale_wall_s:
-            drain(self.drained_subscriptions)
-        if time.monotonic() - self.last_meas_wall > self.stale_wall_s and self.last_t is not None:
             if not self.ctl.supervisor.faults & FaultBit.MEASUREMENT_TIMEOUT:
                 self.ctl.trip(FaultBit.MEASUREMENT_TIMEOUT, f"no measurement for {self.stale_wall_s:.3f} s (wall)",
                               self.last_t)
@@ -178,7 +245,8 @@ class ControllerNode(Node):
 
     def publish_status(self, force=False):
         st = self.ctl.status
-        key = (st.state, st.gear, st.target_gear, st.spring_loaded, int(st.faults), st.message, len(self.pending))
+        n_pending = len(self.ctl.pending)
+        key = (st.state, st.gear, st.target_gear, st.spring_loaded, int(st.faults), st.message, n_pending)
         if not force and key == self._last_status_key:
             return
         self._last_status_key = key
@@ -193,15 +261,17 @@ class ControllerNode(Node):
         msg.position = float(st.position_m) if st.position_m == st.position_m else 0.0
         msg.target_position = float(st.target_position_m)
         msg.voltage = float(st.voltage_v)
-        msg.pending_requests = len(self.pending)
+        msg.pending_requests = n_pending
         self.pub_status.publish(msg)
 
     def publish_diagnostics(self):
         st = self.ctl.status
         self.pub_diag.publish(diagnostics(
-            self, "parkact/controller", DiagnosticStatus.ERROR if st.faults else DiagnosticStatus.OK, st.message,
+            self, "parkact/controller", ERROR if st.faults else OK, st.message,
             (("state", st.state.name), ("gear", st.gear.name), ("faults", fault_names(st.faults)),
-             ("i2t_a2s", f"{self.ctl.supervisor.i2t_a2s:.2f}"), ("time_s", self.last_t))))
+             ("active", self.active), ("i2t_a2s", f"{self.ctl.supervisor.i2t_a2s:.2f}"), ("time_s", self.last_t),
+             ("plant_clock", {None: "unknown", True: "wall", False: "lockstep"}[self.wall_clock_plant]),
+             ("bad_measurements", self.bad_measurements))))
 
 
 def main(args=None) -> int:

@@ -11,7 +11,7 @@ from parkact_common.params_io import ParameterError, Reader, load_params
 from .pid import ANTI_WINDUP_MODES, PidGains
 
 NODE_NAME = "controller"
-CONDITIONS = ("no_load", "spring_loading", "p_to_not_p", "not_p_to_p", "test_gearbox")
+CONDITIONS = ("spring_loading", "p_to_not_p", "not_p_to_p", "test_gearbox")
 
 
 @dataclass(frozen=True)
@@ -153,3 +153,28 @@ def parse_controller_params(raw: Mapping) -> ControllerParams:
 
 def load_controller_params(files: Iterable[str | Path] = (), overrides: Mapping | None = None) -> ControllerParams:
     return parse_controller_params(load_params([config_path("controller.yaml"), *files], NODE_NAME, overrides))
+
+
+@dataclass(frozen=True)
+class ControllerNodeParams:
+    """The controller node's own parameters (``node.*``). Which of each pair applies is the
+    plant's timing, told by the measurements' stamps (see ``controller_node``): lockstep sim
+    time, or the wall clock of a real-time plant or rig."""
+
+    measurement_stale_wall_s: float
+    realtime_measurement_stale_wall_s: float
+    fifo_priority: int
+    realtime_fifo_priority: int
+    housekeeping_s: float
+    autostart: bool
+
+
+def parse_controller_node_params(raw: Mapping) -> ControllerNodeParams:
+    n = Reader(raw).sub("node")
+    return ControllerNodeParams(
+        measurement_stale_wall_s=n.number("measurement_stale_wall_s", 1e-3, 60.0),
+        realtime_measurement_stale_wall_s=n.number("realtime_measurement_stale_wall_s", 1e-3, 60.0),
+        fifo_priority=n.integer("fifo_priority", 0, 99),
+        realtime_fifo_priority=n.integer("realtime_fifo_priority", 0, 99),
+        housekeeping_s=n.number("housekeeping_s", 1e-4, 0.05),
+        autostart=n.boolean("autostart"))

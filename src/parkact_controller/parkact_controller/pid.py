@@ -61,6 +61,14 @@ class Pid:
     def __init__(self, gains: PidGains, output_limit: float, anti_windup: str = "back_calculation",
                  tracking_gain: float = 100.0, integral_limit: float | None = None,
                  derivative_filter_s: float = 1e-3):
+        self.gains = gains
+        self.set_limits(output_limit, anti_windup, tracking_gain, integral_limit, derivative_filter_s)
+        self.reset()
+
+    def set_limits(self, output_limit: float, anti_windup: str, tracking_gain: float,
+                   integral_limit: float | None, derivative_filter_s: float) -> None:
+        """Saturation, anti-windup and filter (the parameters of the class), validated; the
+        controller's state is kept, the integral clamped to its new bound."""
         if anti_windup not in ANTI_WINDUP_MODES:
             raise ValueError(f"anti_windup must be one of {ANTI_WINDUP_MODES}, got {anti_windup!r}")
         for name, value in (("output_limit", output_limit), ("tracking_gain", tracking_gain),
@@ -72,13 +80,13 @@ class Pid:
         if not math.isfinite(integral_limit) or integral_limit <= 0.0:
             raise ValueError(f"integral_limit must be a finite number > 0 (it bounds, never disables, "
                              f"the I term), got {integral_limit!r}")
-        self.gains = gains
         self.output_limit = output_limit
         self.anti_windup = anti_windup
         self.tracking_gain = tracking_gain
         self.integral_limit = integral_limit
         self.derivative_filter_s = derivative_filter_s
-        self.reset()
+        if hasattr(self, "u_i"):
+            self.u_i = max(-integral_limit, min(integral_limit, self.u_i))
 
     def reset(self, integral: float = 0.0) -> None:
         self.u_i = max(-self.integral_limit, min(self.integral_limit, integral))

@@ -27,7 +27,6 @@ class MotorParams:
     inertia_kg_m2: float
     viscous_nm_s_per_rad: float
     no_load_current_a: float
-    rated_current_a: float
 
     @property
     def tau_electrical_s(self) -> float:
@@ -94,8 +93,6 @@ class SpringParams:
 
 @dataclass(frozen=True)
 class LatchParams:
-    magnet_voltage_v: float
-    magnet_current_a: float
     release_delay_s: float
     capture_gap_m: float
 
@@ -107,7 +104,6 @@ class BridgeParams:
     mode: str
     switching_substeps_per_period: int
     averaged_substep_s: float
-    max_current_a: float
     diode_drop_v: float
     undervoltage_v: float
 
@@ -133,10 +129,6 @@ class CurrentSensorParams:
     adc_bits: int
     gain_error: float
     noise_std_a: float
-
-    @property
-    def resolution_a(self) -> float:
-        return self.adc_reference_v / (2 ** self.adc_bits - 1) / self.sensitivity_v_per_a
 
 
 @dataclass(frozen=True)
@@ -185,8 +177,7 @@ def parse_plant_params(raw: Mapping) -> PlantParams:
     r = Reader(raw)
     m = _group(r, "motor", {
         "resistance_ohm": "positive", "inductance_h": "positive", "torque_constant_nm_per_a": "positive",
-        "inertia_kg_m2": "positive", "viscous_nm_s_per_rad": "nonneg", "no_load_current_a": "nonneg",
-        "rated_current_a": "positive"})
+        "inertia_kg_m2": "positive", "viscous_nm_s_per_rad": "nonneg", "no_load_current_a": "nonneg"})
     motor = MotorParams(**m)
     t = _group(r, "transmission", {
         "gear_ratio": "positive", "gear_efficiency": "fraction", "screw_lead_m_per_rad": "positive",
@@ -207,7 +198,7 @@ def parse_plant_params(raw: Mapping) -> PlantParams:
         "stiffness_n_per_m": "positive", "preload_m": "nonneg", "loading_stroke_m": "positive"})
     spring = SpringParams(**sp)
     la = _group(r, "latch", {
-        "magnet_voltage_v": "positive", "magnet_current_a": "nonneg", "release_delay_s": "nonneg",
+        "release_delay_s": "nonneg",
         "capture_gap_m": "nonneg"})
     latch = LatchParams(**la)
 
@@ -218,7 +209,6 @@ def parse_plant_params(raw: Mapping) -> PlantParams:
         mode=b.choice("mode", ("averaged", "switching")),
         switching_substeps_per_period=b.integer("switching_substeps_per_period", 4, 10000),
         averaged_substep_s=b.number("averaged_substep_s", 1e-7, 1e-3),
-        max_current_a=b.positive("max_current_a"),
         diode_drop_v=b.number("diode_drop_v", 0.0, 5.0),
         undervoltage_v=b.number("undervoltage_v", 0.0),
     )
@@ -271,3 +261,51 @@ def parse_plant_params(raw: Mapping) -> PlantParams:
 def load_plant_params(files: Iterable[str | Path] = (), overrides: Mapping | None = None) -> PlantParams:
     """Read ``config/plant.yaml`` then ``files`` (e.g. a preset), then ``overrides``."""
     return parse_plant_params(load_params([config_path("plant.yaml"), *files], NODE_NAME, overrides))
+
+
+@dataclass(frozen=True)
+class PlantNodeParams:
+    """The plant node's own parameters (``node.*``): timing and the ROS adapter, not physics."""
+
+    timing: str
+    control_period_s: float
+    watchdog: "WatchdogParams"
+    lockstep_idle_s: float
+    housekeeping_s: float
+    realtime_fifo_priority: int
+    realtime_rest_s: float
+    realtime_stats_after_s: float
+    diagnostics_period_s: float
+    truth_every_n: int
+    autostart: bool
+    loop_figures_file: str
+
+
+TIMINGS = ("lockstep", "realtime")
+
+
+def parse_plant_node_params(raw: Mapping, control_period_s: float) -> PlantNodeParams:
+    """The ``node`` group of the plant's parameters, validated; ``control_period_s`` is the
+    controller's (the plant steps once per control period)."""
+    from .driver import WATCHDOG_REACTIONS, WatchdogParams
+    if not 0.0 < control_period_s <= 0.1:
+        raise ParameterError(f"parameter 'control_period_s' = {control_period_s} outside (0, 0.1] s")
+    n = Reader(raw).sub("node")
+    figures = n.raw("loop_figures_file")
+    if not isinstance(figures, str):
+        raise ParameterError("parameter 'node.loop_figures_file' must be a string (a path, or empty)")
+    return PlantNodeParams(
+        timing=n.choice("timing", TIMINGS),
+        control_period_s=control_period_s,
+        watchdog=WatchdogParams(command_timeout_s=n.number("command_timeout_s", 1e-4, 10.0),
+                                reaction=n.choice("watchdog_reaction", WATCHDOG_REACTIONS),
+                                brake_s=n.number("watchdog_brake_s", 0.0, 10.0)),
+        lockstep_idle_s=n.number("lockstep_idle_s", 0.01, 60.0),
+        housekeeping_s=n.number("housekeeping_s", 1e-4, 0.05),
+        realtime_fifo_priority=n.integer("realtime_fifo_priority", 0, 99),
+        realtime_rest_s=n.number("realtime_rest_s", 1e-5, 0.5 * control_period_s),
+        realtime_stats_after_s=n.number("realtime_stats_after_s", 0.0, 60.0),
+        diagnostics_period_s=n.number("diagnostics_period_s", 0.05, 60.0),
+        truth_every_n=n.integer("truth_every_n", 1, 1000),
+        autostart=n.boolean("autostart"),
+        loop_figures_file=figures)

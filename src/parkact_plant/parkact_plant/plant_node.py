@@ -1,196 +1,234 @@
-"""ROS 2 node wrapping the plant core: ``ros2 run parkact_plant plant``.
+"""ROS 2 managed node wrapping the simulated plant: ``ros2 run parkact_plant plant``.
+
+Lifecycle (``/plant/change_state``; ``node.autostart`` runs configure + activate itself):
+configure validates the parameters and builds the plant core and its MCU behaviour
+(:class:`~parkact_plant.driver.PlantDriver`), with its topics and services; activate starts
+the loop; deactivate turns the bridge off and stops it; cleanup releases the core.
 
 Timing (``node.timing``):
 
 ``lockstep`` (sim time)
     publishes ``/clock`` and the sensors for time t_k, waits for the controller's command
-    stamped t_k, then advances one control period. The closed loop is deterministic and runs
-    as fast as the DDS round trip allows. Without a command for ``lockstep_idle_s`` of wall
-    time it advances anyway with the last command (a dead controller must not stop the world),
-    and once commands are older than ``command_timeout_s`` of plant time the bridge is off.
+    stamped t_k, then advances one control period. Without a command for ``lockstep_idle_s`` of
+    wall time it advances anyway (a dead controller must not stop the world); the command
+    watchdog then runs on plant time.
 ``realtime``
-    a wall-clock timer at the control period steps the plant with the newest command.
+    ticks on absolute wall-clock deadlines in the spin loop (:class:`parkact_ros.hot_path.HotPath`),
+    stepping with the newest command.
 """
 from __future__ import annotations
 
+import json
 import struct
 import sys
 import time
 
 import rclpy
 from builtin_interfaces.msg import Time as TimeMsg
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray
 from parkact_msgs.msg import Current, MotorCommand, PlantState
 from parkact_msgs.srv import InjectFault
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from rosgraph_msgs.msg import Clock
-from std_srvs.srv import Trigger
 from sensor_msgs.msg import JointState
 
-from parkact_common import ros_cdr as cdr
 from parkact_common.config import config_path
 from parkact_common.deadline import Deadlines, set_fifo_priority
 from parkact_common.params_io import ParameterError, load_params
-from parkact_common.ros import (CLOCK_QOS, CONTROL_PUB_QOS, CONTROL_QOS, TRUTH_QOS, declare_nested, diagnostics, read_nested,
-                                run_node, s_to_sec_nanosec)
+from parkact_ros import wire
+from parkact_ros.diagnostics import OK, WARN, diagnostics
+from parkact_ros.hot_path import HotPath
+from parkact_ros.node_main import run_node
+from parkact_ros.parameters import TypedParameters
+from parkact_ros.qos import CLOCK_QOS, CONTROL_PUB_QOS, CONTROL_QOS, DIAGNOSTICS_QOS, TRUTH_QOS, s_to_sec_nanosec
 
-from .params import NODE_NAME, parse_plant_params
-from .plant import Fault, Plant, command_error
+from .driver import PlantDriver
+from .params import NODE_NAME, parse_plant_node_params, parse_plant_params
+from .plant import Fault, Plant
+
+#: what may change while the plant runs (``ros2 param set``); the physics needs a restart
+TUNABLE = ("node.command_timeout_s", "node.watchdog_reaction", "node.watchdog_brake_s", "node.lockstep_idle_s",
+           "node.diagnostics_period_s", "node.truth_every_n")
+
+STEADY = rclpy.clock.ClockType.STEADY_TIME
 
 
-class PlantNode(Node):
+def _parse(raw):
+    return parse_plant_params(raw), parse_plant_node_params(raw, float(raw["control_period_s"]))
+
+
+class PlantNode(LifecycleNode):
     def __init__(self):
-        super().__init__(NODE_NAME, automatically_declare_parameters_from_overrides=False)
-        defaults = load_params([config_path("plant.yaml")], NODE_NAME)
-        declare_nested(self, defaults)
-        if not self.has_parameter("control_period_s"):
-            ctl = load_params([config_path("controller.yaml")], "controller")
-            self.declare_parameter("control_period_s", ctl["control_period_s"])
-        names = [n for n in self._parameters if n not in ("use_sim_time", "control_period_s")]
-        raw = read_nested(self, names)
-        self.params = parse_plant_params(raw)         # ParameterError names the bad one
-        node = raw["node"]
-        self.timing = node["timing"]
-        if self.timing not in ("lockstep", "realtime"):
-            raise ParameterError(f"parameter 'node.timing' = {self.timing!r} is not lockstep or realtime")
-        self.period_s = float(self.get_parameter("control_period_s").value)
-        if not 0.0 < self.period_s <= 0.1:
-            raise ParameterError(f"parameter 'control_period_s' = {self.period_s} outside (0, 0.1] s")
-        self.command_timeout_s = float(node["command_timeout_s"])
-        self.watchdog_reaction = node["watchdog_reaction"]
-        if self.watchdog_reaction not in ("open", "brake"):
-            raise ParameterError(f"parameter 'node.watchdog_reaction' = {self.watchdog_reaction!r} is not open or brake")
-        self.watchdog_brake_s = float(node["watchdog_brake_s"])
-        if not 0.0 <= self.watchdog_brake_s <= 10.0:
-            raise ParameterError(f"parameter 'node.watchdog_brake_s' = {self.watchdog_brake_s} outside [0, 10] s")
-        self.idle_s = float(node["lockstep_idle_s"])
-        # the executor (services, timers, the other subscriptions) runs this often beside the hot path
-        self.housekeeping_s = float(node["housekeeping_s"])
-        if not 1e-4 <= self.housekeeping_s <= 0.05:
-            raise ParameterError(f"parameter 'node.housekeeping_s' = {self.housekeeping_s} outside [1e-4, 0.05] s")
-        self.wait_for_start = bool(node["wait_for_start"])
-        self._start_requested = False
-        self.truth_every_n = int(node["truth_every_n"])
-        if self.truth_every_n < 1:
-            raise ParameterError("parameter 'node.truth_every_n' must be >= 1")
+        super().__init__(NODE_NAME)
+        extra = {}
+        if "control_period_s" not in load_params([config_path("plant.yaml")], NODE_NAME):
+            # the plant steps once per control period: the controller's, from its file
+            extra["control_period_s"] = load_params([config_path("controller.yaml")], "controller")["control_period_s"]
+        self.parameters = TypedParameters(self, NODE_NAME, [config_path("plant.yaml")], _parse, TUNABLE,
+                                          self._retune, extra)
+        # a parameter file no configure could accept fails the start at once (exit code 2),
+        # whoever drives the transitions
+        self.parameters.typed()
+        self.autostart = bool(self.get_parameter("node.autostart").value)
+        self.hot_path = HotPath(self, float(self.get_parameter("node.housekeeping_s").value))
+        self.setup_error = ""
+        self.driver: PlantDriver | None = None
+        self.active = False
+        self.steps = 0
+        self._work_s = self._wait_s = 0.0
+        self.timing = "?"
 
-        self.plant = Plant(self.params)
+    # ------------------------------------------------------------------ lifecycle
+    def on_configure(self, state) -> TransitionCallbackReturn:
+        try:
+            self.params, self.node_params = self.parameters.typed()
+        except ParameterError as exc:
+            self.setup_error = str(exc)
+            self.get_logger().error(f"configure: {exc}")
+            return TransitionCallbackReturn.FAILURE
+        n = self.node_params
+        self.timing, self.period_s = n.timing, n.control_period_s
+        self.driver = PlantDriver(Plant(self.params), n.watchdog)
         # compile the kernel now (numba, ~0.2 s), on a throwaway copy: not in the first period
         Plant(self.params).step(self.period_s, 0.0, False)
-        self.t_s = 0.0
-        self.voltage_v = 0.0
-        self.enable = False
-        self.last_cmd_t_s = -1e9                      # plant time of the last command
-        self.waiting_since = time.monotonic()
-        self.pending_faults: list[tuple[float, int]] = []
-        self.steps = 0
-        self.bad_commands = 0
-        self.stale_commands = 0                       # real time: older than the watchdog, ignored
+        self.steps = self.stale_commands = 0
         self._bad_kind, self._bad_logged = "", 0.0
-        self._fresh = True
         self._t_published = None                      # where a lockstep period's wall time goes
         self._sample_ns = 0                           # real time: the stamp of the sample being taken
         self._wait_s = self._work_s = 0.0
-
+        self._last_out = self.driver.plant.read()
         self.pub_pos = self.create_publisher(JointState, "/parkact/position", CONTROL_PUB_QOS)
         self.pub_cur = self.create_publisher(Current, "/parkact/current", CONTROL_PUB_QOS)
         self.pub_js = self.create_publisher(JointState, "/parkact/joint_states", TRUTH_QOS)
         self.pub_state = self.create_publisher(PlantState, "/parkact/plant/state", TRUTH_QOS)
-        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        # the loop's messages go in and out serialized (parkact_common.ros_cdr): rclpy's conversion
-        # to and from Python objects was a fifth of a lockstep period
-        self.drained_subscriptions = [
-            self.create_subscription(MotorCommand, "/parkact/motor_command", self.on_command, CONTROL_QOS, raw=True)]
-        self._sensor_name = b"drive_runner"
-        self.create_service(InjectFault, "/parkact/plant/inject_fault", self.on_inject)
-        self.create_service(Trigger, "/parkact/plant/start", self.on_start)
-        self.create_timer(float(node["diagnostics_period_s"]), self.publish_diagnostics,
-                          clock=rclpy.clock.Clock(clock_type=rclpy.clock.ClockType.STEADY_TIME))
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
+        self.pub_clock = self.create_publisher(Clock, "/clock", CLOCK_QOS) if self.timing == "lockstep" else None
+        # the loop's messages go in and out serialized (parkact_ros.wire): rclpy's conversion to
+        # and from Python objects was a fifth of a lockstep period
+        self.sub_cmd = self.create_subscription(MotorCommand, "/parkact/motor_command", self.on_command,
+                                                CONTROL_QOS, raw=True)
+        self.srv_fault = self.create_service(InjectFault, "/parkact/plant/inject_fault", self.on_inject)
+        self.diag_timer = self.create_timer(n.diagnostics_period_s, self.publish_diagnostics,
+                                            clock=rclpy.clock.Clock(clock_type=STEADY))
+        self.idle_timer = None
+        self.hot_path.subscriptions = [self.sub_cmd]
+        self.get_logger().info(
+            f"plant: {self.timing}, period {self.period_s * 1e3:.2f} ms, {self.driver.plant.pwm_mode} PWM, "
+            f"gearbox {self.params.gearbox.name}, spring {'loaded' if self.params.initial_spring_loaded else 'relaxed'}")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state) -> TransitionCallbackReturn:
+        n = self.node_params
+        self.active = True
         if self.timing == "lockstep":
-            self.pub_clock = self.create_publisher(Clock, "/clock", CLOCK_QOS)
-            self.create_timer(self.idle_s / 5, self.lockstep_idle_check,
-                              clock=rclpy.clock.Clock(clock_type=rclpy.clock.ClockType.STEADY_TIME))
             self._started = False
+            self.waiting_since = time.monotonic()
+            self.idle_timer = self.create_timer(n.lockstep_idle_s / 5, self.lockstep_idle_check,
+                                                clock=rclpy.clock.Clock(clock_type=STEADY))
         else:
-            self.pub_clock = None
-            # ticks on absolute deadlines in the spin loop (parkact_common.ros.HotPath), under
-            # SCHED_FIFO where permitted: an rclpy timer drops late ticks
-            self.periodic = (Deadlines(self.period_s), self.realtime_tick)
-            self._stats_warmup_s = float(node["realtime_stats_after_s"])
-            self._stats_from_step = int(round(self._stats_warmup_s / self.period_s))
-            self.priority_note = set_fifo_priority(int(node["realtime_fifo_priority"]))
-            # under SCHED_FIFO the loop polls between ticks, blocking this long once a period
-            # (parkact_common.ros.HotPath._periodic); under the normal scheduler it blocks
-            self.realtime_rest_s = float(node["realtime_rest_s"])
-            if not 1e-5 <= self.realtime_rest_s <= 0.5 * self.period_s:
-                raise ParameterError(f"parameter 'node.realtime_rest_s' = {self.realtime_rest_s} outside "
-                                     f"[1e-5, {0.5 * self.period_s:g}] s (half the control period)")
-            if not self.priority_note.startswith("SCHED_FIFO"):
-                self.realtime_rest_s = None
-            # what exists now (numba, rclpy, the model) is never garbage: a full collection
-            # over it pauses the loop for milliseconds
+            self._stats_from_step = self.steps + int(round(n.realtime_stats_after_s / self.period_s))
+            self.priority_note = set_fifo_priority(n.realtime_fifo_priority)
+            # under SCHED_FIFO the loop polls between ticks and blocks this long once a period;
+            # under the normal scheduler it blocks (parkact_ros.hot_path)
+            self.hot_path.set_rest(n.realtime_rest_s if self.priority_note.startswith("SCHED_FIFO") else None)
+            # what exists now (numba, rclpy, the model) is never garbage: a full collection over
+            # it pauses the loop for milliseconds
             import gc
             gc.collect()
             gc.freeze()
-        self.get_logger().info(
-            f"plant: {self.timing}, period {self.period_s * 1e3:.2f} ms, {self.plant.pwm_mode} PWM, "
-            f"gearbox {self.params.gearbox.name}, spring {'loaded' if self.params.initial_spring_loaded else 'relaxed'}")
+            self.hot_path.periodic = (Deadlines(self.period_s), self.realtime_tick)
+        self.get_logger().info(f"active at t={self.driver.t_s:.3f} s")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_deactivate(self, state) -> TransitionCallbackReturn:
+        self._stop_loop()
+        self.get_logger().info(f"inactive at t={self.driver.t_s:.3f} s: bridge off")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_cleanup(self, state) -> TransitionCallbackReturn:
+        self._release()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state) -> TransitionCallbackReturn:
+        if self.active:
+            self._stop_loop()
+        if self.driver is not None:
+            self._release()
+        return TransitionCallbackReturn.SUCCESS
+
+    def _stop_loop(self):
+        self.active = False
+        if self.hot_path.periodic is not None:
+            self._write_loop_figures()
+        self.hot_path.periodic = None
+        if self.idle_timer is not None:
+            self.destroy_timer(self.idle_timer)
+            self.idle_timer = None
+        self.driver.command(0.0, False)
+
+    def _release(self):
+        for pub in (self.pub_pos, self.pub_cur, self.pub_js, self.pub_state, self.pub_diag, self.pub_clock):
+            if pub is not None:
+                self.destroy_publisher(pub)
+        self.destroy_subscription(self.sub_cmd)
+        self.destroy_service(self.srv_fault)
+        self.destroy_timer(self.diag_timer)
+        self.hot_path.subscriptions = []
+        self.driver = None
+
+    def _retune(self, typed, names):
+        params, n = typed
+        self.node_params = n
+        if self.driver is None:
+            return
+        self.driver.watchdog = n.watchdog
+        if "node.diagnostics_period_s" in names:
+            self.destroy_timer(self.diag_timer)
+            self.diag_timer = self.create_timer(n.diagnostics_period_s, self.publish_diagnostics,
+                                                clock=rclpy.clock.Clock(clock_type=STEADY))
+        if "node.lockstep_idle_s" in names and self.idle_timer is not None:
+            self.destroy_timer(self.idle_timer)
+            self.idle_timer = self.create_timer(n.lockstep_idle_s / 5, self.lockstep_idle_check,
+                                                clock=rclpy.clock.Clock(clock_type=STEADY))
+        self.get_logger().info(f"parameters set: {', '.join(names)}")
 
     # ------------------------------------------------------------------ inputs
     def on_command(self, data: bytes):
+        if not self.active:
+            return
         try:
-            stamp, v, enable = cdr.decode_motor_command(data)
+            stamp, v, enable = wire.decode_motor_command(data)
         except (struct.error, ValueError):
             stamp, v, enable = float("nan"), float("nan"), False       # refused below, bridge off
+        d = self.driver
         if self.timing == "realtime" and stamp != 0.0:
             # a command answers the sample it is stamped with: one older than the watchdog (held
             # up by the network, resent by a reliable writer after a link came back) is history
-            age = self.get_clock().now().nanoseconds * 1e-9 - stamp
-            if age > self.command_timeout_s:
+            if self.get_clock().now().nanoseconds * 1e-9 - stamp > d.watchdog.command_timeout_s:
                 self.stale_commands += 1
                 return
-        error = command_error(v, enable, self.params.bridge.supply_voltage_v)
+        if self.timing == "lockstep" and not abs(stamp - d.t_s) < 0.5 * self.period_s:     # (a NaN never is)
+            return                                      # not the answer to this period's sample
+        error = d.command(v, enable)
         if error:
-            self.bad_commands += 1
             # every new kind of bad command is logged, a repeated one once a second
             kind = error.split(" V ")[-1] if " V " in error else error
             now = time.monotonic()
             if kind != self._bad_kind or now - self._bad_logged > 1.0:
                 self._bad_kind, self._bad_logged = kind, now
                 self.get_logger().error(f"{error}: bridge off")
-            v, enable = 0.0, False
-        self.voltage_v, self.enable = v, enable
         if self.timing == "lockstep":
-            if abs(stamp - self.t_s) < 0.5 * self.period_s:     # (a NaN stamp never is)
-                self.last_cmd_t_s = self.t_s
-                self.advance()
-        else:
-            self.last_cmd_t_s = self.t_s
-
-    def on_start(self, req, resp):
-        """Let a waiting lockstep run begin (``node.wait_for_start``): a scenario runner calls it
-        once every scheduled event is in place."""
-        self._start_requested = True
-        resp.success = self.timing == "lockstep"
-        resp.message = "starting" if resp.success else "real-time plant: already running"
-        return resp
+            self.advance()
 
     def on_inject(self, req: InjectFault.Request, resp: InjectFault.Response):
         try:
-            Fault(req.fault)
+            resp.message = self.driver.schedule_fault(req.at_time_s, req.fault)
         except ValueError:
             resp.success = False
             resp.message = (f"unknown fault code {req.fault}; known: "
                             + ", ".join(f"{f.value}={f.name}" for f in Fault))
             return resp
-        if req.at_time_s > self.t_s:
-            # a request asked again (its answer was lost on the way) is scheduled once
-            if (req.at_time_s, req.fault) not in self.pending_faults:
-                self.pending_faults.append((req.at_time_s, req.fault))
-                self.pending_faults.sort()
-            resp.message = f"{Fault(req.fault).name.lower()} scheduled at t={req.at_time_s:.4f} s"
-        else:
-            resp.message = self.plant.inject(req.fault)
+        if not req.at_time_s > self.driver.t_s:
             self.get_logger().warn(f"fault injected: {resp.message}")
         resp.success = True
         return resp
@@ -200,25 +238,13 @@ class PlantNode(Node):
         t_in = time.perf_counter()
         if self._t_published is not None:
             self._wait_s += t_in - self._t_published      # sensors out -> command back
-        while self.pending_faults and self.pending_faults[0][0] <= self.t_s + 1e-9:
-            _, f = self.pending_faults.pop(0)
-            self.get_logger().warn(f"fault injected: {self.plant.inject(f)}")
-        fresh = self.t_s - self.last_cmd_t_s <= self.command_timeout_s + 1e-9
-        if fresh != self._fresh and self.last_cmd_t_s > -1e8:
-            self._fresh = fresh
-            if fresh:
-                self.get_logger().info(f"commands again at t={self.t_s:.3f} s: the bridge follows them")
+        out, events = self.driver.advance(self.period_s)
+        for ev in events:
+            # (rclpy wants one severity per logging call site)
+            if ev.kind == "commands":
+                self.get_logger().info(ev.text)
             else:
-                self.get_logger().warn(f"command watchdog: no command for {self.command_timeout_s * 1e3:.0f} ms "
-                                       f"at t={self.t_s:.3f} s: bridge {self.watchdog_reaction}")
-        if fresh:
-            out = self.plant.step(self.period_s, self.voltage_v, self.enable)
-        elif (self.watchdog_reaction == "brake"
-              and self.t_s - self.last_cmd_t_s - self.command_timeout_s < self.watchdog_brake_s - 1e-9):
-            out = self.plant.step(self.period_s, 0.0, True)
-        else:
-            out = self.plant.step(self.period_s, 0.0, False)
-        self.t_s = round(self.t_s + self.period_s, 9)
+                self.get_logger().warn(ev.text)
         self.steps += 1
         self._last_out = out
         self.publish(out)
@@ -232,21 +258,17 @@ class PlantNode(Node):
         self._sample_ns = self.get_clock().now().nanoseconds - int(lateness_s * 1e9)
         self.advance()
         if self.steps == self._stats_from_step:
-            self.periodic[0].reset_stats()
+            self.hot_path.periodic[0].reset_stats()
 
     def lockstep_idle_check(self):
         if not self._started:
-            # start once the controller listens to the sensors and talks to us
-            ready = self.pub_pos.get_subscription_count() > 0 and self.count_publishers("/parkact/motor_command") > 0
-            if self.wait_for_start:
-                ready = ready and self._start_requested
-            if ready:
+            # the first sample goes out once the controller listens to the sensors and talks to us
+            if self.pub_pos.get_subscription_count() > 0 and self.sub_cmd.get_publisher_count() > 0:
                 self._started = True
-                self._last_out = self.plant.read()
                 self.publish(self._last_out)
             return
-        if time.monotonic() - self.waiting_since > self.idle_s:
-            if self.last_cmd_t_s < 0.0:
+        if time.monotonic() - self.waiting_since > self.node_params.lockstep_idle_s:
+            if self.driver.last_command_t_s is None:
                 # no command yet: the controller may still be discovering us; send the same
                 # sample again (a new read would draw new sensor noise: runs would differ)
                 self.publish(self._last_out)
@@ -257,16 +279,16 @@ class PlantNode(Node):
     # ------------------------------------------------------------------ outputs
     def publish(self, out):
         tr = out.truth
-        sec, nanosec = (s_to_sec_nanosec(self.t_s) if self.pub_clock is not None
+        sec, nanosec = (s_to_sec_nanosec(self.driver.t_s) if self.pub_clock is not None
                         else divmod(self._sample_ns, 1_000_000_000))
         # the controller's inputs first: they are the lockstep loop's critical path; what
         # nobody listens to is not built (a publish costs tens of us even with no reader)
-        self.pub_cur.publish(cdr.encode_current(sec, nanosec, out.current_a))
-        self.pub_pos.publish(cdr.encode_joint_position(sec, nanosec, self._sensor_name, out.position_m))
+        self.pub_cur.publish(wire.encode_current(sec, nanosec, out.current_a))
+        self.pub_pos.publish(wire.encode_joint_position(sec, nanosec, b"drive_runner", out.position_m))
         stamp_src = TimeMsg(sec=sec, nanosec=nanosec)
         if self.pub_clock is not None and self.pub_clock.get_subscription_count():
             self.pub_clock.publish(Clock(clock=stamp_src))
-        if self.steps % self.truth_every_n:
+        if self.steps % self.node_params.truth_every_n:
             return
         if self.pub_js.get_subscription_count():
             self._publish_joint_states(tr, stamp_src)
@@ -298,35 +320,44 @@ class PlantNode(Node):
         st.bridge_enabled = tr.bridge_enabled
         st.cable_speed = tr.cable_speed_m_s
         st.faults = tr.faults
-        st.command_age = max(0.0, self.t_s - self.last_cmd_t_s) if self.last_cmd_t_s > -1e8 else float("inf")
+        st.command_age = self.driver.command_age_s
         self.pub_state.publish(st)
 
-    def period_budget(self) -> dict[str, str]:
-        """Mean wall time per step: the plant's own (step + publish) and, in lockstep, the wait
-        from its sensors going out to the command coming back (DDS both ways + the controller)."""
+    def period_budget(self) -> dict[str, float]:
+        """Mean wall time per step, us: the plant's own (step + publish) and, in lockstep, the
+        wait from its sensors going out to the command coming back (DDS both ways + the controller)."""
         n = max(self.steps, 1)
-        out = {"step_and_publish_us": f"{self._work_s / n * 1e6:.0f}"}
+        out = {"step_and_publish_us": self._work_s / n * 1e6}
         if self.timing == "lockstep":
-            out["wait_for_command_us"] = f"{self._wait_s / n * 1e6:.0f}"
+            out["wait_for_command_us"] = self._wait_s / n * 1e6
         return out
 
+    def _write_loop_figures(self):
+        """The real-time loop's figures after its warm-up: logged, and written as JSON to
+        ``node.loop_figures_file`` where one is named (a benchmark reads them there)."""
+        deadlines = self.hot_path.periodic[0]
+        self.get_logger().info(f"real-time loop ({self.priority_note}), after the first "
+                               f"{self.node_params.realtime_stats_after_s:g} s: {deadlines.summary()}")
+        if self.node_params.loop_figures_file:
+            with open(self.node_params.loop_figures_file, "w") as f:
+                json.dump(deadlines.figures() | {"priority": self.priority_note}, f)
+
     def close(self):
-        if self.timing == "realtime":
-            self.get_logger().info(f"real-time loop ({self.priority_note}), after the first "
-                                   f"{self._stats_warmup_s:g} s: {self.periodic[0].summary()}")
         if self.steps:
             self.get_logger().info(f"{self.steps} steps; per step: "
-                                   + ", ".join(f"{k} {v}" for k, v in self.period_budget().items()))
+                                   + ", ".join(f"{k} {v:.0f}" for k, v in self.period_budget().items()))
 
     def publish_diagnostics(self):
-        tr = self.plant.truth
+        d = self.driver
+        tr = d.plant.truth
         self.pub_diag.publish(diagnostics(
-            self, "parkact/plant", DiagnosticStatus.WARN if tr.faults or self.bad_commands else DiagnosticStatus.OK,
-            "faults injected" if tr.faults else "ok",
-            (("timing", self.timing), ("time_s", f"{self.t_s:.3f}"), ("steps", self.steps),
-             ("bridge_enabled", tr.bridge_enabled), ("latched", tr.latched), ("faults", tr.faults),
-             ("bad_commands", self.bad_commands), ("stale_commands", self.stale_commands),
-             *self.period_budget().items()),
+            self, "parkact/plant", WARN if tr.faults or d.bad_commands else OK,
+            "faults injected" if tr.faults else ("active" if self.active else "inactive"),
+            (("timing", self.timing), ("active", self.active), ("time_s", f"{d.t_s:.3f}"), ("steps", self.steps),
+             ("bridge_enabled", tr.bridge_enabled), ("bridge_input", d.bridge_input()[2]), ("latched", tr.latched),
+             ("faults", tr.faults), ("bad_commands", d.bad_commands), ("stale_commands", self.stale_commands),
+             ("command_age_s", f"{d.command_age_s:.4f}"),
+             *((k, f"{v:.0f}") for k, v in self.period_budget().items())),
             hardware_id="simulated park actuator"))
 
 

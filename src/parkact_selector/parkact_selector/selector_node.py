@@ -1,9 +1,17 @@
-"""ROS 2 node: the driver's P / not-P request, validated. ``ros2 run parkact_selector selector``.
+"""ROS 2 node: the driver's gear request, validated. ``ros2 run parkact_selector selector``.
 
 Subscribes ``/parkact/gear_request`` (CLI, ``ros2 topic pub``, later CAN) and the controller's
 ``/parkact/status``; forwards accepted requests on ``/parkact/gear_command`` (keeping their
-stamp: a future stamp schedules the request); refuses unknown codes and requests the state
-forbids, with the reason in its log and diagnostics. Serves the ``/parkact/shift`` action.
+stamp: a future stamp schedules the request). Every decision, with its reason, goes out on
+``/parkact/selector/decision`` (``SelectorDecision``, transient local: a client that joins
+late still sees the last one), in the log and in the diagnostics.
+
+The ``/parkact/shift`` action: a goal is judged in the goal callback and rejected at once when
+refused (the reason on the decision topic). One goal at a time, the newest wins: a goal
+accepted while another runs aborts that one ("preempted"), as the driver's latest request is
+the one the actuator carries out. Feedback and the result follow the controller's status
+messages (:class:`parkact_selector.shift_goal.ShiftGoal`); the goal's own timeout
+(``shift_timeout_s``, wall clock: lockstep runs faster than real time) aborts it.
 """
 from __future__ import annotations
 
@@ -11,157 +19,176 @@ import sys
 import time
 
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray
 from parkact_msgs.action import Shift
-from parkact_msgs.msg import ActuatorStatus, GearRequest
+from parkact_msgs.msg import ActuatorStatus, GearRequest, SelectorDecision
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
-from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
+from rclpy.task import Future
 
 from parkact_common.codes import Gear, State, check_requested_gear
 from parkact_common.config import config_path
-from parkact_common.params_io import ParameterError, load_params
-from parkact_common.ros import (REQUEST_QOS, STATUS_QOS, declare_nested, diagnostics, read_nested, run_node,
-                                stamp_to_s)
+from parkact_common.params_io import ParameterError, Reader
+from parkact_ros.diagnostics import OK, WARN, diagnostics
+from parkact_ros.node_main import run_node
+from parkact_ros.parameters import TypedParameters
+from parkact_ros.qos import DIAGNOSTICS_QOS, REQUEST_QOS, STATUS_QOS, stamp_to_s
 
+from .shift_goal import Outcome, ShiftGoal
 from .validation import validate
 
 NODE_NAME = "selector"
 
 
+def _parse(raw) -> float:
+    return Reader(raw).number("shift_timeout_s", 0.01, 3600.0)
+
+
 class SelectorNode(Node):
     def __init__(self):
         super().__init__(NODE_NAME)
-        declare_nested(self, load_params([config_path("selector.yaml")], NODE_NAME))
-        raw = read_nested(self, [n for n in self._parameters if n != "use_sim_time"])
-        self.shift_timeout_s = float(raw["shift_timeout_s"])
-        if not self.shift_timeout_s > 0:
-            raise ParameterError("parameter 'shift_timeout_s' must be > 0")
+        self.parameters = TypedParameters(self, NODE_NAME, [config_path("selector.yaml")], _parse,
+                                          ("shift_timeout_s",), self._retune)
+        self.shift_timeout_s = self.parameters.typed()
         self.status: ActuatorStatus | None = None
-        # (target gear, stamp) of the controller's latest status entering SHIFTING: where a
-        # shift's duration starts (the last status before a request can be a status period old)
-        self.shift_started = None
-        self.accepted = 0
-        self.refused = 0
+        self.accepted = self.refused = 0
         self.last_decision = "none yet"
-        group = ReentrantCallbackGroup()
+        # the goal under way: (handle, ShiftGoal, its result future, wall time accepted)
+        self.goal = None
         self.pub_cmd = self.create_publisher(GearRequest, "/parkact/gear_command", REQUEST_QOS)
-        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(GearRequest, "/parkact/gear_request", self.on_request, REQUEST_QOS,
-                                 callback_group=group)
-        self.create_subscription(ActuatorStatus, "/parkact/status", self.on_status, STATUS_QOS,
-                                 callback_group=group)
-        self.create_timer(1.0, self.publish_diagnostics)
+        self.pub_decision = self.create_publisher(SelectorDecision, "/parkact/selector/decision", STATUS_QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
+        self.create_subscription(GearRequest, "/parkact/gear_request", self.on_request, REQUEST_QOS)
+        self.create_subscription(ActuatorStatus, "/parkact/status", self.on_status, STATUS_QOS)
+        steady = rclpy.clock.Clock(clock_type=rclpy.clock.ClockType.STEADY_TIME)
+        self.create_timer(1.0, self.publish_diagnostics, clock=steady)
+        self.create_timer(0.1, self.check_goal, clock=steady)
         self.action = ActionServer(self, Shift, "/parkact/shift", execute_callback=self.execute,
-                                   goal_callback=lambda goal: GoalResponse.ACCEPT,
-                                   cancel_callback=lambda handle: CancelResponse.ACCEPT,
-                                   callback_group=group)
+                                   goal_callback=self.on_goal, handle_accepted_callback=self.on_accepted,
+                                   cancel_callback=lambda handle: CancelResponse.ACCEPT)
 
-    def on_status(self, msg: ActuatorStatus):
-        prev = self.status
-        if msg.state == State.SHIFTING and (prev is None or prev.state != State.SHIFTING
-                                            or prev.target_gear != msg.target_gear):
-            self.shift_started = (msg.target_gear, msg.header.stamp)
-        self.status = msg
+    def _retune(self, timeout_s, names):
+        self.shift_timeout_s = timeout_s
 
-    def decide(self, gear: int) -> tuple[bool, str]:
-        st = self.status
-        ok, why = validate(gear, State(st.state) if st else None, bool(st and st.spring_loaded))
+    # ------------------------------------------------------------------ decisions
+    def decide(self, gear: int, source: str, ok: bool, why: str) -> bool:
         self.last_decision = why
         if ok:
             self.accepted += 1
-            self.get_logger().info(why)
+            self.get_logger().info(f"{source}: {why}")
         else:
             self.refused += 1
-            self.get_logger().warn(why)
-        return ok, why
+            self.get_logger().warn(f"{source}: {why}")
+        msg = SelectorDecision(gear=max(0, min(255, int(gear))), source=source, accepted=ok, reason=why,
+                               accepted_count=self.accepted, refused_count=self.refused)
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self.pub_decision.publish(msg)
+        return ok
+
+    def judge(self, gear: int) -> tuple[bool, str]:
+        st = self.status
+        return validate(gear, State(st.state) if st else None, bool(st and st.spring_loaded))
 
     def forward(self, gear: int, source: str, stamp=None):
-        msg = GearRequest()
+        msg = GearRequest(gear=gear, source=source)
         if stamp is not None:
             msg.header.stamp = stamp
-        msg.gear = gear
-        msg.source = source
         self.pub_cmd.publish(msg)
 
     def on_request(self, msg: GearRequest):
+        source = msg.source or "gear_request"
         st = self.status
         now_s = stamp_to_s(st.header.stamp) if st is not None else 0.0
         if stamp_to_s(msg.header.stamp) > now_s + 1e-3:
             # scheduled for a later time: only the code can be judged now; the controller
             # judges the state when the request takes effect (and says why if it refuses)
             gear, why = check_requested_gear(msg.gear)
-            if gear is None:
-                self.refused += 1
-                self.last_decision = why
-                self.get_logger().warn(why)
-                return
-            self.accepted += 1
-            self.last_decision = f"scheduled: {gear.name} at t={stamp_to_s(msg.header.stamp):.3f} s"
-            self.get_logger().info(self.last_decision)
-            self.forward(msg.gear, msg.source or "gear_request", msg.header.stamp)
+            ok = gear is not None
+            why = why if not ok else f"scheduled: {gear.name} at t={stamp_to_s(msg.header.stamp):.3f} s"
+        else:
+            ok, why = self.judge(msg.gear)
+        if self.decide(msg.gear, source, ok, why):
+            self.forward(msg.gear, source, msg.header.stamp)
+
+    def on_status(self, msg: ActuatorStatus):
+        self.status = msg
+        if self.goal is None:
             return
-        ok, _ = self.decide(msg.gear)
-        if ok:
-            self.forward(msg.gear, msg.source or "gear_request", msg.header.stamp)
+        handle, tracker, done, _ = self.goal
+        handle.publish_feedback(Shift.Feedback(position=msg.position, state=msg.state))
+        outcome = tracker.on_status(msg.state, msg.gear, msg.target_gear, msg.position, msg.message,
+                                    stamp_to_s(msg.header.stamp))
+        if outcome is not None:
+            self._finish(outcome)
+
+    # ------------------------------------------------------------------ the action
+    def on_goal(self, goal) -> GoalResponse:
+        ok, why = self.judge(goal.gear)
+        self.decide(goal.gear, "action", ok, why)
+        return GoalResponse.ACCEPT if ok else GoalResponse.REJECT
+
+    def on_accepted(self, handle):
+        if self.goal is not None:
+            self._finish(self._outcome(False, f"preempted by a new goal ({Gear(handle.request.gear).name})"))
+        handle.execute()
 
     async def execute(self, handle):
-        gear = handle.request.gear
-        result = Shift.Result()
-        ok, why = self.decide(gear)
-        if not ok:
-            handle.abort()
-            result.success, result.message = False, why
-            return result
-        t0 = time.monotonic()
-        self.shift_started = None
-        self.forward(gear, "action")
-        feedback = Shift.Feedback()
-        started = False
-        while rclpy.ok():
-            st = self.status
-            if st is not None:
-                feedback.position, feedback.state = st.position, st.state
-                handle.publish_feedback(feedback)
-                if st.target_gear == gear and st.state != State.READY:
-                    started = True
-                done = st.state == State.READY and st.gear == gear and st.target_gear == gear
-                if done and (started or st.gear == gear):
-                    result.success = True
-                    result.message = f"in {Gear(gear).name}"
-                    break
-                if st.state in (State.FAULT, State.EMERGENCY) and (started or time.monotonic() - t0 > 0.2):
-                    result.success = False
-                    result.message = f"failed: {st.message}"
-                    break
-            if handle.is_cancel_requested:
-                handle.canceled()
-                result.message = "canceled"
-                return result
-            if time.monotonic() - t0 > self.shift_timeout_s:
-                result.success = False
-                result.message = f"failed: not in {Gear(gear).name} after {self.shift_timeout_s:.1f} s (wall)"
-                break
-            time.sleep(0.005)
+        gear = Gear(handle.request.gear)
         st = self.status
-        result.gear = st.gear if st else Gear.UNKNOWN
-        result.position = st.position if st else 0.0
-        shift_start = self.shift_started
-        if st is not None and shift_start is not None and shift_start[0] == gear:
-            result.duration = stamp_to_s(st.header.stamp) - stamp_to_s(shift_start[1])
-        (handle.succeed if result.success else handle.abort)()
+        already = st is not None and st.state == State.READY and st.gear == gear and st.target_gear == gear
+        done = Future()
+        self.goal = (handle, ShiftGoal(gear, already), done, time.monotonic())
+        self.forward(int(gear), "action")
+        if already:
+            self._finish(self._outcome(True, f"in {gear.name}"))
+        outcome: Outcome = await done
+        result = Shift.Result(success=outcome.success, gear=outcome.gear, position=outcome.position_m,
+                              duration=outcome.duration_s, message=outcome.message)
+        if outcome.message == "canceled":
+            handle.canceled()
+        elif outcome.success:
+            handle.succeed()
+        else:
+            handle.abort()
         return result
+
+    def _outcome(self, success: bool, message: str) -> Outcome:
+        st = self.status
+        return Outcome(success, message, st.gear if st else Gear.UNKNOWN, st.position if st else 0.0, 0.0)
+
+    def _finish(self, outcome: Outcome):
+        if self.goal is None:
+            return
+        done = self.goal[2]
+        self.goal = None
+        if not done.done():
+            done.set_result(outcome)
+
+    def check_goal(self):
+        """The goal's cancel request and its timeout (no status may come: a stopped controller)."""
+        if self.goal is None:
+            return
+        handle, _, _, since = self.goal
+        if handle.is_cancel_requested:
+            self._finish(self._outcome(False, "canceled"))
+        elif time.monotonic() - since > self.shift_timeout_s:
+            self._finish(self._outcome(False, f"failed: not in {Gear(handle.request.gear).name} after "
+                                              f"{self.shift_timeout_s:.1f} s (wall)"))
+
+    def close(self):
+        """A goal still running ends aborted; the server goes before the node."""
+        self._finish(self._outcome(False, "the selector is shutting down"))
+        self.action.destroy()
 
     def publish_diagnostics(self):
         self.pub_diag.publish(diagnostics(
-            self, "parkact/selector", DiagnosticStatus.OK if self.status is not None else DiagnosticStatus.WARN,
-            self.last_decision, (("accepted", self.accepted), ("refused", self.refused))))
+            self, "parkact/selector", OK if self.status is not None else WARN,
+            self.last_decision, (("accepted", self.accepted), ("refused", self.refused),
+                                 ("goal_active", self.goal is not None))))
 
 
 def main(args=None) -> int:
-    # the action's execute callback waits on status updates: two threads
-    return run_node(SelectorNode, "selector", args, executor_factory=lambda: MultiThreadedExecutor(num_threads=2))
+    return run_node(SelectorNode, "selector", args, setup_errors=(ParameterError,))
 
 
 if __name__ == "__main__":

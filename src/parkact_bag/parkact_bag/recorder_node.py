@@ -1,0 +1,104 @@
+"""ROS 2 recorder node writing rosbag2-compatible MCAP: ``ros2 run parkact_bag recorder``.
+
+Subscribes *serialized* (no deserialize/serialize round trip) to every topic (or the ones
+given), found by polling the graph; asks for reliability and durability the publishers
+offer (as rosbag2 does) with a deep queue, so a moment's lag loses nothing. The receive
+time is the log time, the header stamp the publish time. SIGINT/SIGTERM finalise the file;
+after SIGKILL the chunks already written stay readable (see :mod:`parkact_bag.bag`).
+
+Parameters: ``output`` (file), ``topics`` (list; empty: all), ``compression`` (zstd|none),
+``chunk_size`` (bytes). Service ``/parkact/recorder/status`` (std_srvs/Trigger) answers the
+recorded topics with the messages written so far (``topic=n,...``), so a runner can wait until
+the recording is complete.
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+import rclpy
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_srvs.srv import Trigger
+
+from parkact_ros.hot_path import HotPath
+from parkact_ros.node_main import run_node
+
+from .bag import BagError, BagWriter, qos_yaml
+
+SKIP = {"/parameter_events", "/rosout"}
+
+
+class Recorder(Node):
+    def __init__(self):
+        super().__init__("recorder")
+        self.declare_parameter("output", "")
+        self.declare_parameter("topics", [""])
+        self.declare_parameter("compression", "zstd")
+        self.declare_parameter("chunk_size", 256 * 1024)
+        out = self.get_parameter("output").value
+        if not out:
+            raise BagError("parameter 'output' (the MCAP file) is required")
+        self.wanted = {t for t in self.get_parameter("topics").value if t}
+        self.bag = BagWriter(out, self.get_parameter("compression").value, int(self.get_parameter("chunk_size").value))
+        self.subs = {}
+        self.hot_path = HotPath(self, housekeeping_s=0.002)
+        self.create_timer(0.1, self.discover, clock=rclpy.clock.Clock(clock_type=rclpy.clock.ClockType.STEADY_TIME))
+        self.create_service(Trigger, "/parkact/recorder/status", self.on_status)
+        self.discover()
+        self.get_logger().info(f"recording to {out}" + (f" ({', '.join(sorted(self.wanted))})" if self.wanted else ""))
+
+    def discover(self):
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self.subs or topic in SKIP or (self.wanted and topic not in self.wanted):
+                continue
+            if topic.startswith("/parkact/recorder") or len(types) != 1:
+                continue
+            pubs = self.get_publishers_info_by_topic(topic)
+            if not pubs:
+                continue
+            offered = [p.qos_profile for p in pubs]
+            qos = QoSProfile(
+                history=HistoryPolicy.KEEP_LAST, depth=1000,
+                reliability=(ReliabilityPolicy.RELIABLE if all(q.reliability == ReliabilityPolicy.RELIABLE
+                                                               for q in offered) else ReliabilityPolicy.BEST_EFFORT),
+                durability=(DurabilityPolicy.TRANSIENT_LOCAL if all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                                                                    for q in offered) else DurabilityPolicy.VOLATILE))
+            type_name = types[0]
+            try:
+                msg_cls = _import_type(type_name)
+                self.bag.add_topic(topic, type_name, qos_yaml(offered))
+            except (BagError, ImportError, AttributeError) as exc:
+                self.get_logger().warn(f"not recording {topic}: {exc}")
+                self.subs[topic] = None
+                continue
+            self.subs[topic] = self.create_subscription(
+                msg_cls, topic, lambda data, t=topic: self.bag.write(t, data, time.time_ns()), qos, raw=True)
+            # taken directly by the spin loop: the executor's per-message dispatch would cap the
+            # recorder at a few thousand messages a second
+            self.hot_path.subscriptions.append(self.subs[topic])
+
+    def on_status(self, req, resp):
+        recorded = sorted(t for t, s in self.subs.items() if s is not None)
+        resp.success = True
+        resp.message = ",".join(f"{t}={self.bag.counts.get(t, 0)}" for t in recorded)
+        return resp
+
+    def close(self):
+        self.bag.close()
+        total = sum(self.bag.counts.values())
+        print(f"recorder: {total} messages on {len(self.bag.counts)} topics written to {self.bag.path}", flush=True)
+
+
+def _import_type(type_name: str):
+    import importlib
+    pkg, ns, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{ns}"), name)
+
+
+def main(args=None) -> int:
+    return run_node(Recorder, "recorder", args, setup_errors=(BagError,))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,201 @@
+"""``parkact bench stack`` and ``parkact bench record``: figures of the ROS processes over DDS."""
+from __future__ import annotations
+
+import json
+import time
+
+
+from parkact_sim.bench_plant import PERIOD_S, missing_periods
+
+
+def loop_floor(duration_s: float) -> dict:
+    """The same real-time loop with no ROS (:mod:`parkact_sim.loop_floor`), in a process of
+    its own as the plant is: what the machine itself misses."""
+    import subprocess
+    import sys
+    out = subprocess.run([sys.executable, "-m", "parkact_sim.loop_floor", "--duration", f"{duration_s:g}"],
+                         capture_output=True, text=True, timeout=duration_s + 120.0)
+    if out.returncode:
+        raise RuntimeError(f"loop_floor failed ({out.returncode}): {out.stderr.strip()[-300:]}")
+    return json.loads(out.stdout)
+
+
+def realtime_stack(duration_s: float) -> dict:
+    """The three nodes in real time for ``duration_s`` after the plant's warm-up: the plant's own
+    record of how late each tick ran after its deadline (its samples are stamped with the
+    deadline, so stamps would hide it)."""
+    import tempfile
+    from pathlib import Path
+
+    from parkact_common.config import config_path
+    from parkact_common.params_io import load_params
+
+    from .stack import Stack
+    warmup_s = float(load_params([config_path("plant.yaml")], "plant")["node"]["realtime_stats_after_s"])
+    with tempfile.TemporaryDirectory() as logs:
+        figures = Path(logs) / "plant-loop.json"
+        with Stack(timing="realtime", log_dir=Path(logs),
+                   overrides={"plant": {"node": {"loop_figures_file": str(figures)}}}) as stack:
+            t0 = time.monotonic()
+            while time.monotonic() - t0 < duration_s + warmup_s:       # the plant's figures skip it
+                time.sleep(0.2)
+                stack.check_alive()
+            stack.stop()
+        if not figures.is_file():
+            raise RuntimeError(f"the real-time plant wrote no loop figures: {(Path(logs) / 'plant.log').read_text()[-300:]}")
+        return json.loads(figures.read_text())
+
+
+def bench_stack(as_json: bool, realtime_s: float = 60.0, rounds: int = 3) -> int:
+    """Three processes over DDS: lockstep real-time factor on the demo scenario (first to last
+    sample, start-up excluded), and the real-time plant's period error over ``realtime_s``
+    (the plant's own record of each tick's start after its deadline: p50, p99; a tick a period
+    or more late, or a period given up, is a missed one).
+
+    Side by side with the real-time stack, the same loop runs with no ROS
+    (:func:`loop_floor`): the misses the machine itself sets as a floor. This machine's noise
+    drifts over minutes (the floor alone misses 9-37 periods in 20 s runs a minute apart), so the
+    two alternate in ``rounds`` runs of ``realtime_s / rounds`` each.
+    """
+    import rclpy
+
+    from parkact_sim.scenario import load_scenario
+    from parkact_bringup.scenario_runner import ScenarioRunner
+    from .stack import Stack
+
+    import tempfile
+    from pathlib import Path
+
+    from parkact_common.params_io import deep_merge
+    sc = load_scenario("demo")
+    rclpy.init()
+
+    def lockstep(plant_over):
+        with tempfile.TemporaryDirectory() as logs, \
+                Stack(timing="lockstep", overrides={"plant": deep_merge(sc.plant, plant_over),
+                                                    "controller": sc.controller}, log_dir=Path(logs)) as st:
+            runner = ScenarioRunner(sc.events, sc.duration_s)
+            runner.wait_ready(st)
+            first = []
+            runner.run(progress=lambda r: first.append(time.monotonic()) if not first else None)
+            wall = time.monotonic() - first[0]
+            sim = runner.t_s - runner.trace[0][0]
+            runner.destroy_node()
+            st.stop()
+            budget = [ln.split("per step: ")[-1] for ln in (Path(logs) / "plant.log").read_text().splitlines()
+                      if "per step:" in ln]
+        return sim, wall, (budget or ["?"])[-1]
+    try:
+        sim, wall, budget = lockstep({})
+        # the same with the ground truth at 100 Hz: what the 1 kHz truth costs
+        sim10, wall10, budget10 = lockstep({"node": {"truth_every_n": 10}})
+        lockstep_rtf = sim / wall
+        floors, stacks = [], []
+        for _ in range(rounds):
+            floors.append(loop_floor(realtime_s / rounds))
+            stacks.append(realtime_stack(realtime_s / rounds))
+    finally:
+        rclpy.try_shutdown()
+    rt, floor = combine(stacks), combine(floors)
+    figures = ({"lockstep_rtf": lockstep_rtf, "lockstep_rtf_truth_every_10": sim10 / wall10}
+               | loop_json("realtime", rt) | loop_json("floor", floor)
+               | {"realtime_missed_periods_by_round": [r["missed"] for r in stacks],
+                  "floor_missed_periods_by_round": [r["missed"] for r in floors]})
+    if as_json:
+        print(json.dumps(figures))
+        return 0
+    print(f"lockstep, demo scenario, 3 processes, 1 kHz: {sim:.2f} s simulated in {wall:.2f} s wall = "
+          f"{lockstep_rtf:.2f}x real time (plant per step: {budget})")
+    print(f"  the same, ground truth at 100 Hz (node.truth_every_n 10): {sim10 / wall10:.2f}x (plant per step: {budget10})")
+    print(f"real time, {rounds} rounds of {realtime_s / rounds:g} s, the stack and the same loop without ROS in turn "
+          f"(p50, p99: the worst round's)")
+    for label, f, runs in (("the stack", rt, stacks), ("without ROS (the machine's floor)", floor, floors)):
+        print("  " + loop_text(label, f, f"; by round {', '.join(str(r['missed']) for r in runs)}"))
+    print("  " + LOOP_CAUSES)
+    return 0
+
+
+def bench_record(as_json: bool, n_messages: int = 20000) -> int:
+    """Recorder throughput against the raw mcap writer, and drops while recording the demo.
+
+    Raw: ``n_messages`` serialized PlantState through :class:`BagWriter` alone. Recorder: the
+    same count published as fast as rclpy can from this process to the recorder node (another
+    process), from its first to its last log time. Drops: gaps in the 1 kHz topics of a
+    recorded lockstep demo (every period must be there).
+    """
+    import os
+    import signal
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    import rclpy
+    from parkact_msgs.msg import PlantState
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from rclpy.serialization import serialize_message
+
+    from parkact_bag.bag import BagWriter, read_bag
+    from .stack import executable
+
+    tmp = Path(tempfile.mkdtemp(prefix="parkact-bench-"))
+    data = serialize_message(PlantState())
+    w = BagWriter(tmp / "raw.mcap")
+    w.add_topic("/bench", "parkact_msgs/msg/PlantState", "")
+    t0 = time.perf_counter()
+    for k in range(n_messages):
+        w.write("/bench", data, k * 1000, k * 1000)
+    w.close()
+    raw_rate = n_messages / (time.perf_counter() - t0)
+
+    out = tmp / "rec.mcap"
+    rec = subprocess.Popen([str(executable("parkact_bag", "recorder")), "--ros-args", "-p", f"output:={out}",
+                            "-p", "topics:=[/bench]"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                           start_new_session=True)
+    rclpy.init()
+    node = rclpy.create_node("bench_publisher")
+    pub = node.create_publisher(PlantState, "/bench",
+                                QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                                           reliability=ReliabilityPolicy.RELIABLE))
+    try:
+        deadline = time.monotonic() + 20
+        while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+            rclpy.spin_once(node, timeout_sec=0.05)
+        msg = PlantState()
+        for k in range(n_messages):
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(k, 1000)[0], (k % 1000) * 1_000_000
+            pub.publish(msg)
+            if k % 500 == 499:
+                time.sleep(0.001)                 # let reliable acknowledgements flow
+        time.sleep(2.0)
+    finally:
+        os.killpg(rec.pid, signal.SIGINT)
+        rec.wait(20)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    got = read_bag(out).of("/bench")
+    span_s = (got[-1].log_time_ns - got[0].log_time_ns) * 1e-9 if len(got) > 1 else float("inf")
+    rec_rate = len(got) / span_s
+    lost_bench = n_messages - len(got)
+
+    demo = tmp / "demo.mcap"
+    proc = subprocess.run([sys.executable, "-m", "parkact_bringup.run", "--scenario", "demo", "--record", str(demo)],
+                          capture_output=True, text=True, timeout=300)
+    if proc.returncode != 0:
+        print(proc.stdout + proc.stderr, file=sys.stderr)
+        return 1
+    bag = read_bag(demo)
+    drops = 0
+    for topic in ("/parkact/position", "/parkact/current", "/parkact/motor_command", "/parkact/plant/state",
+                  "/parkact/joint_states", "/clock"):
+        drops += missing_periods([m.publish_time_ns * 1e-9 for m in bag.of(topic)], PERIOD_S)
+    figures = {"recorder_msgs_per_s": rec_rate, "raw_writer_msgs_per_s": raw_rate, "demo_drops": drops,
+               "recorder_lost_in_burst": lost_bench}
+    if as_json:
+        print(json.dumps(figures))
+        return 0
+    print(f"raw mcap writer (BagWriter, zstd, {n_messages} PlantState): {raw_rate:10.0f} msgs/s")
+    print(f"recorder node (another process, reliable, as fast as rclpy publishes): {rec_rate:10.0f} msgs/s, "
+          f"{lost_bench} of {n_messages} lost")
+    print(f"recorded lockstep demo at 1 kHz: {drops} periods missing on the six 1 kHz topics")
+    return 0

@@ -1,0 +1,216 @@
+"""The fault x phase matrix over DDS: each row runs the three node processes in lockstep.
+
+Plant faults are scheduled on the plant at their sim time (as a scenario does); process
+kills are SIGKILLs of the node's process group once the sim time reaches the phase's fault
+time. What the run shows comes from the plant's ground truth (``/parkact/plant/state``) and
+the controller's status; :mod:`.fault_matrix` judges it. Rows can run in parallel, each in
+a subprocess on a domain id of its own (``parkact faults --jobs N``).
+"""
+from __future__ import annotations
+
+import json
+import os
+import queue
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+from parkact_common.codes import FaultBit, Gear, State, fault_names
+from parkact_common.config import config_path
+from parkact_common.params_io import load_params
+
+from parkact_sim.closed_loop import Event
+from parkact_sim.fault_judge import PLANT_FAULTS, MatrixSpec, Observation, Row, evaluate, fault_events, load_spec
+
+
+def _node_params():
+    ctl = load_params([config_path("controller.yaml")], "controller")
+    plant = load_params([config_path("plant.yaml")], "plant")
+    return ctl, plant
+
+
+def observation(runner, period_s: float) -> Observation:
+    tr = runner.trace_array()
+    t = tr["t"]
+    log = sorted(runner.status_log)
+    stamps = np.array([s[0] for s in log]) if log else np.zeros(0)
+    states = np.array([s[1] for s in log]) if log else np.zeros(0, int)
+    k = np.searchsorted(stamps, t, side="right") - 1
+    state = np.where(k >= 0, states[np.clip(k, 0, None)] if len(states) else State.BOOT, State.BOOT)
+    st = runner.status
+    return Observation(t_s=t, cable_m=tr["cable"],
+                       driven=tr["bridge"].astype(bool) & (np.abs(tr["voltage"]) > 1e-9),
+                       state=state, final_state=State(st.state), final_faults=FaultBit(st.faults),
+                       spring_loaded=bool(st.spring_loaded), period_s=period_s)
+
+
+def run_stack_case(fault: str, phase: str, spec: MatrixSpec | None = None, overrides: dict | None = None) -> Row:
+    """One row with the node processes (rclpy initialised by the caller); ``overrides`` maps a
+    node name to nested parameter overrides (e.g. the plant's ``node.watchdog_reaction``)."""
+    from parkact_common.params_io import deep_merge
+    from parkact_bringup.scenario_runner import ScenarioRunner
+    from .stack import Stack
+    spec = spec or load_spec()
+    ctl, plant = _node_params()
+    period_s = float(ctl["control_period_s"])
+    cmd_timeout_s = float(plant["node"]["command_timeout_s"])
+    stale_wall_s = float(ctl["node"]["measurement_stale_wall_s"])
+    requests, t_f = spec.phases[phase]
+    events = [*requests, *fault_events(fault, t_f, spec)]
+    if fault == "selector_killed":
+        # handed over (and accepted) before the kill, due after it: it must still be carried out
+        last = requests[-1].value if requests else int(Gear.P)
+        events.append(Event(t_f + spec.selector_request_after_s, "gear",
+                            int(Gear.P if last == Gear.NOT_P else Gear.NOT_P)))
+    duration = t_f + spec.horizon_s
+    over = deep_merge({"plant": {"node": {"lockstep_idle_s": spec.lockstep_idle_s}}}, overrides or {})
+    stack = Stack(overrides=over)
+    runner = None
+    kill = {"controller_killed": "controller", "selector_killed": "selector", "plant_killed": "plant"}.get(fault)
+    killed = {}
+    try:
+        stack.start()
+        runner = ScenarioRunner(sorted(events, key=lambda e: e.t_s), duration, name="parkact_fault_matrix")
+        runner.wait_ready(stack)
+        stack.check_alive()
+
+        def tick(r):
+            if kill and not killed and r.t_s >= t_f:
+                stack.kill(kill)
+                stack.procs.pop(kill)
+                killed.update(t_s=r.t_s, wall=time.monotonic())
+            if fault == "plant_killed" and killed:
+                st = r.status
+                if st is not None and st.faults & FaultBit.MEASUREMENT_TIMEOUT:
+                    killed.setdefault("detected_wall", time.monotonic())
+                    return True
+                return time.monotonic() - killed["wall"] > stale_wall_s + 5.0
+            if fault == "controller_killed" and killed and r.trace:
+                off = [s for s in r.trace if s[0] > killed["t_s"] and (not s[6] or abs(s[4]) <= 1e-9)]
+                return bool(off) and r.t_s > off[0][0] + 0.2
+            return False
+        runner.run(wall_timeout_s=spec.wall_timeout_s, tick=tick)
+        for _ in range(10):
+            runner.spin_once(0.01)
+        return _judge(fault, phase, runner, spec, t_f, killed, period_s, cmd_timeout_s, stale_wall_s)
+    except (TimeoutError, RuntimeError) as exc:
+        return Row(fault, phase, "the row runs", f"error: {str(exc).splitlines()[0]}", None, False, "stack")
+    finally:
+        stack.stop()
+        if runner is not None:
+            runner.destroy_node()
+
+
+def _judge(fault, phase, runner, spec, t_f, killed, period_s, cmd_timeout_s, stale_wall_s) -> Row:
+    if fault in PLANT_FAULTS:
+        return evaluate(fault, phase, observation(runner, period_s), t_f, spec, source="stack")
+    st = runner.status
+    tr = runner.trace_array()
+    if fault == "plant_killed":
+        # the watchdog ticks every stale/10 (at most 0.05 s); the status then crosses DDS
+        required = (f"controller: MEASUREMENT_TIMEOUT, motor off within its {stale_wall_s:.1f} s wall-clock "
+                    "watchdog (+0.15 s: its tick, the status's way)")
+        det = killed.get("detected_wall")
+        detect = None if det is None else det - killed["wall"]
+        ok = (detect is not None and detect <= stale_wall_s + 0.15 and st.state == State.FAULT
+              and st.voltage == 0.0)
+        observed = (f"{State(st.state).name} {fault_names(st.faults)}, command {st.voltage:.1f} V"
+                    + (f", detected {detect:.2f} s after the kill (wall)" if detect is not None else ""))
+        return Row(fault, phase, required, observed, detect, bool(ok), "stack")
+    after = tr["t"] > killed.get("t_s", np.inf)
+    cable_end = float(tr["cable"][-1])
+    if fault == "controller_killed":
+        required = (f"plant bridge off (open or braking) within its {cmd_timeout_s * 1e3:.0f} ms command watchdog; "
+                    f"then at most {spec.stopping_distance_m * 1e3:.1f} mm further from P")
+        driven = tr["bridge"].astype(bool) & (np.abs(tr["voltage"]) > 1e-9)
+        off = np.flatnonzero(after & ~driven)
+        stays = bool(len(off)) and not driven[off[0]:].any()
+        # a sample's command_age is one period past the moment the plant decided
+        detect = float(tr["command_age"][off[0]] - period_s) if len(off) else None
+        away = float(tr["cable"][off[0]:].max() - tr["cable"][off[0]]) if len(off) else 0.0
+        ok = (stays and detect is not None and detect <= cmd_timeout_s + period_s + 1e-9
+              and away <= spec.stopping_distance_m)
+        observed = (f"bridge {'off' if stays else 'ON'}"
+                    + (f" {detect * 1e3:.0f} ms after the last command" if detect is not None else "")
+                    + f", cable {cable_end * 1e3:.2f} mm"
+                    + (f", {away * 1e3:.2f} mm further from P after the cut" if away > 1e-6 else ""))
+        return Row(fault, phase, required, observed, detect, bool(ok), "stack")
+    # selector_killed: the requests it had accepted are still carried out, no fault
+    want = Gear(runner.events[-1].value)
+    required = f"holds its gear, no fault; carries out what it had accepted ({want.name})"
+    ok = st.state == State.READY and st.gear == want and not st.faults
+    observed = f"{State(st.state).name} in {Gear(st.gear).name} {fault_names(st.faults)}, cable {cable_end * 1e3:.2f} mm"
+    return Row(fault, phase, required, observed, None, bool(ok), "stack")
+
+
+def run_stack_matrix(cases, spec: MatrixSpec | None = None, jobs: int = 1, progress=None,
+                     overrides: dict | None = None, sets=()) -> list[Row]:
+    """Rows for ``cases`` [(fault, phase)]; ``jobs`` > 1 runs them in subprocesses, each on a
+    domain id of its own."""
+    spec = spec or load_spec()
+    if jobs <= 1:
+        import rclpy
+        rclpy.init()
+        try:
+            rows = []
+            for f, p in cases:
+                rows.append(run_stack_case(f, p, spec, overrides))
+                if progress:
+                    progress(rows[-1])
+            return rows
+        finally:
+            rclpy.try_shutdown()
+    base = int(os.environ.get("ROS_DOMAIN_ID", "0") or 0)
+    free = queue.Queue()
+    for k in range(jobs):
+        free.put(1 + (base + 1 + k) % 100)
+
+    def one(case):
+        f, p = case
+        domain = free.get()          # a domain id is never shared by two rows running at once
+        try:
+            env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+            sets_args = [a for kv in sets for a in ("--set", kv)]
+            out = subprocess.run([sys.executable, "-m", "parkact_bringup.fault_matrix", f"{f}:{p}", *sets_args],
+                                 capture_output=True, text=True, env=env, timeout=spec.wall_timeout_s + 60)
+        finally:
+            free.put(domain)
+        try:
+            row = Row(**{("passed" if k == "pass" else k): v for k, v in json.loads(out.stdout).items()})
+        except (ValueError, IndexError, KeyError):
+            row = Row(f, p, "the row runs", f"error: {(out.stderr or out.stdout).strip()[-200:]}", None, False, "stack")
+        if progress:
+            progress(row)
+        return row
+    with ThreadPoolExecutor(jobs) as pool:
+        return list(pool.map(one, cases))
+
+
+def main(argv=None) -> int:
+    """``python -m parkact_bringup.fault_matrix FAULT:PHASE [--set NODE:NAME=VALUE ...]``: one
+    row over DDS on this process's ROS_DOMAIN_ID, printed as JSON (``run_stack_matrix`` runs
+    rows in parallel this way)."""
+    import argparse
+
+    from parkact_common.params_io import parse_override
+    ap = argparse.ArgumentParser(prog="python -m parkact_bringup.fault_matrix")
+    ap.add_argument("case", metavar="FAULT:PHASE")
+    ap.add_argument("--set", action="append", default=[], metavar="NODE:NAME=VALUE")
+    args = ap.parse_args(argv)
+    fault, _, phase = args.case.partition(":")
+    overrides = parse_override(args.set, ("plant", "controller", "selector"))
+    import rclpy
+    rclpy.init()
+    try:
+        row = run_stack_case(fault, phase, load_spec(), overrides)
+    finally:
+        rclpy.try_shutdown()
+    print(json.dumps(row.as_dict()))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,122 @@
+"""Run one scenario on the three node processes: what ``parkact sim`` / ``demo`` do, as a library.
+
+``python -m parkact_bringup.run --scenario NAME [--record FILE] [--realtime]`` runs it in a
+process of its own and prints the :class:`SimResult` as JSON (a benchmark's way in).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from parkact_sim.scenario import Scenario, ScenarioError, load_scenario
+
+
+@dataclass
+class SimResult:
+    """One run: its phases, the ground-truth trace (columns of ``TRACE_FIELDS``), the events."""
+
+    scenario: str
+    timing: str
+    sim_s: float
+    wall_s: float
+    phases: list[dict]
+    record: str | None
+    node_exit_codes: dict[str, int]
+    trace: dict = field(repr=False, default_factory=dict)
+    log: list = field(repr=False, default_factory=list)
+    interrupted: bool = False
+
+    @property
+    def nodes_ok(self) -> bool:
+        return all(c in (0, -signal.SIGINT) for c in self.node_exit_codes.values())
+
+    def summary(self) -> dict:
+        """The JSON-able part (no trace)."""
+        d = asdict(self)
+        d.pop("trace")
+        d.pop("log")
+        return d
+
+
+class RunError(RuntimeError):
+    """The stack did not come up or the run did not finish; carries the nodes' log tails."""
+
+
+def run_scenario(sc: Scenario, timing: str = "lockstep", extra_params: dict | None = None,
+                 record: str | None = None, progress=None) -> SimResult:
+    """Start the nodes (and the recorder, with ``record``), run ``sc``, stop everything.
+
+    rclpy is initialised by the caller. ``progress(runner)`` is called every 0.25 s of sim time.
+    Raises :class:`RunError` when the stack fails; SIGINT/SIGTERM end the run early
+    (``interrupted``), every node process stopped either way."""
+
+    from .lifecycle import LifecycleError
+    from .scenario_runner import ScenarioRunner
+    from .stack import Stack
+    stack = Stack(timing=timing, overrides={"plant": sc.plant, "controller": sc.controller},
+                  extra_params=extra_params, record=record)
+    runner = None
+    interrupted = False
+
+    def stop(signum, frame):
+        raise KeyboardInterrupt
+    old = {s: signal.signal(s, stop) for s in (signal.SIGTERM, signal.SIGHUP)}
+    wall0 = time.monotonic()
+    failed = None
+    try:
+        stack.start()
+        runner = ScenarioRunner(sc.events, sc.duration_s)
+        runner.wait_ready(stack, recorder=bool(record))
+        stack.check_alive()
+        runner.run(progress=progress)
+    except KeyboardInterrupt:
+        interrupted = True
+    except (TimeoutError, RuntimeError, FileNotFoundError, LifecycleError) as exc:
+        failed = exc
+    finally:
+        wall = time.monotonic() - wall0
+        codes = stack.stop()                  # whatever happened, no node process outlives the run
+        for s, h in old.items():
+            signal.signal(s, h)
+    if failed is not None:
+        tails = "\n".join(f"--- {n} log (tail) ---\n{t[-1500:]}" for n, t in stack.logs().items() if t.strip())
+        raise RunError(f"{failed}\n{tails}")
+    if runner is None:
+        return SimResult(sc.name, timing, 0.0, wall, [], record, codes, interrupted=True)
+    res = SimResult(sc.name, timing, runner.t_s, wall, runner.phases(), record, codes, runner.trace_array(),
+                    list(runner.log), interrupted)
+    runner.destroy_node()
+    return res
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m parkact_bringup.run", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--scenario", required=True)
+    ap.add_argument("--record")
+    ap.add_argument("--realtime", action="store_true")
+    args = ap.parse_args(argv)
+    import rclpy
+    try:
+        sc = load_scenario(args.scenario)
+    except ScenarioError as exc:
+        print(f"run: {exc}", file=sys.stderr)
+        return 2
+    rclpy.init()
+    try:
+        res = run_scenario(sc, "realtime" if args.realtime else "lockstep", record=args.record)
+    except RunError as exc:
+        print(f"run: {exc}", file=sys.stderr)
+        return 1
+    finally:
+        rclpy.try_shutdown()
+    print(json.dumps(res.summary()))
+    return 0 if res.nodes_ok and not res.interrupted else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,240 @@
+"""Run a scenario against a running stack over ROS: the ``sim`` / ``demo`` driver.
+
+The runner is a node of its own. It hands every scenario event over before the lockstep
+starts, stamped with the event's time: the controller applies gear commands and the plant
+applies faults exactly then, so a lockstep run repeats exactly however loaded the machine is
+(sending them "just in time" made the result depend on how far behind the runner was).
+It records the plant's ground truth and the controller's status for the summary.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from parkact_msgs.msg import ActuatorStatus, GearRequest, PlantState
+from parkact_msgs.srv import InjectFault
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.serialization import deserialize_message
+from std_srvs.srv import Trigger
+
+from parkact_common.codes import Gear, State, fault_names
+from parkact_ros.qos import REQUEST_QOS, STATUS_QOS, TRUTH_QOS, s_to_stamp, stamp_to_s
+from parkact_ros.services import call_service
+from parkact_ros.hot_path import drain
+from parkact_ros.wire import header_stamp_s
+
+from parkact_plant.plant import Fault
+
+from parkact_sim.closed_loop import Event
+
+TRACE_FIELDS = ("t", "cable", "runner", "current", "voltage", "latched", "bridge", "command_age")
+
+
+def recorder_counts(message: str) -> dict[str, int]:
+    """The recorder's status answer: ``topic=messages written,...``."""
+    out = {}
+    for item in filter(None, message.split(",")):
+        topic, _, n = item.partition("=")
+        out[topic] = int(n or 0)
+    return out
+
+
+class ScenarioRunner(Node):
+    def __init__(self, events: list[Event], duration_s: float, name="parkact_scenario"):
+        super().__init__(name)
+        self.events = list(events)
+        self.duration_s = duration_s
+        self.t_s = 0.0
+        self.status: ActuatorStatus | None = None
+        self.status_log: list[tuple[float, int, int, int, str]] = []
+        self.log: list[tuple[float, str]] = []
+        self.pub_req = self.create_publisher(GearRequest, "/parkact/gear_request", REQUEST_QOS)
+        self.cli_fault = self.create_client(InjectFault, "/parkact/plant/inject_fault")
+        self.cli_reset = self.create_client(Trigger, "/parkact/controller/reset")
+        # the truth is taken raw and decoded when read (``trace``): this observer then costs the
+        # lockstep loop, whose two processes it shares two cores with, little
+        self._raw_truth: list[bytes] = []
+        self._trace: list[tuple] = []
+        self._state_sub = self.create_subscription(PlantState, "/parkact/plant/state", self.on_state, TRUTH_QOS,
+                                                   raw=True)
+        self.create_subscription(ActuatorStatus, "/parkact/status", self.on_status, STATUS_QOS)
+        # one executor for the node's life: rclpy.spin_once(node) sets one up per call, too slow
+        # for ~1000 messages/s of wall time
+        self._spinner = SingleThreadedExecutor()
+        self._spinner.add_node(self)
+        self._last_spin = 0.0
+        self._last_truth = 0.0
+
+    def spin_once(self, timeout_s: float):
+        # while the truth flows it is taken in batches (drain) and the executor (which rebuilds
+        # a wait set of every entity per call) runs every HOUSEKEEPING_S: waking for each 1 kHz
+        # sample would make this observer as busy as the loop it watches
+        n = drain([self._state_sub])
+        now = time.monotonic()
+        if n:
+            self._last_truth = now
+        if now - self._last_truth > self.IDLE_AFTER_S:
+            self._spinner.spin_once(timeout_sec=timeout_s)      # nothing flows: wait for anything
+            self._last_spin = now
+            return
+        if now - self._last_spin >= self.HOUSEKEEPING_S:
+            self._spinner.spin_once(timeout_sec=0.0)
+            self._last_spin = now
+        time.sleep(min(timeout_s, self.BATCH_S))
+
+    #: s: the truth is taken this often while it flows; the executor runs every HOUSEKEEPING_S;
+    #: IDLE_AFTER_S without truth, spin_once waits in the executor instead
+    BATCH_S, HOUSEKEEPING_S, IDLE_AFTER_S = 0.002, 0.005, 0.05
+
+    def on_state(self, data: bytes):
+        self.t_s = max(self.t_s, header_stamp_s(data))
+        self._raw_truth.append(data)
+
+    @property
+    def trace(self) -> list[tuple]:
+        """Per truth sample: ``TRACE_FIELDS``."""
+        for data in self._raw_truth:
+            msg = deserialize_message(data, PlantState)
+            self._trace.append((stamp_to_s(msg.header.stamp), msg.cable_position, msg.drive_runner_position,
+                                msg.motor_current, msg.motor_voltage, msg.latched, msg.bridge_enabled,
+                                msg.command_age))
+        self._raw_truth.clear()
+        return self._trace
+
+    def on_status(self, msg: ActuatorStatus):
+        self.status = msg
+        key = (msg.state, msg.gear, msg.faults, msg.message)
+        if not self.status_log or self.status_log[-1][1:] != key:
+            self.status_log.append((stamp_to_s(msg.header.stamp), *key))
+
+    RECORDED = ("/parkact/position", "/parkact/current", "/parkact/motor_command", "/parkact/status",
+                "/parkact/plant/state", "/parkact/joint_states", "/parkact/gear_request", "/parkact/gear_command",
+                "/clock")
+
+    def wait_recorder(self, deadline: float) -> None:
+        """Until the recorder subscribes to every topic of the run (before the clock starts)."""
+        cli = self.create_client(Trigger, "/parkact/recorder/status")
+        while True:
+            if time.monotonic() > deadline:
+                raise TimeoutError("the recorder did not subscribe to the run's topics in time")
+            resp = call_service(cli, Trigger.Request(), self.spin_once, max(0.0, deadline - time.monotonic()))
+            if resp is not None and set(self.RECORDED) <= set(recorder_counts(resp.message)):
+                return
+            self.spin_once(0.1)
+
+    def wait_ready(self, stack, timeout_s: float = 20.0, recorder: bool = False) -> None:
+        """Bring ``stack`` up with its plant inactive, hand every scenario event over, then
+        activate the plant: its clock starts with every event in place."""
+        deadline = time.monotonic() + timeout_s
+        stack.bring_up(self, self.spin_once, activate_plant=False, timeout_s=timeout_s)
+        while time.monotonic() < deadline:
+            self.spin_once(0.05)
+            if (self.pub_req.get_subscription_count() > 0 and self.cli_fault.service_is_ready()
+                    and self.status is not None
+                    and self.cli_reset.service_is_ready() and self.count_publishers("/parkact/plant/state") > 0):
+                break
+        else:
+            raise TimeoutError("the stack did not come up (selector, plant services) within "
+                               f"{timeout_s:.0f} s")
+        if recorder:
+            self.wait_recorder(deadline)
+        # the request topics keep 10 samples per writer: with more in flight some would be
+        # lost, so the gear requests go out with at most a few unconfirmed by the controller
+        faults, sent = [], 0
+        for ev in self.events:
+            if ev.kind == "gear":
+                while self.status is None or sent - self.status.pending_requests >= 4:
+                    if time.monotonic() > deadline:
+                        held = self.status.pending_requests if self.status else 0
+                        raise TimeoutError(f"the controller holds {held} of the {sent} gear requests sent "
+                                           "(refused by the selector? see its log)")
+                    self.spin_once(0.01)
+                sent += 1
+            req = self.schedule(ev)
+            if req is not None:
+                faults.append(req)
+        for req in faults:          # scheduling is idempotent in the plant: a lost answer is asked again
+            resp = call_service(self.cli_fault, req, self.spin_once, max(0.0, deadline - time.monotonic()))
+            if resp is None:
+                raise TimeoutError("the plant did not acknowledge the scheduled faults")
+            if not resp.success:
+                raise RuntimeError(f"the plant refused a scheduled fault: {resp.message}")
+        # gear requests go selector -> controller: start only once the controller holds them all
+        n_gear = sum(1 for ev in self.events if ev.kind == "gear")
+        while self.status is None or self.status.pending_requests < n_gear:
+            if time.monotonic() > deadline:
+                held = self.status.pending_requests if self.status else 0
+                raise TimeoutError(f"the controller holds {held} of the {n_gear} scheduled gear requests "
+                                   "(refused by the selector? see its log)")
+            self.spin_once(0.05)
+        stack.activate_plant()
+
+    def schedule(self, ev: Event):
+        """Publish a gear request; a fault becomes the InjectFault request returned (the caller
+        sends it and waits for the plant's answer)."""
+        if ev.kind == "gear":
+            msg = GearRequest()
+            s_to_stamp(ev.t_s, msg.header.stamp)
+            msg.gear = ev.value
+            msg.source = "scenario"
+            self.pub_req.publish(msg)
+            self.log.append((ev.t_s, f"request {Gear(ev.value).name}"))
+        elif ev.kind == "fault":
+            req = InjectFault.Request()
+            req.fault = ev.value
+            req.at_time_s = ev.t_s
+            self.log.append((ev.t_s, f"fault {Fault(ev.value).name.lower()}"))
+            return req
+        elif ev.kind == "reset":
+            raise ValueError("a scheduled controller reset is not supported over ROS yet "
+                             "(the reset service has no time); use it in closed-loop runs")
+        return None
+
+    def run(self, progress=None, wall_timeout_s: float = 120.0, tick=None) -> None:
+        """Until the sim time reaches the duration; ``tick(self)`` after every spin may act
+        on the run (kill a process) and returns True to end it early."""
+        start = time.monotonic()
+        next_progress = 0.0
+        while self.t_s < self.duration_s:
+            self.spin_once(0.01)
+            if tick is not None and tick(self):
+                return
+            if progress and self.t_s >= next_progress:
+                progress(self)
+                next_progress += 0.25
+            if time.monotonic() - start > wall_timeout_s:
+                raise TimeoutError(f"scenario did not finish within {wall_timeout_s:.0f} s wall time "
+                                   f"(sim time {self.t_s:.3f} s)")
+        # /clock runs ahead of the truth samples: take those still queued
+        deadline = time.monotonic() + 5.0
+        while (not self.trace or self.trace[-1][0] < self.duration_s - 1e-9) and time.monotonic() < deadline:
+            self.spin_once(0.01)
+        for _ in range(20):            # last status updates
+            self.spin_once(0.01)
+
+    def trace_array(self) -> dict[str, np.ndarray]:
+        rows = sorted(set(self.trace))
+        cols = list(zip(*rows)) if rows else [[] for _ in TRACE_FIELDS]
+        return {k: np.asarray(v) for k, v in zip(TRACE_FIELDS, cols)}
+
+    def phases(self) -> list[dict]:
+        """Per-phase summary: the spans between scenario events."""
+        tr = self.trace_array()
+        bounds = [0.0] + [e.t_s for e in self.events] + [self.duration_s]
+        names = ["boot + spring loading"] + [text for _, text in sorted(self.log)]
+        rows = []
+        for k in range(len(bounds) - 1):
+            a, b = bounds[k], bounds[k + 1]
+            m = (tr["t"] > a) & (tr["t"] <= b + 1e-9) if len(tr["t"]) else np.array([], bool)
+            faults = [s for s in self.status_log if s[0] < b - 1e-6]
+            last = faults[-1] if faults else None
+            rows.append({
+                "phase": names[k] if k < len(names) else f"phase {k}",
+                "start_s": a, "duration_s": b - a,
+                "peak_current_a": float(np.abs(tr["current"][m]).max()) if m.any() else float("nan"),
+                "final_cable_m": float(tr["cable"][m][-1]) if m.any() else float("nan"),
+                "state": State(last[1]).name if last else "?",
+                "faults": fault_names(last[3]) if last else "?",
+            })
+        return rows

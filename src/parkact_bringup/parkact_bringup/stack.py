@@ -1,0 +1,175 @@
+"""Start the three nodes as separate processes (their ament executables) and stop them cleanly."""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+import yaml
+
+from parkact_common.config import config_path
+
+NODES = (("parkact_plant", "plant", "plant.yaml"),
+         ("parkact_controller", "controller", "controller.yaml"),
+         ("parkact_selector", "selector", "selector.yaml"))
+#: the managed (lifecycle) nodes, in the order they are configured and activated
+MANAGED = ("controller", "plant")
+
+
+def executable(package: str, name: str) -> Path:
+    """``<prefix>/lib/<package>/<name>``, found through the ament index (as ``ros2 run`` does)."""
+    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+    try:
+        prefix = get_package_prefix(package)
+    except PackageNotFoundError:
+        raise FileNotFoundError(f"package {package} is not installed (run tools/setup.sh)") from None
+    exe = Path(prefix) / "lib" / package / name
+    if not exe.is_file():
+        raise FileNotFoundError(f"{exe} is missing (run tools/setup.sh)")
+    return exe
+
+
+def write_overrides(node: str, params: dict, directory: Path) -> Path:
+    path = directory / f"{node}-overrides.yaml"
+    path.write_text(yaml.safe_dump({node: {"ros__parameters": params}}))
+    return path
+
+
+class Stack:
+    """The plant, controller and selector processes.
+
+    ``overrides`` maps a node name to nested parameter overrides; ``timing`` is the plant's
+    ``lockstep`` or ``realtime``.
+    """
+
+    def __init__(self, timing: str = "lockstep", overrides: dict | None = None, extra_params: dict | None = None,
+                 log_dir: Path | None = None, record: Path | None = None,
+                 placement: dict | None = None, record_topics=()):
+        """``placement`` maps a process name to ``(command prefix, extra environment)``: where it
+        runs (e.g. ``nsenter`` into another host's namespaces, see ``netns``)."""
+        self.placement = placement or {}
+        self.record_topics = list(record_topics)
+        self.timing = timing
+        self.overrides = overrides or {}
+        self.extra_params = extra_params or {}
+        self.procs: dict[str, subprocess.Popen] = {}
+        self._tmp = tempfile.TemporaryDirectory(prefix="parkact-")
+        self.log_dir = Path(log_dir) if log_dir else Path(self._tmp.name)
+        self.record = Path(record) if record else None
+
+    def command(self, package: str, name: str, file: str) -> list[str]:
+        cmd = [str(executable(package, name)), "--ros-args", "--params-file", str(config_path(file))]
+        for extra in self.extra_params.get(name, []):
+            cmd += ["--params-file", str(extra)]
+        over = dict(self.overrides.get(name, {}))
+        if name in MANAGED:
+            # the launcher drives the managed nodes' transitions (bring_up); the plant's timing is
+            # the stack's. The controller learns it from the measurements' stamps, as it does
+            # when started by hand
+            node = dict(over.get("node", {}))
+            node["autostart"] = False
+            if name == "plant":
+                node.setdefault("timing", self.timing)
+            over["node"] = node
+        if over:
+            cmd += ["--params-file", str(write_overrides(name, over, Path(self._tmp.name)))]
+        return cmd
+
+    def start(self, names=None):
+        if self.record is not None:
+            cmd = [str(executable("parkact_bag", "recorder")), "--ros-args", "-p", f"output:={self.record}"]
+            if self.record_topics:
+                cmd += ["-p", "topics:=[" + ",".join(self.record_topics) + "]"]
+            self.start_process("recorder", cmd)
+        for package, name, file in NODES:
+            if names and name not in names:
+                continue
+            self.start_process(name, self.command(package, name, file))
+        return self
+
+    def start_process(self, name, cmd):
+        log = open(self.log_dir / f"{name}.log", "w")
+        prefix, host_env = self.placement.get(name, ([], {}))
+        # logs line by line: a node's log file is read while it runs, and after a crash
+        # PARKACT_PARENT_PID: the node dies with this process, even one killed with SIGKILL
+        env = dict(os.environ, RCUTILS_LOGGING_BUFFERED_STREAM="0", PYTHONUNBUFFERED="1",
+                   PARKACT_PARENT_PID=str(os.getpid()), **host_env)
+        self.procs[name] = subprocess.Popen([*prefix, *cmd], stdout=log, stderr=subprocess.STDOUT,
+                                            start_new_session=True, env=env)
+
+    def bring_up(self, node, spin_once, activate_plant: bool = True, timeout_s: float = 30.0) -> None:
+        """Configure the managed nodes this stack runs, activate the controller and, unless told
+        otherwise, the plant (a scenario runner activates it once every event is handed over:
+        the lockstep clock then starts). ``node`` makes the service calls, ``spin_once(t)`` spins
+        it. A failed transition raises ``LifecycleError`` with the node's log tail."""
+        from .lifecycle import LifecycleError, ManagedNode
+        deadline = time.monotonic() + timeout_s
+        managed = {n: ManagedNode(node, n, spin_once) for n in MANAGED if n in self.procs}
+        try:
+            for m in managed.values():
+                m.wait(deadline)
+                self.check_alive()
+                m.configure(max(1.0, deadline - time.monotonic()))
+            if "controller" in managed:
+                managed["controller"].activate()
+            if activate_plant and "plant" in managed:
+                managed["plant"].activate()
+        except LifecycleError as exc:
+            tail = {n: self.logs().get(n, "")[-600:] for n in managed}
+            raise LifecycleError(f"{exc}\n" + "\n".join(f"--- {n} log ---\n{t}" for n, t in tail.items())) from None
+        self.managed = managed
+
+    def activate_plant(self) -> None:
+        self.managed["plant"].activate()
+
+    def check_alive(self):
+        for name, p in self.procs.items():
+            if p.poll() is not None:
+                tail = (self.log_dir / f"{name}.log").read_text()[-2000:]
+                raise RuntimeError(f"{name} exited with code {p.returncode}:\n{tail}")
+
+    def kill(self, name: str, sig=signal.SIGKILL):
+        p = self.procs[name]
+        os.killpg(p.pid, sig)
+        p.wait(5)
+
+    def stop(self, timeout_s: float = 5.0) -> dict[str, int]:
+        """SIGINT to every process group (the recorder last, so it sees everything), then
+        SIGKILL what is left; returns the exit codes."""
+        codes = {}
+        order = [n for n in self.procs if n != "recorder"] + (["recorder"] if "recorder" in self.procs else [])
+        for group in (order[:-1], order[-1:]) if "recorder" in self.procs else (order,):
+            codes.update(self._stop(group, timeout_s))
+        return codes
+
+    def _stop(self, names, timeout_s):
+        for name in names:
+            p = self.procs[name]
+            if p.poll() is None:
+                try:
+                    os.killpg(p.pid, signal.SIGINT)
+                except ProcessLookupError:
+                    pass
+        deadline = time.monotonic() + timeout_s
+        codes = {}
+        for name in names:
+            p = self.procs[name]
+            try:
+                codes[name] = p.wait(max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+                codes[name] = p.wait()
+        return codes
+
+    def logs(self) -> dict[str, str]:
+        return {n: (self.log_dir / f"{n}.log").read_text() for n in self.procs}
+
+    def __enter__(self):
+        return self.start()
+
+    def __exit__(self, *exc):
+        self.stop()
+        self._tmp.cleanup()

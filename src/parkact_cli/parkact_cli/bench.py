@@ -1,0 +1,47 @@
+"""``parkact bench``: performance figures, each beside its yardstick."""
+from __future__ import annotations
+
+import json
+import sys
+
+
+
+def add_parsers(sub) -> None:
+    p = sub.add_parser("bench", help="performance figures: plant, control, stack, floor, record")
+    p.add_argument("what", choices=("plant", "control", "stack", "floor", "record"),
+                   help="floor: the real-time plant's loop without ROS (what the machine itself misses)")
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--duration", type=float, default=60.0, help="stack, floor: seconds of the real-time run")
+    p.set_defaults(func=cmd_bench)
+
+
+def cmd_bench(args) -> int:
+    if args.what == "plant":
+        from parkact_sim.bench_plant import bench_plant
+        return bench_plant(args.json)
+    if args.what == "control":
+        from parkact_sim.control_metrics import control_report
+        rows = control_report()
+        if args.json:
+            print(json.dumps(rows["chosen"] | {"filtered_test": rows["filtered_test"]}))
+        else:
+            print("P -> not-P, customer gearbox, 12 mm (closed-loop simulation of the plant and controller cores)")
+            for name, r in rows.items():
+                print(f"  {name:14s} settle {r['settle_s'] * 1e3:6.1f} ms  bang-bang {r['bangbang_s'] * 1e3:6.1f} ms  "
+                      f"ratio {r['settle_ratio']:.2f}  overshoot {r['overshoot_frac'] * 100:.2f} %  "
+                      f"final error {r['final_error_m'] * 1e6:+.1f} um  spring loading {r['spring_load_s'] * 1e3:.0f} ms, "
+                      f"peak {r['spring_load_peak_a']:.1f} A")
+        return 0
+    if args.what in ("stack", "floor"):
+        from parkact_sim.loop_floor import MAX_DURATION_S
+        if not 0.0 < args.duration <= MAX_DURATION_S:
+            print(f"parkact bench: --duration {args.duration} outside (0, {MAX_DURATION_S:g}] s", file=sys.stderr)
+            return 2
+    if args.what == "stack":
+        from parkact_bringup.bench_ros import bench_stack
+        return bench_stack(args.json, args.duration)
+    if args.what == "floor":
+        from parkact_sim.loop_floor import bench_floor
+        return bench_floor(args.json, args.duration)
+    from parkact_bringup.bench_ros import bench_record
+    return bench_record(args.json)

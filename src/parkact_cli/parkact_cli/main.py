@@ -1,0 +1,34 @@
+"""``parkact``: everything a user does with the stack here (run, shift, fault, record, ...).
+
+One module per verb (``sim``, ``up``, ``shift``, ``fault``, ``bag``, ``faults``, ``soak``,
+``twohost``, ``bench``, ``tune``): each parses its options, calls a library and formats the
+answer. Each command's ``--help`` says what it does.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+
+from . import bag, bench, fault, faults, shift, sim, soak, tune, twohost, up
+
+VERBS = (sim, up, shift, fault, bag, faults, soak, twohost, bench, tune)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="parkact", description="Shift-by-wire park actuator: simulate, run, test.")
+    sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for verb in VERBS:
+        verb.add_parsers(sub)
+    return ap
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,96 @@
+"""``parkact sim`` and ``parkact demo``: a scenario on the three node processes."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from .common import fail, gear_name, run_stem, state_name
+
+
+def add_parsers(sub) -> None:
+    def options(p):
+        p.add_argument("--params", action="append", default=[], metavar="FILE",
+                       help="extra ROS 2 parameter file for the nodes (e.g. config/presets/motor_filtered_test.yaml)")
+        p.add_argument("--record", metavar="FILE", nargs="?", const="",
+                       help="record every topic to this MCAP file (rosbag2 layout); no FILE: runs/<scenario>-<time>.mcap")
+        p.add_argument("--plot", metavar="PNG", help="write a plot of the run")
+        p.add_argument("--trace", metavar="NPZ", help="write the ground-truth trace (numpy .npz)")
+        p.add_argument("--json", action="store_true", help="also print the summary as JSON")
+        p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p = sub.add_parser("demo", help="the main job: the demo scenario on the default simulated plant")
+    options(p)
+    p.set_defaults(func=cmd_demo)
+    p = sub.add_parser("sim", help="run a scenario (config/scenarios/NAME.yaml or a file)")
+    p.add_argument("--scenario", required=True, metavar="NAME_OR_FILE")
+    p.add_argument("--realtime", action="store_true", help="wall-clock timing instead of lockstep sim time")
+    options(p)
+    p.set_defaults(func=cmd_sim, default_plot=False, default_record=False)
+
+
+def print_phases(phases):
+    print(f"{'phase':24s} {'start s':>8s} {'dur s':>7s} {'peak A':>7s} {'cable mm':>9s}  state / faults")
+    for p in phases:
+        print(f"{p['phase'][:24]:24s} {p['start_s']:8.3f} {p['duration_s']:7.3f} {p['peak_current_a']:7.2f} "
+              f"{p['final_cable_m'] * 1e3:9.3f}  {p['state']} / {p['faults']}")
+
+
+def progress_line(r) -> None:
+    st = r.status
+    state = "no status yet" if st is None else f"{state_name(st.state):15s} gear {gear_name(st.gear):7s}"
+    cable = r.trace[-1][1] * 1e3 if r.trace else float("nan")
+    print(f"  t={r.t_s:6.3f} s  {state}  cable {cable:6.2f} mm", flush=True)
+
+
+def cmd_sim(args) -> int:
+    from parkact_bringup.run import RunError, run_scenario
+    from parkact_sim.scenario import ScenarioError, load_scenario
+    try:
+        sc = load_scenario(args.scenario)
+    except ScenarioError as exc:
+        return fail(str(exc))
+    import rclpy
+    timing = "realtime" if args.realtime else "lockstep"
+    stem = run_stem(sc.name)
+    record = args.record
+    if record == "" or (record is None and args.default_record):
+        record = stem + ".mcap"
+    if record and Path(record).exists():
+        return fail(f"{record} exists: refusing to overwrite a recording")
+    print(f"parkact: scenario {sc.name} ({sc.description}); {timing}, {sc.duration_s:.2f} s")
+    rclpy.init()
+    try:
+        res = run_scenario(sc, timing, {n: [Path(p) for p in args.params] for n in ("plant", "controller", "selector")},
+                           record, None if args.quiet else progress_line)
+    except RunError as exc:
+        return fail(str(exc), 1)
+    finally:
+        rclpy.try_shutdown()
+    if res.interrupted:
+        print("parkact: interrupted; the nodes are stopped")
+        return 130
+    print_phases(res.phases)
+    if not res.nodes_ok:
+        fail(f"node exit codes {res.node_exit_codes}", 1)
+    print(f"parkact: {res.sim_s:.3f} s simulated in {res.wall_s:.2f} s wall")
+    if args.trace:
+        import numpy as np
+        np.savez(args.trace, **res.trace)
+        print(f"parkact: trace written to {args.trace}")
+    if record:
+        print(f"parkact: recorded to {record} (parkact report {record})")
+    if args.json:
+        print(json.dumps(res.summary()))
+    plot = args.plot or (stem + ".png" if args.default_plot else None)
+    if plot and len(res.trace["t"]):
+        from parkact_sim.plot import write_plot
+        write_plot(res.trace, res.log, plot, f"parkact {sc.name}")
+        print(f"parkact: plot written to {plot}")
+    return 0 if res.nodes_ok else 1
+
+
+def cmd_demo(args) -> int:
+    args.scenario = "demo"
+    args.realtime = False
+    args.default_plot = True
+    args.default_record = True
+    return cmd_sim(args)

@@ -1,0 +1,26 @@
+"""``parkact tune``: PID gains and reference limits per shift condition."""
+from __future__ import annotations
+
+from pathlib import Path
+
+
+
+def add_parsers(sub) -> None:
+    p = sub.add_parser("tune", help="optimise PID gains and reference limits per shift condition on both motor sets")
+    p.add_argument("--out", default="runs/tuned_gains.yaml", help="ROS 2 params file to write")
+    p.add_argument("--samples", type=int, default=200, help="global random-search samples per condition")
+    p.add_argument("--iterations", type=int, default=120, help="Nelder-Mead iterations per condition")
+    p.add_argument("--seed", type=int, default=1)
+    p.set_defaults(func=cmd_tune)
+
+
+def cmd_tune(args) -> int:
+    import yaml
+
+    from parkact_sim.control_metrics import tune
+    gains = tune(max_iter=args.iterations, samples=args.samples, seed=args.seed)
+    out = {"controller": {"ros__parameters": {"gains": gains}}}
+    Path(args.out).write_text("# written by `parkact tune`: PID gains and reference limits per condition\n"
+                              + yaml.safe_dump(out, sort_keys=False))
+    print(f"parkact: gains written to {args.out} (use it with --params, or copy it into config/controller.yaml)")
+    return 0

@@ -1,0 +1,113 @@
+"""What the rig's MCU does around the actuator, without ROS: the command watchdog and the
+timed faults of a simulation, applied to a :class:`~parkact_plant.plant.Plant`.
+
+The plant node (lockstep or real time), the closed-loop core and the fault matrix drive the
+plant through this one :class:`PlantDriver`, so the watchdog a killed controller meets is the
+same everywhere:
+
+- a command is taken as it comes (:meth:`PlantDriver.command`); a NaN, infinite or
+  out-of-supply one is refused (bridge off) with the reason;
+- no command for ``command_timeout_s`` of plant time: the MCU stops driving the motor. ``brake``
+  shorts the armature for ``brake_s`` (the MCU is alive: it runs this watchdog), then opens the
+  bridge; ``open`` opens it at once (what the BTS7960's pull-downs do when the MCU stops);
+- a fault scheduled for plant time t is injected at the first period that starts at or after t
+  (a scenario hands its faults over before the run: a lockstep run repeats exactly).
+"""
+from __future__ import annotations
+
+import bisect
+from dataclasses import dataclass, field
+
+from .plant import Fault, Plant, StepResult, command_error
+
+WATCHDOG_REACTIONS = ("brake", "open")
+
+
+@dataclass(frozen=True)
+class WatchdogParams:
+    """Command watchdog: timeout_s of plant time without a command, then ``reaction``."""
+
+    command_timeout_s: float
+    reaction: str
+    brake_s: float
+
+
+@dataclass
+class DriverEvent:
+    """Something the driver did that its user may want to log: ``kind`` is ``fault``,
+    ``watchdog`` (commands stopped), ``commands`` (they came back) or ``bad_command``."""
+
+    t_s: float
+    kind: str
+    text: str
+
+
+@dataclass
+class PlantDriver:
+    """A :class:`Plant` behind the MCU's command handling; the plant time is ``t_s``."""
+
+    plant: Plant
+    watchdog: WatchdogParams
+    t_s: float = 0.0
+    voltage_v: float = 0.0
+    enable: bool = False
+    last_command_t_s: float | None = None
+    bad_commands: int = 0
+    _faults: list = field(default_factory=list)      # sorted (t_s, fault)
+    _fresh: bool = True
+
+    def command(self, voltage_v: float, enable: bool) -> str | None:
+        """Take a command at the current plant time; None, or why it was refused (bridge off)."""
+        error = command_error(voltage_v, enable, self.plant.params.bridge.supply_voltage_v)
+        if error:
+            self.bad_commands += 1
+            voltage_v, enable = 0.0, False
+        self.voltage_v, self.enable = float(voltage_v), bool(enable)
+        self.last_command_t_s = self.t_s
+        return error
+
+    def schedule_fault(self, at_s: float, fault: int) -> str:
+        """Inject ``fault`` at plant time ``at_s`` (now if that has passed). Scheduling the same
+        fault for the same time again changes nothing (a request asked again after its answer
+        was lost). Returns what was done; ValueError for an unknown fault."""
+        fault = Fault(fault)
+        if at_s <= self.t_s:
+            return self.plant.inject(fault)
+        if (at_s, int(fault)) not in self._faults:
+            bisect.insort(self._faults, (at_s, int(fault)))
+        return f"{fault.name.lower()} scheduled at t={at_s:.4f} s"
+
+    @property
+    def command_age_s(self) -> float:
+        """Plant time since the last command (inf before the first)."""
+        return float("inf") if self.last_command_t_s is None else max(0.0, self.t_s - self.last_command_t_s)
+
+    def bridge_input(self) -> tuple[float, bool, str]:
+        """The voltage and enable the bridge gets now, and why: ``command``, ``brake``, ``open``."""
+        age = self.command_age_s
+        w = self.watchdog
+        if self.last_command_t_s is None or age <= w.command_timeout_s + 1e-9:
+            return self.voltage_v, self.enable, "command"
+        if w.reaction == "brake" and age - w.command_timeout_s < w.brake_s - 1e-9:
+            return 0.0, True, "brake"
+        return 0.0, False, "open"
+
+    def advance(self, period_s: float) -> tuple[StepResult, list[DriverEvent]]:
+        """One period: the due faults, the watchdog, the plant's step; returns its result and
+        what happened on the way."""
+        events = []
+        while self._faults and self._faults[0][0] <= self.t_s + 1e-9:
+            _, fault = self._faults.pop(0)
+            events.append(DriverEvent(self.t_s, "fault", self.plant.inject(fault)))
+        voltage_v, enable, why = self.bridge_input()
+        fresh = why == "command"
+        if fresh != self._fresh:
+            self._fresh = fresh
+            events.append(DriverEvent(self.t_s, "commands", f"commands again at t={self.t_s:.3f} s: the bridge "
+                                      "follows them") if fresh else
+                          DriverEvent(self.t_s, "watchdog", f"command watchdog: no command for "
+                                      f"{self.watchdog.command_timeout_s * 1e3:.0f} ms at t={self.t_s:.3f} s: "
+                                      f"bridge {self.watchdog.reaction}"))
+        out = self.plant.step(period_s, voltage_v, enable)
+        self.t_s = round(self.t_s + period_s, 9)
+        return out, events

@@ -1,0 +1,1 @@
+"""parkact_ros: rclpy plumbing of the parkact nodes: QoS, the hot-path spin, the loop's wire format, service calls, diagnostics, parameters declared from the typed parameters, the managed nodes' main."""

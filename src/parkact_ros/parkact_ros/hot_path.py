@@ -1,0 +1,149 @@
+"""The spin of a node with a hot path: wait on its hot subscriptions alone, take their messages
+directly, let the executor run now and then for the rest.
+
+rclpy's executor builds a wait set of every entity of the node on each call (the node's
+parameter and lifecycle services, its timers, its other subscriptions), then dispatches one
+message through a coroutine: at 1 kHz that was most of a lockstep period (measured: the
+lockstep demo ran at 1.1x real time through ``spin_once``, 2.3-2.8x this way). Public rclpy
+has no wait set of chosen entities nor a take without the executor, so this module is the one
+place that uses rclpy's C extension (``rclpy.impl.implementation_singleton``): its
+``WaitSet`` and a subscription handle's ``take_message``. ``tests/test_hot_path.py`` checks
+those calls exist with the signatures used here, so an rclpy that changes them fails loudly
+there rather than in a running loop.
+"""
+from __future__ import annotations
+
+import contextlib
+import time
+
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+
+from parkact_common.deadline import Deadlines, LastStep, Rest
+
+#: the private rclpy names this module relies on (checked by the tests)
+PRIVATE_API = ("WaitSet", "WaitSet.clear_entities", "WaitSet.add_subscription", "WaitSet.wait",
+               "Subscription.take_message")
+
+
+def drain(subscriptions) -> int:
+    """Take and handle every queued message of ``subscriptions`` directly (no executor)."""
+    n = 0
+    for sub in subscriptions:
+        with sub.handle:
+            while True:
+                taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                if taken is None:
+                    break
+                sub.callback(taken[0])
+                n += 1
+    return n
+
+
+class HotPath:
+    """How a node with a hot path is spun (see the module's docstring).
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+        The node (its context is waited on).
+    housekeeping_s : float
+        The executor runs, without waiting, at least this often while hot messages flow
+        (services, timers, other subscriptions), and after each idle wait.
+    rest_s : float or None
+        Periodic loops only: under SCHED_FIFO the loop polls and blocks this long once a period
+        (:class:`parkact_common.deadline.Rest`); None blocks until just before each deadline.
+
+    A node puts its hot subscriptions in ``subscriptions``; a node that ticks on absolute
+    deadlines (the real-time plant) sets ``periodic = (Deadlines, tick)``: ``tick(lateness_s)``
+    runs in the same thread on each deadline. Both may change as the node changes state.
+    """
+
+    def __init__(self, node, housekeeping_s: float = 0.01, rest_s: float | None = None,
+                 asleep_after_s: float = 0.1, idle_wait_s: float = 0.01, executor_budget_s: float = 8e-4,
+                 spin_s: float = 2e-4, periodic_housekeeping_s: float = 0.01):
+        self.node = node
+        self.subscriptions: list = []
+        self.periodic: tuple[Deadlines, object] | None = None
+        self.housekeeping_s = housekeeping_s
+        self.periodic_housekeeping_s = periodic_housekeeping_s
+        self.rest = Rest(rest_s, spin_s)
+        self.step = LastStep()
+        self.executor_budget_s = executor_budget_s      # periodic: run the executor only with this much left
+        self.asleep_after_s = asleep_after_s
+        self.idle_wait_s = idle_wait_s
+        self._ws = None
+        self._n = -1
+        self._last_spin = 0.0
+        self._last_hot = 0.0
+
+    def set_rest(self, rest_s: float | None) -> None:
+        self.rest = Rest(rest_s, self.rest.spin_s)
+
+    def spin(self, executor) -> None:
+        """One round: take hot messages (or tick), wait a little, let the executor run."""
+        if self.periodic is not None:
+            self._periodic(executor, self.subscriptions, *self.periodic)
+            return
+        hot = self.subscriptions
+        if not hot:
+            executor.spin_once(timeout_sec=self.idle_wait_s)
+            return
+        n = drain(hot)
+        if n == 0:
+            # idle for a while: wait longer (timers and services then run up to idle_wait_s late)
+            idle = time.monotonic() - self._last_hot > self.asleep_after_s
+            self._wait(hot, self.idle_wait_s if idle else self.housekeeping_s)
+            n = drain(hot)
+        now = time.monotonic()
+        if n:
+            self._last_hot = now
+        if n == 0 or now - self._last_spin >= self.housekeeping_s:
+            executor.spin_once(timeout_sec=0.0)
+            self._last_spin = now
+
+    def _periodic(self, executor, hot, deadlines: Deadlines, tick):
+        """Between ticks: take hot messages and, when a period has room for it, let the executor
+        run; block as :class:`parkact_common.deadline.Rest` says. Each step is timed
+        (:class:`parkact_common.deadline.LastStep`): a late tick is counted under what held it up."""
+        step, clock = self.step, self.step.clock
+        until = deadlines.until_next()
+        if until <= 0.0:
+            deadlines.run(tick, step)
+            self.rest.ticked()
+            return
+        t0 = clock()
+        if drain(hot):
+            step.done("take", t0)
+        else:
+            step.polled()                     # (a stall in an empty take is the thread off the CPU)
+        now = time.monotonic()
+        # the executor (services, timers) costs ~0.3-0.6 ms a call here: only right after a
+        # tick, and only every periodic_housekeeping_s
+        if until > self.executor_budget_s and now - self._last_spin >= self.periodic_housekeeping_s:
+            t0 = clock()
+            executor.spin_once(timeout_sec=0.0)
+            step.done("executor", t0)
+            self._last_spin = now
+            until = deadlines.until_next()
+        block_s = self.rest.block_s(until)
+        if block_s > 0.0:
+            t0 = clock()
+            self._wait(hot, block_s)
+            step.done("wake-up", t0)
+
+    def _wait(self, hot, timeout_s: float):
+        ctx = self.node.context
+        if not hot:
+            time.sleep(timeout_s)
+            return
+        with contextlib.ExitStack() as stack:
+            stack.enter_context(ctx.handle)
+            for sub in hot:
+                stack.enter_context(sub.handle)
+            if self._ws is None or self._n != len(hot):
+                self._ws = _rclpy.WaitSet(len(hot), 0, 0, 0, 0, 0, ctx.handle)
+                self._n = len(hot)
+            self._ws.clear_entities()
+            for sub in hot:
+                self._ws.add_subscription(sub.handle)
+            self._ws.wait(int(timeout_s * 1e9))

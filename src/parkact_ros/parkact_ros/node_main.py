@@ -1,0 +1,95 @@
+"""``main`` of a parkact node: signals, bad setup, the managed nodes' autostart, the spin."""
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+
+#: the signals that stop a node cleanly (a service manager sends SIGTERM, a closed terminal SIGHUP)
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+def _watch_parent() -> None:
+    """Die with the launcher: a parent killed with SIGKILL cannot stop its nodes, so each node
+    asks the kernel for SIGTERM when the process that started it ends (Linux prctl
+    PR_SET_PDEATHSIG), where ``PARKACT_PARENT_PID`` names that process (the launcher sets it;
+    a node started by hand from a shell has no such parent)."""
+    import ctypes
+    import os
+    want = os.environ.get("PARKACT_PARENT_PID")
+    if not want:
+        return
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGTERM)                       # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        return
+    if str(os.getppid()) != want:                         # the parent ended before the prctl
+        os.kill(os.getpid(), signal.SIGTERM)
+
+
+def run_node(factory, label: str, args=None, executor_factory=None, setup_errors=()) -> int:
+    """Create the node, spin it until a stop signal, tear it down; returns the exit code.
+
+    A bad parameter (or any of ``setup_errors``) is one clear line on stderr and exit code 2.
+    SIGINT, SIGTERM and SIGHUP only set a flag that the spin loop checks between rounds
+    (rclpy's own handler raises KeyboardInterrupt wherever the interpreter is: once in the
+    middle of a message take, that surfaced as a RuntimeError and exit code 1).
+
+    A managed node (``rclpy.lifecycle.LifecycleNode``) whose ``autostart`` is true is
+    configured and activated here (a failed configure is exit code 2 with the node's reason);
+    on the way out an active one is deactivated (the motor off) and shut down. A node with a
+    ``hot_path`` (:class:`parkact_ros.hot_path.HotPath`) is spun by it; a ``close()`` runs last.
+    """
+    import rclpy
+    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
+    from rclpy.signals import SignalHandlerOptions
+
+    from parkact_common.params_io import ParameterError
+
+    from .hot_path import HotPath, drain
+    _watch_parent()
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    for sig in STOP_SIGNALS:
+        signal.signal(sig, lambda *_: stop.set())
+    try:
+        node = factory()
+    except (ParameterError, FileNotFoundError, InvalidParameterValueException, InvalidParameterTypeException,
+            *setup_errors) as exc:
+        print(f"{label}: {exc}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    managed = isinstance(node, LifecycleNode)
+    if managed and getattr(node, "autostart", False):
+        if node.trigger_configure() != TransitionCallbackReturn.SUCCESS:
+            print(f"{label}: configure failed: {node.setup_error or 'see the log'}", file=sys.stderr)
+            node.destroy_node()
+            rclpy.try_shutdown()
+            return 2
+        node.trigger_activate()
+    executor = executor_factory() if executor_factory else SingleThreadedExecutor()
+    executor.add_node(node)
+    hot: HotPath | None = node.hot_path if isinstance(getattr(node, "hot_path", None), HotPath) else None
+    try:
+        while not stop.is_set() and rclpy.ok():
+            if hot is not None:
+                hot.spin(executor)
+            else:
+                executor.spin_once(timeout_sec=0.1)
+        if hot is not None:
+            drain(hot.subscriptions)                         # what is still queued
+    finally:
+        if managed:
+            try:
+                node.trigger_shutdown()                      # deactivate (motor off), release
+            except Exception as exc:  # noqa: BLE001 - already finalized: nothing to release
+                node.get_logger().debug(f"shutdown transition: {exc}")
+        if hasattr(node, "close"):
+            node.close()
+        executor.shutdown(timeout_sec=1.0)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

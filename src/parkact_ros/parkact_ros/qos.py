@@ -1,0 +1,41 @@
+"""QoS of each parkact topic, and header stamps in seconds.
+
+- control loop (motor_command, position, current): RELIABLE, VOLATILE; readers KEEP_LAST 1 (only
+  the newest sample matters), writers KEEP_LAST 10 (a recorder lagging a moment loses nothing);
+- status: RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1: a late joiner (the selector, the CLI, a
+  recorder) gets the current state at once, and only that;
+- gear requests and commands: RELIABLE, VOLATILE, KEEP_LAST 10;
+- ground truth (joint_states, plant/state): RELIABLE, KEEP_LAST 1000 (a recorder that falls
+  behind for a moment loses nothing);
+- /clock: RELIABLE, KEEP_LAST 10 (matches rclpy's best-effort time source and reliable recorders);
+- /diagnostics: the ROS default (RELIABLE, KEEP_LAST 10).
+"""
+from __future__ import annotations
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+CONTROL_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1,
+                         durability=DurabilityPolicy.VOLATILE)
+CONTROL_PUB_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10,
+                             durability=DurabilityPolicy.VOLATILE)
+STATUS_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+REQUEST_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10,
+                         durability=DurabilityPolicy.VOLATILE)
+TRUTH_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1000)
+CLOCK_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10)
+DIAGNOSTICS_QOS = 10
+
+
+def stamp_to_s(stamp) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def s_to_sec_nanosec(t_s: float) -> tuple[int, int]:
+    """``t_s`` as a stamp's (sec, nanosec), to the nearest ns."""
+    return divmod(int(round(t_s * 1e9)), 1_000_000_000)
+
+
+def s_to_stamp(t_s: float, msg_stamp):
+    msg_stamp.sec, msg_stamp.nanosec = s_to_sec_nanosec(t_s)
+    return msg_stamp

@@ -1,1 +1,0 @@
-"""parkact_tools."""
