@@ -154,13 +154,13 @@ def test_anti_windup_after_long_saturation_overshoot_within_spec():
     loop.plant.inject(Fault.CABLE_BLOCKED)       # held: the PI saturates ...
     loop.controller.request(Gear.NOT_P, loop.t_s)
     loop.run(0.1)
-    assert loop.controller.pid.saturated or loop.controller.status.state != State.SHIFTING
+    assert loop.controller.pid.saturated and loop.controller.status.state == State.SHIFTING
     loop.plant.inject(Fault.CLEAR)                # ... then let go
     t0 = loop.t_s
     tr = loop.run(0.6, until=ready_in(Gear.NOT_P))
     cp = loop.controller.p
-    if loop.controller.status.state == State.READY:
-        assert tr["cable"][tr["t"] > t0].max() - cp.not_p_m <= 0.02 * (cp.not_p_m - cp.p_m)
+    assert loop.controller.status.state == State.READY, loop.controller.status
+    assert tr["cable"][tr["t"] > t0].max() - cp.not_p_m <= 0.02 * (cp.not_p_m - cp.p_m)
 
 
 # ---------------------------------------------------------------------------- PID
@@ -303,14 +303,14 @@ def shift_times(loop, n):
     return {g: np.array(v) for g, v in times.items()}
 
 
-@pytest.mark.parametrize("margin_m, max_spread_s", [(None, 3.5e-3), (0.0, None)])
-def test_stop_band_exit_margin_keeps_shift_times_repeatable(margin_m, max_spread_s):
-    # the overshoot rests at the band's edge; without the exit margin each ADC count of noise
-    # restarted the hold (shift times over ~11 ms); with it within a few periods
-    over = None if margin_m is None else {"stop": {"exit_margin_m": margin_m}}
-    times = shift_times(loaded(make_loop(ctl_over=over)), 40)
-    spread_s = max(float(v.max() - v.min()) for v in times.values())
-    if max_spread_s is not None:
-        assert spread_s <= max_spread_s, times
-    else:
-        assert spread_s > 3.5e-3, times          # the edge effect the margin is there for
+def test_stop_band_exit_margin_keeps_shift_times_repeatable():
+    # the overshoot rests at the band's edge; with the exit margin the hold is not restarted
+    # by each ADC count of noise: shift times within a few periods
+    times = shift_times(loaded(make_loop()), 40)
+    assert max(float(v.max() - v.min()) for v in times.values()) <= 3.5e-3, times
+
+
+def test_without_the_exit_margin_the_shift_times_spread():
+    # the edge effect the margin is there for (shift times over ~11 ms)
+    times = shift_times(loaded(make_loop(ctl_over={"stop": {"exit_margin_m": 0.0}})), 40)
+    assert max(float(v.max() - v.min()) for v in times.values()) > 3.5e-3, times

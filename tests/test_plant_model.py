@@ -131,7 +131,8 @@ def test_power_loss_returns_cable_to_p_back_driving_the_motor():
     delay_steps = int(round(p.latch.release_delay_s / dt))
     for _ in range(delay_steps):
         out = plant.step(dt, 12.0)           # a command no longer reaches the motor
-    assert out.truth.latched is False or out.truth.drive_runner_position_m == pytest.approx(12e-3)
+        assert out.truth.motor_current_a == 0.0 or not out.truth.bridge_enabled
+    assert out.truth.latched is False        # the magnet lets go after its release delay
     w0 = out.truth.motor_speed_rad_s
     out = plant.step(dt, 12.0)
     accel = (out.truth.motor_speed_rad_s - w0) / dt
@@ -241,3 +242,16 @@ def test_sensors_are_seeded_and_quantised():
     assert a.step(1e-3, 0.0).position_m == pytest.approx(a.position_sensor.rail_high_m)
     a.inject(Fault.CURRENT_SENSOR_OPEN)
     assert abs(a.step(1e-3, 0.0).current_a) > a.params.current_sensor.range_a
+
+
+def test_the_kernel_follows_the_independent_solve_ivp_model_within_10_um():
+    """The bench cycle (spring loading, P -> not-P, back toward P) through the numba kernel and
+    through ``reference.py``'s solve_ivp integration of the same equations."""
+    from parkact_plant.reference import ReferenceModel
+    from parkact_sim.bench_plant import PERIOD_S, schedule
+    p = load_plant_params()
+    volts = schedule()
+    out = Plant(p).run_schedule(PERIOD_S, volts)
+    ref = ReferenceModel(p).simulate(volts, PERIOD_S)
+    assert np.abs(out[:, 1] - ref[:, 1]).max() <= 10e-6        # the cable, what the gearbox sees
+    assert out[-1, 1] == pytest.approx(ref[-1, 1], abs=10e-6)

@@ -115,7 +115,8 @@ def stack():
         probe.node.destroy_node()
         codes = st.stop()
         rclpy.try_shutdown()
-    assert all(c == 0 for n, c in codes.items() if n in st.procs and n != "killed"), (codes, st.logs())
+    # every process still there stops cleanly (one a test killed is no longer in st.procs)
+    assert codes and all(c == 0 for c in codes.values()), (codes, st.logs())
 
 
 def test_shift_through_the_action_and_through_gear_request(stack):
