@@ -244,6 +244,31 @@ def _free_step(s, ad, bd, v, t_ext):
 
 
 @njit
+def _stick(s, j):
+    """The rotor stops dead (stiction took it, or an end stop): its kinetic energy, J/2 w^2,
+    is what the stop dissipates (returned, J)."""
+    lost = 0.5 * j * s[S_W] * s[S_W]
+    s[S_W] = 0.0
+    s[S_STUCK_M] = 1.0
+    return lost
+
+
+@njit
+def _hold(s, stuck_a, stuck_b, i, v):
+    """A substep stuck: the rotor held, the current follows the held-rotor ZOH."""
+    s[S_I] = stuck_a * i + stuck_b * v
+    s[S_W] = 0.0
+
+
+@njit
+def _moving(s, move, kt, i0):
+    """A substep moving in ``move`` (+-1): the no-load current's torque kt i0 against it."""
+    s[S_STUCK_M] = 0.0
+    s[S_DIR] = move
+    return kt * i0 * move
+
+
+@njit
 def advance(s, kc, u, tables, ad_c, bd_c, ad_s, bd_s, stuck_a, stuck_b, dt, n_sub):
     """Advance the state ``s`` in place by ``n_sub`` substeps of ``dt`` seconds.
 
@@ -360,12 +385,9 @@ def advance(s, kc, u, tables, ad_c, bd_c, ad_s, bd_s, stuck_a, stuck_b, dt, n_su
                 s[S_STUCK_M] = 0.0
                 s[S_DIR] = -1.0
             elif move == 0.0:
-                s[S_I] = stuck_a * i + stuck_b * v
-                s[S_W] = 0.0
+                _hold(s, stuck_a, stuck_b, i, v)
             else:
-                s[S_STUCK_M] = 0.0
-                s[S_DIR] = move
-                t_i0 = kt * i0 * move
+                t_i0 = _moving(s, move, kt, i0)
                 f_gb = gearbox_force(tables, c, move)
                 t_res = t_dy + tr / eta * (f_gb + fc_dy)
                 _free_step(s, ad_c, bd_c, v, t_i0 + move * t_res)
@@ -387,15 +409,11 @@ def advance(s, kc, u, tables, ad_c, bd_c, ad_s, bd_s, stuck_a, stuck_b, dt, n_su
                     elif w * move < 0.0 and t_m_new * back > res_back:
                         s[S_DIR] = back
                     else:
-                        loss += 0.5 * kc[K_J_COUPLED] * w * w
-                        s[S_W] = 0.0
-                        s[S_STUCK_M] = 1.0
+                        loss += _stick(s, kc[K_J_COUPLED])
                 r = s[S_R]
                 if r > r_hi or r < r_lo:
                     s[S_R] = min(max(r, r_lo), r_hi)
-                    loss += 0.5 * kc[K_J_COUPLED] * s[S_W] * s[S_W]
-                    s[S_W] = 0.0
-                    s[S_STUCK_M] = 1.0
+                    loss += _stick(s, kc[K_J_COUPLED])
                 dc = abs(s[S_R] - r_old)
                 load_work = f_gb * dc
                 loss += fc_dy * dc
@@ -446,12 +464,9 @@ def advance(s, kc, u, tables, ad_c, bd_c, ad_s, bd_s, stuck_a, stuck_b, dt, n_su
             if mode == CAGED:
                 pass                                 # moves as one body from the next substep
             elif move == 0.0:
-                s[S_I] = stuck_a * i + stuck_b * v
-                s[S_W] = 0.0
+                _hold(s, stuck_a, stuck_b, i, v)
             else:
-                s[S_STUCK_M] = 0.0
-                s[S_DIR] = move
-                t_i0 = kt * i0 * move
+                t_i0 = _moving(s, move, kt, i0)
                 t_spring = eta * tr * f_sp if move > 0.0 else tr * f_sp / eta
                 _free_step(s, ad_s, bd_s, v, t_i0 + move * t_dy - t_spring)
                 w = s[S_W]
@@ -472,9 +487,7 @@ def advance(s, kc, u, tables, ad_c, bd_c, ad_s, bd_s, stuck_a, stuck_b, dt, n_su
                     elif w * move < 0.0 and back:
                         s[S_DIR] = -move
                     else:
-                        loss += 0.5 * kc[K_J_SPLIT] * w * w
-                        s[S_W] = 0.0
-                        s[S_STUCK_M] = 1.0
+                        loss += _stick(s, kc[K_J_SPLIT])
             # cable runner: spring toward P, the gearbox and its friction oppose its motion
             lw, lo = _cable_step(s, kc, tables, f_sp, dt, blocked)
             load_work += lw
@@ -486,16 +499,12 @@ def advance(s, kc, u, tables, ad_c, bd_c, ad_s, bd_s, stuck_a, stuck_b, dt, n_su
             if r > r_hi or (r < r_lo and (mode == SPLIT or r_lo == kc[K_R_MIN])):
                 # screw end stop, or the cable runner the drive runner rests on
                 s[S_R] = min(max(r, r_lo), r_hi)
-                loss += 0.5 * kc[K_J_SPLIT] * s[S_W] * s[S_W]
-                s[S_W] = 0.0
-                s[S_STUCK_M] = 1.0
+                loss += _stick(s, kc[K_J_SPLIT])
             elif r < r_lo:
                 # SEPARATE: the drive runner reaches the relaxed spring's seat moving down
                 if blocked or c <= 0.0:
                     s[S_R] = r_lo
-                    loss += 0.5 * kc[K_J_SPLIT] * s[S_W] * s[S_W]
-                    s[S_W] = 0.0
-                    s[S_STUCK_M] = 1.0
+                    loss += _stick(s, kc[K_J_SPLIT])
                 else:
                     ke = 0.5 * kc[K_J_SPLIT] * s[S_W] ** 2 + 0.5 * m_c * s[S_VC] ** 2
                     s[S_R] = r_lo
