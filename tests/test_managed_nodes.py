@@ -18,7 +18,7 @@ from parkact_bringup.stack import Stack
 from parkact_common.codes import Gear, State
 from parkact_common.params_io import load_params
 from parkact_common.config import config_path
-from parkact_ros.qos import STATUS_QOS
+from parkact_ros.qos import DECISION_QOS, STATUS_QOS
 from parkact_ros.services import call_service
 from ros_util import spin_until, start_stack
 
@@ -34,7 +34,7 @@ def running():
     node.create_subscription(ActuatorStatus, "/parkact/status", lambda m: seen.__setitem__("status", m), STATUS_QOS)
     node.create_subscription(DiagnosticArray, "/diagnostics",
                              lambda m: seen["diag"].update({s.name: s for s in m.status}), 10)
-    node.create_subscription(SelectorDecision, "/parkact/selector/decision", seen["decisions"].append, STATUS_QOS)
+    node.create_subscription(SelectorDecision, "/parkact/selector/decision", seen["decisions"].append, DECISION_QOS)
     st = Stack(timing="lockstep")
     try:
         start_stack(st, node)

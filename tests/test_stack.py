@@ -100,6 +100,19 @@ class Probe:
         self.pub.publish(msg)
 
 
+def send_goal(node, client, gear, timeout_s=5.0):
+    """A goal, sent again while the selector rejects it: its own copy of the status can still
+    say spring loading a few ms after the probe's says READY (both take the same topic)."""
+    import time
+    deadline = time.monotonic() + timeout_s
+    while True:
+        fut = client.send_goal_async(Shift.Goal(gear=gear))
+        rclpy.spin_until_future_complete(node, fut, timeout_sec=10)
+        if fut.result() is not None and fut.result().accepted or time.monotonic() > deadline:
+            return fut
+        spin_until(node, lambda: False, timeout_s=0.05)
+
+
 @pytest.fixture()
 def stack():
     rclpy.init()
@@ -123,8 +136,8 @@ def test_shift_through_the_action_and_through_gear_request(stack):
     st, probe = stack
     client = ActionClient(probe.node, Shift, "/parkact/shift")
     assert client.wait_for_server(timeout_sec=10)
-    fut = client.send_goal_async(Shift.Goal(gear=Gear.NOT_P))
-    rclpy.spin_until_future_complete(probe.node, fut, timeout_sec=10)
+    fut = send_goal(probe.node, client, Gear.NOT_P)
+    assert fut.result() is not None and fut.result().accepted
     res = fut.result().get_result_async()
     rclpy.spin_until_future_complete(probe.node, res, timeout_sec=30)
     r = res.result().result
@@ -232,8 +245,7 @@ def test_real_time_stack_shifts_to_not_p_and_back_on_the_wall_clock(tmp_path):
         client = ActionClient(probe.node, Shift, "/parkact/shift")
         assert client.wait_for_server(timeout_sec=10)
         for gear, target_m in ((Gear.NOT_P, 12e-3), (Gear.P, 0.0)):
-            fut = client.send_goal_async(Shift.Goal(gear=gear))
-            rclpy.spin_until_future_complete(probe.node, fut, timeout_sec=10)
+            fut = send_goal(probe.node, client, gear)
             assert fut.result() is not None and fut.result().accepted
             res = fut.result().get_result_async()
             rclpy.spin_until_future_complete(probe.node, res, timeout_sec=30)

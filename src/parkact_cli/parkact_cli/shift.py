@@ -24,11 +24,11 @@ def cmd_shift(args) -> int:
     from parkact_msgs.msg import SelectorDecision
     from rclpy.action import ActionClient
 
-    from parkact_ros.qos import STATUS_QOS
+    from parkact_ros.qos import DECISION_QOS
     rclpy.init()
     node = rclpy.create_node("parkact_shift")
     decisions = []
-    node.create_subscription(SelectorDecision, "/parkact/selector/decision", decisions.append, STATUS_QOS)
+    node.create_subscription(SelectorDecision, "/parkact/selector/decision", decisions.append, DECISION_QOS)
     client = ActionClient(node, Shift, "/parkact/shift")
     try:
         if not client.wait_for_server(timeout_sec=args.timeout):

@@ -2,8 +2,11 @@
 
 - control loop (motor_command, position, current): RELIABLE, VOLATILE; readers KEEP_LAST 1 (only
   the newest sample matters), writers KEEP_LAST 10 (a recorder lagging a moment loses nothing);
-- status: RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1: a late joiner (the selector, the CLI, a
-  recorder) gets the current state at once, and only that;
+- controller status: RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 10: a late joiner (the selector, the
+  CLI) gets the current state at once. Depth 1 was tried: a reader a moment behind then lost the
+  status that entered READY to the next periodic one, and the Shift result's duration (status
+  stamps) read 0.254 s for a 0.142 s shift under load; each transition must arrive;
+- the selector's decision: RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1 (the latest is what matters);
 - gear requests and commands: RELIABLE, VOLATILE, KEEP_LAST 10;
 - ground truth (joint_states, plant/state): RELIABLE, KEEP_LAST 1000 (a recorder that falls
   behind for a moment loses nothing);
@@ -18,8 +21,10 @@ CONTROL_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=History
                          durability=DurabilityPolicy.VOLATILE)
 CONTROL_PUB_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10,
                              durability=DurabilityPolicy.VOLATILE)
-STATUS_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1,
+STATUS_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+DECISION_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1,
+                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 REQUEST_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10,
                          durability=DurabilityPolicy.VOLATILE)
 TRUTH_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1000)

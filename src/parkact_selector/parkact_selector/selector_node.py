@@ -32,7 +32,7 @@ from parkact_common.params_io import ParameterError, Reader
 from parkact_ros.diagnostics import OK, WARN, diagnostics
 from parkact_ros.node_main import run_node
 from parkact_ros.parameters import TypedParameters
-from parkact_ros.qos import DIAGNOSTICS_QOS, REQUEST_QOS, STATUS_QOS, stamp_to_s
+from parkact_ros.qos import DECISION_QOS, DIAGNOSTICS_QOS, REQUEST_QOS, STATUS_QOS, stamp_to_s
 
 from .shift_goal import Outcome, ShiftGoal
 from .validation import validate
@@ -56,7 +56,7 @@ class SelectorNode(Node):
         # the goal under way: (handle, ShiftGoal, its result future, wall time accepted)
         self.goal = None
         self.pub_cmd = self.create_publisher(GearRequest, "/parkact/gear_command", REQUEST_QOS)
-        self.pub_decision = self.create_publisher(SelectorDecision, "/parkact/selector/decision", STATUS_QOS)
+        self.pub_decision = self.create_publisher(SelectorDecision, "/parkact/selector/decision", DECISION_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
         self.create_subscription(GearRequest, "/parkact/gear_request", self.on_request, REQUEST_QOS)
         self.create_subscription(ActuatorStatus, "/parkact/status", self.on_status, STATUS_QOS)
