@@ -56,7 +56,14 @@ def test_a_signal_to_parkact_up_stops_every_node_it_started(sig):
     log_dir = line.rsplit("logs in ", 1)[-1].strip()
     proc.send_signal(sig)
     proc.wait(30)
-    assert _gone(nodes), f"left running after {sig.name}: {nodes}"
+    try:
+        assert _gone(nodes), f"left running after {sig.name}: {nodes}"
+    finally:
+        for pid in nodes:                            # never left to disturb the tests after this one
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
     if sig != signal.SIGKILL:
         # the logs stay where the message said, with the plant's loop figures
         assert os.path.isfile(os.path.join(log_dir, "plant.log"))

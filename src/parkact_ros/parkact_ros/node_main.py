@@ -10,10 +10,13 @@ STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
 
 def _watch_parent() -> None:
-    """Die with the launcher: a parent killed with SIGKILL cannot stop its nodes, so each node
-    asks the kernel for SIGTERM when the process that started it ends (Linux prctl
+    """Die with the launcher: a launcher killed with SIGKILL cannot stop its nodes, so each node
+    asks the kernel for SIGKILL when the process that started it ends (Linux prctl
     PR_SET_PDEATHSIG), where ``PARKACT_PARENT_PID`` names that process (the launcher sets it;
-    a node started by hand from a shell has no such parent)."""
+    a node started by hand from a shell has no such parent). SIGKILL, not SIGTERM: a launcher
+    that stops normally stops its nodes itself (SIGINT, then SIGKILL after a grace time); one
+    that was killed leaves nobody to wait for a node stuck on its way out (seen once: a plant
+    whose main thread hung on a futex never ran its SIGTERM handler)."""
     import ctypes
     import os
     want = os.environ.get("PARKACT_PARENT_PID")
@@ -21,11 +24,11 @@ def _watch_parent() -> None:
         return
     try:
         libc = ctypes.CDLL(None, use_errno=True)
-        libc.prctl(1, signal.SIGTERM)                       # PR_SET_PDEATHSIG
+        libc.prctl(1, signal.SIGKILL)                       # PR_SET_PDEATHSIG
     except (OSError, AttributeError):
         return
     if str(os.getppid()) != want:                         # the parent ended before the prctl
-        os.kill(os.getpid(), signal.SIGTERM)
+        os.kill(os.getpid(), signal.SIGKILL)
 
 
 def run_node(factory, label: str, args=None, executor_factory=None, setup_errors=()) -> int:
