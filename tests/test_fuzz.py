@@ -233,7 +233,8 @@ def _damaged(data: bytes, how) -> bytes:
 @settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(damage)
 def test_a_damaged_bag_is_read_recovered_or_refused_and_never_written(tmp_path, good_bag, how):
-    from parkact_bag.bag import BagError, read_bag
+    from parkact_bag.reader import read_bag
+    from parkact_bag.schema import BagError
     from parkact_bag.report import report
     path = tmp_path / "damaged.mcap"
     blob = _damaged(good_bag, how)

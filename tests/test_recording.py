@@ -14,7 +14,8 @@ from parkact_msgs.msg import ActuatorStatus, Current, PlantState
 from rclpy.serialization import serialize_message
 
 from parkact_common.codes import State
-from parkact_bag.bag import BagWriter, read_bag
+from parkact_bag.reader import read_bag
+from parkact_bag.writer import BagWriter
 from parkact_bringup.stack import executable
 from ros_util import spin_until
 
@@ -78,7 +79,7 @@ def test_embedded_schemas_alone_decode_every_message(demo_bag):
 
 
 def test_schema_text_is_what_rosbag2_writes():
-    from parkact_bag.bag import message_definition
+    from parkact_bag.schema import message_definition
     text = message_definition("parkact_msgs/msg/Current")
     installed = (Path(os.environ["PARKACT_ROOT"]) / "src/parkact_msgs/msg/Current.msg").read_text()
     assert text.startswith(installed)
@@ -137,7 +138,7 @@ def test_sigkill_mid_recording_is_recovered_up_to_the_last_chunk(tmp_path):
     before = sha(path)
     bag = read_bag(path)
     assert bag.recovered and "not finalised" in bag.note
-    from parkact_bag.bag import iter_topic
+    from parkact_bag.reader import iter_topic
     values = [d.current for _, d in iter_topic(bag, "/test/counter")]
     assert len(values) > 1000                            # all but the unfinished chunk
     assert values == [float(k) for k in range(1, len(values) + 1)]   # a complete, intact prefix

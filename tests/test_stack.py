@@ -266,3 +266,18 @@ def test_real_time_stack_shifts_to_not_p_and_back_on_the_wall_clock(tmp_path):
     assert all(c == 0 for c in codes.values()), (codes, st.logs())
     loop = json.loads(figures.read_text())
     assert loop["ticks"] > 0 and loop["missed"] == sum(loop["missed_by_cause"].values())
+
+
+def test_bench_stack_prints_its_figures_beside_their_floor():
+    """A short ``parkact bench stack``: every JSON key the README and the issues name, each
+    real-time figure beside the same loop without ROS from the same run."""
+    import json
+    out = subprocess.run([sys.executable, "-m", "parkact_cli.main", "bench", "stack", "--json", "--duration", "3"],
+                         capture_output=True, text=True, timeout=300, env=dict(os.environ))
+    assert out.returncode == 0, out.stdout + out.stderr
+    f = json.loads(out.stdout.strip().splitlines()[-1])
+    assert f["lockstep_rtf"] > 0.0 and f["lockstep_rtf_truth_every_10"] > 0.0
+    for side in ("realtime", "floor"):
+        assert f[f"{side}_ticks"] > 0
+        assert f[f"{side}_missed_periods"] == sum(f[f"{side}_missed_by_cause"].values())
+        assert 0.0 <= f[f"{side}_p50_period_error_s"] <= f[f"{side}_p99_period_error_s"]

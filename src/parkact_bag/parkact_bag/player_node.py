@@ -7,7 +7,6 @@ durability). ``clock`` publishes ``/clock`` from the recording's publish times, 
 """
 from __future__ import annotations
 
-import importlib
 import time
 
 import rclpy
@@ -17,7 +16,8 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
-from .bag import Bag
+from .reader import Bag
+from .schema import import_type
 
 
 def _qos_from_yaml(text: str) -> QoSProfile:
@@ -48,8 +48,7 @@ class Replayer(Node):
         self.messages.sort(key=lambda m: m.log_time_ns)
         self.pubs = {}
         for topic in {m.topic for m in self.messages}:
-            pkg, ns, name = bag.topics[topic].split("/")
-            cls = getattr(importlib.import_module(f"{pkg}.{ns}"), name)
+            cls = import_type(bag.topics[topic])
             self.pubs[topic] = self.create_publisher(cls, topic, _qos_from_yaml(bag.qos.get(topic, "")))
         self.clock_pub = self.create_publisher(Clock, "/clock", 10) if clock else None
 

@@ -4,7 +4,7 @@ Subscribes *serialized* (no deserialize/serialize round trip) to every topic (or
 given), found by polling the graph; asks for reliability and durability the publishers
 offer (as rosbag2 does) with a deep queue, so a moment's lag loses nothing. The receive
 time is the log time, the header stamp the publish time. SIGINT/SIGTERM finalise the file;
-after SIGKILL the chunks already written stay readable (see :mod:`parkact_bag.bag`).
+after SIGKILL the chunks already written stay readable (see :mod:`parkact_bag.reader`).
 
 Parameters: ``output`` (file), ``topics`` (list; empty: all), ``compression`` (zstd|none),
 ``chunk_size`` (bytes). Service ``/parkact/recorder/status`` (std_srvs/Trigger) answers the
@@ -24,7 +24,8 @@ from std_srvs.srv import Trigger
 from parkact_ros.hot_path import HotPath
 from parkact_ros.node_main import run_node
 
-from .bag import BagError, BagWriter, qos_yaml
+from .schema import BagError, import_type, qos_yaml
+from .writer import BagWriter
 
 SKIP = {"/parameter_events", "/rosout"}
 
@@ -66,7 +67,7 @@ class Recorder(Node):
                                                                     for q in offered) else DurabilityPolicy.VOLATILE))
             type_name = types[0]
             try:
-                msg_cls = _import_type(type_name)
+                msg_cls = import_type(type_name)
                 self.bag.add_topic(topic, type_name, qos_yaml(offered))
             except (BagError, ImportError, AttributeError) as exc:
                 self.get_logger().warn(f"not recording {topic}: {exc}")
@@ -88,12 +89,6 @@ class Recorder(Node):
         self.bag.close()
         total = sum(self.bag.counts.values())
         print(f"recorder: {total} messages on {len(self.bag.counts)} topics written to {self.bag.path}", flush=True)
-
-
-def _import_type(type_name: str):
-    import importlib
-    pkg, ns, name = type_name.split("/")
-    return getattr(importlib.import_module(f"{pkg}.{ns}"), name)
 
 
 def main(args=None) -> int:

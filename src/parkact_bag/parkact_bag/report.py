@@ -18,7 +18,10 @@ import numpy as np
 
 from parkact_common.codes import State
 
-from .bag import Bag, BagError, iter_topic
+from parkact_sim.metrics import overshoot_fraction, rise_time, settle_time
+
+from .reader import Bag, iter_topic
+from .schema import BagError
 
 STATE_NAMES = {s.value: s.name for s in State}
 
@@ -101,12 +104,11 @@ def _metrics(sig: Signals, ph: Phase, band_m: float) -> dict:
            "peak_current_a": float(np.abs(cur).max()), "rms_current_a": float(np.sqrt(np.mean(cur ** 2))),
            "final_position_m": float(xf)}
     if abs(move) > 1e-4:
-        frac = (xs - x0) / move
-        i10, i90 = np.argmax(frac >= 0.1), np.argmax(frac >= 0.9)
-        row["rise_s"] = float(t[i90] - t[i10])
-        outside = np.where(np.abs(xs - xf) > band_m)[0]
-        row["settle_s"] = float(t[outside[-1] + 1]) if len(outside) and outside[-1] + 1 < len(t) else float(t[-1])
-        row["overshoot_frac"] = float(max(0.0, (frac.max() - 1.0)))
+        # the recording knows where the move ended, not what was asked: the final value is the target
+        row["rise_s"] = rise_time(t, xs, x0, xf)
+        settle = settle_time(t, xs, xf, band_m)
+        row["settle_s"] = settle if settle != float("inf") else None      # not settled by the recording's end
+        row["overshoot_frac"] = overshoot_fraction(xs, x0, xf)
     if ph.kind == "emergency" and sig.cable is not None:
         # the controller declares EMERGENCY once it sees the release; the return is timed from
         # the release itself: the cable's last moment at rest before the declaration

@@ -6,6 +6,7 @@ import time
 
 
 from parkact_sim.bench_plant import PERIOD_S, missing_periods
+from parkact_sim.loop_figures import LOOP_CAUSES, combine, loop_json, loop_text
 
 
 def loop_floor(duration_s: float) -> dict:
@@ -27,20 +28,24 @@ def realtime_stack(duration_s: float) -> dict:
     import tempfile
     from pathlib import Path
 
-    from parkact_common.config import config_path
-    from parkact_common.params_io import load_params
+    import rclpy
+
+    from parkact_plant.params import load_plant_node_params
 
     from .stack import Stack
-    warmup_s = float(load_params([config_path("plant.yaml")], "plant")["node"]["realtime_stats_after_s"])
+    warmup_s = load_plant_node_params().realtime_stats_after_s
+    node = rclpy.create_node("parkact_bench_launcher")
     with tempfile.TemporaryDirectory() as logs:
         figures = Path(logs) / "plant-loop.json"
         with Stack(timing="realtime", log_dir=Path(logs),
                    overrides={"plant": {"node": {"loop_figures_file": str(figures)}}}) as stack:
+            stack.bring_up(node, lambda t: rclpy.spin_once(node, timeout_sec=t))
             t0 = time.monotonic()
             while time.monotonic() - t0 < duration_s + warmup_s:       # the plant's figures skip it
                 time.sleep(0.2)
                 stack.check_alive()
             stack.stop()
+        node.destroy_node()
         if not figures.is_file():
             raise RuntimeError(f"the real-time plant wrote no loop figures: {(Path(logs) / 'plant.log').read_text()[-300:]}")
         return json.loads(figures.read_text())
@@ -135,7 +140,8 @@ def bench_record(as_json: bool, n_messages: int = 20000) -> int:
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
     from rclpy.serialization import serialize_message
 
-    from parkact_bag.bag import BagWriter, read_bag
+    from parkact_bag.reader import read_bag
+    from parkact_bag.writer import BagWriter
     from .stack import executable
 
     tmp = Path(tempfile.mkdtemp(prefix="parkact-bench-"))

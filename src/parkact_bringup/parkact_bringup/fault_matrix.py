@@ -19,17 +19,11 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 
 from parkact_common.codes import FaultBit, Gear, State, fault_names
-from parkact_common.config import config_path
-from parkact_common.params_io import load_params
+from parkact_controller.params import load_controller_node_params
+from parkact_plant.params import load_plant_node_params
 
 from parkact_sim.closed_loop import Event
 from parkact_sim.fault_judge import PLANT_FAULTS, MatrixSpec, Observation, Row, evaluate, fault_events, load_spec
-
-
-def _node_params():
-    ctl = load_params([config_path("controller.yaml")], "controller")
-    plant = load_params([config_path("plant.yaml")], "plant")
-    return ctl, plant
 
 
 def observation(runner, period_s: float) -> Observation:
@@ -54,10 +48,6 @@ def run_stack_case(fault: str, phase: str, spec: MatrixSpec | None = None, overr
     from parkact_bringup.scenario_runner import ScenarioRunner
     from .stack import Stack
     spec = spec or load_spec()
-    ctl, plant = _node_params()
-    period_s = float(ctl["control_period_s"])
-    cmd_timeout_s = float(plant["node"]["command_timeout_s"])
-    stale_wall_s = float(ctl["node"]["measurement_stale_wall_s"])
     requests, t_f = spec.phases[phase]
     events = [*requests, *fault_events(fault, t_f, spec)]
     if fault == "selector_killed":
@@ -67,6 +57,11 @@ def run_stack_case(fault: str, phase: str, spec: MatrixSpec | None = None, overr
                             int(Gear.P if last == Gear.NOT_P else Gear.NOT_P)))
     duration = t_f + spec.horizon_s
     over = deep_merge({"plant": {"node": {"lockstep_idle_s": spec.lockstep_idle_s}}}, overrides or {})
+    # the figures the row is judged by, as the nodes will read them (with the row's overrides)
+    plant_node = load_plant_node_params(overrides=over.get("plant"))
+    period_s = plant_node.control_period_s
+    cmd_timeout_s = plant_node.watchdog.command_timeout_s
+    stale_wall_s = load_controller_node_params(overrides=over.get("controller")).measurement_stale_wall_s
     stack = Stack(overrides=over)
     runner = None
     kill = {"controller_killed": "controller", "selector_killed": "selector", "plant_killed": "plant"}.get(fault)

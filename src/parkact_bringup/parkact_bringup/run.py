@@ -11,7 +11,6 @@ import signal
 import sys
 import time
 from dataclasses import asdict, dataclass, field
-from pathlib import Path
 
 from parkact_sim.scenario import Scenario, ScenarioError, load_scenario
 

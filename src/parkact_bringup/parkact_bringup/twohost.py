@@ -19,8 +19,8 @@ from parkact_msgs.msg import ActuatorStatus, GearRequest, PlantState
 from std_srvs.srv import Trigger
 
 from parkact_common.codes import FaultBit, Gear, State, fault_names
-from parkact_common.config import config_path
-from parkact_common.params_io import load_params
+from parkact_controller.params import load_controller_node_params
+from parkact_plant.params import load_plant_node_params
 from parkact_ros.qos import CONTROL_QOS, REQUEST_QOS, STATUS_QOS, stamp_to_s
 from parkact_ros.services import call_service
 
@@ -140,11 +140,11 @@ def run_partition(net: TwoHosts, log_dir: Path, timing: str = "lockstep") -> dic
     """
     import rclpy
 
-    from parkact_bag.bag import iter_topic, read_bag
+    from parkact_bag.reader import iter_topic, read_bag
     cfg = net.cfg["partition"]
-    plant_node = load_params([config_path("plant.yaml")], "plant")["node"]
-    ctl_node = load_params([config_path("controller.yaml")], "controller")["node"]
-    watchdog_s = float(plant_node["command_timeout_s"])
+    plant_node = load_plant_node_params()
+    ctl_node = load_controller_node_params()
+    watchdog_s = plant_node.watchdog.command_timeout_s
     (log_dir / "partition").mkdir(parents=True, exist_ok=True)
     bag_path = log_dir / "partition" / "plant_host.mcap"
     over = {}
@@ -153,7 +153,7 @@ def run_partition(net: TwoHosts, log_dir: Path, timing: str = "lockstep") -> dic
     stack = Stack(timing=timing, log_dir=log_dir / "partition", record=bag_path, placement=placement(net, True),
                   record_topics=["/parkact/plant/state"], overrides=over)
     out: dict = {"timing": timing, "controller_watchdog_s": float(
-        ctl_node["measurement_stale_wall_s"] if timing == "lockstep" else ctl_node["realtime_measurement_stale_wall_s"])}
+        ctl_node.measurement_stale_wall_s if timing == "lockstep" else ctl_node.realtime_measurement_stale_wall_s)}
     node = rclpy.create_node("parkact_twohost_probe")
     probe = _Probe(node)
     try:
@@ -206,7 +206,7 @@ def run_partition(net: TwoHosts, log_dir: Path, timing: str = "lockstep") -> dic
         node.destroy_node()
     # the plant host's own record of the outage: the motor no longer driven once commands stopped
     bag = read_bag(bag_path, ["/parkact/plant/state"])
-    period_s = float(load_params([config_path("controller.yaml")], "controller")["control_period_s"])
+    period_s = plant_node.control_period_s
     fields = ("header", "bridge_enabled", "motor_voltage", "command_age", "cable_position")
     rows = [(stamp_to_s(v.header.stamp), v.bridge_enabled and v.motor_voltage != 0.0, v.command_age,
              v.cable_position, v.bridge_enabled) for _, v in iter_topic(bag, "/parkact/plant/state", fields)]

@@ -6,8 +6,6 @@ import os
 import sys
 from pathlib import Path
 
-from .common import fail
-
 
 
 def add_parsers(sub) -> None:
@@ -48,7 +46,8 @@ def cmd_record(args) -> int:
 
 
 def _load_bag(path, topics=None):
-    from parkact_bag.bag import BagError, read_bag
+    from parkact_bag.reader import read_bag
+    from parkact_bag.schema import BagError
     try:
         bag = read_bag(path, topics)
     except BagError as exc:
@@ -98,7 +97,7 @@ def cmd_replay(args) -> int:
 
 
 def cmd_report(args) -> int:
-    from parkact_bag.bag import BagError
+    from parkact_bag.schema import BagError
     from parkact_bag.report import compare, plot, report
     bag = _load_bag(args.file)
     if bag is None:

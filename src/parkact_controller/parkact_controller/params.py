@@ -178,3 +178,7 @@ def parse_controller_node_params(raw: Mapping) -> ControllerNodeParams:
         realtime_fifo_priority=n.integer("realtime_fifo_priority", 0, 99),
         housekeeping_s=n.number("housekeeping_s", 1e-4, 0.05),
         autostart=n.boolean("autostart"))
+
+
+def load_controller_node_params(files: Iterable[str | Path] = (), overrides: Mapping | None = None) -> ControllerNodeParams:
+    return parse_controller_node_params(load_params([config_path("controller.yaml"), *files], NODE_NAME, overrides))

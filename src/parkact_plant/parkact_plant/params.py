@@ -9,12 +9,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterable, Mapping
+from typing import TYPE_CHECKING, Iterable, Mapping
 
 from parkact_common.config import config_path
 from parkact_common.params_io import ParameterError, Reader, load_params
 
 from .gearbox import GearboxProfile, no_load, profile_from_params
+
+if TYPE_CHECKING:
+    from .driver import WatchdogParams
 
 NODE_NAME = "plant"
 
@@ -309,3 +312,11 @@ def parse_plant_node_params(raw: Mapping, control_period_s: float) -> PlantNodeP
         truth_every_n=n.integer("truth_every_n", 1, 1000),
         autostart=n.boolean("autostart"),
         loop_figures_file=figures)
+
+
+def load_plant_node_params(files: Iterable[str | Path] = (), overrides: Mapping | None = None) -> PlantNodeParams:
+    """The plant node's own parameters from ``config/plant.yaml`` (then ``files``, ``overrides``),
+    with the controller's period, as the node reads them."""
+    raw = load_params([config_path("plant.yaml"), *files], NODE_NAME, overrides)
+    period = raw.get("control_period_s", load_params([config_path("controller.yaml")], "controller")["control_period_s"])
+    return parse_plant_node_params(raw, float(period))

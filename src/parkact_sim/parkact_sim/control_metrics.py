@@ -22,6 +22,7 @@ from parkact_plant.params import PlantParams, load_plant_params
 from parkact_plant.plant import Plant
 
 from .closed_loop import ClosedLoop, ready_in
+from .metrics import overshoot_fraction, settle_time
 
 
 @dataclass(frozen=True)
@@ -62,14 +63,9 @@ def shift_metrics(plant_params: PlantParams, controller_params: ControllerParams
     loop.run(tail_s)
     tr = loop.trajectory()
     m = tr["t"] > t0
-    t, c = tr["t"][m], tr["cable"][m]
-    out = np.where(np.abs(c - target) > band_m)[0]
-    settle = (t[out[-1]] - t0) if len(out) else 0.0
-    if not reached or len(out) and out[-1] == len(c) - 1:
-        settle = math.inf
-    stroke = abs(controller_params.not_p_m - controller_params.p_m)
-    over = (c.max() - target) if gear == Gear.NOT_P else (target - c.min())
-    return ShiftMetrics(settle_s=settle, overshoot_frac=max(0.0, over) / stroke,
+    t, c = np.concatenate([[t0], tr["t"][m]]), np.concatenate([[start_m], tr["cable"][m]])
+    settle = settle_time(t, c, target, band_m) if reached else math.inf
+    return ShiftMetrics(settle_s=settle, overshoot_frac=overshoot_fraction(c, start_m, target),
                         final_error_m=float(c[-1] - target), reached=reached,
                         peak_current_a=float(np.abs(tr["current"][m]).max()))
 

@@ -21,10 +21,8 @@ import json
 import sys
 import time
 
-from parkact_common.config import config_path
 from parkact_common.deadline import Deadlines, LastStep, Rest, set_fifo_priority
-from parkact_common.params_io import load_params
-from parkact_plant.params import load_plant_params
+from parkact_plant.params import load_plant_node_params, load_plant_params
 from parkact_plant.plant import Plant
 
 from parkact_sim.bench_plant import schedule
@@ -37,14 +35,14 @@ def run_floor(duration_s: float) -> tuple[Deadlines, str, float]:
     """Tick the plant core for ``duration_s`` after the plant's warm-up, as the real-time plant
     node does. Returns the deadlines (their figures leave out the warm-up), the scheduling
     obtained and the warm-up, s."""
-    node = load_params([config_path("plant.yaml")], "plant")["node"]
-    period_s = float(load_params([config_path("controller.yaml")], "controller")["control_period_s"])
-    warmup_s = float(node["realtime_stats_after_s"])
+    node = load_plant_node_params()
+    period_s = node.control_period_s
+    warmup_s = node.realtime_stats_after_s
     plant = Plant(load_plant_params())
     volts = [float(v) for v in schedule()]
     plant.step(period_s, 0.0, False)                  # compile the kernel before the clock starts
-    note = set_fifo_priority(int(node["realtime_fifo_priority"]))
-    rest = Rest(float(node["realtime_rest_s"]) if note.startswith("SCHED_FIFO") else None)
+    note = set_fifo_priority(node.realtime_fifo_priority)
+    rest = Rest(node.realtime_rest_s if note.startswith("SCHED_FIFO") else None)
     gc.collect()
     gc.freeze()
     deadlines = Deadlines(period_s)
