@@ -24,6 +24,9 @@ controller:
       # a managed node: configure and activate itself once started (ros2 run); a launcher
       # (parkact up, sim) sets false and drives the transitions (/controller/change_state)
       autostart: true
+      # the loop's topics: reliable (re-sent after a lost sample or a cut link) | best_effort
+      # (KEEP_LAST 1, nothing re-sent); both ends must agree. parkact twohost --loop-qos compares them
+      loop_reliability: reliable
     supply_voltage_v: 12.0          # output saturation +-supply (6.3)
     positions:
       p_m: 0.0                      # drive runner == cable while latched (model.md section 2)

@@ -101,4 +101,7 @@ plant:
       autostart: true
       loop_figures_file: ""        # real time: the loop's figures as JSON to this file on shutdown
       diagnostics_period_s: 1.0
+      # the loop's topics: reliable (re-sent after a lost sample or a cut link) | best_effort
+      # (KEEP_LAST 1, nothing re-sent); both ends must agree. parkact twohost --loop-qos compares them
+      loop_reliability: reliable
       truth_every_n: 1             # publish joint_states and plant/state every n periods

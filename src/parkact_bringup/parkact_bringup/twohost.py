@@ -15,6 +15,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+from diagnostic_msgs.msg import DiagnosticArray
 from parkact_msgs.msg import ActuatorStatus, GearRequest, PlantState
 from std_srvs.srv import Trigger
 
@@ -76,6 +77,8 @@ class _Probe:
         node.create_subscription(PlantState, "/parkact/plant/state", self._on_state, CONTROL_QOS)
         self.pub = node.create_publisher(GearRequest, "/parkact/gear_request", REQUEST_QOS)
         self.reset = node.create_client(Trigger, "/parkact/controller/reset")
+        self.plant_diag: dict[str, str] = {}
+        node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 10)
         self.recorder = node.create_client(Trigger, "/parkact/recorder/status")
 
     def _on_status(self, msg):
@@ -83,6 +86,11 @@ class _Probe:
 
     def _on_state(self, msg):
         self.state = msg
+
+    def _on_diag(self, msg):
+        for st in msg.status:
+            if st.name == "parkact/plant":
+                self.plant_diag = {kv.key: kv.value for kv in st.values}
 
     def spin_until(self, cond, timeout_s: float, what: str):
         import rclpy
@@ -129,7 +137,7 @@ class _Probe:
         return st is not None and st.state == State.READY and st.gear == gear and st.spring_loaded and not st.faults
 
 
-def run_partition(net: TwoHosts, log_dir: Path, timing: str = "lockstep") -> dict:
+def run_partition(net: TwoHosts, log_dir: Path, timing: str = "lockstep", loop_reliability: str = "reliable") -> dict:
     """The link cut mid-shift, then restored and the controller reset.
 
     ``lockstep`` (default): the plant waits for commands, and once none come steps on every
@@ -147,12 +155,13 @@ def run_partition(net: TwoHosts, log_dir: Path, timing: str = "lockstep") -> dic
     watchdog_s = plant_node.watchdog.command_timeout_s
     (log_dir / "partition").mkdir(parents=True, exist_ok=True)
     bag_path = log_dir / "partition" / "plant_host.mcap"
-    over = {}
+    over = {"plant": {"node": {"loop_reliability": loop_reliability}},
+            "controller": {"node": {"loop_reliability": loop_reliability}}}
     if timing == "lockstep":
-        over = {"plant": {"node": {"lockstep_idle_s": cfg["lockstep_idle_s"]}}}
+        over["plant"]["node"]["lockstep_idle_s"] = cfg["lockstep_idle_s"]
     stack = Stack(timing=timing, log_dir=log_dir / "partition", record=bag_path, placement=placement(net, True),
                   record_topics=["/parkact/plant/state"], overrides=over)
-    out: dict = {"timing": timing, "controller_watchdog_s": float(
+    out: dict = {"timing": timing, "loop_reliability": loop_reliability, "controller_watchdog_s": float(
         ctl_node.measurement_stale_wall_s if timing == "lockstep" else ctl_node.realtime_measurement_stale_wall_s)}
     node = rclpy.create_node("parkact_twohost_probe")
     probe = _Probe(node)
@@ -201,6 +210,12 @@ def run_partition(net: TwoHosts, log_dir: Path, timing: str = "lockstep") -> dic
         probe.spin_until(probe.asking(Gear.NOT_P, lambda: probe.ready_in(Gear.NOT_P)), 10.0,
                          "not-P reached after recovery")
         out["recovered"] = True
+        # what the reliable writer re-sent once the link was up: commands older than the plant's
+        # watchdog, ignored (counted on its diagnostics, which come once a second)
+        probe.plant_diag = {}
+        probe.spin_until(lambda: "stale_commands" in probe.plant_diag, 5.0, "the plant's diagnostics")
+        out["plant_stale_commands"] = int(probe.plant_diag["stale_commands"])
+        out["plant_bad_commands"] = int(probe.plant_diag["bad_commands"])
     finally:
         stack.stop()
         node.destroy_node()
@@ -237,7 +252,8 @@ def run_partition(net: TwoHosts, log_dir: Path, timing: str = "lockstep") -> dic
     return out
 
 
-def run_inside(plant_pid: int, ctl_pid: int, logs: Path, skip_demo: bool, timing: str) -> dict:
+def run_inside(plant_pid: int, ctl_pid: int, logs: Path, skip_demo: bool, timing: str,
+               loop_reliability: str = "reliable") -> dict:
     """The demo and the partition, from inside the controller's namespace (rclpy there)."""
     import rclpy
     net = TwoHosts.attach(plant_pid, ctl_pid)
@@ -246,7 +262,7 @@ def run_inside(plant_pid: int, ctl_pid: int, logs: Path, skip_demo: bool, timing
     try:
         if not skip_demo:
             result["demo"] = run_demo(net, logs)
-        result["partition"] = run_partition(net, logs, timing)
+        result["partition"] = run_partition(net, logs, timing, loop_reliability)
     except (TimeoutError, RuntimeError) as exc:
         result["error"] = str(exc)
     finally:
@@ -268,9 +284,11 @@ def main(argv=None) -> int:
     ap.add_argument("--logs")
     ap.add_argument("--skip-demo", action="store_true")
     ap.add_argument("--realtime", action="store_true")
+    ap.add_argument("--loop-qos", choices=("reliable", "best_effort"), default="reliable")
     args = ap.parse_args(argv)
     logs = Path(args.logs) if args.logs else Path(tempfile.mkdtemp(prefix="parkact-twohost-"))
-    result = run_inside(args.plant_pid, args.ctl_pid, logs, args.skip_demo, "realtime" if args.realtime else "lockstep")
+    result = run_inside(args.plant_pid, args.ctl_pid, logs, args.skip_demo, "realtime" if args.realtime else "lockstep",
+                        args.loop_qos)
     print(json.dumps(result))
     return 0 if result["ok"] else 1
 

@@ -17,6 +17,8 @@ def add_parsers(sub) -> None:
     p.add_argument("--realtime", action="store_true", help="the link cut in real time (default: lockstep, whose "
                                                           "outcome does not depend on the machine's load)")
     p.add_argument("--logs", metavar="DIR", help="keep the node logs and the plant host's recording here")
+    p.add_argument("--loop-qos", choices=("reliable", "best_effort"), default="reliable",
+                   help="the control loop's topics (node.loop_reliability of plant and controller)")
     p.set_defaults(func=cmd_twohost)
 
 
@@ -34,6 +36,7 @@ def cmd_twohost(args) -> int:
             cmd += ["--skip-demo"] if args.skip_demo else []
             cmd += ["--realtime"] if args.realtime else []
             cmd += ["--logs", args.logs] if args.logs else []
+            cmd += ["--loop-qos", args.loop_qos]
             print(f"parkact: hosts up: plant {net.plant.address} ({net.plant.device}) <-> "
                   f"controller+selector {net.ctl.address} ({net.ctl.device})", file=sys.stderr, flush=True)
             proc = subprocess.run(cmd, env=env, stdout=subprocess.PIPE, text=True)
@@ -71,6 +74,7 @@ def print_result(result: dict) -> None:
           f"  plant: motor stopped {ms('plant_stopped_after_last_command_s')} after the last command "
           f"(watchdog {ms('plant_watchdog_s')}), bridge open after {ms('plant_bridge_open_after_s')}; "
           f"cable {p.get('cable_travel_after_stop_m', float('nan')) * 1e3:.2f} mm further\n"
+          f"  loop QoS {p.get('loop_reliability')}: {p.get('plant_stale_commands', '-')} stale commands ignored by the plant\n"
           f"  link up: plant seen again in {p.get('rediscovery_s', float('nan')):.2f} s; reset; not-P reached "
           f"again: {'yes' if p.get('recovered') else 'NO'}\n"
           f"{'ok' if p.get('ok') else 'FAILED'}")

@@ -21,21 +21,20 @@ import time
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from parkact_msgs.msg import ActuatorStatus, Current, GearRequest, MotorCommand
-from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from parkact_common.codes import FaultBit, fault_names
 from parkact_common.config import config_path
 from parkact_common.deadline import set_fifo_priority
-from parkact_common.params_io import ParameterError
 from parkact_ros import wire
 from parkact_ros.diagnostics import ERROR, OK, diagnostics
 from parkact_ros.hot_path import HotPath, drain
+from parkact_ros.managed import ManagedNode
 from parkact_ros.node_main import run_node
 from parkact_ros.parameters import TypedParameters
-from parkact_ros.qos import (CONTROL_PUB_QOS, CONTROL_QOS, DIAGNOSTICS_QOS, REQUEST_QOS, STATUS_QOS,
-                             s_to_sec_nanosec, s_to_stamp, stamp_to_s)
+from parkact_ros.qos import (DIAGNOSTICS_QOS, REQUEST_QOS, STATUS_QOS, loop_qos, s_to_sec_nanosec, s_to_stamp,
+                             stamp_to_s)
 
 from .actuator import ActuatorController
 from .params import NODE_NAME, parse_controller_node_params, parse_controller_params
@@ -55,7 +54,7 @@ def _parse(raw):
     return parse_controller_params(raw), parse_controller_node_params(raw)
 
 
-class ControllerNode(LifecycleNode):
+class ControllerNode(ManagedNode):
     def __init__(self):
         super().__init__(NODE_NAME)
         self.parameters = TypedParameters(self, NODE_NAME, [config_path("controller.yaml")], _parse, TUNABLE,
@@ -65,18 +64,11 @@ class ControllerNode(LifecycleNode):
         self.parameters.typed()
         self.autostart = bool(self.get_parameter("node.autostart").value)
         self.hot_path = HotPath(self, float(self.get_parameter("node.housekeeping_s").value))
-        self.setup_error = ""
         self.ctl: ActuatorController | None = None
-        self.active = False
 
     # ------------------------------------------------------------------ lifecycle
-    def on_configure(self, state) -> TransitionCallbackReturn:
-        try:
-            params, self.node_params = self.parameters.typed()
-        except ParameterError as exc:
-            self.setup_error = str(exc)
-            self.get_logger().error(f"configure: {exc}")
-            return TransitionCallbackReturn.FAILURE
+    def build(self):
+        params, self.node_params = self.parameters.typed()
         self.ctl = ActuatorController(params)
         self.pos = self.cur = None          # (value, stamp)
         self.last_t = None
@@ -85,14 +77,15 @@ class ControllerNode(LifecycleNode):
         self.stale_wall_s = self.node_params.measurement_stale_wall_s
         self.bad_measurements = 0
         self._last_status_key = None
-        self.pub_cmd = self.create_publisher(MotorCommand, "/parkact/motor_command", CONTROL_PUB_QOS)
+        rel = self.node_params.loop_reliability
+        self.pub_cmd = self.create_publisher(MotorCommand, "/parkact/motor_command", loop_qos(rel, writer=True))
         self.pub_status = self.create_publisher(ActuatorStatus, "/parkact/status", STATUS_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
         # the loop's messages go in and out serialized (parkact_ros.wire): rclpy's conversion to
         # and from Python objects was a fifth of a lockstep period
         self.hot_path.subscriptions = [
-            self.create_subscription(JointState, "/parkact/position", self.on_position, CONTROL_QOS, raw=True),
-            self.create_subscription(Current, "/parkact/current", self.on_current, CONTROL_QOS, raw=True)]
+            self.create_subscription(JointState, "/parkact/position", self.on_position, loop_qos(rel, False), raw=True),
+            self.create_subscription(Current, "/parkact/current", self.on_current, loop_qos(rel, False), raw=True)]
         self.sub_gear = self.create_subscription(GearRequest, "/parkact/gear_command", self.on_gear, REQUEST_QOS)
         self.srv_reset = self.create_service(Trigger, "/parkact/controller/reset", self.on_reset)
         steady = rclpy.clock.Clock(clock_type=STEADY)
@@ -102,31 +95,15 @@ class ControllerNode(LifecycleNode):
         self.priority_note = set_fifo_priority(self.node_params.fifo_priority)
         self.get_logger().info(f"controller: period {params.control_period_s * 1e3:.2f} ms, "
                                f"load profile {params.load_profile}, {self.priority_note}")
-        return TransitionCallbackReturn.SUCCESS
 
-    def on_activate(self, state) -> TransitionCallbackReturn:
-        self.active = True
+    def start(self):
         self.last_meas_wall = time.monotonic()
         self.publish_status(force=True)
-        return TransitionCallbackReturn.SUCCESS
 
-    def on_deactivate(self, state) -> TransitionCallbackReturn:
-        self.active = False
+    def stop(self):
         self.publish_command(self.last_t or 0.0, 0.0, False)
-        return TransitionCallbackReturn.SUCCESS
 
-    def on_cleanup(self, state) -> TransitionCallbackReturn:
-        self._release()
-        return TransitionCallbackReturn.SUCCESS
-
-    def on_shutdown(self, state) -> TransitionCallbackReturn:
-        if self.active:
-            self.on_deactivate(state)
-        if self.ctl is not None:
-            self._release()
-        return TransitionCallbackReturn.SUCCESS
-
-    def _release(self):
+    def release(self):
         for sub in self.hot_path.subscriptions:
             self.destroy_subscription(sub)
         self.hot_path.subscriptions = []

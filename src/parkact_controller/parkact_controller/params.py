@@ -167,6 +167,7 @@ class ControllerNodeParams:
     realtime_fifo_priority: int
     housekeeping_s: float
     autostart: bool
+    loop_reliability: str
 
 
 def parse_controller_node_params(raw: Mapping) -> ControllerNodeParams:
@@ -177,7 +178,8 @@ def parse_controller_node_params(raw: Mapping) -> ControllerNodeParams:
         fifo_priority=n.integer("fifo_priority", 0, 99),
         realtime_fifo_priority=n.integer("realtime_fifo_priority", 0, 99),
         housekeeping_s=n.number("housekeeping_s", 1e-4, 0.05),
-        autostart=n.boolean("autostart"))
+        autostart=n.boolean("autostart"),
+        loop_reliability=n.choice("loop_reliability", ("reliable", "best_effort")))
 
 
 def load_controller_node_params(files: Iterable[str | Path] = (), overrides: Mapping | None = None) -> ControllerNodeParams:

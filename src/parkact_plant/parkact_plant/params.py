@@ -282,6 +282,7 @@ class PlantNodeParams:
     truth_every_n: int
     autostart: bool
     loop_figures_file: str
+    loop_reliability: str
 
 
 TIMINGS = ("lockstep", "realtime")
@@ -311,7 +312,8 @@ def parse_plant_node_params(raw: Mapping, control_period_s: float) -> PlantNodeP
         diagnostics_period_s=n.number("diagnostics_period_s", 0.05, 60.0),
         truth_every_n=n.integer("truth_every_n", 1, 1000),
         autostart=n.boolean("autostart"),
-        loop_figures_file=figures)
+        loop_figures_file=figures,
+        loop_reliability=n.choice("loop_reliability", ("reliable", "best_effort")))
 
 
 def load_plant_node_params(files: Iterable[str | Path] = (), overrides: Mapping | None = None) -> PlantNodeParams:

@@ -28,19 +28,19 @@ from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray
 from parkact_msgs.msg import Current, MotorCommand, PlantState
 from parkact_msgs.srv import InjectFault
-from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from parkact_common.config import config_path
 from parkact_common.deadline import Deadlines, set_fifo_priority
-from parkact_common.params_io import ParameterError, load_params
+from parkact_common.params_io import load_params
 from parkact_ros import wire
 from parkact_ros.diagnostics import OK, WARN, diagnostics
 from parkact_ros.hot_path import HotPath
+from parkact_ros.managed import ManagedNode
 from parkact_ros.node_main import run_node
 from parkact_ros.parameters import TypedParameters
-from parkact_ros.qos import CLOCK_QOS, CONTROL_PUB_QOS, CONTROL_QOS, DIAGNOSTICS_QOS, TRUTH_QOS, s_to_sec_nanosec
+from parkact_ros.qos import CLOCK_QOS, DIAGNOSTICS_QOS, TRUTH_QOS, loop_qos, s_to_sec_nanosec
 
 from .driver import PlantDriver
 from .params import NODE_NAME, parse_plant_node_params, parse_plant_params
@@ -57,7 +57,7 @@ def _parse(raw):
     return parse_plant_params(raw), parse_plant_node_params(raw, float(raw["control_period_s"]))
 
 
-class PlantNode(LifecycleNode):
+class PlantNode(ManagedNode):
     def __init__(self):
         super().__init__(NODE_NAME)
         extra = {}
@@ -71,21 +71,14 @@ class PlantNode(LifecycleNode):
         self.parameters.typed()
         self.autostart = bool(self.get_parameter("node.autostart").value)
         self.hot_path = HotPath(self, float(self.get_parameter("node.housekeeping_s").value))
-        self.setup_error = ""
         self.driver: PlantDriver | None = None
-        self.active = False
         self.steps = 0
         self._work_s = self._wait_s = 0.0
         self.timing = "?"
 
     # ------------------------------------------------------------------ lifecycle
-    def on_configure(self, state) -> TransitionCallbackReturn:
-        try:
-            self.params, self.node_params = self.parameters.typed()
-        except ParameterError as exc:
-            self.setup_error = str(exc)
-            self.get_logger().error(f"configure: {exc}")
-            return TransitionCallbackReturn.FAILURE
+    def build(self):
+        self.params, self.node_params = self.parameters.typed()
         n = self.node_params
         self.timing, self.period_s = n.timing, n.control_period_s
         self.driver = PlantDriver(Plant(self.params), n.watchdog)
@@ -97,8 +90,9 @@ class PlantNode(LifecycleNode):
         self._sample_ns = 0                           # real time: the stamp of the sample being taken
         self._wait_s = self._work_s = 0.0
         self._last_out = self.driver.plant.read()
-        self.pub_pos = self.create_publisher(JointState, "/parkact/position", CONTROL_PUB_QOS)
-        self.pub_cur = self.create_publisher(Current, "/parkact/current", CONTROL_PUB_QOS)
+        writer_qos = loop_qos(n.loop_reliability, writer=True)
+        self.pub_pos = self.create_publisher(JointState, "/parkact/position", writer_qos)
+        self.pub_cur = self.create_publisher(Current, "/parkact/current", writer_qos)
         self.pub_js = self.create_publisher(JointState, "/parkact/joint_states", TRUTH_QOS)
         self.pub_state = self.create_publisher(PlantState, "/parkact/plant/state", TRUTH_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
@@ -106,20 +100,18 @@ class PlantNode(LifecycleNode):
         # the loop's messages go in and out serialized (parkact_ros.wire): rclpy's conversion to
         # and from Python objects was a fifth of a lockstep period
         self.sub_cmd = self.create_subscription(MotorCommand, "/parkact/motor_command", self.on_command,
-                                                CONTROL_QOS, raw=True)
+                                                loop_qos(n.loop_reliability, writer=False), raw=True)
         self.srv_fault = self.create_service(InjectFault, "/parkact/plant/inject_fault", self.on_inject)
         self.diag_timer = self.create_timer(n.diagnostics_period_s, self.publish_diagnostics,
                                             clock=rclpy.clock.Clock(clock_type=STEADY))
         self.idle_timer = None
         self.hot_path.subscriptions = [self.sub_cmd]
         self.get_logger().info(
-            f"plant: {self.timing}, period {self.period_s * 1e3:.2f} ms, {self.driver.plant.pwm_mode} PWM, "
+            f"plant: {self.timing}, loop QoS {n.loop_reliability}, period {self.period_s * 1e3:.2f} ms, {self.driver.plant.pwm_mode} PWM, "
             f"gearbox {self.params.gearbox.name}, spring {'loaded' if self.params.initial_spring_loaded else 'relaxed'}")
-        return TransitionCallbackReturn.SUCCESS
 
-    def on_activate(self, state) -> TransitionCallbackReturn:
+    def start(self):
         n = self.node_params
-        self.active = True
         if self.timing == "lockstep":
             self._started = False
             self.waiting_since = time.monotonic()
@@ -138,26 +130,8 @@ class PlantNode(LifecycleNode):
             gc.freeze()
             self.hot_path.periodic = (Deadlines(self.period_s), self.realtime_tick)
         self.get_logger().info(f"active at t={self.driver.t_s:.3f} s")
-        return TransitionCallbackReturn.SUCCESS
 
-    def on_deactivate(self, state) -> TransitionCallbackReturn:
-        self._stop_loop()
-        self.get_logger().info(f"inactive at t={self.driver.t_s:.3f} s: bridge off")
-        return TransitionCallbackReturn.SUCCESS
-
-    def on_cleanup(self, state) -> TransitionCallbackReturn:
-        self._release()
-        return TransitionCallbackReturn.SUCCESS
-
-    def on_shutdown(self, state) -> TransitionCallbackReturn:
-        if self.active:
-            self._stop_loop()
-        if self.driver is not None:
-            self._release()
-        return TransitionCallbackReturn.SUCCESS
-
-    def _stop_loop(self):
-        self.active = False
+    def stop(self):
         if self.hot_path.periodic is not None:
             self._write_loop_figures()
         self.hot_path.periodic = None
@@ -165,8 +139,9 @@ class PlantNode(LifecycleNode):
             self.destroy_timer(self.idle_timer)
             self.idle_timer = None
         self.driver.command(0.0, False)
+        self.get_logger().info(f"inactive at t={self.driver.t_s:.3f} s: bridge off")
 
-    def _release(self):
+    def release(self):
         for pub in (self.pub_pos, self.pub_cur, self.pub_js, self.pub_state, self.pub_diag, self.pub_clock):
             if pub is not None:
                 self.destroy_publisher(pub)

@@ -39,7 +39,7 @@ def run_node(factory, label: str, args=None, executor_factory=None, setup_errors
     (rclpy's own handler raises KeyboardInterrupt wherever the interpreter is: once in the
     middle of a message take, that surfaced as a RuntimeError and exit code 1).
 
-    A managed node (``rclpy.lifecycle.LifecycleNode``) whose ``autostart`` is true is
+    A managed node (:class:`parkact_ros.managed.ManagedNode`) whose ``autostart`` is true is
     configured and activated here (a failed configure is exit code 2 with the node's reason);
     on the way out an active one is deactivated (the motor off) and shut down. A node with a
     ``hot_path`` (:class:`parkact_ros.hot_path.HotPath`) is spun by it; a ``close()`` runs last.
@@ -47,12 +47,13 @@ def run_node(factory, label: str, args=None, executor_factory=None, setup_errors
     import rclpy
     from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
     from rclpy.executors import SingleThreadedExecutor
-    from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
+    from rclpy.lifecycle import TransitionCallbackReturn
     from rclpy.signals import SignalHandlerOptions
 
     from parkact_common.params_io import ParameterError
 
     from .hot_path import HotPath, drain
+    from .managed import ManagedNode
     _watch_parent()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
@@ -65,8 +66,8 @@ def run_node(factory, label: str, args=None, executor_factory=None, setup_errors
         print(f"{label}: {exc}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2
-    managed = isinstance(node, LifecycleNode)
-    if managed and getattr(node, "autostart", False):
+    managed = isinstance(node, ManagedNode)
+    if managed and node.autostart:
         if node.trigger_configure() != TransitionCallbackReturn.SUCCESS:
             print(f"{label}: configure failed: {node.setup_error or 'see the log'}", file=sys.stderr)
             node.destroy_node()

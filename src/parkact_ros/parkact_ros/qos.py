@@ -31,6 +31,20 @@ TRUTH_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPo
 CLOCK_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10)
 DIAGNOSTICS_QOS = 10
 
+#: ``node.loop_reliability``: what the loop's topics use (a reliable writer re-sends what a cut
+#: link held back once it is up again; the plant ignores a command older than its watchdog)
+LOOP_RELIABILITY = ("reliable", "best_effort")
+
+
+def loop_qos(reliability: str, writer: bool) -> QoSProfile:
+    """The control loop's QoS (motor_command, position, current): ``reliable`` (the default:
+    CONTROL_PUB_QOS for writers, CONTROL_QOS for readers) or ``best_effort``, KEEP_LAST 1 both
+    ways (nothing is re-sent: a sample lost is gone, the next one a period later replaces it)."""
+    if reliability == "reliable":
+        return CONTROL_PUB_QOS if writer else CONTROL_QOS
+    return QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=1,
+                      durability=DurabilityPolicy.VOLATILE)
+
 
 def stamp_to_s(stamp) -> float:
     return stamp.sec + stamp.nanosec * 1e-9

@@ -1,0 +1,67 @@
+"""The shape of a parkact managed (lifecycle) node, as ros2_control's hardware components have it:
+configure validates the parameters and builds the core, activate starts the loop, deactivate
+stops it with the motor off, cleanup releases what configure built; shutdown does what is left
+of those from wherever the node is."""
+from __future__ import annotations
+
+from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
+
+from parkact_common.params_io import ParameterError
+
+
+class ManagedNode(LifecycleNode):
+    """Subclasses implement :meth:`build` (raise ``ParameterError`` to refuse the parameters),
+    :meth:`start`, :meth:`stop` and :meth:`release`; ``autostart`` makes ``node_main`` run
+    configure and activate itself; ``hot_path`` is how it is spun (None: the executor)."""
+
+    def __init__(self, name: str):
+        super().__init__(name)
+        self.autostart = False
+        self.hot_path = None
+        self.setup_error = ""          # why the last configure failed
+        self.active = False
+        self.configured = False
+
+    def build(self) -> None:
+        raise NotImplementedError
+
+    def start(self) -> None:
+        raise NotImplementedError
+
+    def stop(self) -> None:
+        raise NotImplementedError
+
+    def release(self) -> None:
+        raise NotImplementedError
+
+    def on_configure(self, state) -> TransitionCallbackReturn:
+        try:
+            self.build()
+        except ParameterError as exc:
+            self.setup_error = str(exc)
+            self.get_logger().error(f"configure: {exc}")
+            return TransitionCallbackReturn.FAILURE
+        self.configured = True
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state) -> TransitionCallbackReturn:
+        self.active = True
+        self.start()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_deactivate(self, state) -> TransitionCallbackReturn:
+        self.active = False
+        self.stop()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_cleanup(self, state) -> TransitionCallbackReturn:
+        self.release()
+        self.configured = False
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state) -> TransitionCallbackReturn:
+        if self.active:
+            self.on_deactivate(state)
+        if self.configured:
+            self.on_cleanup(state)
+        return TransitionCallbackReturn.SUCCESS
