@@ -219,10 +219,12 @@ def test_open_position_sensor_while_holding_is_a_sensor_fault_not_a_power_loss()
 
 def test_fault_matrix_on_the_core_every_plant_fault_in_every_phase_as_required():
     """Power loss ends at P; sensor faults cut the motor in 5 periods and the braking bridge
-    stops a runner cut mid-shift within the stopping distance; blocked cables trip."""
-    from parkact_sim.fault_judge import PLANT_FAULTS, load_spec, run_core_case
+    stops a runner cut mid-shift within the stopping distance; blocked cables trip; a killed
+    controller meets the plant's command watchdog, in the core as over DDS."""
+    from parkact_sim.fault_judge import CORE_FAULTS, load_spec, run_core_case
     spec = load_spec()
-    rows = {(f, ph): run_core_case(f, ph, spec) for f in PLANT_FAULTS for ph in spec.phases}
+    rows = {(f, ph): run_core_case(f, ph, spec) for f in CORE_FAULTS for ph in spec.phases}
+    assert {f for f, _ in rows} >= {"controller_killed", "power_loss"}
     failed = [row for row in rows.values() if not row.passed]
     assert not failed, failed
 

@@ -16,6 +16,12 @@ from parkact_ros.qos import REQUEST_QOS, STATUS_QOS, TRUTH_QOS, stamp_to_s
 from parkact_bringup.stack import Stack
 from ros_util import spin_until, start_stack
 
+from parkact_controller.params import load_controller_params
+from parkact_plant.params import load_plant_node_params
+
+CTL = load_controller_params()
+NOT_P_M, P_M = CTL.not_p_m, CTL.p_m
+
 
 def run_sim(scenario, tmp_path, tag):
     trace = tmp_path / f"{tag}.npz"
@@ -43,7 +49,7 @@ def test_demo_end_to_end(demo_runs):
     # not-P reached, P reached, not-P again; the controller reports READY in each gear.
     # (At P the braking current pushes the body 0.3 mm back out of the block after the stop
     # condition cuts the motor: a known controller issue, hence 0.5 mm there.)
-    for (a, b), target, tol in (((0.4, 0.8), 12e-3, 0.1e-3), ((0.8, 1.2), 0.0, 0.5e-3), ((1.2, 1.6), 12e-3, 0.1e-3)):
+    for (a, b), target, tol in (((0.4, 0.8), NOT_P_M, 0.1e-3), ((0.8, 1.2), P_M, 0.5e-3), ((1.2, 1.6), NOT_P_M, 0.1e-3)):
         m = (t > a) & (t <= b)
         assert abs(cable[m][-1] - target) <= tol
     for row in phases[1:4]:
@@ -142,9 +148,9 @@ def test_shift_through_the_action_and_through_gear_request(stack):
     rclpy.spin_until_future_complete(probe.node, res, timeout_sec=30)
     r = res.result().result
     assert r.success, (r.message, st.logs())
-    assert r.gear == Gear.NOT_P and abs(r.position - 12e-3) < 0.1e-3
+    assert r.gear == Gear.NOT_P and abs(r.position - NOT_P_M) < 0.1e-3
     assert 0.1 < r.duration < 0.2, r.duration         # plant time, the shift alone (parkact soak: 141-143 ms)
-    assert spin_until(probe.node, lambda: abs(probe.state.cable_position - 12e-3) < 0.1e-3, timeout_s=10)
+    assert spin_until(probe.node, lambda: abs(probe.state.cable_position - NOT_P_M) < 0.1e-3, timeout_s=10)
     assert spin_until(probe.node, lambda: probe.pub.get_subscription_count() > 0)
     probe.request(Gear.P)
     assert spin_until(probe.node, lambda: probe.ready_in(Gear.P), timeout_s=30)
@@ -196,9 +202,9 @@ def test_controller_killed_mid_shift_bridge_off_within_watchdog(stack):
     assert mid_shift(), (probe.latest, probe.status, st.logs())
     st.kill("controller")
     st.procs.pop("controller")
-    timeout_s = 0.02     # config/plant.yaml node.command_timeout_s
-    brake_s = 0.1        # node.watchdog_brake_s (watchdog_reaction: brake)
-    period_s = 1e-3
+    node = load_plant_node_params()
+    assert node.watchdog.reaction == "brake"
+    timeout_s, brake_s, period_s = node.watchdog.command_timeout_s, node.watchdog.brake_s, node.control_period_s
     t_kill = stamp_to_s(probe.latest.header.stamp)
     # until the watchdog opened the bridge (on a loaded machine the controller may have ended
     # the shift and switched the bridge off itself just before it died: that is no watchdog)
@@ -244,7 +250,7 @@ def test_real_time_stack_shifts_to_not_p_and_back_on_the_wall_clock(tmp_path):
                           timeout_s=30), st.logs()
         client = ActionClient(probe.node, Shift, "/parkact/shift")
         assert client.wait_for_server(timeout_sec=10)
-        for gear, target_m in ((Gear.NOT_P, 12e-3), (Gear.P, 0.0)):
+        for gear, target_m in ((Gear.NOT_P, NOT_P_M), (Gear.P, P_M)):
             fut = send_goal(probe.node, client, gear)
             assert fut.result() is not None and fut.result().accepted
             res = fut.result().get_result_async()

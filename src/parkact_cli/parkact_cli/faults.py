@@ -24,7 +24,7 @@ def add_parsers(sub) -> None:
 def cmd_faults(args) -> int:
     from parkact_common.params_io import ParameterError
 
-    from parkact_sim.fault_judge import FAULTS, PLANT_FAULTS, load_spec, run_core_case
+    from parkact_sim.fault_judge import CORE_FAULTS, FAULTS, load_spec, run_core_case
     try:
         spec = load_spec(args.spec)
     except (OSError, ParameterError, KeyError, TypeError, ValueError) as exc:
@@ -36,15 +36,15 @@ def cmd_faults(args) -> int:
     except ParameterError as exc:
         print(f"parkact: faults: --set {exc}", file=sys.stderr)
         return 2
-    faults = args.fault or list(PLANT_FAULTS if args.core else FAULTS)
+    faults = args.fault or list(CORE_FAULTS if args.core else FAULTS)
     phases = args.phase or list(spec.phases)
     cases = [(f, p) for f in faults for p in phases]
     if args.only:
         cases = [tuple(c.split(":", 1)) for c in args.only]
     bad = [c for c in cases if len(c) != 2 or c[0] not in FAULTS or c[1] not in spec.phases
-           or (args.core and c[0] not in PLANT_FAULTS)]
+           or (args.core and c[0] not in CORE_FAULTS)]
     if bad:
-        print(f"parkact: faults: unknown case(s) {bad}; faults {', '.join(PLANT_FAULTS if args.core else FAULTS)}; "
+        print(f"parkact: faults: unknown case(s) {bad}; faults {', '.join(CORE_FAULTS if args.core else FAULTS)}; "
               f"phases {', '.join(spec.phases)}", file=sys.stderr)
         return 2
 

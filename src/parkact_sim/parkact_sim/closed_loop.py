@@ -1,7 +1,9 @@
 """Closed loop of the plant core and the controller core, without ROS.
 
 The same loop the ROS nodes run in lockstep (sample at the end of period k, compute, apply
-over period k+1), at Python speed: for tests, tuning and benchmarks.
+over period k+1), at Python speed: for tests, tuning and benchmarks. The plant is behind the
+same MCU behaviour as the plant node's (:class:`parkact_plant.driver.PlantDriver`: the command
+watchdog), so a ``kill`` event (the controller stops answering) meets the same watchdog.
 """
 from __future__ import annotations
 
@@ -10,7 +12,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from parkact_common.codes import Gear, State
-from parkact_controller.actuator import ActuatorController
+from parkact_controller.actuator import ActuatorController, Command
+from parkact_plant.driver import PlantDriver, WatchdogParams
+from parkact_plant.params import load_plant_node_params
 from parkact_plant.plant import Plant
 
 FIELDS = ("t", "cable", "runner", "current", "current_meas", "position_meas", "voltage_cmd", "enable",
@@ -19,7 +23,8 @@ FIELDS = ("t", "cable", "runner", "current", "current_meas", "position_meas", "v
 
 @dataclass(frozen=True)
 class Event:
-    """A timed scenario action: ``gear`` (a Gear), ``fault`` (a plant Fault) or ``reset``."""
+    """A timed scenario action: ``gear`` (a Gear), ``fault`` (a plant Fault), ``reset``, or
+    ``kill`` (the controller stops: no command from then on)."""
 
     t_s: float
     kind: str
@@ -39,10 +44,13 @@ class Trajectory:
 
 
 class ClosedLoop:
-    def __init__(self, plant: Plant, controller: ActuatorController, period_s: float | None = None):
+    def __init__(self, plant: Plant, controller: ActuatorController, period_s: float | None = None,
+                 watchdog: WatchdogParams | None = None):
         self.plant = plant
         self.controller = controller
         self.period_s = period_s or controller.p.control_period_s
+        self.driver = PlantDriver(plant, watchdog or load_plant_node_params().watchdog)
+        self.controller_alive = True
         self.t_s = 0.0
         self._meas = plant.read()
         self._rows: list[tuple] = []
@@ -56,20 +64,29 @@ class ClosedLoop:
             self.log.append((self.t_s, self.plant.inject(ev.value)))
         elif ev.kind == "reset":
             self.log.append((self.t_s, self.controller.reset(self.t_s)[1]))
+        elif ev.kind == "kill":
+            self.controller_alive = False
+            self.log.append((self.t_s, "controller killed"))
         else:
             raise ValueError(f"unknown event kind {ev.kind!r}")
 
     def step(self):
+        """One period; returns what the bridge got (the command, or the watchdog's brake/open)."""
         m = self._meas
-        cmd = self.controller.update(self.t_s, m.position_m, self.t_s, m.current_a, self.t_s)
-        self._meas = self.plant.step(self.period_s, cmd.voltage_v, cmd.enable)
+        d = self.driver
+        d.t_s = self.t_s
+        if self.controller_alive:
+            cmd = self.controller.update(self.t_s, m.position_m, self.t_s, m.current_a, self.t_s)
+            d.command(cmd.voltage_v, cmd.enable)
+        voltage_v, enable, _ = d.bridge_input()
+        self._meas, _ = d.advance(self.period_s)
         self.t_s += self.period_s
         tr = self._meas.truth
         st = self.controller.status
         self._rows.append((self.t_s, tr.cable_position_m, tr.drive_runner_position_m, tr.motor_current_a,
-                           self._meas.current_a, self._meas.position_m, cmd.voltage_v, cmd.enable,
+                           self._meas.current_a, self._meas.position_m, voltage_v, enable,
                            int(st.state), int(st.faults), tr.latched, tr.motor_speed_rad_s))
-        return cmd
+        return Command(voltage_v, enable)
 
     def run(self, duration_s: float, events=(), until=None) -> Trajectory:
         """Run for ``duration_s`` (or until ``until(self)`` is true), applying timed events."""

@@ -37,6 +37,9 @@ PLANT_FAULTS = ("power_loss", "power_restore", "position_sensor_open", "position
                 "current_sensor_open", "cable_blocked")
 PROCESS_FAULTS = ("controller_killed", "selector_killed", "plant_killed")
 FAULTS = PLANT_FAULTS + PROCESS_FAULTS
+#: what the closed-loop core can run: the plant faults, and a controller that stops (the
+#: plant's command watchdog is in the core too); the others need the node processes
+CORE_FAULTS = PLANT_FAULTS + ("controller_killed",)
 
 
 @dataclass(frozen=True)
@@ -173,8 +176,27 @@ def evaluate(fault: str, phase: str, obs: Observation, t_f: float, spec: MatrixS
     return Row(fault, phase, required, observed, None if detect is None else float(detect), bool(ok), source)
 
 
+def judge_controller_killed(phase: str, tr, t_f: float, cmd_timeout_s: float, period_s: float,
+                            spec: MatrixSpec) -> Row:
+    """A controller gone at ``t_f``: the plant's watchdog stops driving the motor within its
+    timeout (and a period), for good; the cable then moves no further from P than braking allows."""
+    after = tr["t"] > t_f + 1e-9
+    drv = driven(tr)
+    off = np.flatnonzero(after & ~drv)
+    stays = bool(len(off)) and not drv[off[0]:].any()
+    detect = float(tr["t"][off[0]] - period_s - t_f) if len(off) else None
+    away = float(tr["cable"][off[0]:].max() - tr["cable"][off[0]]) if len(off) else 0.0
+    ok = stays and detect is not None and detect <= cmd_timeout_s + period_s + 1e-9 and away <= spec.stopping_distance_m
+    required = (f"plant bridge off (open or braking) within its {cmd_timeout_s * 1e3:.0f} ms command watchdog; "
+                f"then at most {spec.stopping_distance_m * 1e3:.1f} mm further from P")
+    observed = (f"bridge {'off' if stays else 'ON'}"
+                + (f" {detect * 1e3:.0f} ms after the last command" if detect is not None else "")
+                + f", cable {tr['cable'][-1] * 1e3:.2f} mm" + (f", {away * 1e3:.2f} mm further from P" if away > 1e-6 else ""))
+    return Row("controller_killed", phase, required, observed, detect, bool(ok), "core")
+
+
 def run_core_case(fault: str, phase: str, spec: MatrixSpec | None = None) -> Row:
-    """One row on the closed-loop core (plant faults only)."""
+    """One row on the closed-loop core (the plant faults and a killed controller)."""
     from parkact_controller.actuator import ActuatorController
     from parkact_controller.params import load_controller_params
     from parkact_plant.params import load_plant_params
@@ -182,11 +204,14 @@ def run_core_case(fault: str, phase: str, spec: MatrixSpec | None = None) -> Row
 
     from .closed_loop import ClosedLoop
     spec = spec or load_spec()
-    if fault not in PLANT_FAULTS:
+    if fault not in CORE_FAULTS:
         raise ValueError(f"{fault} needs the node processes (parkact faults without --core)")
     events, t_f = spec.phases[phase]
     loop = ClosedLoop(Plant(load_plant_params()), ActuatorController(load_controller_params()))
-    tr = loop.run(t_f + spec.horizon_s, events=[*events, *fault_events(fault, t_f, spec)])
+    kill = [Event(t_f, "kill")] if fault == "controller_killed" else []
+    tr = loop.run(t_f + spec.horizon_s, events=[*events, *fault_events(fault, t_f, spec), *kill])
+    if fault == "controller_killed":
+        return judge_controller_killed(phase, tr, t_f, loop.driver.watchdog.command_timeout_s, loop.period_s, spec)
     st = loop.controller.status
     obs = Observation(t_s=tr["t"], cable_m=tr["cable"], driven=driven(tr), state=tr["state"],
                       final_state=st.state, final_faults=st.faults, spring_loaded=st.spring_loaded,
