@@ -316,3 +316,14 @@ def test_without_the_exit_margin_the_shift_times_spread():
     # the edge effect the margin is there for (shift times over ~11 ms)
     times = shift_times(loaded(make_loop(ctl_over={"stop": {"exit_margin_m": 0.0}})), 40)
     assert max(float(v.max() - v.min()) for v in times.values()) > 3.5e-3, times
+
+def test_a_gap_in_the_measurements_is_a_measurement_timeout_not_current_across_it():
+    """A real-time controller descheduled for 335 ms once counted the current over the whole gap
+    into its I2t estimate and latched OVERTEMPERATURE mid-shift: the gap itself is the fault."""
+    loop = loaded(make_loop())
+    ctl = loop.controller
+    t = loop.t_s + 0.335
+    ctl.update(t, ctl.position_m, t, 13.7, t)
+    st = ctl.status
+    assert st.faults & FaultBit.MEASUREMENT_TIMEOUT and not st.faults & FaultBit.OVERTEMPERATURE
+    assert "ms apart, more than the" in st.message

@@ -63,8 +63,14 @@ class Supervisor:
     def check(self, t_s: float, position_m: float | None, position_stamp_s: float | None,
               current_a: float | None, current_stamp_s: float | None, command_v: float,
               motor_on: bool, holding: bool, dt_s: float) -> FaultBit:
-        """Evaluate one control period; returns the latched fault bits."""
+        """Evaluate one control period; returns the latched fault bits. ``dt_s`` is the measured
+        interval since the last period: a gap longer than the measurement timeout is that
+        timeout, never current flowing (and heating, stalling) across the gap."""
         p = self.p
+        if dt_s > p.measurement_timeout_s + 1e-9:
+            self.trip(FaultBit.MEASUREMENT_TIMEOUT, f"measurements {dt_s * 1e3:.0f} ms apart, more than the "
+                                                    f"{p.measurement_timeout_s * 1e3:.0f} ms measurement timeout")
+            return self.faults
         # -- watchdog: a measurement older than the timeout (or never seen)
         for name, stamp in (("position", position_stamp_s), ("current", current_stamp_s)):
             if stamp is None or t_s - stamp > p.measurement_timeout_s:

@@ -84,7 +84,7 @@ class PlantNode(ManagedNode):
         self.driver = PlantDriver(Plant(self.params), n.watchdog)
         # compile the kernel now (numba, ~0.2 s), on a throwaway copy: not in the first period
         Plant(self.params).step(self.period_s, 0.0, False)
-        self.steps = self.stale_commands = 0
+        self.steps = self.stale_commands = self.gap_periods = 0
         self._bad_kind, self._bad_logged = "", 0.0
         self._t_published = None                      # where a lockstep period's wall time goes
         self._sample_ns = 0                           # real time: the stamp of the sample being taken
@@ -118,6 +118,7 @@ class PlantNode(ManagedNode):
             self.idle_timer = self.create_timer(n.lockstep_idle_s / 5, self.lockstep_idle_check,
                                                 clock=rclpy.clock.Clock(clock_type=STEADY))
         else:
+            self._sample_ns = 0                       # the time inactive is no gap to integrate
             self._stats_from_step = self.steps + int(round(n.realtime_stats_after_s / self.period_s))
             self.priority_note = set_fifo_priority(n.realtime_fifo_priority)
             # under SCHED_FIFO the loop polls between ticks and blocks this long once a period;
@@ -214,12 +215,7 @@ class PlantNode(ManagedNode):
         if self._t_published is not None:
             self._wait_s += t_in - self._t_published      # sensors out -> command back
         out, events = self.driver.advance(self.period_s)
-        for ev in events:
-            # (rclpy wants one severity per logging call site)
-            if ev.kind == "commands":
-                self.get_logger().info(ev.text)
-            else:
-                self.get_logger().warn(ev.text)
+        self._log_driver_events(events)
         self.steps += 1
         self._last_out = out
         self.publish(out)
@@ -227,10 +223,28 @@ class PlantNode(ManagedNode):
         self._work_s += self._t_published - t_in
         self.waiting_since = time.monotonic()
 
+    def _log_driver_events(self, events):
+        for ev in events:
+            # (rclpy wants one severity per logging call site)
+            if ev.kind == "commands":
+                self.get_logger().info(ev.text)
+            else:
+                self.get_logger().warn(ev.text)
+
     def realtime_tick(self, lateness_s: float = 0.0):
         # the samples are stamped with their deadline, the instant they describe: a tick that
         # runs late (caught up back to back) must not look like a runner moving faster
-        self._sample_ns = self.get_clock().now().nanoseconds - int(lateness_s * 1e9)
+        sample_ns = self.get_clock().now().nanoseconds - int(lateness_s * 1e9)
+        # periods the loop gave up (a stall longer than it catches up) still passed for the
+        # actuator: the plant integrates them with the command it held, as the world would, so
+        # its state always agrees with its stamps (the watchdog sees the gap too)
+        if self._sample_ns:
+            gap = int(round((sample_ns - self._sample_ns) / (self.period_s * 1e9))) - 1
+            for _ in range(max(0, gap)):
+                _, events = self.driver.advance(self.period_s)
+                self._log_driver_events(events)
+                self.gap_periods += 1
+        self._sample_ns = sample_ns
         self.advance()
         if self.steps == self._stats_from_step:
             self.hot_path.periodic[0].reset_stats()
@@ -331,6 +345,7 @@ class PlantNode(ManagedNode):
             (("timing", self.timing), ("active", self.active), ("time_s", f"{d.t_s:.3f}"), ("steps", self.steps),
              ("bridge_enabled", tr.bridge_enabled), ("bridge_input", d.bridge_input()[2]), ("latched", tr.latched),
              ("faults", tr.faults), ("bad_commands", d.bad_commands), ("stale_commands", self.stale_commands),
+             ("gap_periods_integrated", self.gap_periods),
              ("command_age_s", f"{d.command_age_s:.4f}"),
              *((k, f"{v:.0f}") for k, v in self.period_budget().items())),
             hardware_id="simulated park actuator"))
