@@ -107,6 +107,11 @@ controller:
       current_range_a: 20.0         # ACS712-20A: beyond this, the sensor is open/shorted ...
       current_range_time_s: 0.003   # ... for this long (a surge is shorter)
       measurement_timeout_s: 0.01   # watchdog on position/current
+      # two successive samples further apart than this (their stamps): a measurement timeout;
+      # within it the period is that long (I2t, timers). A real-time controller on this 2-core
+      # machine is descheduled up to ~20 ms now and then (the same 50 ms as its wall watchdog);
+      # a 335 ms stall once counted 13.7 A over the whole gap into I2t and latched OVERTEMPERATURE
+      max_sample_gap_s: 0.05
       shift_timeout_s: 0.6
       power_loss_voltage_v: 6.0     # command above this ...
       power_loss_current_a: 0.15    # ... and |current| below this ...

@@ -327,3 +327,9 @@ def test_a_gap_in_the_measurements_is_a_measurement_timeout_not_current_across_i
     st = ctl.status
     assert st.faults & FaultBit.MEASUREMENT_TIMEOUT and not st.faults & FaultBit.OVERTEMPERATURE
     assert "ms apart, more than the" in st.message
+    # a gap within max_sample_gap_s (a descheduled real-time controller) is only a longer period
+    loop = loaded(make_loop())
+    ctl = loop.controller
+    t = loop.t_s + 0.5 * ctl.p.supervisor.max_sample_gap_s
+    ctl.update(t, ctl.position_m, t, 0.0, t)
+    assert not ctl.status.faults

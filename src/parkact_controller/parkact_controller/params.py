@@ -36,6 +36,7 @@ class SupervisorParams:
     current_range_a: float
     current_range_time_s: float
     measurement_timeout_s: float
+    max_sample_gap_s: float
     shift_timeout_s: float
     power_loss_voltage_v: float
     power_loss_current_a: float

@@ -64,12 +64,12 @@ class Supervisor:
               current_a: float | None, current_stamp_s: float | None, command_v: float,
               motor_on: bool, holding: bool, dt_s: float) -> FaultBit:
         """Evaluate one control period; returns the latched fault bits. ``dt_s`` is the measured
-        interval since the last period: a gap longer than the measurement timeout is that
+        interval since the last period: a gap longer than ``max_sample_gap_s`` is a measurement
         timeout, never current flowing (and heating, stalling) across the gap."""
         p = self.p
-        if dt_s > p.measurement_timeout_s + 1e-9:
+        if dt_s > p.max_sample_gap_s + 1e-9:
             self.trip(FaultBit.MEASUREMENT_TIMEOUT, f"measurements {dt_s * 1e3:.0f} ms apart, more than the "
-                                                    f"{p.measurement_timeout_s * 1e3:.0f} ms measurement timeout")
+                                                    f"{p.max_sample_gap_s * 1e3:.0f} ms they may be")
             return self.faults
         # -- watchdog: a measurement older than the timeout (or never seen)
         for name, stamp in (("position", position_stamp_s), ("current", current_stamp_s)):
