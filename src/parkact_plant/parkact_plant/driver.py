@@ -18,19 +18,8 @@ from __future__ import annotations
 import bisect
 from dataclasses import dataclass, field
 
+from .params import WatchdogParams
 from .plant import Fault, Plant, StepResult, command_error
-
-WATCHDOG_REACTIONS = ("brake", "open")
-
-
-@dataclass(frozen=True)
-class WatchdogParams:
-    """Command watchdog: timeout_s of plant time without a command, then ``reaction``."""
-
-    command_timeout_s: float
-    reaction: str
-    brake_s: float
-
 
 @dataclass
 class DriverEvent:

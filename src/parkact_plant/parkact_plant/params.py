@@ -9,15 +9,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Iterable, Mapping
+from typing import Iterable, Mapping
 
 from parkact_common.config import config_path
 from parkact_common.params_io import ParameterError, Reader, load_params
 
 from .gearbox import GearboxProfile, no_load, profile_from_params
-
-if TYPE_CHECKING:
-    from .driver import WatchdogParams
 
 NODE_NAME = "plant"
 
@@ -266,13 +263,26 @@ def load_plant_params(files: Iterable[str | Path] = (), overrides: Mapping | Non
     return parse_plant_params(load_params([config_path("plant.yaml"), *files], NODE_NAME, overrides))
 
 
+WATCHDOG_REACTIONS = ("brake", "open")
+
+
+@dataclass(frozen=True)
+class WatchdogParams:
+    """The MCU's command watchdog (``parkact_plant.driver``): ``command_timeout_s`` of plant time
+    without a command, then ``reaction`` (brake for ``brake_s``, then open; or open at once)."""
+
+    command_timeout_s: float
+    reaction: str
+    brake_s: float
+
+
 @dataclass(frozen=True)
 class PlantNodeParams:
     """The plant node's own parameters (``node.*``): timing and the ROS adapter, not physics."""
 
     timing: str
     control_period_s: float
-    watchdog: "WatchdogParams"
+    watchdog: WatchdogParams
     lockstep_idle_s: float
     housekeeping_s: float
     realtime_fifo_priority: int
@@ -291,7 +301,6 @@ TIMINGS = ("lockstep", "realtime")
 def parse_plant_node_params(raw: Mapping, control_period_s: float) -> PlantNodeParams:
     """The ``node`` group of the plant's parameters, validated; ``control_period_s`` is the
     controller's (the plant steps once per control period)."""
-    from .driver import WATCHDOG_REACTIONS, WatchdogParams
     if not 0.0 < control_period_s <= 0.1:
         raise ParameterError(f"parameter 'control_period_s' = {control_period_s} outside (0, 0.1] s")
     n = Reader(raw).sub("node")

@@ -13,8 +13,8 @@ import numpy as np
 
 from parkact_common.codes import Gear, State
 from parkact_controller.actuator import ActuatorController, Command
-from parkact_plant.driver import PlantDriver, WatchdogParams
-from parkact_plant.params import load_plant_node_params
+from parkact_plant.driver import PlantDriver
+from parkact_plant.params import WatchdogParams, load_plant_node_params
 from parkact_plant.plant import Plant
 
 FIELDS = ("t", "cable", "runner", "current", "current_meas", "position_meas", "voltage_cmd", "enable",
