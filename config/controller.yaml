@@ -113,7 +113,10 @@ controller:
       # a 335 ms stall once counted 13.7 A over the whole gap into I2t and latched OVERTEMPERATURE
       max_sample_gap_s: 0.05
       shift_timeout_s: 0.6
-      power_loss_voltage_v: 6.0     # command above this ...
+      # the measured supply below this: supply lost, EMERGENCY at once, motor off from then on
+      # (the spring returns the cable to P; a motor driven against it re-engaged the park lock)
+      supply_lost_v: 6.0
+      power_loss_voltage_v: 6.0     # without a supply measurement: a command above this ...
       power_loss_current_a: 0.15    # ... and |current| below this ...
       power_loss_time_s: 0.004      # ... for this long: supply lost
       release_jump_m: 1.0e-3        # spring loaded, motor off, runner moved this far: released

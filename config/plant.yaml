@@ -73,6 +73,11 @@ plant:
       adc_bits: 12
       gain_error: 0.015            # 1.5 %
       noise_std_a: 0.02            # assumed
+    supply_sensor:                 # the actuator's supply rail into the MCU's ADC (assumed: not in the thesis)
+      divider_ratio: 0.25          # 20 V -> 5 V: the automotive range up to an 18 V over-voltage fits
+      adc_reference_v: 5.0
+      adc_bits: 12                 # ~4.9 mV/count at the divider, ~20 mV on the rail
+      noise_std_v: 0.02            # assumed
     initial:
       spring_loaded: false         # power-up: cable at P, drive runner at s_load
       cable_position_m: 0.0

@@ -4,7 +4,7 @@ import math
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from parkact_msgs.msg import Current, MotorCommand
+from parkact_msgs.msg import Current, MotorCommand, SupplyVoltage
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 
@@ -70,3 +70,13 @@ def test_nan_and_inf_survive_the_round_trip():
     for v in (math.nan, math.inf, -math.inf):
         t, got, en = cdr.decode_motor_command(cdr.encode_motor_command(0, 0, v, True))
         assert (math.isnan(got) and math.isnan(v)) or got == v
+
+
+@settings(max_examples=200, deadline=None)
+@given(secs, nanos, floats, frame_ids)
+def test_supply_voltage_both_ways(sec, nanosec, v, frame):
+    m = deserialize_message(cdr.encode_supply_voltage(sec, nanosec, v, frame.encode()), SupplyVoltage)
+    assert (m.header.stamp.sec, m.header.stamp.nanosec, m.header.frame_id, m.voltage) == (sec, nanosec, frame, v)
+    ref = SupplyVoltage(voltage=v)
+    ref.header.stamp.sec, ref.header.stamp.nanosec, ref.header.frame_id = sec, nanosec, frame
+    assert cdr.decode_supply_voltage(serialize_message(ref)) == (stamp(ref), v)

@@ -333,3 +333,22 @@ def test_a_gap_in_the_measurements_is_a_measurement_timeout_not_current_across_i
     t = loop.t_s + 0.5 * ctl.p.supervisor.max_sample_gap_s
     ctl.update(t, ctl.position_m, t, 0.0, t)
     assert not ctl.status.faults
+
+
+
+def test_after_the_supply_is_lost_the_motor_is_never_driven_again():
+    """The demo's power loss in not-P at rest: the measured supply shows it at once, EMERGENCY
+    within a period, and from then on motor off while the spring returns the cable to P (before,
+    the loss showed only once the spring had moved the runner, and the position control pushed
+    back at -10 V in between)."""
+    from parkact_sim.scenario import load_scenario
+    sc = load_scenario("demo")
+    loop = make_loop()
+    tr = loop.run(sc.duration_s, events=sc.events)
+    t_loss = next(e.t_s for e in sc.events if e.kind == "fault")
+    period = loop.period_s
+    after = tr["t"] > t_loss + 1e-9
+    em = np.flatnonzero(after & (tr["state"] == State.EMERGENCY))
+    assert len(em) and tr["t"][em[0]] - t_loss <= 2 * period + 1e-9
+    assert not driven(tr)[after].any()
+    assert abs(tr["cable"][-1]) <= 0.1e-3

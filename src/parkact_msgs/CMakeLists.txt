@@ -14,6 +14,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ActuatorStatus.msg"
   "msg/PlantState.msg"
   "msg/SelectorDecision.msg"
+  "msg/SupplyVoltage.msg"
   "srv/InjectFault.srv"
   "action/Shift.action"
   DEPENDENCIES std_msgs builtin_interfaces action_msgs

@@ -177,7 +177,7 @@ class ActuatorController:
 
     # ------------------------------------------------------------------ control period
     def update(self, t_s: float, position_m: float | None, position_stamp_s: float | None,
-               current_a: float | None, current_stamp_s: float | None) -> Command:
+               current_a: float | None, current_stamp_s: float | None, supply_v: float | None = None) -> Command:
         p = self.p
         self._apply_due(t_s)
         dt = 0.0 if self._t_last is None else max(0.0, t_s - self._t_last)
@@ -188,7 +188,7 @@ class ActuatorController:
         holding = self.state == State.READY and self.spring_loaded
         faults = self.supervisor.check(t_s, position_m, position_stamp_s, current_a, current_stamp_s,
                                        self.command.voltage_v, self.command.enable, holding,
-                                       dt if dt > 0 else p.control_period_s)
+                                       dt if dt > 0 else p.control_period_s, supply_v)
         if faults:
             if faults & FaultBit.POWER_LOSS:
                 new_state = State.EMERGENCY

@@ -20,7 +20,7 @@ import time
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from parkact_msgs.msg import ActuatorStatus, Current, GearRequest, MotorCommand
+from parkact_msgs.msg import ActuatorStatus, Current, GearRequest, MotorCommand, SupplyVoltage
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
@@ -85,7 +85,10 @@ class ControllerNode(ManagedNode):
         # and from Python objects was a fifth of a lockstep period
         self.hot_path.subscriptions = [
             self.create_subscription(JointState, "/parkact/position", self.on_position, loop_qos(rel, False), raw=True),
-            self.create_subscription(Current, "/parkact/current", self.on_current, loop_qos(rel, False), raw=True)]
+            self.create_subscription(Current, "/parkact/current", self.on_current, loop_qos(rel, False), raw=True),
+            self.create_subscription(SupplyVoltage, "/parkact/supply", self.on_supply, loop_qos(rel, False), raw=True)]
+        self.sub_supply = self.hot_path.subscriptions[-1]
+        self.sup = None
         self.sub_gear = self.create_subscription(GearRequest, "/parkact/gear_command", self.on_gear, REQUEST_QOS)
         self.srv_reset = self.create_service(Trigger, "/parkact/controller/reset", self.on_reset)
         steady = rclpy.clock.Clock(clock_type=STEADY)
@@ -139,6 +142,14 @@ class ControllerNode(ManagedNode):
         self.cur = (i, t)
         self.try_step()
 
+    def on_supply(self, data: bytes):
+        try:
+            t, v = wire.decode_supply_voltage(data)
+        except (struct.error, ValueError):
+            return self._bad_measurement("/parkact/supply")
+        self.sup = (v, t)
+        self.try_step()
+
     def _bad_measurement(self, topic: str) -> None:
         # DDS checks the type, so only a damaged or truncated sample gets here: it is no
         # measurement, and the stale-measurement watchdog decides if they stop coming
@@ -174,6 +185,13 @@ class ControllerNode(ManagedNode):
     def try_step(self):
         if not self.active or self.pos is None or self.cur is None or self.pos[1] != self.cur[1]:
             return
+        # a plant that measures its supply sends it with each sample: the period waits for it (a
+        # lockstep run stays exact); one that does not (a rig without it) is run without
+        supply_v = None
+        if self.sup is not None and self.sup[1] == self.pos[1]:
+            supply_v = self.sup[0]
+        elif self.sub_supply.get_publisher_count() > 0:
+            return
         # control starts once the plant takes the commands: a command sent before the plant's
         # reader is matched is lost, and a real-time plant then keeps its bridge off while the
         # supervisor takes the missing current for a lost supply
@@ -186,7 +204,7 @@ class ControllerNode(ManagedNode):
             self._learn_timing(t)
         self.last_meas_wall = time.monotonic()
         faults_before = self.ctl.supervisor.faults
-        cmd = self.ctl.update(t, self.pos[0], self.pos[1], self.cur[0], self.cur[1])
+        cmd = self.ctl.update(t, self.pos[0], self.pos[1], self.cur[0], self.cur[1], supply_v)
         for ok, text in self.ctl.decisions:
             # (rclpy wants one severity per logging call site)
             if ok:

@@ -38,6 +38,7 @@ class SupervisorParams:
     measurement_timeout_s: float
     max_sample_gap_s: float
     shift_timeout_s: float
+    supply_lost_v: float
     power_loss_voltage_v: float
     power_loss_current_a: float
     power_loss_time_s: float

@@ -62,7 +62,7 @@ class Supervisor:
 
     def check(self, t_s: float, position_m: float | None, position_stamp_s: float | None,
               current_a: float | None, current_stamp_s: float | None, command_v: float,
-              motor_on: bool, holding: bool, dt_s: float) -> FaultBit:
+              motor_on: bool, holding: bool, dt_s: float, supply_v: float | None = None) -> FaultBit:
         """Evaluate one control period; returns the latched fault bits. ``dt_s`` is the measured
         interval since the last period: a gap longer than ``max_sample_gap_s`` is a measurement
         timeout, never current flowing (and heating, stalling) across the gap."""
@@ -71,6 +71,10 @@ class Supervisor:
             self.trip(FaultBit.MEASUREMENT_TIMEOUT, f"measurements {dt_s * 1e3:.0f} ms apart, more than the "
                                                     f"{p.max_sample_gap_s * 1e3:.0f} ms they may be")
             return self.faults
+        # the supply rail measured: lost at once, not after the motor failed to draw current
+        # (with the motor off nothing else shows it until the spring has moved the runner)
+        if supply_v is not None and math.isfinite(supply_v) and supply_v < p.supply_lost_v:
+            self.trip(FaultBit.POWER_LOSS, f"supply measured {supply_v:.2f} V, below {p.supply_lost_v:.1f} V: lost")
         # -- watchdog: a measurement older than the timeout (or never seen)
         for name, stamp in (("position", position_stamp_s), ("current", current_stamp_s)):
             if stamp is None or t_s - stamp > p.measurement_timeout_s:

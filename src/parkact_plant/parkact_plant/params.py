@@ -132,6 +132,14 @@ class CurrentSensorParams:
 
 
 @dataclass(frozen=True)
+class SupplySensorParams:
+    divider_ratio: float
+    adc_reference_v: float
+    adc_bits: int
+    noise_std_v: float
+
+
+@dataclass(frozen=True)
 class PlantParams:
     motor: MotorParams
     transmission: TransmissionParams
@@ -141,6 +149,7 @@ class PlantParams:
     bridge: BridgeParams
     position_sensor: PositionSensorParams
     current_sensor: CurrentSensorParams
+    supply_sensor: SupplySensorParams
     not_p_position_m: float
     gearbox: GearboxProfile
     initial_spring_loaded: bool
@@ -224,6 +233,11 @@ def parse_plant_params(raw: Mapping) -> PlantParams:
         adc_bits=cs.integer("adc_bits", 4, 24), gain_error=cs.number("gain_error", -0.5, 0.5),
         noise_std_a=cs.number("noise_std_a", 0.0))
 
+    ss = r.sub("supply_sensor")
+    supply_sensor = SupplySensorParams(
+        divider_ratio=ss.fraction("divider_ratio"), adc_reference_v=ss.positive("adc_reference_v"),
+        adc_bits=ss.integer("adc_bits", 4, 24), noise_std_v=ss.number("noise_std_v", 0.0))
+
     not_p = r.sub("cable").positive("not_p_position_m")
     pot_lo = position_sensor.zero_offset_m
     pot_hi = pot_lo + position_sensor.stroke_m
@@ -251,7 +265,7 @@ def parse_plant_params(raw: Mapping) -> PlantParams:
     seed = r.integer("seed", 0, 2 ** 31 - 1)
     return PlantParams(
         motor=motor, transmission=transmission, runners=runners, spring=spring, latch=latch,
-        bridge=bridge, position_sensor=position_sensor, current_sensor=current_sensor,
+        bridge=bridge, position_sensor=position_sensor, current_sensor=current_sensor, supply_sensor=supply_sensor,
         not_p_position_m=not_p, gearbox=gearbox,
         initial_spring_loaded=ini.boolean("spring_loaded"),
         initial_cable_position_m=ini.number("cable_position_m", 0.0, not_p),

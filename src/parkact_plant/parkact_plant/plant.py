@@ -21,7 +21,7 @@ import numpy as np
 from . import kernel as K
 from .discretize import held_rotor, motor_matrices, zoh
 from .params import PlantParams
-from .sensors import CurrentSensor, PositionSensor
+from .sensors import CurrentSensor, PositionSensor, SupplySensor
 
 
 class Fault(enum.IntEnum):
@@ -64,6 +64,7 @@ class StepResult:
     position_m: float               # potentiometer reading of the drive runner
     current_a: float                # current-sensor reading
     truth: PlantTruth
+    supply_v: float = float("nan")  # supply-rail reading
 
 
 @dataclass(frozen=True)
@@ -160,6 +161,8 @@ class Plant:
         self._rng = np.random.default_rng(p.seed)
         self.position_sensor = PositionSensor(p.position_sensor, self._rng)
         self.current_sensor = CurrentSensor(p.current_sensor, self._rng)
+        # a noise source of its own: adding this sensor left the other two's draws as they were
+        self.supply_sensor = SupplySensor(p.supply_sensor, np.random.default_rng([p.seed, 1]))
         self._u = np.zeros(K.N_INPUT)
         self._u[K.U_SWITCHING] = 1.0 if self.pwm_mode == "switching" else 0.0
         self._faults = 0
@@ -245,7 +248,7 @@ class Plant:
         s = self.state
         return StepResult(position_m=self.position_sensor.read(s[K.S_R]),
                           current_a=self.current_sensor.read(s[K.S_I]),
-                          truth=self.truth)
+                          truth=self.truth, supply_v=self.supply_sensor.read(self.supply_voltage_v))
 
     @property
     def truth(self) -> PlantTruth:

@@ -26,7 +26,7 @@ import time
 import rclpy
 from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray
-from parkact_msgs.msg import Current, MotorCommand, PlantState
+from parkact_msgs.msg import Current, MotorCommand, PlantState, SupplyVoltage
 from parkact_msgs.srv import InjectFault
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -93,6 +93,7 @@ class PlantNode(ManagedNode):
         writer_qos = loop_qos(n.loop_reliability, writer=True)
         self.pub_pos = self.create_publisher(JointState, "/parkact/position", writer_qos)
         self.pub_cur = self.create_publisher(Current, "/parkact/current", writer_qos)
+        self.pub_sup = self.create_publisher(SupplyVoltage, "/parkact/supply", writer_qos)
         self.pub_js = self.create_publisher(JointState, "/parkact/joint_states", TRUTH_QOS)
         self.pub_state = self.create_publisher(PlantState, "/parkact/plant/state", TRUTH_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
@@ -143,7 +144,7 @@ class PlantNode(ManagedNode):
         self.get_logger().info(f"inactive at t={self.driver.t_s:.3f} s: bridge off")
 
     def release(self):
-        for pub in (self.pub_pos, self.pub_cur, self.pub_js, self.pub_state, self.pub_diag, self.pub_clock):
+        for pub in (self.pub_pos, self.pub_cur, self.pub_sup, self.pub_js, self.pub_state, self.pub_diag, self.pub_clock):
             if pub is not None:
                 self.destroy_publisher(pub)
         self.destroy_subscription(self.sub_cmd)
@@ -272,6 +273,7 @@ class PlantNode(ManagedNode):
                         else divmod(self._sample_ns, 1_000_000_000))
         # the controller's inputs first: they are the lockstep loop's critical path; what
         # nobody listens to is not built (a publish costs tens of us even with no reader)
+        self.pub_sup.publish(wire.encode_supply_voltage(sec, nanosec, out.supply_v))
         self.pub_cur.publish(wire.encode_current(sec, nanosec, out.current_a))
         self.pub_pos.publish(wire.encode_joint_position(sec, nanosec, b"drive_runner", out.position_m))
         stamp_src = TimeMsg(sec=sec, nanosec=nanosec)

@@ -1,16 +1,17 @@
-"""The two sensors of the rig, as the microcontroller's ADC sees them (thesis 4.2).
+"""The sensors of the rig, as the microcontroller's ADC sees them (thesis 4.2).
 
 Position: a Bourns linear potentiometer on the **drive runner** (30 mm stroke) read by a
 12-bit ADC (~7 um/count). Current: an ACS712ELC-20A (100 mV/A around 2.5 V, 1.5 % gain
 error) read by a 12-bit ADC over 5 V (~12 mA/count). Both add seeded Gaussian noise, so
 runs are reproducible. Faults: the pot's wiper open (the ADC reads a rail), the pot stuck
-(its last reading), the current sensor's output open (0 V, i.e. far outside +-20 A).
+(its last reading), the current sensor's output open (0 V, i.e. far outside +-20 A). The
+supply rail reaches the ADC through a resistive divider (assumed: the thesis names none).
 """
 from __future__ import annotations
 
 import numpy as np
 
-from .params import CurrentSensorParams, PositionSensorParams
+from .params import CurrentSensorParams, PositionSensorParams, SupplySensorParams
 
 
 def adc_counts(fraction: float, bits: int) -> int:
@@ -66,3 +67,17 @@ class CurrentSensor:
             volts = p.zero_v + p.sensitivity_v_per_a * i
         counts = adc_counts(volts / p.adc_reference_v, p.adc_bits)
         return (counts / self._full_scale * p.adc_reference_v - p.zero_v) / p.sensitivity_v_per_a
+
+
+class SupplySensor:
+    """Divider + ADC on the actuator's supply rail: ``read(v)`` -> measured supply voltage, V."""
+
+    def __init__(self, params: SupplySensorParams, rng: np.random.Generator):
+        self.p = params
+        self._rng = rng
+        self._full_scale = 2 ** params.adc_bits - 1
+
+    def read(self, supply_v: float) -> float:
+        p = self.p
+        volts = (supply_v + self._rng.normal(0.0, p.noise_std_v)) * p.divider_ratio
+        return adc_counts(volts / p.adc_reference_v, p.adc_bits) / self._full_scale * p.adc_reference_v / p.divider_ratio

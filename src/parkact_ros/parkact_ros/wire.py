@@ -40,6 +40,11 @@ def encode_current(sec: int, nanosec: int, current_a: float, frame_id: bytes = b
     return _pad8(_header(sec, nanosec, frame_id)) + struct.pack("<d", current_a)
 
 
+def encode_supply_voltage(sec: int, nanosec: int, voltage_v: float, frame_id: bytes = b"") -> bytes:
+    """``parkact_msgs/msg/SupplyVoltage``: header, float64 voltage (the layout of Current)."""
+    return encode_current(sec, nanosec, voltage_v, frame_id)
+
+
 def encode_joint_position(sec: int, nanosec: int, name: bytes, position: float, frame_id: bytes = b"") -> bytes:
     """``sensor_msgs/msg/JointState`` of one joint with a position only (no velocity, effort)."""
     buf = _header(sec, nanosec, frame_id) + struct.pack("<II", 1, len(name) + 1) + name + b"\x00"
@@ -92,6 +97,8 @@ def _fallback(data: bytes, type_name: str):
         from parkact_msgs.msg import MotorCommand as cls
     elif type_name == "Current":
         from parkact_msgs.msg import Current as cls
+    elif type_name == "SupplyVoltage":
+        from parkact_msgs.msg import SupplyVoltage as cls
     else:
         from sensor_msgs.msg import JointState as cls
     m = deserialize_message(data, cls)
@@ -119,6 +126,14 @@ def decode_current(data: bytes) -> tuple[float, float]:
     t = r.header_s()
     (i,) = r.take("<d", 8, 8)
     return t, i
+
+
+def decode_supply_voltage(data: bytes) -> tuple[float, float]:
+    """``(stamp_s, voltage_v)`` of a serialized SupplyVoltage."""
+    if not _little_endian(data):
+        m, t = _fallback(data, "SupplyVoltage")
+        return t, m.voltage
+    return decode_current(data)
 
 
 def decode_joint_position(data: bytes) -> tuple[float, float | None]:

@@ -76,7 +76,7 @@ class ClosedLoop:
         d = self.driver
         d.t_s = self.t_s
         if self.controller_alive:
-            cmd = self.controller.update(self.t_s, m.position_m, self.t_s, m.current_a, self.t_s)
+            cmd = self.controller.update(self.t_s, m.position_m, self.t_s, m.current_a, self.t_s, m.supply_v)
             d.command(cmd.voltage_v, cmd.enable)
         voltage_v, enable, _ = d.bridge_input()
         self._meas, _ = d.advance(self.period_s)
