@@ -90,6 +90,10 @@ def phases(bag: Bag) -> list[Phase]:
     return out
 
 
+#: s before the EMERGENCY declaration the release may have been
+RELEASE_LOOKBACK_S = 0.1
+
+
 def _metrics(sig: Signals, ph: Phase, band_m: float) -> dict:
     m = (sig.t >= ph.start_s) & (sig.t <= ph.end_s + 0.05)
     x = sig.cable if sig.cable is not None else sig.runner
@@ -110,19 +114,15 @@ def _metrics(sig: Signals, ph: Phase, band_m: float) -> dict:
         row["settle_s"] = settle if settle != float("inf") else None      # not settled by the recording's end
         row["overshoot_frac"] = overshoot_fraction(xs, x0, xf)
     if ph.kind == "emergency" and sig.cable is not None:
-        # the controller declares EMERGENCY once it sees the release; the return is timed from
-        # the release itself: the cable's last moment at rest before the declaration
-        before = np.where(sig.t <= ph.start_s)[0]
-        moving = np.abs(np.diff(sig.cable[before])) > 1e-7 if len(before) > 1 else np.array([], bool)
-        k = len(moving) - 1
-        while k >= 0 and not moving[k]:      # back over the rest at P (it may be there already)
-            k -= 1
-        while k >= 0 and moving[k]:          # back over the return itself
-            k -= 1
-        t_release = sig.t[before[k + 1]] if len(before) else ph.start_s
+        # timed from the release itself: the first motion of the cable toward P near the
+        # declaration (a controller that watches the supply declares it before the cable moves;
+        # one that sees the release from the position, up to ~60 ms after)
+        k = np.flatnonzero((sig.t >= ph.start_s - RELEASE_LOOKBACK_S) & (sig.t <= ph.end_s))
+        moving = np.flatnonzero((np.diff(sig.cable[k]) < -1e-7) & (np.abs(sig.cable[k][:-1]) > band_m)) if len(k) > 1 else []
+        t_release = float(sig.t[k[moving[0]]]) if len(moving) else ph.start_s
         after = np.where((sig.t >= t_release) & (np.abs(sig.cable) <= band_m))[0]
         row["return_s"] = float(sig.t[after[0]] - t_release) if len(after) else float("nan")
-        row["release_s"] = float(t_release)
+        row["release_s"] = t_release
     return row
 
 
