@@ -227,3 +227,18 @@ def test_bad_bags_give_one_line_errors_and_stay_untouched(tmp_path):
             assert "Traceback" not in proc.stderr + proc.stdout, (bad, proc.stderr)
             assert proc.stderr.strip().startswith("parkact:"), (bad, proc.stderr)
         assert (sha(bad) if bad.exists() else None) == before
+
+
+def test_report_of_the_recorded_demo_times_the_emergency_return_from_the_release(demo_bag):
+    """The controller declares EMERGENCY from the measured supply before the cable moves: the
+    return is timed from the cable's first move toward P, and the spring brings it there in a few
+    ms (the magnet's release delay, then ~250 N on the cable runner)."""
+    from parkact_bag.report import report
+    from parkact_sim.scenario import load_scenario
+    sig, phs, rows = report(read_bag(demo_bag))
+    emergency = [r for r in rows if r["phase"] == "emergency return"]
+    t_loss = next(e.t_s for e in load_scenario("demo").events if e.kind == "fault")
+    assert len(emergency) == 1, rows
+    r = emergency[0]
+    assert t_loss <= r["release_s"] <= t_loss + 0.02 and r["start_s"] - t_loss <= 0.005
+    assert 0.001 < r["return_s"] < 0.05 and abs(r["final_position_m"]) <= 0.1e-3
