@@ -10,7 +10,7 @@ import rclpy
 
 from parkact_common.codes import FaultBit, State
 from parkact_sim.fault_judge import Observation, evaluate, load_spec
-from parkact_bringup.fault_matrix import run_stack_case
+from parkact_bringup.fault_matrix_ros import run_stack_case
 
 ROWS = [
     ("power_loss", "shift_p_to_not_p"),

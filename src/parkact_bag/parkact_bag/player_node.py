@@ -86,3 +86,28 @@ class Replayer(Node):
         deadline = time.monotonic() + timeout_s
         return all(p.wait_for_all_acked(Duration(seconds=max(0.0, deadline - time.monotonic())))
                    for p in [*self.pubs.values(), *([self.clock_pub] if self.clock_pub else [])])
+
+
+def play(bag: Bag, rate: float, topics=None, clock: bool = False, loop: bool = False, wait_s: float = 2.0,
+         ack_wait_s: float = 5.0, progress=None) -> bool:
+    """Republish ``bag`` (once, or until interrupted with ``loop``) in a ROS session of its own;
+    ``progress(n_messages, n_loops)`` after each pass. Returns whether every reliable subscriber
+    acknowledged the last messages within ``ack_wait_s``."""
+    from parkact_ros.node_main import ros_session
+    with ros_session():
+        node = Replayer(bag, rate, topics, clock)
+        try:
+            node.wait_for_subscribers(list(node.pubs), timeout_s=wait_s)
+            loops = 0
+            while True:
+                n = node.play_once()
+                loops += 1
+                if progress:
+                    progress(n, loops)
+                if not loop:
+                    break
+            return node.flush(timeout_s=ack_wait_s)
+        except KeyboardInterrupt:
+            return True
+        finally:
+            node.destroy_node()

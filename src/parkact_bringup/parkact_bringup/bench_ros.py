@@ -65,7 +65,7 @@ def bench_stack(as_json: bool, realtime_s: float = 60.0, rounds: int = 3) -> int
     import rclpy
 
     from parkact_sim.scenario import load_scenario
-    from parkact_bringup.scenario_runner import ScenarioRunner
+    from parkact_bringup.scenario_node import ScenarioRunner
     from .stack import Stack
 
     import tempfile
@@ -185,7 +185,7 @@ def bench_record(as_json: bool, n_messages: int = 20000) -> int:
     lost_bench = n_messages - len(got)
 
     demo = tmp / "demo.mcap"
-    proc = subprocess.run([sys.executable, "-m", "parkact_bringup.run", "--scenario", "demo", "--record", str(demo)],
+    proc = subprocess.run([sys.executable, "-m", "parkact_bringup.run_ros", "--scenario", "demo", "--record", str(demo)],
                           capture_output=True, text=True, timeout=300)
     if proc.returncode != 0:
         print(proc.stdout + proc.stderr, file=sys.stderr)

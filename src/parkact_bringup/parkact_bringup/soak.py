@@ -57,7 +57,7 @@ def shift_times(events: list[Event], status_log) -> dict[str, list[tuple[float, 
 
 def run_soak(cycles: int, progress=None, cfg: dict | None = None) -> dict:
     """Run the soak (rclpy initialised by the caller); returns the figures."""
-    from parkact_bringup.scenario_runner import ScenarioRunner
+    from parkact_bringup.scenario_node import ScenarioRunner
     from .stack import Stack
     cfg = cfg or yaml.safe_load(config_path("soak.yaml").read_text())
     events, duration = schedule(cycles, cfg)

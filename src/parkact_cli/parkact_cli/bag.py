@@ -71,28 +71,12 @@ def cmd_replay(args) -> int:
     if not args.rate > 0:
         print("parkact: --rate must be > 0", file=sys.stderr)
         return 2
-    import rclpy
-
-    from parkact_bag.player_node import Replayer
-    rclpy.init()
-    node = Replayer(bag, args.rate, args.topics, args.clock)
-    try:
-        node.wait_for_subscribers(list(node.pubs), timeout_s=args.wait)
-        loops = 0
-        while True:
-            n = node.play_once()
-            loops += 1
-            print(f"parkact: replayed {n} messages ({loops})", flush=True)
-            if not args.loop:
-                break
-        if not node.flush(timeout_s=args.ack_wait):
-            print(f"parkact: replay: not every subscriber acknowledged the last messages in {args.ack_wait} s",
-                  file=sys.stderr)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    from parkact_bag.player_node import play
+    acked = play(bag, args.rate, args.topics, args.clock, args.loop, args.wait, args.ack_wait,
+                 lambda n, loops: print(f"parkact: replayed {n} messages ({loops})", flush=True))
+    if not acked:
+        print(f"parkact: replay: not every subscriber acknowledged the last messages in {args.ack_wait} s",
+              file=sys.stderr)
     return 0
 
 

@@ -62,7 +62,7 @@ def cmd_faults(args) -> int:
             for r in rows:
                 show(r)
     else:
-        from parkact_bringup.fault_matrix import run_stack_matrix
+        from parkact_bringup.fault_matrix_ros import run_stack_matrix
         if not quiet:
             print(f"fault x phase on the stack: three node processes in lockstep over DDS, "
                   f"{len(cases)} rows, {args.jobs} at a time")

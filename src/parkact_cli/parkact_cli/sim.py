@@ -42,13 +42,12 @@ def progress_line(r) -> None:
 
 
 def cmd_sim(args) -> int:
-    from parkact_bringup.run import RunError, run_scenario
+    from parkact_bringup.run_ros import RunError, run_scenario
     from parkact_sim.scenario import ScenarioError, load_scenario
     try:
         sc = load_scenario(args.scenario)
     except ScenarioError as exc:
         return fail(str(exc))
-    import rclpy
     timing = "realtime" if args.realtime else "lockstep"
     stem = run_stem(sc.name)
     record = args.record
@@ -57,14 +56,11 @@ def cmd_sim(args) -> int:
     if record and Path(record).exists():
         return fail(f"{record} exists: refusing to overwrite a recording")
     print(f"parkact: scenario {sc.name} ({sc.description}); {timing}, {sc.duration_s:.2f} s")
-    rclpy.init()
     try:
         res = run_scenario(sc, timing, {n: [Path(p) for p in args.params] for n in ("plant", "controller", "selector")},
                            record, None if args.quiet else progress_line)
     except RunError as exc:
         return fail(str(exc), 1)
-    finally:
-        rclpy.try_shutdown()
     if res.interrupted:
         print("parkact: interrupted; the nodes are stopped")
         return 130

@@ -19,21 +19,18 @@ def cmd_soak(args) -> int:
     if args.cycles < 1:
         print("parkact: soak: --cycles must be >= 1", file=sys.stderr)
         return 2
-    import rclpy
-
     from parkact_bringup.soak import run_soak
-    rclpy.init()
+    from parkact_ros.node_main import ros_session
 
     def progress(r):
         st = r.status
         print(f"  t={r.t_s:7.1f} s  {state_name(st.state) if st else '?':10s} {gear_name(st.gear) if st else '':6s}", flush=True)
     try:
-        res = run_soak(args.cycles, None if args.json else progress)
+        with ros_session():
+            res = run_soak(args.cycles, None if args.json else progress)
     except (TimeoutError, RuntimeError) as exc:
         print(f"parkact: soak: {exc}", file=sys.stderr)
         return 1
-    finally:
-        rclpy.try_shutdown()
     if args.json:
         print(json.dumps(res))
     else:

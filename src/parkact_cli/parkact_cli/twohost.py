@@ -31,7 +31,7 @@ def cmd_twohost(args) -> int:
     try:
         with TwoHosts() as net:
             env = dict(os.environ, **net.env(net.ctl))
-            cmd = [*net.ctl.prefix(), sys.executable, "-m", "parkact_bringup.twohost", str(net.plant.pid),
+            cmd = [*net.ctl.prefix(), sys.executable, "-m", "parkact_bringup.twohost_ros", str(net.plant.pid),
                    str(net.ctl.pid)]
             cmd += ["--skip-demo"] if args.skip_demo else []
             cmd += ["--realtime"] if args.realtime else []

@@ -1,8 +1,6 @@
 """``parkact up``: the three nodes, running until a signal stops them."""
 from __future__ import annotations
 
-import signal
-import time
 from pathlib import Path
 
 from .common import fail, run_stem
@@ -16,38 +14,16 @@ def add_parsers(sub) -> None:
 
 
 def cmd_up(args) -> int:
-    import rclpy
-
+    from parkact_bringup.launch_ros import up
     from parkact_bringup.lifecycle import LifecycleError
-    from parkact_bringup.stack import Stack
     timing = "lockstep" if args.lockstep else "realtime"
     log_dir = Path(run_stem("up") + "-logs")
     log_dir.mkdir(parents=True)
-    stack = Stack(timing=timing, log_dir=log_dir,
-                  extra_params={n: [Path(p) for p in args.params] for n in ("plant", "controller", "selector")})
-
-    def stop(signum, frame):
-        raise KeyboardInterrupt
-    for sig in (signal.SIGTERM, signal.SIGHUP):
-        signal.signal(sig, stop)
-    rclpy.init()
-    node = rclpy.create_node("parkact_launcher")
-    code = 0
     try:
-        stack.start()
-        stack.bring_up(node, lambda t: rclpy.spin_once(node, timeout_sec=t))
-        print(f"parkact: plant, controller and selector running ({timing}); Ctrl-C stops them; logs in {log_dir}",
-              flush=True)
-        while True:
-            time.sleep(0.5)
-            stack.check_alive()
-    except KeyboardInterrupt:
-        pass
+        codes = up(timing, log_dir, {n: [Path(p) for p in args.params] for n in ("plant", "controller", "selector")},
+                   lambda: print(f"parkact: plant, controller and selector running ({timing}); Ctrl-C stops them; "
+                                 f"logs in {log_dir}", flush=True))
     except (RuntimeError, LifecycleError, FileNotFoundError) as exc:
-        code = fail(str(exc), 1)
-    finally:
-        codes = stack.stop()
-        node.destroy_node()
-        rclpy.try_shutdown()
+        return fail(f"{exc} (logs in {log_dir})", 1)
     print(f"parkact: stopped ({codes}); logs in {log_dir}")
-    return code
+    return 0

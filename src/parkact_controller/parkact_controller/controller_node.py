@@ -30,7 +30,7 @@ from parkact_common.deadline import set_fifo_priority
 from parkact_ros import wire
 from parkact_ros.diagnostics import ERROR, OK, diagnostics
 from parkact_ros.hot_path import HotPath, drain
-from parkact_ros.managed import ManagedNode
+from parkact_ros.managed_node import ManagedNode
 from parkact_ros.node_main import run_node
 from parkact_ros.parameters import TypedParameters
 from parkact_ros.qos import (DIAGNOSTICS_QOS, REQUEST_QOS, STATUS_QOS, loop_qos, s_to_sec_nanosec, s_to_stamp,

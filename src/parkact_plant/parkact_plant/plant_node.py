@@ -37,7 +37,7 @@ from parkact_common.params_io import load_params
 from parkact_ros import wire
 from parkact_ros.diagnostics import OK, WARN, diagnostics
 from parkact_ros.hot_path import HotPath
-from parkact_ros.managed import ManagedNode
+from parkact_ros.managed_node import ManagedNode
 from parkact_ros.node_main import run_node
 from parkact_ros.parameters import TypedParameters
 from parkact_ros.qos import CLOCK_QOS, DIAGNOSTICS_QOS, TRUTH_QOS, loop_qos, s_to_sec_nanosec

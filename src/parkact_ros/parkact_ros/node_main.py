@@ -39,7 +39,7 @@ def run_node(factory, label: str, args=None, executor_factory=None, setup_errors
     (rclpy's own handler raises KeyboardInterrupt wherever the interpreter is: once in the
     middle of a message take, that surfaced as a RuntimeError and exit code 1).
 
-    A managed node (:class:`parkact_ros.managed.ManagedNode`) whose ``autostart`` is true is
+    A managed node (:class:`parkact_ros.managed_node.ManagedNode`) whose ``autostart`` is true is
     configured and activated here (a failed configure is exit code 2 with the node's reason);
     on the way out an active one is deactivated (the motor off) and shut down. A node with a
     ``hot_path`` (:class:`parkact_ros.hot_path.HotPath`) is spun by it; a ``close()`` runs last.
@@ -53,7 +53,7 @@ def run_node(factory, label: str, args=None, executor_factory=None, setup_errors
     from parkact_common.params_io import ParameterError
 
     from .hot_path import HotPath, drain
-    from .managed import ManagedNode
+    from .managed_node import ManagedNode
     _watch_parent()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
@@ -97,3 +97,20 @@ def run_node(factory, label: str, args=None, executor_factory=None, setup_errors
         node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+class ros_session:
+    """``with ros_session():`` rclpy initialised for a command's library call (and shut down
+    after), unless the caller has initialised it already."""
+
+    def __enter__(self):
+        import rclpy
+        self._own = not rclpy.ok()
+        if self._own:
+            rclpy.init()
+        return self
+
+    def __exit__(self, *exc):
+        import rclpy
+        if self._own:
+            rclpy.try_shutdown()

@@ -45,7 +45,7 @@ def run_stack_case(fault: str, phase: str, spec: MatrixSpec | None = None, overr
     """One row with the node processes (rclpy initialised by the caller); ``overrides`` maps a
     node name to nested parameter overrides (e.g. the plant's ``node.watchdog_reaction``)."""
     from parkact_common.params_io import deep_merge
-    from parkact_bringup.scenario_runner import ScenarioRunner
+    from parkact_bringup.scenario_node import ScenarioRunner
     from .stack import Stack
     spec = spec or load_spec()
     requests, t_f = spec.phases[phase]
@@ -169,7 +169,7 @@ def run_stack_matrix(cases, spec: MatrixSpec | None = None, jobs: int = 1, progr
         try:
             env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
             sets_args = [a for kv in sets for a in ("--set", kv)]
-            out = subprocess.run([sys.executable, "-m", "parkact_bringup.fault_matrix", f"{f}:{p}", *sets_args],
+            out = subprocess.run([sys.executable, "-m", "parkact_bringup.fault_matrix_ros", f"{f}:{p}", *sets_args],
                                  capture_output=True, text=True, env=env, timeout=spec.wall_timeout_s + 60)
         finally:
             free.put(domain)
@@ -185,13 +185,13 @@ def run_stack_matrix(cases, spec: MatrixSpec | None = None, jobs: int = 1, progr
 
 
 def main(argv=None) -> int:
-    """``python -m parkact_bringup.fault_matrix FAULT:PHASE [--set NODE:NAME=VALUE ...]``: one
+    """``python -m parkact_bringup.fault_matrix_ros FAULT:PHASE [--set NODE:NAME=VALUE ...]``: one
     row over DDS on this process's ROS_DOMAIN_ID, printed as JSON (``run_stack_matrix`` runs
     rows in parallel this way)."""
     import argparse
 
     from parkact_common.params_io import parse_override
-    ap = argparse.ArgumentParser(prog="python -m parkact_bringup.fault_matrix")
+    ap = argparse.ArgumentParser(prog="python -m parkact_bringup.fault_matrix_ros")
     ap.add_argument("case", metavar="FAULT:PHASE")
     ap.add_argument("--set", action="append", default=[], metavar="NODE:NAME=VALUE")
     args = ap.parse_args(argv)

@@ -1,6 +1,6 @@
 """Run one scenario on the three node processes: what ``parkact sim`` / ``demo`` do, as a library.
 
-``python -m parkact_bringup.run --scenario NAME [--record FILE] [--realtime]`` runs it in a
+``python -m parkact_bringup.run_ros --scenario NAME [--record FILE] [--realtime]`` runs it in a
 process of its own and prints the :class:`SimResult` as JSON (a benchmark's way in).
 """
 from __future__ import annotations
@@ -12,6 +12,7 @@ import sys
 import time
 from dataclasses import asdict, dataclass, field
 
+from parkact_ros.node_main import ros_session
 from parkact_sim.scenario import Scenario, ScenarioError, load_scenario
 
 
@@ -50,12 +51,16 @@ def run_scenario(sc: Scenario, timing: str = "lockstep", extra_params: dict | No
                  record: str | None = None, progress=None) -> SimResult:
     """Start the nodes (and the recorder, with ``record``), run ``sc``, stop everything.
 
-    rclpy is initialised by the caller. ``progress(runner)`` is called every 0.25 s of sim time.
+    rclpy is initialised here unless the caller did. ``progress(runner)`` is called every 0.25 s of sim time.
     Raises :class:`RunError` when the stack fails; SIGINT/SIGTERM end the run early
     (``interrupted``), every node process stopped either way."""
+    with ros_session():
+        return _run(sc, timing, extra_params, record, progress)
 
+
+def _run(sc, timing, extra_params, record, progress) -> SimResult:
     from .lifecycle import LifecycleError
-    from .scenario_runner import ScenarioRunner
+    from .scenario_node import ScenarioRunner
     from .stack import Stack
     stack = Stack(timing=timing, overrides={"plant": sc.plant, "controller": sc.controller},
                   extra_params=extra_params, record=record)
@@ -94,25 +99,21 @@ def run_scenario(sc: Scenario, timing: str = "lockstep", extra_params: dict | No
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m parkact_bringup.run", description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m parkact_bringup.run_ros", description=__doc__.split("\n\n")[0])
     ap.add_argument("--scenario", required=True)
     ap.add_argument("--record")
     ap.add_argument("--realtime", action="store_true")
     args = ap.parse_args(argv)
-    import rclpy
     try:
         sc = load_scenario(args.scenario)
     except ScenarioError as exc:
         print(f"run: {exc}", file=sys.stderr)
         return 2
-    rclpy.init()
     try:
         res = run_scenario(sc, "realtime" if args.realtime else "lockstep", record=args.record)
     except RunError as exc:
         print(f"run: {exc}", file=sys.stderr)
         return 1
-    finally:
-        rclpy.try_shutdown()
     print(json.dumps(res.summary()))
     return 0 if res.nodes_ok and not res.interrupted else 1
 

@@ -26,7 +26,7 @@ from parkact_ros.qos import CONTROL_QOS, REQUEST_QOS, STATUS_QOS, stamp_to_s
 from parkact_ros.services import call_service
 
 from .netns import TwoHosts
-from parkact_bringup.scenario_runner import recorder_counts
+from parkact_bringup.scenario_node import recorder_counts
 from .stack import Stack
 
 
@@ -41,7 +41,7 @@ def placement(net: TwoHosts, record: bool = False) -> dict:
 def run_demo(net: TwoHosts, log_dir: Path) -> dict:
     """The demo scenario in lockstep, the plant across the link."""
     from parkact_sim.scenario import load_scenario
-    from parkact_bringup.scenario_runner import ScenarioRunner
+    from parkact_bringup.scenario_node import ScenarioRunner
     sc = load_scenario("demo")
     stack = Stack(timing="lockstep", overrides={"plant": sc.plant, "controller": sc.controller},
                   log_dir=log_dir / "demo", placement=placement(net))
@@ -273,12 +273,12 @@ def run_inside(plant_pid: int, ctl_pid: int, logs: Path, skip_demo: bool, timing
 
 
 def main(argv=None) -> int:
-    """``python -m parkact_bringup.twohost PLANT_PID CTL_PID [--logs DIR] [--skip-demo] [--realtime]``,
+    """``python -m parkact_bringup.twohost_ros PLANT_PID CTL_PID [--logs DIR] [--skip-demo] [--realtime]``,
     run inside the controller's namespace by ``parkact twohost``: prints the result as JSON."""
     import argparse
     import json
     import tempfile
-    ap = argparse.ArgumentParser(prog="python -m parkact_bringup.twohost")
+    ap = argparse.ArgumentParser(prog="python -m parkact_bringup.twohost_ros")
     ap.add_argument("plant_pid", type=int)
     ap.add_argument("ctl_pid", type=int)
     ap.add_argument("--logs")

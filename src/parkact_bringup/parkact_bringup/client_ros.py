@@ -1,0 +1,81 @@
+"""What the ``parkact`` command asks of a running stack: a shift through the action, a fault
+into the simulated plant. Each opens its own ROS session and returns a plain result."""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+from parkact_ros.node_main import ros_session
+
+
+@dataclass
+class ShiftOutcome:
+    """``answer``: ``done`` (the result is in), ``rejected`` (``message`` says why, from the
+    selector's decision topic), ``no server``, ``no answer`` (to the goal, or no result)."""
+
+    answer: str
+    success: bool = False
+    message: str = ""
+    gear: int = 255
+    position_m: float = 0.0
+    duration_s: float = 0.0
+
+
+def shift(gear: int, timeout_s: float) -> ShiftOutcome:
+    """Send a Shift goal and wait for its result."""
+    import rclpy
+    from parkact_msgs.action import Shift
+    from parkact_msgs.msg import SelectorDecision
+    from rclpy.action import ActionClient
+
+    from parkact_ros.qos import DECISION_QOS
+    with ros_session():
+        node = rclpy.create_node("parkact_shift")
+        try:
+            decisions = []
+            node.create_subscription(SelectorDecision, "/parkact/selector/decision", decisions.append, DECISION_QOS)
+            client = ActionClient(node, Shift, "/parkact/shift")
+            if not client.wait_for_server(timeout_sec=timeout_s):
+                return ShiftOutcome("no server", message="no /parkact/shift action server (is the stack up? parkact up)")
+            fut = client.send_goal_async(Shift.Goal(gear=int(gear)))
+            rclpy.spin_until_future_complete(node, fut, timeout_sec=timeout_s)
+            handle = fut.result()
+            if handle is None:
+                return ShiftOutcome("no answer", message=f"no answer to the shift goal within {timeout_s:g} s")
+            if not handle.accepted:
+                # the selector publishes why on its decision topic as it answers
+                deadline = time.monotonic() + 2.0
+                while not any(d.source == "action" and not d.accepted for d in decisions) and time.monotonic() < deadline:
+                    rclpy.spin_once(node, timeout_sec=0.05)
+                why = next((d.reason for d in reversed(decisions) if d.source == "action" and not d.accepted),
+                           "no reason received")
+                return ShiftOutcome("rejected", message=why)
+            res_fut = handle.get_result_async()
+            rclpy.spin_until_future_complete(node, res_fut, timeout_sec=timeout_s)
+            if res_fut.result() is None:
+                return ShiftOutcome("no answer", message="no result within the timeout")
+            r = res_fut.result().result
+            return ShiftOutcome("done", r.success, r.message, r.gear, r.position, r.duration)
+        finally:
+            node.destroy_node()
+
+
+def inject_fault(fault: int, timeout_s: float) -> tuple[bool | None, str]:
+    """``(success, message)`` of the plant's answer; ``(None, why)`` when there was none."""
+    import rclpy
+    from parkact_msgs.srv import InjectFault
+
+    from parkact_ros.services import call_service
+    with ros_session():
+        node = rclpy.create_node("parkact_fault")
+        try:
+            cli = node.create_client(InjectFault, "/parkact/plant/inject_fault")
+            if not cli.wait_for_service(timeout_sec=timeout_s):
+                return None, "no /parkact/plant/inject_fault service (is a simulated plant up?)"
+            resp = call_service(cli, InjectFault.Request(fault=int(fault)),
+                                lambda t: rclpy.spin_once(node, timeout_sec=t), timeout_s)
+            if resp is None:
+                return None, "no answer from the plant"
+            return resp.success, resp.message
+        finally:
+            node.destroy_node()

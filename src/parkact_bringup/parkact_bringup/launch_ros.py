@@ -1,0 +1,43 @@
+"""``parkact up`` as a library: the three nodes brought up and kept running until a signal."""
+from __future__ import annotations
+
+import signal
+import time
+from pathlib import Path
+
+from parkact_ros.node_main import ros_session
+
+from .stack import Stack
+
+
+def up(timing: str, log_dir: Path, extra_params: dict | None = None, on_running=None) -> dict[str, int]:
+    """Start plant, controller and selector, configure and activate them, then wait: SIGINT,
+    SIGTERM or SIGHUP stop them all (their exit codes returned). ``on_running()`` once they are
+    active. A node that dies raises RuntimeError, a failed transition ``LifecycleError``; the
+    others are stopped either way."""
+    import rclpy
+
+    def stop(signum, frame):
+        raise KeyboardInterrupt
+    old = {s: signal.signal(s, stop) for s in (signal.SIGTERM, signal.SIGHUP)}
+    stack = Stack(timing=timing, log_dir=log_dir, extra_params=extra_params)
+    try:
+        with ros_session():
+            node = rclpy.create_node("parkact_launcher")
+            try:
+                stack.start()
+                stack.bring_up(node, lambda t: rclpy.spin_once(node, timeout_sec=t))
+                if on_running:
+                    on_running()
+                while True:
+                    time.sleep(0.5)
+                    stack.check_alive()
+            except KeyboardInterrupt:
+                pass
+            finally:
+                codes = stack.stop()
+                node.destroy_node()
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+    return codes
