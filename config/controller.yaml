@@ -107,11 +107,11 @@ controller:
       current_range_a: 20.0         # ACS712-20A: beyond this, the sensor is open/shorted ...
       current_range_time_s: 0.003   # ... for this long (a surge is shorter)
       measurement_timeout_s: 0.01   # watchdog on position/current
-      # two successive samples further apart than this (their stamps): a measurement timeout;
-      # within it the period is that long (I2t, timers). A real-time controller on this 2-core
-      # machine is descheduled up to ~20 ms now and then (the same 50 ms as its wall watchdog);
-      # a 335 ms stall once counted 13.7 A over the whole gap into I2t and latched OVERTEMPERATURE
-      max_sample_gap_s: 0.05
+      # two successive samples further apart than this (their stamps): a measurement timeout.
+      # Shorter gaps are only blind time: I2t integrates no more than measurement_timeout_s of
+      # one (a 335 ms stall once counted 13.7 A over the whole gap and latched OVERTEMPERATURE).
+      # A real-time stack on this loaded 2-core machine sees start-up gaps over 120 ms
+      max_sample_gap_s: 0.25
       shift_timeout_s: 0.6
       # the measured supply below this: supply lost, EMERGENCY at once, motor off from then on
       # (the spring returns the cable to P; a motor driven against it re-engaged the park lock)

@@ -327,12 +327,16 @@ def test_a_gap_in_the_measurements_is_a_measurement_timeout_not_current_across_i
     st = ctl.status
     assert st.faults & FaultBit.MEASUREMENT_TIMEOUT and not st.faults & FaultBit.OVERTEMPERATURE
     assert "ms apart, more than the" in st.message
-    # a gap within max_sample_gap_s (a descheduled real-time controller) is only a longer period
+    # a gap within max_sample_gap_s (a descheduled real-time controller) is blind time: no fault,
+    # and no more than the measurement timeout of it heats the I2t estimate
     loop = loaded(make_loop())
     ctl = loop.controller
-    t = loop.t_s + 0.5 * ctl.p.supervisor.max_sample_gap_s
-    ctl.update(t, ctl.position_m, t, 0.0, t)
+    sp = ctl.p.supervisor
+    before = ctl.supervisor.i2t_a2s
+    t = loop.t_s + 0.5 * sp.max_sample_gap_s
+    ctl.update(t, ctl.position_m, t, 13.7, t)
     assert not ctl.status.faults
+    assert ctl.supervisor.i2t_a2s - before <= (13.7 ** 2 - sp.continuous_current_a ** 2) * sp.measurement_timeout_s + 1e-9
 
 
 

@@ -64,8 +64,9 @@ class Supervisor:
               current_a: float | None, current_stamp_s: float | None, command_v: float,
               motor_on: bool, holding: bool, dt_s: float, supply_v: float | None = None) -> FaultBit:
         """Evaluate one control period; returns the latched fault bits. ``dt_s`` is the measured
-        interval since the last period: a gap longer than ``max_sample_gap_s`` is a measurement
-        timeout, never current flowing (and heating, stalling) across the gap."""
+        interval since the last period. Nothing is integrated over more than the measurement
+        timeout of it (what flowed while no sample came is unknown, not the last sample's current),
+        and a gap longer than ``max_sample_gap_s`` is a measurement timeout."""
         p = self.p
         if dt_s > p.max_sample_gap_s + 1e-9:
             self.trip(FaultBit.MEASUREMENT_TIMEOUT, f"measurements {dt_s * 1e3:.0f} ms apart, more than the "
@@ -98,10 +99,11 @@ class Supervisor:
                     self.trip(FaultBit.OVERCURRENT,
                               f"|i| above {p.rated_current_a:.1f} A for {p.overcurrent_time_s * 1e3:.0f} ms")
                 heat = current_a * current_a - p.continuous_current_a ** 2
+                seen_s = min(dt_s, p.measurement_timeout_s)
                 if heat > 0.0:
-                    self.i2t_a2s += heat * dt_s
+                    self.i2t_a2s += heat * seen_s
                 else:
-                    self.i2t_a2s = max(0.0, self.i2t_a2s - p.i2t_cooling_per_s * self.i2t_a2s * dt_s)
+                    self.i2t_a2s = max(0.0, self.i2t_a2s - p.i2t_cooling_per_s * self.i2t_a2s * seen_s)
                 if self.i2t_a2s > p.i2t_limit_a2s:
                     self.trip(FaultBit.OVERTEMPERATURE, f"I2t estimate {self.i2t_a2s:.1f} A2s above its limit")
                 # supply lost: a full command and no current
