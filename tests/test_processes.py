@@ -54,6 +54,7 @@ def test_a_signal_to_parkact_up_stops_every_node_it_started(sig):
     nodes = _children(proc.pid)
     assert len(nodes) == 3, nodes                    # plant, controller, selector
     log_dir = line.rsplit("logs in ", 1)[-1].strip()
+    time.sleep(1.0)                                  # the plant's loop starts once a controller is matched
     proc.send_signal(sig)
     proc.wait(30)
     try:

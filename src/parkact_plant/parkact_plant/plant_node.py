@@ -130,12 +130,27 @@ class PlantNode(ManagedNode):
             import gc
             gc.collect()
             gc.freeze()
-            self.hot_path.periodic = (Deadlines(self.period_s), self.realtime_tick)
+            # the clock starts once the plant's own reader has matched a command writer: a
+            # controller starts driving at the first sample, and a command sent before this
+            # reader knows its writer is lost (across hosts discovery takes 100s of ms; the
+            # bridge then stayed off under a full-voltage command: a false supply loss)
+            self.idle_timer = self.create_timer(0.01, self._start_when_commanded,
+                                                clock=rclpy.clock.Clock(clock_type=STEADY))
         self.get_logger().info(f"active at t={self.driver.t_s:.3f} s")
+
+    def _start_when_commanded(self):
+        if self.sub_cmd.get_publisher_count() == 0 or self.hot_path.periodic is not None:
+            return
+        self.destroy_timer(self.idle_timer)
+        self.idle_timer = None
+        self.hot_path.periodic = (Deadlines(self.period_s), self.realtime_tick)
+        self.get_logger().info("a command writer is matched: the real-time loop starts")
 
     def stop(self):
         if self.hot_path.periodic is not None:
             self._write_loop_figures()
+        elif self.timing == "realtime":
+            self.get_logger().info("real-time loop: never started (no command writer was matched)")
         self.hot_path.periodic = None
         if self.idle_timer is not None:
             self.destroy_timer(self.idle_timer)
