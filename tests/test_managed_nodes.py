@@ -13,7 +13,7 @@ from parkact_msgs.msg import ActuatorStatus, SelectorDecision
 from rcl_interfaces.srv import DescribeParameters, GetParameters, SetParameters
 from rclpy.parameter import Parameter
 
-from parkact_bringup.lifecycle import ManagedNode
+from parkact_bringup.lifecycle import LifecycleClient
 from parkact_bringup.stack import Stack
 from parkact_common.codes import Gear, State
 from parkact_common.params_io import load_params
@@ -69,8 +69,8 @@ def _get(node, target, name):
 def test_the_managed_nodes_report_active_and_go_through_deactivate_and_back(running):
     st, node, seen = running
     for name in ("plant", "controller"):
-        assert ManagedNode(node, name, _spin(node)).state() == LcState.PRIMARY_STATE_ACTIVE
-    ctl = ManagedNode(node, "controller", _spin(node))
+        assert LifecycleClient(node, name, _spin(node)).state() == LcState.PRIMARY_STATE_ACTIVE
+    ctl = LifecycleClient(node, "controller", _spin(node))
     ctl.deactivate()
     assert ctl.state() == LcState.PRIMARY_STATE_INACTIVE
     ctl.activate()

@@ -22,7 +22,7 @@ class LifecycleError(RuntimeError):
     pass
 
 
-class ManagedNode:
+class LifecycleClient:
     """The lifecycle services of node ``name``, called from ``node`` (spun by ``spin_once``)."""
 
     def __init__(self, node, name: str, spin_once):

@@ -105,9 +105,9 @@ class Stack:
         otherwise, the plant (a scenario runner activates it once every event is handed over:
         the lockstep clock then starts). ``node`` makes the service calls, ``spin_once(t)`` spins
         it. A failed transition raises ``LifecycleError`` with the node's log tail."""
-        from .lifecycle import LifecycleError, ManagedNode
+        from .lifecycle import LifecycleClient, LifecycleError
         deadline = time.monotonic() + timeout_s
-        managed = {n: ManagedNode(node, n, spin_once) for n in MANAGED if n in self.procs}
+        managed = {n: LifecycleClient(node, n, spin_once) for n in MANAGED if n in self.procs}
         try:
             for m in managed.values():
                 m.wait(deadline)

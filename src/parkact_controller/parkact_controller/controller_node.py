@@ -93,7 +93,9 @@ class ControllerNode(ManagedNode):
         self.srv_reset = self.create_service(Trigger, "/parkact/controller/reset", self.on_reset)
         steady = rclpy.clock.Clock(clock_type=STEADY)
         self.timers_ = [self.create_timer(0.05, self.on_status_timer, clock=steady),
-                        self.create_timer(1e-3, self.on_watchdog, clock=steady),
+                        # a tenth of the real-time watchdog (50 ms); the executor runs every
+                        # housekeeping_s beside the hot path anyway
+                        self.create_timer(5e-3, self.on_watchdog, clock=steady),
                         self.create_timer(1.0, self.publish_diagnostics, clock=steady)]
         self.priority_note = set_fifo_priority(self.node_params.fifo_priority)
         self.get_logger().info(f"controller: period {params.control_period_s * 1e3:.2f} ms, "
