@@ -84,6 +84,12 @@ plant:
     seed: 1
     node:                          # the ROS adapter, not the physics
       timing: lockstep             # lockstep (publishes /clock, steps on each command) | realtime
+      # lockstep: simulated seconds per wall-clock second (as Gazebo's real_time_factor); each
+      # sample waits for its time on the wall clock. 0: unpaced, as fast as the loop can go
+      real_time_factor: 1.0
+      # paced, behind by up to this (a stall) the next samples go at once until back on time;
+      # more, and the schedule starts afresh from now (a slip, counted on /diagnostics)
+      pacing_max_lag_s: 0.05
       command_timeout_s: 0.02      # no command this long: bridge off, as a real H-bridge does
       # what the bridge does then. brake: the MCU on the plant side (alive: it runs this
       # watchdog) shorts the armature for watchdog_brake_s, then opens the bridge; a runner

@@ -1,5 +1,6 @@
-"""``parkact up`` as a service manager or a terminal treats it: every signal that stops it stops
-the nodes it started, a SIGKILL of the launcher included; "running" only once they are active."""
+"""``parkact up`` and ``parkact sim`` as a service manager or a terminal treats them: every signal
+that stops them stops the nodes they started, a SIGKILL of the launcher included; "running"
+only once the nodes are active."""
 import os
 import signal
 import subprocess
@@ -16,15 +17,15 @@ def _node_pids(marker: str) -> list[int]:
     return [int(p) for p in out.stdout.split()]
 
 
-def _start_up():
-    proc = subprocess.Popen(CLI + ["up"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+def _start(args, ready: str):
+    proc = subprocess.Popen(CLI + args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             env=dict(os.environ, PYTHONUNBUFFERED="1"))
     deadline = time.monotonic() + 60
     lines = []
     while time.monotonic() < deadline:
         line = proc.stdout.readline()
         lines.append(line)
-        if "running (realtime)" in line:
+        if ready in line:
             return proc, line
         if proc.poll() is not None:
             break
@@ -50,7 +51,7 @@ def _gone(pids, timeout_s=10.0) -> bool:
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP, signal.SIGINT, signal.SIGKILL])
 def test_a_signal_to_parkact_up_stops_every_node_it_started(sig):
-    proc, line = _start_up()
+    proc, line = _start(["up"], "running (paced lockstep")
     nodes = _children(proc.pid)
     assert len(nodes) == 3, nodes                    # plant, controller, selector
     log_dir = line.rsplit("logs in ", 1)[-1].strip()
@@ -68,4 +69,25 @@ def test_a_signal_to_parkact_up_stops_every_node_it_started(sig):
     if sig != signal.SIGKILL:
         # the logs stay where the message said, with the plant's loop figures
         assert os.path.isfile(os.path.join(log_dir, "plant.log"))
-        assert "real-time loop" in open(os.path.join(log_dir, "plant.log")).read()
+        assert "paced at 1x: achieved" in open(os.path.join(log_dir, "plant.log")).read()
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL])
+def test_a_signal_to_parkact_sim_mid_run_stops_every_node_it_started(sig, tmp_path):
+    # paced at 1x, the 4 s scenario is still running when the signal comes
+    proc, _ = _start(["sim", "--scenario", "shift_cycle", "--record", str(tmp_path / "r.mcap")], "t= 0.500 s")
+    nodes = _children(proc.pid)
+    assert len(nodes) == 4, nodes                    # recorder, plant, controller, selector
+    proc.send_signal(sig)
+    out, _ = proc.communicate(timeout=30)
+    try:
+        assert _gone(nodes), f"left running after {sig.name}: {nodes}"
+    finally:
+        for pid in nodes:
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+    if sig == signal.SIGTERM:
+        assert proc.returncode == 130, out
+        assert "interrupted; the nodes are stopped" in out, out

@@ -31,7 +31,8 @@ def sha(path):
 @pytest.fixture(scope="module")
 def demo_bag(tmp_path_factory):
     path = tmp_path_factory.mktemp("rec") / "demo.mcap"
-    proc = subprocess.run([*CLI, "sim", "--scenario", "demo", "--quiet", "--record", str(path)],
+    proc = subprocess.run([*CLI, "sim", "--scenario", "demo", "--quiet", "--rtf", "0",
+                           "--record", str(path)],
                           capture_output=True, text=True, timeout=240)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     return path

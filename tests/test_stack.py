@@ -26,7 +26,7 @@ NOT_P_M, P_M = CTL.not_p_m, CTL.p_m
 def run_sim(scenario, tmp_path, tag):
     trace = tmp_path / f"{tag}.npz"
     proc = subprocess.run([sys.executable, "-m", "parkact_cli.main", "sim", "--scenario", scenario, "--quiet",
-                           "--json", "--trace", str(trace)], capture_output=True, text=True, timeout=240,
+                           "--rtf", "0", "--json", "--trace", str(trace)], capture_output=True, text=True, timeout=240,
                           env=dict(os.environ))
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "Traceback" not in proc.stdout + proc.stderr

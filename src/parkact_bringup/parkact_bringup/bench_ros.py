@@ -78,7 +78,8 @@ def bench_stack(as_json: bool, realtime_s: float = 60.0, rounds: int = 3) -> int
     def lockstep(plant_over):
         with tempfile.TemporaryDirectory() as logs, \
                 Stack(timing="lockstep", overrides={"plant": deep_merge(sc.plant, plant_over),
-                                                    "controller": sc.controller}, log_dir=Path(logs)) as st:
+                                                    "controller": sc.controller}, log_dir=Path(logs),
+                      real_time_factor=0.0) as st:
             runner = ScenarioRunner(sc.events, sc.duration_s)
             runner.wait_ready(st)
             first = []

@@ -62,7 +62,7 @@ def run_stack_case(fault: str, phase: str, spec: MatrixSpec | None = None, overr
     period_s = plant_node.control_period_s
     cmd_timeout_s = plant_node.watchdog.command_timeout_s
     stale_wall_s = load_controller_node_params(overrides=over.get("controller")).measurement_stale_wall_s
-    stack = Stack(overrides=over)
+    stack = Stack(overrides=over, real_time_factor=0.0)         # outcomes on sim time: as fast as it goes
     runner = None
     kill = {"controller_killed": "controller", "selector_killed": "selector", "plant_killed": "plant"}.get(fault)
     killed = {}

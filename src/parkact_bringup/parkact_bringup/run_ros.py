@@ -48,22 +48,23 @@ class RunError(RuntimeError):
 
 
 def run_scenario(sc: Scenario, timing: str = "lockstep", extra_params: dict | None = None,
-                 record: str | None = None, progress=None) -> SimResult:
+                 record: str | None = None, progress=None, real_time_factor: float | None = None) -> SimResult:
     """Start the nodes (and the recorder, with ``record``), run ``sc``, stop everything.
 
-    rclpy is initialised here unless the caller did. ``progress(runner)`` is called every 0.25 s of sim time.
+    ``real_time_factor`` paces lockstep (0: as fast as it can; None: the parameter files', 1.0
+    as shipped). rclpy is initialised here unless the caller did. ``progress(runner)`` is called every 0.25 s of sim time.
     Raises :class:`RunError` when the stack fails; SIGINT/SIGTERM end the run early
     (``interrupted``), every node process stopped either way."""
     with ros_session():
-        return _run(sc, timing, extra_params, record, progress)
+        return _run(sc, timing, extra_params, record, progress, real_time_factor)
 
 
-def _run(sc, timing, extra_params, record, progress) -> SimResult:
+def _run(sc, timing, extra_params, record, progress, real_time_factor) -> SimResult:
     from .lifecycle import LifecycleError
     from .scenario_node import ScenarioRunner
     from .stack import Stack
     stack = Stack(timing=timing, overrides={"plant": sc.plant, "controller": sc.controller},
-                  extra_params=extra_params, record=record)
+                  extra_params=extra_params, record=record, real_time_factor=real_time_factor)
     runner = None
     interrupted = False
 
@@ -103,6 +104,7 @@ def main(argv=None) -> int:
     ap.add_argument("--scenario", required=True)
     ap.add_argument("--record")
     ap.add_argument("--realtime", action="store_true")
+    ap.add_argument("--rtf", type=float, help="lockstep real-time factor (0: unpaced)")
     args = ap.parse_args(argv)
     try:
         sc = load_scenario(args.scenario)
@@ -110,7 +112,7 @@ def main(argv=None) -> int:
         print(f"run: {exc}", file=sys.stderr)
         return 2
     try:
-        res = run_scenario(sc, "realtime" if args.realtime else "lockstep", record=args.record)
+        res = run_scenario(sc, "realtime" if args.realtime else "lockstep", record=args.record, real_time_factor=args.rtf)
     except RunError as exc:
         print(f"run: {exc}", file=sys.stderr)
         return 1

@@ -62,7 +62,7 @@ def run_soak(cycles: int, progress=None, cfg: dict | None = None) -> dict:
     cfg = cfg or yaml.safe_load(config_path("soak.yaml").read_text())
     events, duration = schedule(cycles, cfg)
     warm_t = float(cfg["first_request_s"]) + 2 * float(cfg["half_cycle_s"]) * min(cycles, int(cfg["warmup_cycles"]))
-    stack = Stack(overrides={"plant": {"node": {"truth_every_n": int(cfg["truth_every_n"])}}})
+    stack = Stack(overrides={"plant": {"node": {"truth_every_n": int(cfg["truth_every_n"])}}}, real_time_factor=0.0)
     runner = None
     mem: dict[str, dict] = {}
     wall0 = time.monotonic()

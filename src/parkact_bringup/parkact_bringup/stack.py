@@ -42,17 +42,19 @@ class Stack:
     """The plant, controller and selector processes.
 
     ``overrides`` maps a node name to nested parameter overrides; ``timing`` is the plant's
-    ``lockstep`` or ``realtime``.
+    ``lockstep`` or ``realtime``; ``real_time_factor`` paces lockstep (0: unpaced; None: as
+    the parameter files say, 1.0 as shipped).
     """
 
     def __init__(self, timing: str = "lockstep", overrides: dict | None = None, extra_params: dict | None = None,
                  log_dir: Path | None = None, record: Path | None = None,
-                 placement: dict | None = None, record_topics=()):
+                 placement: dict | None = None, record_topics=(), real_time_factor: float | None = None):
         """``placement`` maps a process name to ``(command prefix, extra environment)``: where it
         runs (e.g. ``nsenter`` into another host's namespaces, see ``netns``)."""
         self.placement = placement or {}
         self.record_topics = list(record_topics)
         self.timing = timing
+        self.real_time_factor = real_time_factor
         self.overrides = overrides or {}
         self.extra_params = extra_params or {}
         self.procs: dict[str, subprocess.Popen] = {}
@@ -73,6 +75,8 @@ class Stack:
             node["autostart"] = False
             if name == "plant":
                 node.setdefault("timing", self.timing)
+                if self.real_time_factor is not None:
+                    node.setdefault("real_time_factor", float(self.real_time_factor))
             over["node"] = node
         if over:
             cmd += ["--params-file", str(write_overrides(name, over, Path(self._tmp.name)))]

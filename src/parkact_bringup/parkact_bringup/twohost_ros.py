@@ -44,7 +44,7 @@ def run_demo(net: TwoHosts, log_dir: Path) -> dict:
     from parkact_bringup.scenario_node import ScenarioRunner
     sc = load_scenario("demo")
     stack = Stack(timing="lockstep", overrides={"plant": sc.plant, "controller": sc.controller},
-                  log_dir=log_dir / "demo", placement=placement(net))
+                  log_dir=log_dir / "demo", placement=placement(net), real_time_factor=0.0)
     (log_dir / "demo").mkdir(parents=True, exist_ok=True)
     runner = None
     t0 = time.monotonic()
@@ -160,7 +160,7 @@ def run_partition(net: TwoHosts, log_dir: Path, timing: str = "lockstep", loop_r
     if timing == "lockstep":
         over["plant"]["node"]["lockstep_idle_s"] = cfg["lockstep_idle_s"]
     stack = Stack(timing=timing, log_dir=log_dir / "partition", record=bag_path, placement=placement(net, True),
-                  record_topics=["/parkact/plant/state"], overrides=over)
+                  record_topics=["/parkact/plant/state"], overrides=over, real_time_factor=0.0)
     out: dict = {"timing": timing, "loop_reliability": loop_reliability, "controller_watchdog_s": float(
         ctl_node.measurement_stale_wall_s if timing == "lockstep" else ctl_node.realtime_measurement_stale_wall_s)}
     node = rclpy.create_node("parkact_twohost_probe")

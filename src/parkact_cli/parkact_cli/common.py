@@ -19,6 +19,35 @@ def run_stem(name: str) -> str:
     return str(runs_dir() / f"{name}-{datetime.datetime.now():%Y%m%d-%H%M%S}")
 
 
+def real_time_factor(text: str) -> float:
+    """``--rtf``: simulated seconds per wall second, >= 0 (0: unpaced)."""
+    import argparse
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not 0.0 <= value <= 1000.0:
+        raise argparse.ArgumentTypeError(f"{value} outside [0, 1000] (0: as fast as it can)")
+    return value
+
+
+def add_timing_options(p, what: str) -> None:
+    """``--realtime`` and ``--rtf``, as ``up`` and ``sim`` take them."""
+    p.add_argument("--realtime", action="store_true",
+                   help=f"free-running wall-clock timing (timing studies; a rig's mode) instead of {what}")
+    p.add_argument("--rtf", type=real_time_factor, metavar="X",
+                   help="lockstep paced at X simulated seconds per wall second (default: node.real_time_factor "
+                        "in config/plant.yaml, 1.0); 0: as fast as it can")
+
+
+def timing_note(timing: str, rtf) -> str:
+    if timing == "realtime":
+        return "real time (wall clock)"
+    if rtf is None:
+        return "paced lockstep (the parameter files' real-time factor)"
+    return "lockstep, unpaced" if rtf == 0 else f"lockstep paced at {rtf:g}x real time"
+
+
 def fail(message: str, code: int = 2) -> int:
     print(f"parkact: {message}", file=sys.stderr)
     return code

@@ -4,7 +4,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from .common import fail, gear_name, run_stem, state_name
+from .common import add_timing_options, fail, gear_name, real_time_factor, run_stem, state_name, timing_note
 
 
 def add_parsers(sub) -> None:
@@ -17,12 +17,15 @@ def add_parsers(sub) -> None:
         p.add_argument("--trace", metavar="NPZ", help="write the ground-truth trace (numpy .npz)")
         p.add_argument("--json", action="store_true", help="also print the summary as JSON")
         p.add_argument("--quiet", action="store_true", help="no progress lines")
+        if p.prog.endswith("sim"):
+            add_timing_options(p, "paced lockstep sim time")
     p = sub.add_parser("demo", help="the main job: the demo scenario on the default simulated plant")
     options(p)
+    p.add_argument("--rtf", type=real_time_factor, metavar="X",
+                   help="paced at X simulated seconds per wall second (default 1.0, as shipped); 0: as fast as it can")
     p.set_defaults(func=cmd_demo)
     p = sub.add_parser("sim", help="run a scenario (config/scenarios/NAME.yaml or a file)")
     p.add_argument("--scenario", required=True, metavar="NAME_OR_FILE")
-    p.add_argument("--realtime", action="store_true", help="wall-clock timing instead of lockstep sim time")
     options(p)
     p.set_defaults(func=cmd_sim, default_plot=False, default_record=False)
 
@@ -55,10 +58,10 @@ def cmd_sim(args) -> int:
         record = stem + ".mcap"
     if record and Path(record).exists():
         return fail(f"{record} exists: refusing to overwrite a recording")
-    print(f"parkact: scenario {sc.name} ({sc.description}); {timing}, {sc.duration_s:.2f} s")
+    print(f"parkact: scenario {sc.name} ({sc.description}); {timing_note(timing, args.rtf)}, {sc.duration_s:.2f} s")
     try:
         res = run_scenario(sc, timing, {n: [Path(p) for p in args.params] for n in ("plant", "controller", "selector")},
-                           record, None if args.quiet else progress_line)
+                           record, None if args.quiet else progress_line, real_time_factor=args.rtf)
     except RunError as exc:
         return fail(str(exc), 1)
     if res.interrupted:

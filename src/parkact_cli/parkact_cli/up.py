@@ -1,14 +1,16 @@
 """``parkact up``: the three nodes, running until a signal stops them."""
 from __future__ import annotations
 
+import argparse
 from pathlib import Path
 
-from .common import fail, run_stem
+from .common import add_timing_options, fail, run_stem, timing_note
 
 
 def add_parsers(sub) -> None:
-    p = sub.add_parser("up", help="start the three nodes and keep them running (real time)")
-    p.add_argument("--lockstep", action="store_true", help="lockstep sim time (runs as fast as it can)")
+    p = sub.add_parser("up", help="start the three nodes and keep them running (paced lockstep sim time)")
+    add_timing_options(p, "paced lockstep sim time")
+    p.add_argument("--lockstep", action="store_true", help=argparse.SUPPRESS)     # the default since 0.3
     p.add_argument("--params", action="append", default=[], metavar="FILE")
     p.set_defaults(func=cmd_up)
 
@@ -16,13 +18,14 @@ def add_parsers(sub) -> None:
 def cmd_up(args) -> int:
     from parkact_bringup.launch_ros import up
     from parkact_bringup.lifecycle import LifecycleError
-    timing = "lockstep" if args.lockstep else "realtime"
+    timing = "realtime" if args.realtime and not args.lockstep else "lockstep"
     log_dir = Path(run_stem("up") + "-logs")
     log_dir.mkdir(parents=True)
     try:
         codes = up(timing, log_dir, {n: [Path(p) for p in args.params] for n in ("plant", "controller", "selector")},
-                   lambda: print(f"parkact: plant, controller and selector running ({timing}); Ctrl-C stops them; "
-                                 f"logs in {log_dir}", flush=True))
+                   lambda: print(f"parkact: plant, controller and selector running ({timing_note(timing, args.rtf)}); "
+                                 f"Ctrl-C stops them; logs in {log_dir}", flush=True),
+                   real_time_factor=args.rtf)
     except (RuntimeError, LifecycleError, FileNotFoundError) as exc:
         return fail(f"{exc} (logs in {log_dir})", 1)
     print(f"parkact: stopped ({codes}); logs in {log_dir}")

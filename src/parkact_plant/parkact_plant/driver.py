@@ -100,3 +100,12 @@ class PlantDriver:
         out = self.plant.step(period_s, voltage_v, enable)
         self.t_s = round(self.t_s + period_s, 9)
         return out, events
+
+    def catch_up(self, periods: int, period_s: float) -> list[DriverEvent]:
+        """Periods a free-running loop could not run (its process was off the CPU) still passed
+        for the actuator: integrate them with the command held, through the watchdog, as the
+        world would, so the plant's time and state agree with the stamps of what it says next."""
+        events = []
+        for _ in range(max(0, periods)):
+            events += self.advance(period_s)[1]
+        return events

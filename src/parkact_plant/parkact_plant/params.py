@@ -296,6 +296,8 @@ class PlantNodeParams:
 
     timing: str
     control_period_s: float
+    real_time_factor: float
+    pacing_max_lag_s: float
     watchdog: WatchdogParams
     lockstep_idle_s: float
     housekeeping_s: float
@@ -324,6 +326,8 @@ def parse_plant_node_params(raw: Mapping, control_period_s: float) -> PlantNodeP
     return PlantNodeParams(
         timing=n.choice("timing", TIMINGS),
         control_period_s=control_period_s,
+        real_time_factor=n.number("real_time_factor", 0.0, 1000.0),
+        pacing_max_lag_s=n.number("pacing_max_lag_s", 1e-3, 10.0),
         watchdog=WatchdogParams(command_timeout_s=n.number("command_timeout_s", 1e-4, 10.0),
                                 reaction=n.choice("watchdog_reaction", WATCHDOG_REACTIONS),
                                 brake_s=n.number("watchdog_brake_s", 0.0, 10.0)),

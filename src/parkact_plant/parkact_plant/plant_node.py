@@ -9,9 +9,12 @@ Timing (``node.timing``):
 
 ``lockstep`` (sim time)
     publishes ``/clock`` and the sensors for time t_k, waits for the controller's command
-    stamped t_k, then advances one control period. Without a command for ``lockstep_idle_s`` of
-    wall time it advances anyway (a dead controller must not stop the world); the command
-    watchdog then runs on plant time.
+    stamped t_k, then advances one control period. Paced (``real_time_factor`` > 0, the
+    default 1.0), each sample waits for its time on the wall clock
+    (:class:`parkact_common.pacing.Pacer`): a process descheduled for a while slows the
+    simulation and faults nothing, since every timeout runs on the samples' time. Without a
+    command for ``lockstep_idle_s`` of wall time it advances anyway (a dead controller must
+    not stop the world); the command watchdog then runs on plant time.
 ``realtime``
     ticks on absolute wall-clock deadlines in the spin loop (:class:`parkact_ros.hot_path.HotPath`),
     stepping with the newest command.
@@ -33,6 +36,7 @@ from sensor_msgs.msg import JointState
 
 from parkact_common.config import config_path
 from parkact_common.deadline import Deadlines, set_fifo_priority
+from parkact_common.pacing import Pacer
 from parkact_common.params_io import load_params
 from parkact_ros import wire
 from parkact_ros.diagnostics import OK, WARN, diagnostics
@@ -47,7 +51,7 @@ from .params import NODE_NAME, parse_plant_node_params, parse_plant_params
 from .plant import Fault, Plant
 
 #: what may change while the plant runs (``ros2 param set``); the physics needs a restart
-TUNABLE = ("node.command_timeout_s", "node.watchdog_reaction", "node.watchdog_brake_s", "node.lockstep_idle_s",
+TUNABLE = ("node.real_time_factor", "node.pacing_max_lag_s", "node.command_timeout_s", "node.watchdog_reaction", "node.watchdog_brake_s", "node.lockstep_idle_s",
            "node.diagnostics_period_s", "node.truth_every_n")
 
 STEADY = rclpy.clock.ClockType.STEADY_TIME
@@ -82,6 +86,7 @@ class PlantNode(ManagedNode):
         n = self.node_params
         self.timing, self.period_s = n.timing, n.control_period_s
         self.driver = PlantDriver(Plant(self.params), n.watchdog)
+        self.pacer = Pacer(n.real_time_factor if self.timing == "lockstep" else 0.0, n.pacing_max_lag_s)
         # compile the kernel now (numba, ~0.2 s), on a throwaway copy: not in the first period
         Plant(self.params).step(self.period_s, 0.0, False)
         self.steps = self.stale_commands = self.gap_periods = 0
@@ -108,8 +113,13 @@ class PlantNode(ManagedNode):
         self.idle_timer = None
         self.hot_path.subscriptions = [self.sub_cmd]
         self.get_logger().info(
-            f"plant: {self.timing}, loop QoS {n.loop_reliability}, period {self.period_s * 1e3:.2f} ms, {self.driver.plant.pwm_mode} PWM, "
+            f"plant: {self.timing}{self._pacing_note()}, loop QoS {n.loop_reliability}, period {self.period_s * 1e3:.2f} ms, {self.driver.plant.pwm_mode} PWM, "
             f"gearbox {self.params.gearbox.name}, spring {'loaded' if self.params.initial_spring_loaded else 'relaxed'}")
+
+    def _pacing_note(self) -> str:
+        if self.timing != "lockstep":
+            return ""
+        return f" paced at {self.pacer.real_time_factor:g}x real time" if self.pacer.paced else " unpaced"
 
     def start(self):
         n = self.node_params
@@ -174,6 +184,9 @@ class PlantNode(ManagedNode):
         if self.driver is None:
             return
         self.driver.watchdog = n.watchdog
+        if {"node.real_time_factor", "node.pacing_max_lag_s"} & set(names) and self.timing == "lockstep":
+            self.pacer.max_lag_s = n.pacing_max_lag_s
+            self.pacer.set_factor(n.real_time_factor)
         if "node.diagnostics_period_s" in names:
             self.destroy_timer(self.diag_timer)
             self.diag_timer = self.create_timer(n.diagnostics_period_s, self.publish_diagnostics,
@@ -234,9 +247,10 @@ class PlantNode(ManagedNode):
         self._log_driver_events(events)
         self.steps += 1
         self._last_out = out
+        slept_s = self.pacer.wait(self.driver.t_s)
         self.publish(out)
         self._t_published = time.perf_counter()
-        self._work_s += self._t_published - t_in
+        self._work_s += self._t_published - t_in - slept_s
         self.waiting_since = time.monotonic()
 
     def _log_driver_events(self, events):
@@ -252,14 +266,12 @@ class PlantNode(ManagedNode):
         # runs late (caught up back to back) must not look like a runner moving faster
         sample_ns = self.get_clock().now().nanoseconds - int(lateness_s * 1e9)
         # periods the loop gave up (a stall longer than it catches up) still passed for the
-        # actuator: the plant integrates them with the command it held, as the world would, so
-        # its state always agrees with its stamps (the watchdog sees the gap too)
+        # actuator: integrated with the command held (PlantDriver.catch_up; the watchdog sees the gap)
         if self._sample_ns:
             gap = int(round((sample_ns - self._sample_ns) / (self.period_s * 1e9))) - 1
-            for _ in range(max(0, gap)):
-                _, events = self.driver.advance(self.period_s)
-                self._log_driver_events(events)
-                self.gap_periods += 1
+            if gap > 0:
+                self._log_driver_events(self.driver.catch_up(gap, self.period_s))
+                self.gap_periods += gap
         self._sample_ns = sample_ns
         self.advance()
         if self.steps == self._stats_from_step:
@@ -270,6 +282,8 @@ class PlantNode(ManagedNode):
             # the first sample goes out once the controller listens to the sensors and talks to us
             if self.pub_pos.get_subscription_count() > 0 and self.sub_cmd.get_publisher_count() > 0:
                 self._started = True
+                self.pacer.set_factor(self.pacer.real_time_factor)      # the schedule starts here
+                self.pacer.wait(self.driver.t_s)
                 self.publish(self._last_out)
             return
         if time.monotonic() - self.waiting_since > self.node_params.lockstep_idle_s:
@@ -352,6 +366,11 @@ class PlantNode(ManagedNode):
         if self.steps:
             self.get_logger().info(f"{self.steps} steps; per step: "
                                    + ", ".join(f"{k} {v:.0f}" for k, v in self.period_budget().items()))
+            if self.pacer.paced:
+                f = self.pacer.figures()
+                self.get_logger().info(f"paced at {f['real_time_factor']:g}x: achieved "
+                                       f"{f['achieved_real_time_factor']:.4f}x, {f['pacing_slips']} slips "
+                                       f"({f['pacing_slipped_s']:.3f} s behind)")
 
     def publish_diagnostics(self):
         d = self.driver
@@ -363,6 +382,8 @@ class PlantNode(ManagedNode):
              ("bridge_enabled", tr.bridge_enabled), ("bridge_input", d.bridge_input()[2]), ("latched", tr.latched),
              ("faults", tr.faults), ("bad_commands", d.bad_commands), ("stale_commands", self.stale_commands),
              ("gap_periods_integrated", self.gap_periods),
+             *((k, f"{v:.4g}" if isinstance(v, float) else v) for k, v in self.pacer.figures().items()
+               if self.timing == "lockstep"),
              ("command_age_s", f"{d.command_age_s:.4f}"),
              *((k, f"{v:.0f}") for k, v in self.period_budget().items())),
             hardware_id="simulated park actuator"))
