@@ -89,3 +89,37 @@ def test_parkact_up_runs_the_nodes_and_ctrl_c_stops_them_all():
     assert proc.returncode == 0, out
     assert "stopped ({'plant': 0, 'controller': 0, 'selector': 0})" in out, out
     assert not [pid for pid in nodes if Path(f"/proc/{pid}").exists()]
+
+
+def test_the_three_nodes_started_by_hand_with_the_shipped_files_are_the_default_stack():
+    """``ros2 run parkact_plant plant --ros-args --params-file config/plant.yaml`` and the other
+    two, nothing else: the managed nodes activate themselves, the plant runs paced lockstep
+    (/clock at the shipped real-time factor), and a shift works as against ``parkact up``."""
+    from parkact_common.config import config_path
+    from parkact_bringup.stack import executable
+    from rosgraph_msgs.msg import Clock
+    from parkact_ros.qos import CLOCK_QOS
+    procs = [subprocess.Popen([str(executable(pkg, name)), "--ros-args", "--params-file", str(config_path(file))],
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+             for pkg, name, file in NODES]
+    rclpy.init()
+    node = rclpy.create_node("by_hand_probe")
+    clock = []
+    node.create_subscription(Clock, "/clock", lambda m: clock.append((time.monotonic(), m.clock.sec + m.clock.nanosec * 1e-9)),
+                             CLOCK_QOS)
+    try:
+        assert spin_until(node, lambda: len(clock) > 200, timeout_s=30), [p.poll() for p in procs]
+        out = subprocess.run([sys.executable, "-m", "parkact_cli.main", "shift", "notP"], capture_output=True,
+                             text=True, timeout=60)
+        assert out.returncode == 0 and out.stdout.startswith("ok: in NOT_P"), out.stdout + out.stderr
+        (w0, s0), (w1, s1) = clock[len(clock) // 4], clock[-1]
+        assert s1 - s0 <= 1.02 * (w1 - w0) + 0.002            # paced at 1.0: never ahead of the wall
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        for p in procs:
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGINT)
+        outs = [p.communicate(timeout=20)[0] for p in procs]
+    assert [p.returncode for p in procs] == [0, 0, 0], outs
+    assert "paced at 1x real time" in outs[0], outs[0]

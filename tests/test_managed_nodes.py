@@ -139,6 +139,44 @@ def test_diagnostics_carry_each_nodes_state(running):
     assert ctl["state"] == "READY" and ctl["plant_clock"] == "lockstep"
 
 
+def _sim_per_wall(node, wall_s):
+    """Simulated seconds per wall second on /clock over ``wall_s``."""
+    import time
+    from rosgraph_msgs.msg import Clock
+    from parkact_ros.qos import CLOCK_QOS
+    seen = []
+    sub = node.create_subscription(Clock, "/clock", lambda m: seen.append((time.monotonic(), m.clock.sec + m.clock.nanosec * 1e-9)),
+                                   CLOCK_QOS)
+    try:
+        assert spin_until(node, lambda: len(seen) > 10, timeout_s=10)
+        seen.clear()
+        t_end = time.monotonic() + wall_s
+        while time.monotonic() < t_end:
+            rclpy.spin_once(node, timeout_sec=0.01)
+    finally:
+        node.destroy_subscription(sub)
+    return (seen[-1][1] - seen[0][1]) / (seen[-1][0] - seen[0][0])
+
+
+def test_the_default_stack_is_paced_at_its_real_time_factor_and_param_set_changes_it(running):
+    st, node, seen = running
+    # paced: the simulation never runs ahead of the wall clock (on a loaded machine it may fall
+    # behind, and counts it: pacing_slips on /diagnostics)
+    assert _sim_per_wall(node, 1.5) <= 1.02
+    assert _set(node, "plant", "node.real_time_factor", 0.25).successful
+    try:
+        slow = _sim_per_wall(node, 1.5)
+        assert 0.1 < slow <= 0.26, slow
+        bad = _set(node, "plant", "node.real_time_factor", -1.0)
+        assert not bad.successful and "real_time_factor" in bad.reason
+    finally:
+        assert _set(node, "plant", "node.real_time_factor", 1.0).successful
+    seen["diag"].pop("parkact/plant", None)
+    assert spin_until(node, lambda: "parkact/plant" in seen["diag"], timeout_s=5)
+    plant = {kv.key: kv.value for kv in seen["diag"]["parkact/plant"].values}
+    assert float(plant["real_time_factor"]) == 1.0 and "pacing_slips" in plant
+
+
 def test_parkact_shift_and_fault_against_the_running_stack(running):
     st, node, seen = running
     env = dict(os.environ)

@@ -75,7 +75,7 @@ def test_a_signal_to_parkact_up_stops_every_node_it_started(sig):
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL])
 def test_a_signal_to_parkact_sim_mid_run_stops_every_node_it_started(sig, tmp_path):
     # paced at 1x, the 4 s scenario is still running when the signal comes
-    proc, _ = _start(["sim", "--scenario", "shift_cycle", "--record", str(tmp_path / "r.mcap")], "t= 0.500 s")
+    proc, _ = _start(["sim", "--scenario", "shift_cycle", "--record", str(tmp_path / "r.mcap")], "READY")
     nodes = _children(proc.pid)
     assert len(nodes) == 4, nodes                    # recorder, plant, controller, selector
     proc.send_signal(sig)
@@ -91,3 +91,6 @@ def test_a_signal_to_parkact_sim_mid_run_stops_every_node_it_started(sig, tmp_pa
     if sig == signal.SIGTERM:
         assert proc.returncode == 130, out
         assert "interrupted; the nodes are stopped" in out, out
+        # what was recorded up to the signal is a readable bag with its summary
+        rep = subprocess.run(CLI + ["report", str(tmp_path / "r.mcap")], capture_output=True, text=True, timeout=60)
+        assert rep.returncode == 0, rep.stdout + rep.stderr
