@@ -44,6 +44,7 @@ class PlantDriver:
     bad_commands: int = 0
     _faults: list = field(default_factory=list)      # sorted (t_s, fault)
     _fresh: bool = True
+    watchdog_trips: int = 0                          # times the command watchdog took the bridge
 
     def command(self, voltage_v: float, enable: bool) -> str | None:
         """Take a command at the current plant time; None, or why it was refused (bridge off)."""
@@ -92,6 +93,7 @@ class PlantDriver:
         fresh = why == "command"
         if fresh != self._fresh:
             self._fresh = fresh
+            self.watchdog_trips += not fresh
             events.append(DriverEvent(self.t_s, "commands", f"commands again at t={self.t_s:.3f} s: the bridge "
                                       "follows them") if fresh else
                           DriverEvent(self.t_s, "watchdog", f"command watchdog: no command for "

@@ -381,6 +381,7 @@ class PlantNode(ManagedNode):
             (("timing", self.timing), ("active", self.active), ("time_s", f"{d.t_s:.3f}"), ("steps", self.steps),
              ("bridge_enabled", tr.bridge_enabled), ("bridge_input", d.bridge_input()[2]), ("latched", tr.latched),
              ("faults", tr.faults), ("bad_commands", d.bad_commands), ("stale_commands", self.stale_commands),
+             ("watchdog_trips", d.watchdog_trips),
              ("gap_periods_integrated", self.gap_periods),
              *((k, f"{v:.4g}" if isinstance(v, float) else v) for k, v in self.pacer.figures().items()
                if self.timing == "lockstep"),
