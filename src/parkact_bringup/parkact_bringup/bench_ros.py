@@ -21,6 +21,18 @@ def loop_floor(duration_s: float) -> dict:
     return json.loads(out.stdout)
 
 
+def lockstep_floor(periods: int) -> dict:
+    """The lockstep loop with nothing in it (:mod:`parkact_bringup.lockstep_floor`): two
+    processes, one message each way per period."""
+    import subprocess
+    import sys
+    out = subprocess.run([sys.executable, "-m", "parkact_bringup.lockstep_floor", "--periods", str(periods)],
+                         capture_output=True, text=True, timeout=180.0)
+    if out.returncode:
+        raise RuntimeError(f"lockstep_floor failed ({out.returncode}): {out.stderr.strip()[-300:]}")
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
 def realtime_stack(duration_s: float) -> dict:
     """The three nodes in real time for ``duration_s`` after the plant's warm-up: the plant's own
     record of how late each tick ran after its deadline (its samples are stamped with the
@@ -75,27 +87,37 @@ def bench_stack(as_json: bool, realtime_s: float = 60.0, rounds: int = 3) -> int
     sc = load_scenario("demo")
     rclpy.init()
 
-    def lockstep(plant_over):
+    def lockstep(plant_over, rtf=0.0):
         with tempfile.TemporaryDirectory() as logs, \
                 Stack(timing="lockstep", overrides={"plant": deep_merge(sc.plant, plant_over),
                                                     "controller": sc.controller}, log_dir=Path(logs),
-                      real_time_factor=0.0) as st:
+                      real_time_factor=rtf) as st:
             runner = ScenarioRunner(sc.events, sc.duration_s)
             runner.wait_ready(st)
-            first = []
-            runner.run(progress=lambda r: first.append(time.monotonic()) if not first else None)
-            wall = time.monotonic() - first[0]
-            sim = runner.t_s - runner.trace[0][0]
+            # (wall, sim) at each progress call (every 0.25 s of sim time), first to last: the
+            # start-up before the first sample and the draining after the last are left out
+            marks = []
+            runner.run(progress=lambda r: marks.append((time.monotonic(), r.t_s)))
+            wall = marks[-1][0] - marks[0][0]
+            sim = marks[-1][1] - marks[0][1]
             runner.destroy_node()
             st.stop()
             budget = [ln.split("per step: ")[-1] for ln in (Path(logs) / "plant.log").read_text().splitlines()
                       if "per step:" in ln]
         return sim, wall, (budget or ["?"])[-1]
     try:
-        sim, wall, budget = lockstep({})
+        # the unpaced demo and the loop's floor in turn, twice: the machine's speed drifts
+        runs, floor_runs = [], []
+        for _ in range(2):
+            runs.append(lockstep({}))
+            floor_runs.append(lockstep_floor(int(round(runs[-1][0] / PERIOD_S))))
+        sim, wall, budget = max(runs, key=lambda r: r[0] / r[1])
+        floor_rtf = max(f["rtf"] for f in floor_runs)
         # the same with the ground truth at 100 Hz: what the 1 kHz truth costs
         sim10, wall10, budget10 = lockstep({"node": {"truth_every_n": 10}})
         lockstep_rtf = sim / wall
+        # paced at 1.0, as the stack runs by default: how close to the asked speed
+        sim_p, wall_p, _ = lockstep({}, rtf=1.0)
         floors, stacks = [], []
         for _ in range(rounds):
             floors.append(loop_floor(realtime_s / rounds))
@@ -103,20 +125,35 @@ def bench_stack(as_json: bool, realtime_s: float = 60.0, rounds: int = 3) -> int
     finally:
         rclpy.try_shutdown()
     rt, floor = combine(stacks), combine(floors)
-    figures = ({"lockstep_rtf": lockstep_rtf, "lockstep_rtf_truth_every_10": sim10 / wall10}
+    paced_rtf = sim_p / wall_p
+    figures = ({"lockstep_rtf": lockstep_rtf, "lockstep_floor_rtf": floor_rtf,
+                "lockstep_vs_floor": lockstep_rtf / floor_rtf, "lockstep_rtf_truth_every_10": sim10 / wall10,
+                "paced_rtf_asked": 1.0, "paced_rtf": paced_rtf, "paced_rtf_error": abs(paced_rtf - 1.0)}
                | loop_json("realtime", rt) | loop_json("floor", floor)
                | {"realtime_missed_periods_by_round": [r["missed"] for r in stacks],
-                  "floor_missed_periods_by_round": [r["missed"] for r in floors]})
+                  "floor_missed_periods_by_round": [r["missed"] for r in floors],
+                  # the issue's bounds, judged in the same run
+                  "realtime_missed_bound": 1.2 * floor["missed"] + 10,
+                  "realtime_missed_within_bound": rt["missed"] <= 1.2 * floor["missed"] + 10,
+                  "realtime_p99_bound_s": 1.5 * floor["p99_s"],
+                  "realtime_p99_within_bound": rt["p99_s"] <= 1.5 * floor["p99_s"]})
     if as_json:
         print(json.dumps(figures))
         return 0
     print(f"lockstep, demo scenario, 3 processes, 1 kHz: {sim:.2f} s simulated in {wall:.2f} s wall = "
           f"{lockstep_rtf:.2f}x real time (plant per step: {budget})")
+    print(f"  its floor, two processes exchanging one message each way per period, no physics or control: "
+          f"{floor_rtf:.2f}x; the stack at {lockstep_rtf / floor_rtf:.2f} of it (best of {len(runs)} each)")
     print(f"  the same, ground truth at 100 Hz (node.truth_every_n 10): {sim10 / wall10:.2f}x (plant per step: {budget10})")
+    print(f"  paced at 1.0 (the default): {sim_p:.2f} s simulated in {wall_p:.3f} s wall = {paced_rtf:.4f}x "
+          f"(error {abs(paced_rtf - 1.0) * 100:.2f} %)")
     print(f"real time, {rounds} rounds of {realtime_s / rounds:g} s, the stack and the same loop without ROS in turn "
           f"(p50, p99: the worst round's)")
     for label, f, runs in (("the stack", rt, stacks), ("without ROS (the machine's floor)", floor, floors)):
         print("  " + loop_text(label, f, f"; by round {', '.join(str(r['missed']) for r in runs)}"))
+    print(f"  bounds: missed {rt['missed']} <= 1.2 x floor + 10 = {figures['realtime_missed_bound']:.0f}: "
+          f"{'yes' if figures['realtime_missed_within_bound'] else 'NO'}; p99 {rt['p99_s'] * 1e6:.0f} us <= "
+          f"1.5 x floor = {figures['realtime_p99_bound_s'] * 1e6:.0f} us: {'yes' if figures['realtime_p99_within_bound'] else 'NO'}")
     print("  " + LOOP_CAUSES)
     return 0
 

@@ -58,32 +58,49 @@ def once(kind: str, timeout_s: float = 5.0) -> int:
     return 0 if ok else 1
 
 
-def churn(every_s: float) -> dict:
-    """Start a visitor every ``every_s`` until SIGTERM/SIGINT; returns how they ended."""
+def churn(every_s: float, max_running: int = 2, visit_timeout_s: float = 20.0) -> dict:
+    """Start a visitor every ``every_s`` until SIGTERM/SIGINT; returns how they ended.
+
+    As a user at a terminal (or two) runs them: at most ``max_running`` at once; on a machine
+    too busy to finish one in a period the next waits (``waited``) rather than piling up, and a
+    visitor still there after ``visit_timeout_s`` is killed and counted ``failed``."""
     stop = {"now": False}
 
     def on_signal(signum, frame):
         stop["now"] = True
     for s in (signal.SIGTERM, signal.SIGINT):
         signal.signal(s, on_signal)
-    running: list[tuple[str, subprocess.Popen]] = []
-    counts = {"started": 0, "ok": 0, "failed": 0}
+    running: list[tuple[str, subprocess.Popen, float]] = []
+    counts = {"started": 0, "ok": 0, "failed": 0, "waited": 0}
     k = 0
     next_s = time.monotonic()
+    def reap():
+        for item in list(running):
+            code = item[1].poll()
+            if code is None and time.monotonic() - item[2] > visit_timeout_s:
+                item[1].kill()
+                code = item[1].wait(10)
+            if code is not None:
+                running.remove(item)
+                counts["ok" if code == 0 else "failed"] += 1
     while not stop["now"]:
+        if len(running) >= max_running:
+            counts["waited"] += 1
+            while not stop["now"] and len(running) >= max_running:
+                time.sleep(0.05)
+                reap()
+            next_s = time.monotonic()
+            continue
         kind = KINDS[k % len(KINDS)]
-        running.append((kind, subprocess.Popen([sys.executable, "-m", "parkact_bringup.churn", "--once", kind])))
+        running.append((kind, subprocess.Popen([sys.executable, "-m", "parkact_bringup.churn", "--once", kind]),
+                        time.monotonic()))
         counts["started"] += 1
         k += 1
         next_s += every_s
         while not stop["now"] and time.monotonic() < next_s:
             time.sleep(0.05)
-            for item in list(running):
-                code = item[1].poll()
-                if code is not None:
-                    running.remove(item)
-                    counts["ok" if code == 0 else "failed"] += 1
-    for _, p in running:
+            reap()
+    for _, p, _ in running:
         p.kill()                               # a visitor is nothing to wait for
         p.wait(10)
     counts["killed_at_end"] = len(running)

@@ -15,6 +15,7 @@ was joining the graph then.
 from __future__ import annotations
 
 import json
+import signal
 import subprocess
 import sys
 import time
@@ -123,7 +124,13 @@ def run_interactive(minutes: float, timing: str = "lockstep", real_time_factor: 
     shifts: list[dict] = []
     churn = None
     churn_counts = {}
+    load_notes = []
+    interrupted = False
     wall0 = time.monotonic()
+
+    def on_signal(signum, frame):
+        raise KeyboardInterrupt
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGTERM, signal.SIGHUP)}
     try:
         stack.start()
         stack.bring_up(node, drv.spin)
@@ -131,13 +138,14 @@ def run_interactive(minutes: float, timing: str = "lockstep", real_time_factor: 
             raise RuntimeError("no /parkact/shift action server")
         if not drv.wait_ready(30.0):
             raise RuntimeError(f"the stack is not READY after 30 s: {drv.status and drv.status.message}")
-        with busy(n_busy, int(cfg["busy_fifo_priority"])) as load_notes:
+        with busy(n_busy, int(cfg["busy_fifo_priority"])) as notes:
+            load_notes = notes
             churn = subprocess.Popen([sys.executable, "-m", "parkact_bringup.churn", "--every",
                                       str(float(cfg["churn_every_s"]))], stdout=subprocess.PIPE, text=True)
             end = time.monotonic() + 60.0 * minutes
             gear = Gear.NOT_P
             next_progress = time.monotonic()
-            while time.monotonic() < end:
+            while time.monotonic() < end and not interrupted:
                 t_start = drv.stamp_to_s(drv.status.header.stamp)
                 r = drv.shift(gear, float(cfg["goal_timeout_s"]))
                 r["requested_at_s"] = t_start
@@ -155,19 +163,26 @@ def run_interactive(minutes: float, timing: str = "lockstep", real_time_factor: 
                 if progress and time.monotonic() >= next_progress:
                     progress(len(shifts), drv)
                     next_progress += 30.0
-        # (the busy processes are gone: a starved churn process can now say how it went)
-        churn.terminate()
-        out, _ = churn.communicate(timeout=60)
-        churn_counts = json.loads(out.strip().splitlines()[-1]) if out.strip() else {}
         for _ in range(40):                    # the last diagnostics (1 Hz)
             drv.spin(0.05)
+    except KeyboardInterrupt:
+        interrupted = True                     # the figures so far are still the run's
     finally:
-        if churn is not None and churn.poll() is None:
-            churn.kill()
+        for s, h in old.items():
+            signal.signal(s, h)
+        if churn is not None:
+            # (the busy processes are gone: a starved churn process can now say how it went)
+            churn.terminate()
+            try:
+                out, _ = churn.communicate(timeout=30)
+                churn_counts = json.loads(out.strip().splitlines()[-1]) if out.strip() else {}
+            except (subprocess.TimeoutExpired, ValueError):
+                churn.kill()
+                churn.wait(10)
         codes = stack.stop()
         node.destroy_node()
     return summarise(cfg, timing, shifts, drv, churn_counts, load_notes, codes, time.monotonic() - wall0,
-                     figures_file, log_dir)
+                     figures_file, log_dir) | {"interrupted": interrupted}
 
 
 def _out_of_spec(cfg, s) -> str:

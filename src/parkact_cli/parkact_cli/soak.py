@@ -48,7 +48,9 @@ def cmd_interactive(args) -> int:
         return 1
     if args.json:
         print(json.dumps(res))
-        return 0 if res["ok"] else 1
+        return 130 if res["interrupted"] else (0 if res["ok"] else 1)
+    if res["interrupted"]:
+        print("parkact: soak interrupted; the figures so far:")
     print(f"{res['shifts']} shifts in {res['wall_s'] / 60:.1f} min: {res['shifts_in_spec']} in spec; "
           f"latched faults {res['latched_faults']} (reset {res['resets']}), watchdog trips {res['watchdog_trips']}; "
           f"churn {res['churn']}; load {res['load']}")
@@ -62,7 +64,7 @@ def cmd_interactive(args) -> int:
               + (f"; loop missed periods by cause {f['loop_missed_by_cause']}" if "loop_missed_by_cause" in f else ""))
         for text in f["preceding"]:
             print(f"      before it: {text}")
-    return 0 if res["ok"] else 1
+    return 130 if res["interrupted"] else (0 if res["ok"] else 1)
 
 
 def cmd_soak(args) -> int:
