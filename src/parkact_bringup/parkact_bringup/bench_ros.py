@@ -97,7 +97,7 @@ def bench_stack(as_json: bool, realtime_s: float = 60.0, rounds: int = 3) -> int
             # (wall, sim) at each progress call (every 0.25 s of sim time), first to last: the
             # start-up before the first sample and the draining after the last are left out
             marks = []
-            runner.run(progress=lambda r: marks.append((time.monotonic(), r.t_s)))
+            runner.run(progress=lambda r: marks.append((time.monotonic(), r.t_s)) if r.t_s > 0.0 else None)
             wall = marks[-1][0] - marks[0][0]
             sim = marks[-1][1] - marks[0][1]
             runner.destroy_node()
