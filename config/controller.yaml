@@ -11,6 +11,11 @@ controller:
       # machine see 20 ms scheduling gaps now and then)
       measurement_stale_wall_s: 1.0
       realtime_measurement_stale_wall_s: 0.05
+      # against a wall-clock plant, spring loading (above the current rating for ~0.15 s) starts
+      # only once the measurements have come this long with no gap over 3 periods: a process
+      # that has just started answers its first samples late, the plant's watchdog braked the
+      # runner mid-loading, and the longer loading latched an overcurrent
+      realtime_boot_settle_s: 0.2
       # SCHED_FIFO for the whole process where permitted (0: the normal scheduler). Lockstep
       # needs none (the plant waits for every command). Against a wall-clock plant: realtime_fifo_priority,
       # below the plant's loop (50): on a loaded machine a controller at normal priority answered

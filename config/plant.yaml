@@ -38,6 +38,7 @@ plant:
       not_p_position_m: 12.0e-3    # X_shift, assumed
     load:
       gearbox: customer            # customer | test_rn | none | any name under gearboxes
+      gearbox_scale: 1.0           # x the table's forces: part spread, wear (parkact identify estimates it)
     gearboxes:
       customer:                    # 3.3.3: F0 -> Fmax over the first half of X_shift, then F0
         type: force_position
@@ -72,6 +73,7 @@ plant:
       adc_reference_v: 5.0
       adc_bits: 12
       gain_error: 0.015            # 1.5 %
+      offset_a: 0.0                # zero-current output off its 2.5 V, as current (parkact identify estimates it)
       noise_std_a: 0.02            # assumed
     supply_sensor:                 # the actuator's supply rail into the MCU's ADC (assumed: not in the thesis)
       divider_ratio: 0.25          # 20 V -> 5 V: the automotive range up to an 18 V over-voltage fits

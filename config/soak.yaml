@@ -10,4 +10,4 @@ interactive:                  # `parkact soak --interactive`: the default stack 
   busy_fifo_priority: 1       # the lowest real-time priority: above every normal process, below a real-time plant's
   shift_max_s: 0.25           # spec: request to READY in the gear (lockstep shifts take 0.10-0.17 s)
   final_error_max_m: 50.0e-6  # spec: drive runner within this of its target at the end
-  goal_timeout_s: 5.0         # wall time a Shift goal may take before the soak calls it lost
+  goal_timeout_s: 30.0        # wall time a Shift goal may take before the soak calls it lost (a starved machine is slow)

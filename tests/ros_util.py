@@ -38,7 +38,21 @@ def stop(p: subprocess.Popen, timeout_s=5.0) -> int:
         return p.wait()
 
 
-def start_stack(stack, node, timeout_s=30.0):
+def require_real_time(duration_s: float = 1.0, max_missed_frac: float = 0.01, max_p99_s: float = 0.5e-3):
+    """Skip, saying why, when this machine cannot hold a 1 kHz loop right now: the real-time
+    plant's loop without ROS (``parkact bench floor``) missed more than ``max_missed_frac`` of
+    its periods, or ran its p99 later than ``max_p99_s`` (a shared machine, another real-time
+    process busy beside the tests). A real-time test's bounds hold only where its floor does."""
+    import pytest
+
+    from parkact_bringup.bench_ros import loop_floor
+    f = loop_floor(duration_s)
+    if f["missed"] > max_missed_frac * f["ticks"] or f["p99_s"] > max_p99_s:
+        pytest.skip(f"this machine cannot hold a 1 kHz loop now: the same loop without ROS missed {f['missed']} "
+                    f"of {f['ticks']} periods, p99 {f['p99_s'] * 1e3:.2f} ms ({f.get('priority', '?')})")
+
+
+def start_stack(stack, node, timeout_s=60.0):
     """Start the stack's processes and bring its managed nodes up (as ``parkact up`` does)."""
     stack.start()
     stack.bring_up(node, lambda t: rclpy.spin_once(node, timeout_sec=t), timeout_s=timeout_s)

@@ -99,8 +99,10 @@ def test_the_three_nodes_started_by_hand_with_the_shipped_files_are_the_default_
     from parkact_bringup.stack import executable
     from rosgraph_msgs.msg import Clock
     from parkact_ros.qos import CLOCK_QOS
+    # (PARKACT_PARENT_PID: they die with this test process even if it is killed)
     procs = [subprocess.Popen([str(executable(pkg, name)), "--ros-args", "--params-file", str(config_path(file))],
-                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True,
+                              env=dict(os.environ, PARKACT_PARENT_PID=str(os.getpid())))
              for pkg, name, file in NODES]
     rclpy.init()
     node = rclpy.create_node("by_hand_probe")

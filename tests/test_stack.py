@@ -239,6 +239,8 @@ def test_real_time_stack_shifts_to_not_p_and_back_on_the_wall_clock(tmp_path):
     import time
 
     import json
+    from ros_util import require_real_time
+    require_real_time()
     rclpy.init()
     figures = tmp_path / "loop.json"
     st = Stack(timing="realtime", log_dir=tmp_path, overrides={"plant": {"node": {"loop_figures_file": str(figures)}}})

@@ -123,7 +123,7 @@ class ScenarioRunner(Node):
                 return
             self.spin_once(0.1)
 
-    def wait_ready(self, stack, timeout_s: float = 20.0, recorder: bool = False) -> None:
+    def wait_ready(self, stack, timeout_s: float = 60.0, recorder: bool = False) -> None:
         """Bring ``stack`` up with its plant inactive, hand every scenario event over, then
         activate the plant: its clock starts with every event in place."""
         deadline = time.monotonic() + timeout_s

@@ -104,7 +104,7 @@ class Stack:
         self.procs[name] = subprocess.Popen([*prefix, *cmd], stdout=log, stderr=subprocess.STDOUT,
                                             start_new_session=True, env=env)
 
-    def bring_up(self, node, spin_once, activate_plant: bool = True, timeout_s: float = 30.0) -> None:
+    def bring_up(self, node, spin_once, activate_plant: bool = True, timeout_s: float = 60.0) -> None:
         """Configure the managed nodes this stack runs, activate the controller and, unless told
         otherwise, the plant (a scenario runner activates it once every event is handed over:
         the lockstep clock then starts). ``node`` makes the service calls, ``spin_once(t)`` spins

@@ -84,6 +84,9 @@ class ActuatorController:
             self.decisions.append((ok, f"gear {gear} from {source or '?'}: {why}"))
 
     def _init_state(self):
+        # the adapter holds BOOT (no spring loading) while the measurements' transport is not
+        # steady yet (a wall-clock plant just started); the core itself never sets it
+        self.hold_boot = getattr(self, "hold_boot", False)
         self.state = State.BOOT
         self.spring_loaded = False
         self.gear = Gear.UNKNOWN
@@ -212,6 +215,10 @@ class ActuatorController:
         self._update_gear(position_m)
         self._estimate_speed(position_m, dt)
 
+        if self.state == State.BOOT and self.hold_boot:
+            self.message = "booting: waiting for a steady measurement stream"
+            self.command = OFF
+            return OFF
         if self.state == State.BOOT:
             self.state = State.SPRING_LOADING
             self._attempt = 1

@@ -24,7 +24,7 @@ from parkact_msgs.msg import ActuatorStatus, Current, GearRequest, MotorCommand,
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from parkact_common.codes import FaultBit, fault_names
+from parkact_common.codes import FaultBit, State, fault_names
 from parkact_common.config import config_path
 from parkact_common.deadline import set_fifo_priority
 from parkact_ros import wire
@@ -74,6 +74,7 @@ class ControllerNode(ManagedNode):
         self.last_t = None
         self.last_meas_wall = time.monotonic()
         self.wall_clock_plant = None        # told by the first measurement
+        self._steady_since = None
         self.stale_wall_s = self.node_params.measurement_stale_wall_s
         self.bad_measurements = 0
         self._last_status_key = None
@@ -204,7 +205,13 @@ class ControllerNode(ManagedNode):
             return
         if self.wall_clock_plant is None:
             self._learn_timing(t)
-        self.last_meas_wall = time.monotonic()
+        now = time.monotonic()
+        if self.wall_clock_plant and self.ctl.state == State.BOOT:
+            # spring loading waits for a steady stream (node.realtime_boot_settle_s)
+            if self._steady_since is None or now - self.last_meas_wall > 3 * self.ctl.p.control_period_s:
+                self._steady_since = now
+            self.ctl.hold_boot = now - self._steady_since < self.node_params.realtime_boot_settle_s
+        self.last_meas_wall = now
         faults_before = self.ctl.supervisor.faults
         cmd = self.ctl.update(t, self.pos[0], self.pos[1], self.cur[0], self.cur[1], supply_v)
         for ok, text in self.ctl.decisions:

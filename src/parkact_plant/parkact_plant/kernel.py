@@ -577,3 +577,31 @@ def simulate(s, kc, u, tables, ad_c, bd_c, ad_s, bd_s, stuck_a, stuck_b, dt, n_s
         out[k, 2] = s[S_R]
         out[k, 3] = s[S_I]
         out[k, 4] = s[S_W]
+
+
+@njit
+def replay(s, kc, u, tables, ad_c, bd_c, ad_s, bd_s, stuck_a, stuck_b, dt, n_sub, inputs, out):
+    """Replay recorded inputs open loop (parameter identification: the model's answer to what
+    a run commanded), in one call.
+
+    ``inputs[k] = (voltage, enable, supply, realign_m)`` over period k; ``realign_m`` (NaN: none)
+    is a measured drive-runner position the model is moved to before the period when it is
+    latched and at rest there, runners together: each segment between rests then tells its own
+    story instead of inheriting the drift of the ones before. The magnet is powered while the
+    supply is above the bridge's undervoltage. ``out[k] = (drive runner, current)`` at the end
+    of period k.
+    """
+    v_under = kc[K_V_UNDER]
+    for k in range(inputs.shape[0]):
+        target = inputs[k, 3]
+        if target == target and s[S_MODE] == LATCHED and abs(s[S_W]) < kc[K_W_STOP]:
+            d = target - s[S_R]
+            s[S_R] += d
+            s[S_C] += d
+        u[U_V_CMD] = inputs[k, 0]
+        u[U_ENABLE] = inputs[k, 1]
+        u[U_SUPPLY] = inputs[k, 2]
+        u[U_MAGNET] = 1.0 if inputs[k, 2] > v_under else 0.0
+        advance(s, kc, u, tables, ad_c, bd_c, ad_s, bd_s, stuck_a, stuck_b, dt, n_sub)
+        out[k, 0] = s[S_R]
+        out[k, 1] = s[S_I]

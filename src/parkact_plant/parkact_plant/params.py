@@ -7,6 +7,7 @@ thesis, e.g. ``tr_tot = R_sn / i_gear`` (3.2) and ``C = R_sn / (i_gear eta_sn et
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable, Mapping
@@ -129,6 +130,7 @@ class CurrentSensorParams:
     adc_bits: int
     gain_error: float
     noise_std_a: float
+    offset_a: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -231,7 +233,7 @@ def parse_plant_params(raw: Mapping) -> PlantParams:
         range_a=cs.positive("range_a"), sensitivity_v_per_a=cs.positive("sensitivity_v_per_a"),
         zero_v=cs.number("zero_v", 0.0), adc_reference_v=cs.positive("adc_reference_v"),
         adc_bits=cs.integer("adc_bits", 4, 24), gain_error=cs.number("gain_error", -0.5, 0.5),
-        noise_std_a=cs.number("noise_std_a", 0.0))
+        noise_std_a=cs.number("noise_std_a", 0.0), offset_a=cs.number("offset_a", -5.0, 5.0))
 
     ss = r.sub("supply_sensor")
     supply_sensor = SupplySensorParams(
@@ -260,6 +262,10 @@ def parse_plant_params(raw: Mapping) -> PlantParams:
             raise ParameterError(
                 f"parameter 'load.gearbox' = {name!r} names no table under 'gearboxes' ({', '.join(boxes.keys())})")
         gearbox = profile_from_params(name, boxes.sub(name))
+        scale = r.sub("load").number("gearbox_scale", 0.0, 10.0)
+        if scale != 1.0:
+            gearbox = dataclasses.replace(gearbox, increasing_force_n=gearbox.increasing_force_n * scale,
+                                          decreasing_force_n=gearbox.decreasing_force_n * scale)
 
     ini = r.sub("initial")
     seed = r.integer("seed", 0, 2 ** 31 - 1)

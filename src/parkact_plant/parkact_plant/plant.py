@@ -243,6 +243,21 @@ class Plant:
         K.simulate(self.state, self._kc, u, self._tables, *self._discretisation(sub), sub, n_sub, volts, out)
         return out
 
+    def replay(self, period_s: float, inputs: np.ndarray) -> np.ndarray:
+        """Open loop through recorded inputs, all in one compiled call (see ``kernel.replay``).
+
+        ``inputs``: rows ``(voltage, enable, supply, realign_m)`` per period. Returns rows
+        ``(drive runner m, current A)`` at the end of each period (the sensors' inputs, noise-free).
+        """
+        inputs = np.ascontiguousarray(inputs, dtype=float)
+        if inputs.ndim != 2 or inputs.shape[1] != 4 or not np.all(np.isfinite(inputs[:, :3])):
+            raise ValueError("inputs must be rows (voltage, enable, supply, realign_m) with finite voltages")
+        n_sub = max(1, int(round(period_s / self.substep_s)))
+        sub = period_s / n_sub
+        out = np.zeros((len(inputs), 2))
+        K.replay(self.state, self._kc, self._u, self._tables, *self._discretisation(sub), sub, n_sub, inputs, out)
+        return out
+
     def read(self) -> StepResult:
         """Sample both sensors now (no time passes)."""
         s = self.state

@@ -63,7 +63,7 @@ class CurrentSensor:
         if self.open:
             volts = 0.0                      # output open: the ADC input pulled to ground
         else:
-            i = current_a * (1.0 + p.gain_error) + self._rng.normal(0.0, p.noise_std_a)
+            i = current_a * (1.0 + p.gain_error) + p.offset_a + self._rng.normal(0.0, p.noise_std_a)
             volts = p.zero_v + p.sensitivity_v_per_a * i
         counts = adc_counts(volts / p.adc_reference_v, p.adc_bits)
         return (counts / self._full_scale * p.adc_reference_v - p.zero_v) / p.sensitivity_v_per_a

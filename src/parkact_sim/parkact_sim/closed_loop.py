@@ -18,7 +18,7 @@ from parkact_plant.params import WatchdogParams, load_plant_node_params
 from parkact_plant.plant import Plant
 
 FIELDS = ("t", "cable", "runner", "current", "current_meas", "position_meas", "voltage_cmd", "enable",
-          "state", "faults", "latched", "speed")
+          "state", "faults", "latched", "speed", "supply_meas")
 
 
 @dataclass(frozen=True)
@@ -85,7 +85,7 @@ class ClosedLoop:
         st = self.controller.status
         self._rows.append((self.t_s, tr.cable_position_m, tr.drive_runner_position_m, tr.motor_current_a,
                            self._meas.current_a, self._meas.position_m, voltage_v, enable,
-                           int(st.state), int(st.faults), tr.latched, tr.motor_speed_rad_s))
+                           int(st.state), int(st.faults), tr.latched, tr.motor_speed_rad_s, self._meas.supply_v))
         return Command(voltage_v, enable)
 
     def run(self, duration_s: float, events=(), until=None) -> Trajectory:

@@ -1,0 +1,20 @@
+# `parkact identify` / `parkact validate`: settings of the fit and the pass marks of validation.
+max_factor: 5.0               # each parameter within [base / this, base x this]
+max_offset_a: 1.0             # the current sensor's offset within +- this
+starts: 3                     # least-squares starts: the base values, then random within half the bounds
+diff_step: 0.01               # finite-difference step on log(parameter): 1 % (the model's stick-slip is not smooth below)
+max_nfev: 60                  # evaluations per start
+rest_periods: 20              # undriven periods before a move that count as rest: the model is set where the sensor saw the runner
+unidentified_factor: 1.5      # a 95 % interval wider than x/ this: not excited, reported unidentified
+unidentified_offset_a: 0.1    # the same for the current offset, A
+max_correlation: 0.95         # pairs correlated beyond this are named
+validate:                     # NRMSE (RMS error over the measured range) a model must stay under
+  position: 0.03
+  current: 0.08
+inseparable_correlation: 0.99 # beyond this the less determined of the two is kept at its base value (unidentified)
+supply_median_periods: 21     # the measured supply through a centred median before it drives the model
+# fitted unless --free says otherwise. Not i0: in this model the no-load current is a Coulomb
+# torque kt i0 beside the drive side's dynamic friction, and no recording separates the two;
+# it stays at its base value (identify it with --free i0 and the friction fixed)
+free: [R, L, kt, J, beta, friction_static, friction_dynamic, cable_friction_static, cable_friction_dynamic,
+       F0, gearbox_scale, current_offset]

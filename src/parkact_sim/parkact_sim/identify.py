@@ -1,0 +1,364 @@
+"""Parameter identification from recordings: simulation-error minimisation with the plant core.
+
+The recorded commands (voltage, enable, supply) are replayed open loop through the model
+(:meth:`parkact_plant.plant.Plant.replay`); the residuals are the measured drive-runner
+position and current minus the model's, each divided by its sensor's noise (Gaussian noise
+and the ADC's quantisation, from the parameters): a sample off by its own noise weighs 1.
+Segment-aware: before each move from rest the model's runners are set where the sensor saw
+them (``kernel.replay``), so every shift, spring loading or no-load move informs its own
+parameters without inheriting the drift of the ones before.
+
+``scipy.optimize.least_squares`` (trust-region reflective, bounds) fits the free parameters in
+log space (each a factor on its base value; the current sensor's offset in amperes) from
+several starts. At the optimum, the covariance is ``s^2 (J^T J)^-1`` with ``s^2`` the residual
+variance (Bard, *Nonlinear Parameter Estimation*, 1974, ch. 7); the 95 % interval is
+``theta +- 1.96 sigma``. A parameter whose interval spans more than ``unidentified_factor``
+either way is one the recording does not excite: reported as unidentified, kept at its base
+value, and the others refitted without it. Pairs correlated beyond ``max_correlation`` are
+named: the data cannot separate them.
+
+Sources: the thesis identified R, L and the frictions by hand (chapter 5) and compared curves by
+eye (chapter 7); this is the quantitative version of both.
+"""
+from __future__ import annotations
+
+import copy
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import yaml
+
+from parkact_common.config import config_path
+from parkact_common.params_io import deep_merge, load_params
+from parkact_plant.params import NODE_NAME, parse_plant_params
+from parkact_plant.plant import Plant
+
+from .run_data import RunData, RunDataError
+
+#: what can be identified: name -> (parameter path in config/plant.yaml, "log" | "linear", linear scale)
+PARAMETERS = {
+    "R": ("motor.resistance_ohm", "log", None),
+    "L": ("motor.inductance_h", "log", None),
+    "kt": ("motor.torque_constant_nm_per_a", "log", None),
+    "J": ("motor.inertia_kg_m2", "log", None),
+    "beta": ("motor.viscous_nm_s_per_rad", "log", None),
+    "i0": ("motor.no_load_current_a", "log", None),
+    "friction_static": ("runners.friction_static_nm", "log", None),
+    "friction_dynamic": ("runners.friction_dynamic_nm", "log", None),
+    "cable_friction_static": ("runners.cable_friction_static_n", "log", None),
+    "cable_friction_dynamic": ("runners.cable_friction_dynamic_n", "log", None),
+    "F0": ("spring.preload_m", "log", None),
+    "gearbox_scale": ("load.gearbox_scale", "log", None),
+    "current_offset": ("current_sensor.offset_a", "linear", 0.1),
+}
+
+
+def load_settings() -> dict:
+    return yaml.safe_load(config_path("identify.yaml").read_text())
+
+
+def _get(raw: dict, path: str):
+    node = raw
+    for key in path.split("."):
+        node = node[key]
+    return node
+
+
+def _set(raw: dict, path: str, value) -> None:
+    keys = path.split(".")
+    node = raw
+    for key in keys[:-1]:
+        node = node.setdefault(key, {})
+    node[keys[-1]] = value
+
+
+def realign_targets(run: RunData, rest_periods: int) -> np.ndarray:
+    """Per period, NaN or the measured position to move the model to before it: the first
+    driven period after at least ``rest_periods`` undriven ones (the mean of the last ten)."""
+    out = np.full(len(run), np.nan)
+    driven = run.driven
+    idle = 0
+    for k in range(len(run)):
+        if driven[k]:
+            if idle >= rest_periods and k >= 10:
+                out[k] = float(np.mean(run.position_m[k - 10:k]))
+            idle = 0
+        else:
+            idle += 1
+    return out
+
+
+def _centred_median(x: np.ndarray, n: int) -> np.ndarray:
+    if n <= 1:
+        return x
+    h = n // 2
+    padded = np.pad(x, h, mode="edge")
+    return np.median(np.lib.stride_tricks.sliding_window_view(padded, 2 * h + 1), axis=1)
+
+
+class Model:
+    """The plant core with a base parameter set, replaying one run for a parameter vector."""
+
+    def __init__(self, run: RunData, base_raw: dict, settings: dict):
+        self.run = run
+        self.base_raw = base_raw
+        p = parse_plant_params(base_raw)
+        self.nominal_supply_v = p.bridge.supply_voltage_v
+        supply = np.where(np.isfinite(run.supply_v), run.supply_v, self.nominal_supply_v)
+        # the supply as the bridge saw it: the sensor's noise taken out (a centred median keeps
+        # a loss or a dip where it was), or a full-voltage move would be clipped at random
+        supply = _centred_median(supply, int(settings["supply_median_periods"]))
+        self.inputs = np.column_stack([run.voltage_v, run.enable.astype(float), supply,
+                                       realign_targets(run, int(settings["rest_periods"]))])
+        # where the runners start: latched at P (a loaded spring) or relaxed on the seat
+        r0 = float(np.mean(run.position_m[:5]))
+        s_load = p.spring.loading_stroke_m
+        loaded = r0 < 0.5 * s_load
+        cable0 = min(max(r0 if loaded else r0 - s_load, 0.0), p.not_p_position_m)
+        self.initial = {"spring_loaded": bool(loaded), "cable_position_m": cable0}
+        ps, cs = p.position_sensor, p.current_sensor
+        q_pos = ps.stroke_m / (2 ** ps.adc_bits - 1)
+        q_cur = cs.adc_reference_v / (2 ** cs.adc_bits - 1) / cs.sensitivity_v_per_a
+        self.sigma_pos = math.sqrt(ps.noise_std_m ** 2 + q_pos ** 2 / 12.0)
+        self.sigma_cur = math.sqrt(cs.noise_std_a ** 2 + q_cur ** 2 / 12.0)
+
+    def raw_for(self, values: dict[str, float]) -> dict:
+        raw = copy.deepcopy(self.base_raw)
+        for name, value in values.items():
+            _set(raw, PARAMETERS[name][0], float(value))
+        # the model requires dynamic <= static friction (3.3.1): a trial beyond is held at it
+        for dyn, sta in (("runners.friction_dynamic_nm", "runners.friction_static_nm"),
+                         ("runners.cable_friction_dynamic_n", "runners.cable_friction_static_n")):
+            if _get(raw, dyn) > _get(raw, sta):
+                _set(raw, dyn, _get(raw, sta))
+        raw["initial"] = dict(raw.get("initial", {}), **self.initial)
+        return raw
+
+    def simulate(self, values: dict[str, float]) -> tuple[np.ndarray, np.ndarray]:
+        """The model's sensor readings (noise-free, the sensors' gain and offset applied)."""
+        p = parse_plant_params(self.raw_for(values))
+        plant = Plant(p, "averaged")
+        out = plant.replay(self.run.period_s, self.inputs)
+        cs = p.current_sensor
+        return out[:, 0], out[:, 1] * (1.0 + cs.gain_error) + cs.offset_a
+
+    def residuals(self, values: dict[str, float]) -> np.ndarray:
+        pos, cur = self.simulate(values)
+        return np.concatenate([(pos - self.run.position_m) / self.sigma_pos,
+                               (cur - self.run.current_a) / self.sigma_cur])
+
+
+def nrmse(sim: np.ndarray, meas: np.ndarray) -> float:
+    """RMS error over the measured signal's range (0: exact)."""
+    span = float(np.ptp(meas))
+    return float(np.sqrt(np.mean((sim - meas) ** 2)) / span) if span > 0 else float("nan")
+
+
+@dataclass
+class Estimate:
+    name: str
+    path: str
+    base: float
+    value: float
+    ci95: tuple[float, float] | None
+    identified: bool
+    note: str = ""
+
+
+@dataclass
+class Result:
+    estimates: list[Estimate]
+    correlation: dict[str, dict[str, float]]
+    warnings: list[str]
+    nrmse_before: dict[str, float]
+    nrmse_after: dict[str, float]
+    cost_before: float
+    cost_after: float
+    evaluations: int
+    seconds: float
+    runs: list[str] = field(default_factory=list)
+
+    def values(self) -> dict[str, float]:
+        return {e.name: e.value for e in self.estimates if e.identified}
+
+    def preset(self) -> dict:
+        """A parameter file ``--params`` takes: the identified values only."""
+        params: dict = {}
+        for e in self.estimates:
+            if e.identified:
+                _set(params, e.path, float(e.value))
+        return {NODE_NAME: {"ros__parameters": params}}
+
+    def as_json(self) -> dict:
+        return {"estimates": [e.__dict__ for e in self.estimates], "correlation": self.correlation,
+                "warnings": self.warnings, "nrmse_before": self.nrmse_before, "nrmse_after": self.nrmse_after,
+                "cost_before": self.cost_before, "cost_after": self.cost_after, "evaluations": self.evaluations,
+                "identify_s": self.seconds, "runs": self.runs}
+
+
+def base_params(files=()) -> dict:
+    return load_params([config_path("plant.yaml"), *files], NODE_NAME)
+
+
+def _theta_to_values(theta, free, base):
+    out = {}
+    for x, name in zip(theta, free):
+        kind, scale = PARAMETERS[name][1], PARAMETERS[name][2]
+        out[name] = base[name] * math.exp(x) if kind == "log" else base[name] + x * scale
+    return out
+
+
+def _covariance(fit, n_free: int) -> tuple[np.ndarray, np.ndarray]:
+    """``s^2 (J^T J)^-1`` at the optimum and its standard deviations; a parameter the residuals
+    do not move (a zero column: flat under the step) has an infinite one, not a zero one."""
+    jac = np.asarray(fit.jac)
+    dof = max(1, len(fit.fun) - n_free)
+    # residuals that are not white (a model error runs over many samples) carry fewer
+    # independent samples than they count: widen by (1 + rho) / (1 - rho), rho their lag-1
+    # autocorrelation (an AR(1) residual's effective sample size; Ljung, System Identification, 1999, 16.7)
+    inflation = 1.0
+    for half in np.split(np.asarray(fit.fun), 2):          # position, then current
+        if len(half) > 2 and np.std(half) > 0:
+            rho = float(np.clip(np.corrcoef(half[:-1], half[1:])[0, 1], 0.0, 0.99))
+            inflation = max(inflation, (1.0 + rho) / (1.0 - rho))
+    norms = np.linalg.norm(jac, axis=0)
+    flat = norms <= 1e-9 * max(float(norms.max()), 1e-300)
+    cov = np.zeros((n_free, n_free))
+    keep = ~flat
+    if keep.any():
+        sub = jac[:, keep]
+        cov[np.ix_(keep, keep)] = inflation * 2.0 * fit.cost / dof * np.linalg.pinv(sub.T @ sub)
+    sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    sd[flat] = np.inf
+    return cov, sd
+
+
+def _signal_nrmse(models, values) -> dict[str, float]:
+    pos_sim, pos_meas, cur_sim, cur_meas = [], [], [], []
+    for m in models:
+        p, c = m.simulate(values)
+        pos_sim.append(p), cur_sim.append(c), pos_meas.append(m.run.position_m), cur_meas.append(m.run.current_a)
+    return {"position": nrmse(np.concatenate(pos_sim), np.concatenate(pos_meas)),
+            "current": nrmse(np.concatenate(cur_sim), np.concatenate(cur_meas))}
+
+
+def identify(runs: list[RunData], base_raw: dict | None = None, free: list[str] | None = None,
+             settings: dict | None = None, seed: int = 0) -> Result:
+    """Fit ``free`` (default: every name of :data:`PARAMETERS`) to ``runs``; see the module's docstring."""
+    from scipy.optimize import least_squares
+    t0 = time.perf_counter()
+    settings = settings or load_settings()
+    base_raw = base_raw or base_params()
+    free = list(free or settings["free"])
+    unknown = [n for n in free if n not in PARAMETERS]
+    if unknown:
+        raise RunDataError(f"unknown parameter{'s' if len(unknown) > 1 else ''} {', '.join(unknown)}; "
+                           f"known: {', '.join(PARAMETERS)}")
+    for run in runs:
+        why = run.excitation()
+        if why:
+            raise RunDataError(f"{run.source}: {why}: nothing to identify")
+    models = [Model(run, base_raw, settings) for run in runs]
+    base = {n: float(_get(base_raw, PARAMETERS[n][0])) for n in PARAMETERS}
+    for n in free:
+        if PARAMETERS[n][1] == "log" and not base[n] > 0:
+            raise RunDataError(f"base value of {n} ({PARAMETERS[n][0]}) is {base[n]}: a factor on it cannot move it")
+    evaluations = [0]
+
+    def fun(theta, names):
+        evaluations[0] += 1
+        values = _theta_to_values(theta, names, base)
+        return np.concatenate([m.residuals(values) for m in models])
+
+    lo_f, hi_f = math.log(1.0 / float(settings["max_factor"])), math.log(float(settings["max_factor"]))
+    off_a = float(settings["max_offset_a"]) / PARAMETERS["current_offset"][2]
+    cost_before = 0.5 * float(np.sum(fun(np.zeros(len(free)), free) ** 2))
+    rng = np.random.default_rng(seed)
+    names = list(free)
+    unidentified: dict[str, str] = {}
+    warnings: list[str] = []
+    best = None
+    warm = None
+    for _round in range(len(free)):
+        lo = np.array([lo_f if PARAMETERS[n][1] == "log" else -off_a for n in names])
+        hi = -lo
+        fits = []
+        if warm is None:        # several starts once; after a parameter is dropped, on from the optimum
+            starts = [np.zeros(len(names))] + [rng.uniform(0.5 * lo, 0.5 * hi)
+                                               for _ in range(int(settings["starts"]) - 1)]
+        else:
+            starts = [np.clip(warm, lo, hi)]
+        for x0 in starts:
+            fits.append(least_squares(fun, x0, bounds=(lo, hi), args=(names,), method="trf",
+                                      diff_step=float(settings["diff_step"]), x_scale=1.0,
+                                      max_nfev=int(settings["max_nfev"])))
+        best = min(fits, key=lambda r: r.cost)
+        cov, sd = _covariance(best, len(names))
+        wide = math.log(float(settings["unidentified_factor"]))
+        # a pair the data cannot separate at all: the less determined one goes first
+        d_ = np.where((sd > 0) & np.isfinite(sd), sd, 1.0)
+        rho = cov / np.outer(d_, d_)
+        np.fill_diagonal(rho, 0.0)
+        i, j = np.unravel_index(int(np.argmax(np.abs(rho))), rho.shape) if len(names) > 1 else (0, 0)
+        if len(names) > 1 and abs(rho[i, j]) > float(settings["inseparable_correlation"]):
+            worst = names[i] if sd[i] >= sd[j] else names[j]
+            other = names[j] if worst == names[i] else names[i]
+            unidentified[worst] = (f"not separable from {other} in this recording (correlation {rho[i, j]:+.3f}): "
+                                   f"kept at its base value")
+            warm = np.delete(best.x, names.index(worst))
+            names.remove(worst)
+            continue
+        drop = []
+        for k, n in enumerate(names):
+            half = 1.96 * sd[k] * (1.0 if PARAMETERS[n][1] == "log" else PARAMETERS[n][2])
+            limit = wide if PARAMETERS[n][1] == "log" else float(settings["unidentified_offset_a"])
+            if not half < limit:
+                drop.append(n)
+        if not drop:
+            break
+        # drop the least determined first: its freedom may be what blurs the others
+        worst = max(drop, key=lambda n: sd[names.index(n)])
+        unidentified[worst] = "the recording does not excite it (its 95 % interval spans more than " \
+                              f"x{float(settings['unidentified_factor']):g})" if PARAMETERS[worst][1] == "log" else \
+                              "the recording does not determine it"
+        warm = np.delete(best.x, names.index(worst))
+        names.remove(worst)
+        if not names:
+            break
+    values = _theta_to_values(best.x, names, base) if names else {}
+    estimates, corr = [], {}
+    sd_by = {}
+    if names:
+        cov, sd = _covariance(best, len(names))
+        sd_by = dict(zip(names, sd))
+        d = np.where((sd > 0) & np.isfinite(sd), sd, 1.0)
+        rho = cov / np.outer(d, d)
+        corr = {a: {b: float(rho[i, j]) for j, b in enumerate(names)} for i, a in enumerate(names)}
+        limit = float(settings["max_correlation"])
+        for i, a in enumerate(names):
+            for j in range(i + 1, len(names)):
+                if abs(rho[i, j]) > limit:
+                    warnings.append(f"{a} and {names[j]} are correlated {rho[i, j]:+.2f}: the recording cannot "
+                                    "separate them (another experiment can: see config/scenarios/identify.yaml)")
+    for n in free:
+        path = PARAMETERS[n][0]
+        if n in values:
+            x, s = (best.x[names.index(n)], sd_by[n])
+            if PARAMETERS[n][1] == "log":
+                ci = (base[n] * math.exp(x - 1.96 * s), base[n] * math.exp(x + 1.96 * s))
+            else:
+                scale = PARAMETERS[n][2]
+                ci = (values[n] - 1.96 * s * scale, values[n] + 1.96 * s * scale)
+            estimates.append(Estimate(n, path, base[n], values[n], ci, True))
+        else:
+            estimates.append(Estimate(n, path, base[n], base[n], None, False, unidentified.get(n, "")))
+    return Result(estimates, corr, warnings, _signal_nrmse(models, {}), _signal_nrmse(models, values),
+                  cost_before, float(best.cost) if best is not None else cost_before, evaluations[0],
+                  time.perf_counter() - t0, [r.source for r in runs])
+
+
+def merged_preset(base_files, result: Result) -> dict:
+    """The base parameter files with the identified values over them (what ``validate`` uses)."""
+    return deep_merge(base_params(base_files), result.preset()[NODE_NAME]["ros__parameters"])
