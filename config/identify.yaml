@@ -1,8 +1,9 @@
 # `parkact identify` / `parkact validate`: settings of the fit and the pass marks of validation.
 max_factor: 5.0               # each parameter within [base / this, base x this]
+max_factor_of: {L: 50.0}      # ... except these: the thesis's two motor sets differ 28x in L (0.184 / 5.2 mH)
 max_offset_a: 1.0             # the current sensor's offset within +- this
 starts: 3                     # least-squares starts: the base values, then random within half the bounds
-diff_step: 0.01               # finite-difference step on log(parameter): 1 % (the model's stick-slip is not smooth below)
+diff_step: 0.05               # finite-difference step on log(parameter): 5 % (the model's stick-slip is not smooth below)
 max_nfev: 60                  # evaluations per start
 rest_periods: 20              # undriven periods before a move that count as rest: the model is set where the sensor saw the runner
 unidentified_factor: 1.5      # a 95 % interval wider than x/ this: not excited, reported unidentified
@@ -18,3 +19,5 @@ supply_median_periods: 21     # the measured supply through a centred median bef
 # it stays at its base value (identify it with --free i0 and the friction fixed)
 free: [R, L, kt, J, beta, friction_static, friction_dynamic, cable_friction_static, cable_friction_dynamic,
        F0, gearbox_scale, current_offset]
+shoot_every_periods: 20       # within a drive, the model is set to the measured position, speed and current this often (multiple shooting)
+speed_half_periods: 3         # the speed for it: a centred difference over twice this many periods

@@ -100,6 +100,12 @@ plant:
       watchdog_reaction: brake
       watchdog_brake_s: 0.1
       lockstep_idle_s: 0.2         # wall time without a command before lockstep free-runs (bridge off)
+      # lockstep beside a recorder (/parkact/recorder/progress): never more than this ahead of
+      # what it has written, so a recorder descheduled on a busy machine holds the simulation
+      # rather than losing samples (the loop's writers keep 100); one silent for recorder_give_up_s
+      # of wall time (stopped, killed) no longer holds it (counted: recorder_waits_given_up)
+      recorder_lead_s: 0.05
+      recorder_give_up_s: 5.0
       # lockstep: the executor (services, timers) runs this often beside the command; each run
       # rebuilds a wait set of every entity, ~0.3 ms here: every 2 ms it took 15 % of the loop
       housekeeping_s: 0.01

@@ -158,6 +158,12 @@ def _sim_per_wall(node, wall_s):
     return (seen[-1][1] - seen[0][1]) / (seen[-1][0] - seen[0][0])
 
 
+def _plant_diag(node, seen) -> dict:
+    seen["diag"].pop("parkact/plant", None)
+    assert spin_until(node, lambda: "parkact/plant" in seen["diag"], timeout_s=5)
+    return {kv.key: kv.value for kv in seen["diag"]["parkact/plant"].values}
+
+
 def test_the_default_stack_is_paced_at_its_real_time_factor_and_param_set_changes_it(running):
     st, node, seen = running
     # paced: the simulation never runs ahead of the wall clock (on a loaded machine it may fall
@@ -165,15 +171,17 @@ def test_the_default_stack_is_paced_at_its_real_time_factor_and_param_set_change
     assert _sim_per_wall(node, 1.5) <= 1.02
     assert _set(node, "plant", "node.real_time_factor", 0.25).successful
     try:
+        slips0 = _plant_diag(node, seen).get("pacing_slips", "0")
         slow = _sim_per_wall(node, 1.5)
-        assert 0.1 < slow <= 0.26, slow
+        # never ahead of the new factor; behind it only on a machine too busy, which the plant
+        # then says (its pacing slips)
+        assert slow <= 0.26, slow
+        assert slow > 0.2 or int(_plant_diag(node, seen)["pacing_slips"]) > int(slips0), slow
         bad = _set(node, "plant", "node.real_time_factor", -1.0)
         assert not bad.successful and "real_time_factor" in bad.reason
     finally:
         assert _set(node, "plant", "node.real_time_factor", 1.0).successful
-    seen["diag"].pop("parkact/plant", None)
-    assert spin_until(node, lambda: "parkact/plant" in seen["diag"], timeout_s=5)
-    plant = {kv.key: kv.value for kv in seen["diag"]["parkact/plant"].values}
+    plant = _plant_diag(node, seen)
     assert float(plant["real_time_factor"]) == 1.0 and "pacing_slips" in plant
 
 

@@ -243,3 +243,36 @@ def test_report_of_the_recorded_demo_times_the_emergency_return_from_the_release
     r = emergency[0]
     assert t_loss <= r["release_s"] <= t_loss + 0.02 and r["start_s"] - t_loss <= 0.005
     assert 0.001 < r["return_s"] < 0.05 and abs(r["final_position_m"]) <= 0.1e-3
+
+
+def test_a_recorder_that_stops_for_a_while_holds_the_lockstep_run_and_loses_nothing(tmp_path):
+    """The recorder is frozen (SIGSTOP) for 0.6 s of wall time mid-run, long enough for an
+    unpaced lockstep run to fill every writer's queue many times over: the plant waits for it
+    (lockstep flow control, /parkact/recorder/progress) and the file has every period."""
+    from parkact_sim.bench_plant import missing_periods
+    path = tmp_path / "held.mcap"
+    proc = subprocess.Popen([*CLI, "sim", "--scenario", "shift_cycle", "--rtf", "0", "--record", str(path)],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    try:
+        recorder = None
+        for line in proc.stdout:
+            if recorder is None:
+                kids = subprocess.run(["pgrep", "-P", str(proc.pid), "-f", "parkact_bag/recorder"],
+                                      capture_output=True, text=True).stdout.split()
+                recorder = int(kids[0]) if kids else None
+            if "t= 0.5" in line or "t= 0.7" in line:
+                break
+        assert recorder is not None
+        os.kill(recorder, signal.SIGSTOP)
+        time.sleep(0.6)
+        os.kill(recorder, signal.SIGCONT)
+        out, _ = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, out
+    bag = read_bag(path)
+    for topic in CONTROL_TOPICS:
+        stamps = [m.publish_time_ns * 1e-9 for m in bag.of(topic)]
+        assert len(stamps) > 2500 and missing_periods(stamps, 1e-3) == 0, (topic, len(stamps))

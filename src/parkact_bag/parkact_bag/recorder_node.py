@@ -10,24 +10,37 @@ Parameters: ``output`` (file), ``topics`` (list; empty: all), ``compression`` (z
 ``chunk_size`` (bytes). Service ``/parkact/recorder/status`` (std_srvs/Trigger) answers the
 recorded topics with the messages written so far (``topic=n,...``), so a runner can wait until
 the recording is complete.
+
+Lockstep flow control: the recorder publishes ``/parkact/recorder/progress``
+(``rosgraph_msgs/Clock``): the sample time up to which every lockstep topic it records has
+arrived. A lockstep plant that sees a recorder does not run more than ``node.recorder_lead_s``
+ahead of it, so a recorder that falls behind (descheduled on a busy machine) holds the
+simulation instead of losing samples from the writers' queues: lossless by construction.
 """
 from __future__ import annotations
 
+import struct
 import sys
 import time
 
 import rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
 from parkact_ros.hot_path import HotPath
+from parkact_ros.qos import PROGRESS_QOS
+from parkact_ros.wire import header_stamp_s
 from parkact_ros.node_main import run_node
 
 from .schema import BagError, import_type, qos_yaml
 from .writer import BagWriter
 
 SKIP = {"/parameter_events", "/rosout"}
+#: what a lockstep plant writes every period: the recorder's progress is the oldest of their newest stamps
+FLOW_TOPICS = ("/parkact/position", "/parkact/current", "/parkact/supply", "/parkact/motor_command", "/clock",
+               "/parkact/plant/state", "/parkact/joint_states")
 
 
 class Recorder(Node):
@@ -46,6 +59,12 @@ class Recorder(Node):
         self.hot_path = HotPath(self, housekeeping_s=0.002)
         self.create_timer(0.1, self.discover, clock=rclpy.clock.Clock(clock_type=rclpy.clock.ClockType.STEADY_TIME))
         self.create_service(Trigger, "/parkact/recorder/status", self.on_status)
+        self.pub_progress = self.create_publisher(Clock, "/parkact/recorder/progress", PROGRESS_QOS)
+        self.latest: dict[str, float] = {}
+        self._progress_s = self._published_s = float("-inf")
+        # (each advance of 10 ms goes out at once; the rest, caught up, within 5 ms)
+        self.create_timer(0.005, self.publish_progress,
+                          clock=rclpy.clock.Clock(clock_type=rclpy.clock.ClockType.STEADY_TIME))
         self.discover()
         self.get_logger().info(f"recording to {out}" + (f" ({', '.join(sorted(self.wanted))})" if self.wanted else ""))
 
@@ -73,11 +92,29 @@ class Recorder(Node):
                 self.get_logger().warn(f"not recording {topic}: {exc}")
                 self.subs[topic] = None
                 continue
-            self.subs[topic] = self.create_subscription(
-                msg_cls, topic, lambda data, t=topic: self.bag.write(t, data, time.time_ns()), qos, raw=True)
+            write = (lambda data, t=topic: self.write_flow(t, data)) if topic in FLOW_TOPICS else \
+                (lambda data, t=topic: self.bag.write(t, data, time.time_ns()))
+            self.subs[topic] = self.create_subscription(msg_cls, topic, write, qos, raw=True)
             # taken directly by the spin loop: the executor's per-message dispatch would cap the
             # recorder at a few thousand messages a second
             self.hot_path.subscriptions.append(self.subs[topic])
+
+    def write_flow(self, topic: str, data: bytes) -> None:
+        self.bag.write(topic, data, time.time_ns())
+        try:
+            self.latest[topic] = header_stamp_s(data)
+        except (struct.error, IndexError):
+            return
+        self._progress_s = min(self.latest.values())
+        if self._progress_s - self._published_s >= 0.01:
+            self.publish_progress()
+
+    def publish_progress(self) -> None:
+        if self._progress_s > self._published_s:
+            self._published_s = self._progress_s
+            msg = Clock()
+            msg.clock.sec, msg.clock.nanosec = divmod(int(round(self._progress_s * 1e9)), 1_000_000_000)
+            self.pub_progress.publish(msg)
 
     def on_status(self, req, resp):
         recorded = sorted(t for t, s in self.subs.items() if s is not None)

@@ -7,8 +7,8 @@ import sys
 
 
 def add_parsers(sub) -> None:
-    p = sub.add_parser("bench", help="performance figures: plant, control, stack, floor, record")
-    p.add_argument("what", choices=("plant", "control", "stack", "floor", "record"),
+    p = sub.add_parser("bench", help="performance figures: plant, control, stack, floor, record, identify")
+    p.add_argument("what", choices=("plant", "control", "stack", "floor", "record", "identify"),
                    help="floor: the real-time plant's loop without ROS (what the machine itself misses)")
     p.add_argument("--json", action="store_true")
     p.add_argument("--duration", type=float, default=60.0, help="stack, floor: seconds of the real-time run")
@@ -32,6 +32,9 @@ def cmd_bench(args) -> int:
                       f"final error {r['final_error_m'] * 1e6:+.1f} um  spring loading {r['spring_load_s'] * 1e3:.0f} ms, "
                       f"peak {r['spring_load_peak_a']:.1f} A")
         return 0
+    if args.what == "identify":
+        from parkact_sim.bench_identify import bench_identify
+        return bench_identify(args.json)
     if args.what in ("stack", "floor"):
         from parkact_sim.loop_floor import MAX_DURATION_S
         if not 0.0 < args.duration <= MAX_DURATION_S:

@@ -9,9 +9,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import bag, bench, fault, faults, shift, sim, soak, tune, twohost, up
+from . import bag, bench, fault, faults, identify, shift, sim, soak, tune, twohost, up
 
-VERBS = (sim, up, shift, fault, bag, faults, soak, twohost, bench, tune)
+VERBS = (sim, up, shift, fault, bag, faults, soak, twohost, bench, tune, identify)
 
 
 def build_parser() -> argparse.ArgumentParser:

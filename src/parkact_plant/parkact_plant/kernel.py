@@ -584,20 +584,32 @@ def replay(s, kc, u, tables, ad_c, bd_c, ad_s, bd_s, stuck_a, stuck_b, dt, n_sub
     """Replay recorded inputs open loop (parameter identification: the model's answer to what
     a run commanded), in one call.
 
-    ``inputs[k] = (voltage, enable, supply, realign_m)`` over period k; ``realign_m`` (NaN: none)
-    is a measured drive-runner position the model is moved to before the period when it is
-    latched and at rest there, runners together: each segment between rests then tells its own
-    story instead of inheriting the drift of the ones before. The magnet is powered while the
-    supply is above the bridge's undervoltage. ``out[k] = (drive runner, current)`` at the end
-    of period k.
+    ``inputs[k] = (voltage, enable, supply, realign_m, realign_rad_s, realign_a)`` over period
+    k. The last three (NaN: none) move the model, before the period and only while its runners
+    are latched together, to a measured drive-runner position, motor speed and current
+    (multiple shooting: each stretch between realignments then tells its own story, instead of
+    inheriting the drift of the ones before, and a stick a period early stays a local error).
+    The magnet is powered while the supply is above the bridge's undervoltage.
+    ``out[k] = (drive runner, current)`` at the end of period k.
     """
     v_under = kc[K_V_UNDER]
+    tr = kc[K_TR]
     for k in range(inputs.shape[0]):
         target = inputs[k, 3]
-        if target == target and s[S_MODE] == LATCHED and abs(s[S_W]) < kc[K_W_STOP]:
+        if target == target and s[S_MODE] == LATCHED:
             d = target - s[S_R]
             s[S_R] += d
             s[S_C] += d
+            w = inputs[k, 4]
+            if w == w:
+                s[S_W] = w
+                s[S_VC] = w * tr
+                if abs(w) >= kc[K_W_STOP]:
+                    s[S_STUCK_M] = 0.0
+                    s[S_DIR] = 1.0 if w > 0 else -1.0
+            i_a = inputs[k, 5]
+            if i_a == i_a:
+                s[S_I] = i_a
         u[U_V_CMD] = inputs[k, 0]
         u[U_ENABLE] = inputs[k, 1]
         u[U_SUPPLY] = inputs[k, 2]

@@ -306,6 +306,8 @@ class PlantNodeParams:
     pacing_max_lag_s: float
     watchdog: WatchdogParams
     lockstep_idle_s: float
+    recorder_lead_s: float
+    recorder_give_up_s: float
     housekeeping_s: float
     realtime_fifo_priority: int
     realtime_rest_s: float
@@ -338,6 +340,8 @@ def parse_plant_node_params(raw: Mapping, control_period_s: float) -> PlantNodeP
                                 reaction=n.choice("watchdog_reaction", WATCHDOG_REACTIONS),
                                 brake_s=n.number("watchdog_brake_s", 0.0, 10.0)),
         lockstep_idle_s=n.number("lockstep_idle_s", 0.01, 60.0),
+        recorder_lead_s=n.number("recorder_lead_s", 2 * control_period_s, 0.09),
+        recorder_give_up_s=n.number("recorder_give_up_s", 0.01, 600.0),
         housekeeping_s=n.number("housekeeping_s", 1e-4, 0.05),
         realtime_fifo_priority=n.integer("realtime_fifo_priority", 0, 99),
         realtime_rest_s=n.number("realtime_rest_s", 1e-5, 0.5 * control_period_s),

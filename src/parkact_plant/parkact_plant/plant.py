@@ -246,12 +246,14 @@ class Plant:
     def replay(self, period_s: float, inputs: np.ndarray) -> np.ndarray:
         """Open loop through recorded inputs, all in one compiled call (see ``kernel.replay``).
 
-        ``inputs``: rows ``(voltage, enable, supply, realign_m)`` per period. Returns rows
+        ``inputs``: rows ``(voltage, enable, supply, realign_m, realign_rad_s, realign_a)`` per
+        period (NaN: no realignment). Returns rows
         ``(drive runner m, current A)`` at the end of each period (the sensors' inputs, noise-free).
         """
         inputs = np.ascontiguousarray(inputs, dtype=float)
-        if inputs.ndim != 2 or inputs.shape[1] != 4 or not np.all(np.isfinite(inputs[:, :3])):
-            raise ValueError("inputs must be rows (voltage, enable, supply, realign_m) with finite voltages")
+        if inputs.ndim != 2 or inputs.shape[1] != 6 or not np.all(np.isfinite(inputs[:, :3])):
+            raise ValueError("inputs must be rows (voltage, enable, supply, realign_m, realign_rad_s, realign_a) "
+                             "with finite voltages")
         n_sub = max(1, int(round(period_s / self.substep_s)))
         sub = period_s / n_sub
         out = np.zeros((len(inputs), 2))

@@ -44,7 +44,7 @@ from parkact_ros.hot_path import HotPath
 from parkact_ros.managed_node import ManagedNode
 from parkact_ros.node_main import run_node
 from parkact_ros.parameters import TypedParameters
-from parkact_ros.qos import CLOCK_QOS, DIAGNOSTICS_QOS, TRUTH_QOS, loop_qos, s_to_sec_nanosec
+from parkact_ros.qos import CLOCK_QOS, DIAGNOSTICS_QOS, PROGRESS_QOS, TRUTH_QOS, loop_qos, s_to_sec_nanosec
 
 from .driver import PlantDriver
 from .params import NODE_NAME, parse_plant_node_params, parse_plant_params
@@ -111,7 +111,14 @@ class PlantNode(ManagedNode):
         self.diag_timer = self.create_timer(n.diagnostics_period_s, self.publish_diagnostics,
                                             clock=rclpy.clock.Clock(clock_type=STEADY))
         self.idle_timer = None
-        self.hot_path.subscriptions = [self.sub_cmd]
+        # lockstep: a recorder's progress holds the simulation within node.recorder_lead_s of it
+        self.sub_progress = (self.create_subscription(Clock, "/parkact/recorder/progress", self.on_recorder_progress,
+                                                      PROGRESS_QOS, raw=True) if self.timing == "lockstep" else None)
+        self._recorded_s = float("-inf")
+        self._held_since = None
+        self._recorder_seen = False
+        self.recorder_holds = self.recorder_gave_up = 0
+        self.hot_path.subscriptions = [self.sub_cmd] + ([self.sub_progress] if self.sub_progress else [])
         self.get_logger().info(
             f"plant: {self.timing}{self._pacing_note()}, loop QoS {n.loop_reliability}, period {self.period_s * 1e3:.2f} ms, {self.driver.plant.pwm_mode} PWM, "
             f"gearbox {self.params.gearbox.name}, spring {'loaded' if self.params.initial_spring_loaded else 'relaxed'}")
@@ -173,6 +180,8 @@ class PlantNode(ManagedNode):
             if pub is not None:
                 self.destroy_publisher(pub)
         self.destroy_subscription(self.sub_cmd)
+        if self.sub_progress is not None:
+            self.destroy_subscription(self.sub_progress)
         self.destroy_service(self.srv_fault)
         self.destroy_timer(self.diag_timer)
         self.hot_path.subscriptions = []
@@ -223,6 +232,25 @@ class PlantNode(ManagedNode):
                 self._bad_kind, self._bad_logged = kind, now
                 self.get_logger().error(f"{error}: bridge off")
         if self.timing == "lockstep":
+            if self._recorder_ahead_ok():
+                self.advance()
+            else:
+                self._held_since = time.monotonic()
+                self.recorder_holds += 1
+
+    def _recorder_ahead_ok(self) -> bool:
+        """Lockstep: may the plant step past the recorder's progress? (a recorder it has never
+        heard from holds nothing)"""
+        return not self._recorder_seen or self.driver.t_s - self._recorded_s < self.node_params.recorder_lead_s - 1e-9
+
+    def on_recorder_progress(self, data: bytes):
+        try:
+            self._recorded_s = wire.header_stamp_s(data)
+        except (struct.error, IndexError):
+            return
+        self._recorder_seen = True
+        if self._held_since is not None and self._recorder_ahead_ok():
+            self._held_since = None
             self.advance()
 
     def on_inject(self, req: InjectFault.Request, resp: InjectFault.Response):
@@ -285,6 +313,16 @@ class PlantNode(ManagedNode):
                 self.pacer.set_factor(self.pacer.real_time_factor)      # the schedule starts here
                 self.pacer.wait(self.driver.t_s)
                 self.publish(self._last_out)
+            return
+        if self._held_since is not None:
+            if time.monotonic() - self._held_since > self.node_params.recorder_give_up_s:
+                # a recorder that went silent (stopped, killed) holds the world no longer
+                self.recorder_gave_up += 1
+                self._recorder_seen = False
+                self._held_since = None
+                self.get_logger().warn(f"the recorder's progress stopped at t={self._recorded_s:.3f} s: "
+                                       "the simulation goes on without waiting for it")
+                self.advance()
             return
         if time.monotonic() - self.waiting_since > self.node_params.lockstep_idle_s:
             if self.driver.last_command_t_s is None:
@@ -383,6 +421,7 @@ class PlantNode(ManagedNode):
              ("faults", tr.faults), ("bad_commands", d.bad_commands), ("stale_commands", self.stale_commands),
              ("watchdog_trips", d.watchdog_trips),
              ("gap_periods_integrated", self.gap_periods),
+             ("recorder_holds", self.recorder_holds), ("recorder_waits_given_up", self.recorder_gave_up),
              *((k, f"{v:.4g}" if isinstance(v, float) else v) for k, v in self.pacer.figures().items()
                if self.timing == "lockstep"),
              ("command_age_s", f"{d.command_age_s:.4f}"),

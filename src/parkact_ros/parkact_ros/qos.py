@@ -1,7 +1,8 @@
 """QoS of each parkact topic, and header stamps in seconds.
 
 - control loop (motor_command, position, current): RELIABLE, VOLATILE; readers KEEP_LAST 1 (only
-  the newest sample matters), writers KEEP_LAST 10 (a recorder lagging a moment loses nothing);
+  the newest sample matters), writers KEEP_LAST 100: a lockstep plant runs at most
+  ``node.recorder_lead_s`` (50 periods) ahead of a recorder, so the recorder loses nothing;
 - controller status: RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 10: a late joiner (the selector, the
   CLI) gets the current state at once. Depth 1 was tried: a reader a moment behind then lost the
   status that entered READY to the next periodic one, and the Shift result's duration (status
@@ -10,7 +11,7 @@
 - gear requests and commands: RELIABLE, VOLATILE, KEEP_LAST 10;
 - ground truth (joint_states, plant/state): RELIABLE, KEEP_LAST 1000 (a recorder that falls
   behind for a moment loses nothing);
-- /clock: RELIABLE, KEEP_LAST 10 (matches rclpy's best-effort time source and reliable recorders);
+- /clock: RELIABLE, KEEP_LAST 100 (matches rclpy's best-effort time source and reliable recorders);
 - /diagnostics: the ROS default (RELIABLE, KEEP_LAST 10).
 """
 from __future__ import annotations
@@ -19,7 +20,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 CONTROL_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1,
                          durability=DurabilityPolicy.VOLATILE)
-CONTROL_PUB_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10,
+CONTROL_PUB_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=100,
                              durability=DurabilityPolicy.VOLATILE)
 STATUS_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -28,7 +29,9 @@ DECISION_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=Histor
 REQUEST_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10,
                          durability=DurabilityPolicy.VOLATILE)
 TRUTH_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1000)
-CLOCK_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10)
+CLOCK_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=100)
+#: the recorder's progress (lockstep flow control): only the newest matters
+PROGRESS_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1)
 DIAGNOSTICS_QOS = 10
 
 #: ``node.loop_reliability``: what the loop's topics use (a reliable writer re-sends what a cut

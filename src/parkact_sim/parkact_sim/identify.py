@@ -74,17 +74,32 @@ def _set(raw: dict, path: str, value) -> None:
     node[keys[-1]] = value
 
 
-def realign_targets(run: RunData, rest_periods: int) -> np.ndarray:
-    """Per period, NaN or the measured position to move the model to before it: the first
-    driven period after at least ``rest_periods`` undriven ones (the mean of the last ten)."""
-    out = np.full(len(run), np.nan)
+def realign_targets(run: RunData, settings: dict, ratio_m_per_rad: float, current_gain: float) -> np.ndarray:
+    """Per period, the ``(position, speed, current)`` to move the model to before it (NaN: leave
+    it), from the measurements: at the first driven period after ``rest_periods`` undriven ones,
+    the position (the mean of the last ten samples; at rest); and every ``shoot_every_periods``
+    within a drive, position, speed (a centred difference over ``2 speed_half_periods``) and
+    current (multiple shooting, see ``kernel.replay``)."""
+    n = len(run)
+    out = np.full((n, 3), np.nan)
     driven = run.driven
+    rest = int(settings["rest_periods"])
+    every = int(settings["shoot_every_periods"])
+    h = int(settings["speed_half_periods"])
+    pos, cur, dt = run.position_m, run.current_a, run.period_s
     idle = 0
-    for k in range(len(run)):
+    since = 0
+    for k in range(n):
         if driven[k]:
-            if idle >= rest_periods and k >= 10:
-                out[k] = float(np.mean(run.position_m[k - 10:k]))
+            if idle >= rest and k >= 10:
+                out[k, 0] = float(np.mean(pos[k - 10:k]))
+                since = 0
+            elif every > 0 and since >= every and k - 1 - h >= 0 and k - 1 + h < n and driven[k - 1 - h:k + h].all():
+                out[k] = (pos[k - 1], (pos[k - 1 + h] - pos[k - 1 - h]) / (2 * h * dt) / ratio_m_per_rad,
+                          cur[k - 1] / current_gain)
+                since = 0
             idle = 0
+            since += 1
         else:
             idle += 1
     return out
@@ -111,7 +126,8 @@ class Model:
         # a loss or a dip where it was), or a full-voltage move would be clipped at random
         supply = _centred_median(supply, int(settings["supply_median_periods"]))
         self.inputs = np.column_stack([run.voltage_v, run.enable.astype(float), supply,
-                                       realign_targets(run, int(settings["rest_periods"]))])
+                                       realign_targets(run, settings, p.transmission.ratio_m_per_rad,
+                                                       1.0 + p.current_sensor.gain_error)])
         # where the runners start: latched at P (a loaded spring) or relaxed on the seat
         r0 = float(np.mean(run.position_m[:5]))
         s_load = p.spring.loading_stroke_m
@@ -272,7 +288,7 @@ def identify(runs: list[RunData], base_raw: dict | None = None, free: list[str] 
         values = _theta_to_values(theta, names, base)
         return np.concatenate([m.residuals(values) for m in models])
 
-    lo_f, hi_f = math.log(1.0 / float(settings["max_factor"])), math.log(float(settings["max_factor"]))
+    factors = {n: float(settings.get("max_factor_of", {}).get(n, settings["max_factor"])) for n in PARAMETERS}
     off_a = float(settings["max_offset_a"]) / PARAMETERS["current_offset"][2]
     cost_before = 0.5 * float(np.sum(fun(np.zeros(len(free)), free) ** 2))
     rng = np.random.default_rng(seed)
@@ -282,7 +298,7 @@ def identify(runs: list[RunData], base_raw: dict | None = None, free: list[str] 
     best = None
     warm = None
     for _round in range(len(free)):
-        lo = np.array([lo_f if PARAMETERS[n][1] == "log" else -off_a for n in names])
+        lo = np.array([-math.log(factors[n]) if PARAMETERS[n][1] == "log" else -off_a for n in names])
         hi = -lo
         fits = []
         if warm is None:        # several starts once; after a parameter is dropped, on from the optimum

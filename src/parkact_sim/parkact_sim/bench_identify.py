@@ -1,0 +1,71 @@
+"""``parkact bench identify``: identification of a 4 s identify-scenario recording made by the
+simulation with parameters the benchmark keeps to itself (no ROS here).
+
+Figures: ``identify_s`` (one core) beside its yardstick ``model_run_s`` (one replay of the
+recording through the model, timed in the same run) and the ``model_runs`` the fit took;
+``max_rel_error`` over the parameters the fit reports identified; ``validate_nrmse_position``
+and ``validate_nrmse_current`` of the identified model against the recording.
+"""
+from __future__ import annotations
+
+import json
+import time
+
+from parkact_common.params_io import deep_merge
+
+#: the hidden plant: base values times these
+FACTORS = {"R": 1.2, "kt": 0.95, "J": 0.9, "F0": 1.1, "friction_dynamic": 1.25}
+
+
+def recording(seed: int = 21):
+    from parkact_controller.actuator import ActuatorController
+    from parkact_controller.params import load_controller_params
+    from parkact_plant.params import parse_plant_params
+    from parkact_plant.plant import Plant
+
+    from . import identify as idf
+    from .closed_loop import ClosedLoop
+    from .run_data import from_trajectory
+    from .scenario import load_scenario
+    base = idf.base_params()
+    over = {}
+    for name, f in FACTORS.items():
+        idf._set(over, idf.PARAMETERS[name][0], idf._get(base, idf.PARAMETERS[name][0]) * f)
+    raw = deep_merge(base, over)
+    raw["seed"] = seed
+    sc = load_scenario("identify")
+    ctl = ActuatorController(load_controller_params(overrides={"supervisor": {"overcurrent_time_s": 0.4}}))
+    tr = ClosedLoop(Plant(parse_plant_params(raw)), ctl).run(sc.duration_s, sc.events)
+    return from_trajectory(tr, ctl.p.control_period_s, "simulated identify scenario"), raw
+
+
+def bench_identify(as_json: bool) -> int:
+    from . import identify as idf
+    from .validate import validate
+    run, raw = recording()
+    base = idf.base_params()
+    model = idf.Model(run, base, idf.load_settings())
+    model.simulate({})                                   # compiled
+    t0 = time.perf_counter()
+    for _ in range(5):
+        model.simulate({})
+    model_run_s = (time.perf_counter() - t0) / 5
+    res = idf.identify([run], base)
+    errors = {e.name: abs(e.value / idf._get(raw, e.path) - 1.0) for e in res.estimates
+              if e.identified and idf._get(raw, e.path) != 0}
+    v = validate(run, idf.merged_preset([], res))
+    figures = {"recording_s": float(len(run) * run.period_s), "identify_s": res.seconds, "model_run_s": model_run_s,
+               "model_runs": res.evaluations, "identified": sorted(errors), "rel_error": errors,
+               "max_rel_error": max(errors.values()) if errors else None,
+               "unidentified": [e.name for e in res.estimates if not e.identified],
+               "validate_nrmse_position": v["nrmse"]["position"], "validate_nrmse_current": v["nrmse"]["current"]}
+    if as_json:
+        print(json.dumps(figures))
+        return 0
+    print(f"identify: {figures['recording_s']:.1f} s recording of the identify scenario, hidden plant {FACTORS}")
+    print(f"  {res.seconds:.1f} s on one core: {res.evaluations} model runs of {model_run_s * 1e3:.1f} ms each "
+          f"(yardstick: {res.evaluations * model_run_s:.1f} s of model runs)")
+    print("  identified: " + ", ".join(f"{k} {v * 100:.1f} %" for k, v in sorted(errors.items(), key=lambda kv: -kv[1])))
+    print(f"  unidentified: {', '.join(figures['unidentified']) or 'none'}")
+    print(f"  validation after: position NRMSE {v['nrmse']['position'] * 100:.2f} %, current {v['nrmse']['current'] * 100:.2f} %")
+    return 0

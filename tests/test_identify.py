@@ -1,0 +1,142 @@
+"""Parameter identification and validation (issue 15) on recordings the simulation makes with
+parameters the test keeps to itself: only what a rig records is read (commands, measured
+position and current, supply), never the ground truth."""
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from parkact_common.params_io import deep_merge
+from parkact_controller.actuator import ActuatorController
+from parkact_controller.params import load_controller_params
+from parkact_plant.params import load_plant_params, parse_plant_params
+from parkact_plant.plant import Plant
+from parkact_sim import identify as idf
+from parkact_sim.closed_loop import ClosedLoop, Event
+from parkact_sim.run_data import RunDataError, from_trajectory, to_csv
+from parkact_sim.scenario import load_scenario
+
+CLI = [sys.executable, "-m", "parkact_cli.main"]
+#: a quicker fit than the shipped one (one start): the suite's time
+QUICK = dict(idf.load_settings(), starts=1)
+
+
+def record(factors: dict, seed: int, events=None, duration_s=None, extra=None):
+    """A recording of the identify scenario (or ``events``) by a plant whose parameters are the
+    base ones times ``factors``; returns (run, the true raw parameters)."""
+    base = idf.base_params()
+    over = {}
+    for name, f in factors.items():
+        idf._set(over, idf.PARAMETERS[name][0], idf._get(base, idf.PARAMETERS[name][0]) * f)
+    raw = deep_merge(deep_merge(base, over), extra or {})
+    raw["seed"] = seed
+    sc = load_scenario("identify")
+    # (the recording's controller tolerates the longer spring loading of a slower motor: it is
+    # the plant that is being measured here, not the supervisor)
+    ctl = ActuatorController(load_controller_params(overrides={"supervisor": {"overcurrent_time_s": 0.4}}))
+    tr = ClosedLoop(Plant(parse_plant_params(raw)), ctl).run(duration_s or sc.duration_s, events or sc.events)
+    return from_trajectory(tr, ctl.p.control_period_s, f"simulated, seed {seed}"), raw
+
+
+def true_value(raw, name):
+    return idf._get(raw, idf.PARAMETERS[name][0])
+
+
+def test_perturbed_parameters_are_recovered_from_the_identify_experiment():
+    factors = dict(R=1.25, kt=0.93, J=0.85, F0=1.12, friction_dynamic=1.3)
+    run, raw = record(factors, seed=11)
+    res = idf.identify([run], idf.base_params(), settings=QUICK)
+    est = {e.name: e for e in res.estimates}
+    for name, tol in (("R", 0.05), ("kt", 0.05), ("F0", 0.05), ("J", 0.15)):
+        assert est[name].identified, est[name]
+        assert est[name].value == pytest.approx(true_value(raw, name), rel=tol), (name, est[name])
+    # every parameter is either estimated with an interval, or named unidentified with why
+    for e in res.estimates:
+        assert (e.identified and e.ci95[0] <= e.value <= e.ci95[1]) or (not e.identified and e.note), e
+    assert res.nrmse_after["position"] < 0.3 * res.nrmse_before["position"]
+    assert res.nrmse_after["position"] <= 0.03 and res.nrmse_after["current"] <= 0.08
+    # the preset is a plant parameter file: the model it makes validates against the recording
+    from parkact_sim.validate import validate
+    v = validate(run, idf.merged_preset([], res), QUICK)
+    assert v["ok"], v["nrmse"]
+
+
+def test_the_two_thesis_motor_sets_are_told_apart():
+    """A recording made with the filtered-test set (R 1.1, L 5.2 mH) identifies near it, not near
+    the chosen set (R 0.7, L 0.184 mH) the fit starts from."""
+    extra = {"motor": {"resistance_ohm": 1.1, "inductance_h": 5.2e-3}}
+    run, raw = record({}, seed=3, extra=extra)
+    res = idf.identify([run], idf.base_params(), free=["R", "L", "kt", "J", "F0"], settings=QUICK)
+    est = {e.name: e for e in res.estimates}
+    assert est["R"].value == pytest.approx(1.1, rel=0.1)
+    assert est["L"].identified and est["L"].value == pytest.approx(5.2e-3, rel=0.3)
+
+
+def test_only_p_to_not_p_shifts_leave_the_spring_preload_unidentified():
+    """Spring loaded from the start, shifts only: the spring never acts on anything the sensors
+    see (it stays caged between the latched runners), so its preload is reported unidentified,
+    never invented."""
+    events = [Event(0.1 + 0.4 * k, "gear", int(g)) for k, g in enumerate([1, 0, 1, 0, 1])]
+    run, raw = record({}, seed=5, events=events, duration_s=2.2, extra={"initial": {"spring_loaded": True}})
+    res = idf.identify([run], idf.base_params(), free=["R", "kt", "J", "F0"], settings=QUICK)
+    est = {e.name: e for e in res.estimates}
+    assert not est["F0"].identified and est["F0"].value == est["F0"].base and est["F0"].note
+    assert est["R"].identified
+
+
+def test_a_csv_export_identifies_writes_a_preset_the_nodes_take_and_validates(tmp_path):
+    run, raw = record(dict(R=1.2), seed=2)
+    csv = tmp_path / "daq.csv"
+    to_csv(run, csv)
+    preset = tmp_path / "preset.yaml"
+    out = subprocess.run(CLI + ["identify", str(csv), "--free", "R,kt", "--out", str(preset), "--json",
+                                "--plot", str(tmp_path / "fit.png")], capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    res = json.loads(out.stdout)
+    r = next(e for e in res["estimates"] if e["name"] == "R")
+    assert r["value"] == pytest.approx(true_value(raw, "R"), rel=0.05)
+    p = load_plant_params([preset])                      # what --params and the plant node read
+    assert p.motor.resistance_ohm == pytest.approx(r["value"])
+    assert (tmp_path / "fit.png").stat().st_size > 10_000
+    val = subprocess.run(CLI + ["validate", str(csv), "--params", str(preset), "--json"], capture_output=True,
+                         text=True, timeout=120)
+    assert val.returncode == 0, val.stdout + val.stderr
+    assert json.loads(val.stdout)["ok"]
+    # the base model (R 30 % off... here 20 %) is worse than the identified one
+    base = json.loads(subprocess.run(CLI + ["validate", str(csv), "--json"], capture_output=True, text=True,
+                                     timeout=120).stdout)
+    assert base["nrmse"]["current"] > json.loads(val.stdout)["nrmse"]["current"]
+
+
+@pytest.mark.parametrize("content, fragment", [
+    (b"\x89MCAP0\r\n" + b"\x00" * 40, "damaged"),
+    (b"time_s,voltage_v,current_a\n0,1,2\n", "missing column position_m"),
+    (b"time_s,voltage_v,current_a,position_m\n" + b"".join(b"%g,3,0.5,0.01\n" % (k * 1e-3) for k in range(50)),
+     "one constant voltage and no motion"),
+    (b"time_s,voltage_v,current_a,position_m\n" + b"".join(b"%g,3,0.5,0.01\n" % (1 - k * 1e-3) for k in range(50)),
+     "not increasing"),
+])
+def test_bad_input_is_a_one_line_error_not_a_traceback(tmp_path, content, fragment):
+    path = tmp_path / ("bad.mcap" if content.startswith(b"\x89MCAP") else "bad.csv")
+    path.write_bytes(content)
+    out = subprocess.run(CLI + ["identify", str(path)], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2 and "Traceback" not in out.stderr, out.stderr
+    assert fragment in out.stderr and len(out.stderr.strip().splitlines()) == 1, out.stderr
+
+
+def test_a_recording_without_the_needed_topics_says_which(tmp_path):
+    from parkact_bag.writer import BagWriter
+    w = BagWriter(tmp_path / "status_only.mcap")
+    w.add_topic("/parkact/status", "parkact_msgs/msg/ActuatorStatus", "")
+    w.close()
+    out = subprocess.run(CLI + ["identify", str(tmp_path / "status_only.mcap")], capture_output=True, text=True,
+                         timeout=60)
+    assert out.returncode == 2 and "/parkact/motor_command" in out.stderr and "Traceback" not in out.stderr
+
+
+def test_unknown_free_parameter_is_refused_with_the_known_ones():
+    run, _ = record({}, seed=1, events=[Event(0.4, "gear", 1)], duration_s=0.7)
+    with pytest.raises(RunDataError, match="known: R, L"):
+        idf.identify([run], idf.base_params(), free=["R", "bogus"], settings=QUICK)
