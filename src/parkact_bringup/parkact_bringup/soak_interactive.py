@@ -55,6 +55,7 @@ class Driver:
         self.Trigger = Trigger
         self.cli_reset = node.create_client(Trigger, "/parkact/controller/reset")
         self.resets = 0
+        self.retries = 0
 
     def wait_ready(self, timeout_s: float) -> bool:
         """Until READY; a latched fault (counted when it came) is reset as a user would."""
@@ -87,13 +88,23 @@ class Driver:
         import rclpy
         rclpy.spin_once(self.node, timeout_sec=t)
 
-    def shift(self, gear: int, timeout_s: float) -> dict:
+    def shift(self, gear: int, timeout_s: float, retries: int = 3) -> dict:
+        """One Shift goal, as ``ros2 action send_goal`` would send it; a goal rejected is sent
+        again after 0.1 s up to ``retries`` times, as a user would (the selector may not have
+        seen the READY this driver saw a moment before: both read the status over DDS)."""
         import rclpy
-        fut = self.client.send_goal_async(self.Shift.Goal(gear=int(gear)))
-        rclpy.spin_until_future_complete(self.node, fut, timeout_sec=timeout_s)
-        handle = fut.result()
-        if handle is None or not handle.accepted:
-            return {"gear": Gear(gear).name, "answer": "no answer" if handle is None else "rejected"}
+        for attempt in range(retries + 1):
+            fut = self.client.send_goal_async(self.Shift.Goal(gear=int(gear)))
+            rclpy.spin_until_future_complete(self.node, fut, timeout_sec=timeout_s)
+            handle = fut.result()
+            if handle is not None and handle.accepted:
+                break
+            if handle is None or attempt == retries:
+                return {"gear": Gear(gear).name, "answer": "no answer" if handle is None else "rejected"}
+            self.retries += 1
+            t_end = time.monotonic() + 0.1
+            while time.monotonic() < t_end:
+                self.spin(0.02)
         res = handle.get_result_async()
         rclpy.spin_until_future_complete(self.node, res, timeout_sec=timeout_s)
         if res.result() is None:
@@ -229,7 +240,7 @@ def summarise(cfg, timing, shifts, drv, churn_counts, load_notes, codes, wall_s,
     return {
         "timing": timing, "wall_s": wall_s, "shifts": len(shifts), "shifts_in_spec": len(shifts) - len(bad),
         "shifts_out_of_spec": bad[:20], "latched_faults": len(faults), "faults": faults[:20],
-        "watchdog_trips": int(plant.get("watchdog_trips", -1)), "resets": drv.resets,
+        "watchdog_trips": int(plant.get("watchdog_trips", -1)), "resets": drv.resets, "goal_retries": drv.retries,
         "shift_duration_p50_s": float(np.percentile(dur, 50)) if len(dur) else None,
         "shift_duration_max_s": float(dur.max()) if len(dur) else None,
         "final_error_max_m": float(err.max()) if len(err) else None,
