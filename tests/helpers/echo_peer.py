@@ -1,6 +1,7 @@
 """A second process for the round-trip tests: echoes every parkact message type back,
 serves InjectFault and the Shift action with answers derived from the request."""
 import sys
+import time
 
 import rclpy
 from parkact_msgs.action import Shift
@@ -32,7 +33,11 @@ class Echo(Node):
         fb = Shift.Feedback()
         fb.position = handle.request.gear * 1.5e-3
         fb.state = handle.request.gear + 2
-        handle.publish_feedback(fb)
+        # a few times over half a second: a client whose feedback reader the server has not
+        # matched yet (discovery, on a busy machine) still gets one; the test checks the first
+        for _ in range(10):
+            handle.publish_feedback(fb)
+            time.sleep(0.05)
         handle.succeed()
         r = Shift.Result()
         r.success = True
