@@ -114,9 +114,8 @@ class PlantNode(ManagedNode):
         # lockstep: a recorder's progress holds the simulation within node.recorder_lead_s of it
         self.sub_progress = (self.create_subscription(Clock, "/parkact/recorder/progress", self.on_recorder_progress,
                                                       PROGRESS_QOS, raw=True) if self.timing == "lockstep" else None)
-        self._recorded_s = float("-inf")
+        self._recorded_s: float | None = None         # the recorder's progress; None: none heard
         self._held_since = None
-        self._recorder_seen = False
         self.recorder_holds = self.recorder_gave_up = 0
         self.hot_path.subscriptions = [self.sub_cmd] + ([self.sub_progress] if self.sub_progress else [])
         self.get_logger().info(
@@ -241,14 +240,14 @@ class PlantNode(ManagedNode):
     def _recorder_ahead_ok(self) -> bool:
         """Lockstep: may the plant step past the recorder's progress? (a recorder it has never
         heard from holds nothing)"""
-        return not self._recorder_seen or self.driver.t_s - self._recorded_s < self.node_params.recorder_lead_s - 1e-9
+        return (self._recorded_s is None
+                or self.driver.t_s - self._recorded_s < self.node_params.recorder_lead_s - 1e-9)
 
     def on_recorder_progress(self, data: bytes):
         try:
             self._recorded_s = wire.header_stamp_s(data)
         except (struct.error, IndexError):
             return
-        self._recorder_seen = True
         if self._held_since is not None and self._recorder_ahead_ok():
             self._held_since = None
             self.advance()
@@ -318,10 +317,10 @@ class PlantNode(ManagedNode):
             if time.monotonic() - self._held_since > self.node_params.recorder_give_up_s:
                 # a recorder that went silent (stopped, killed) holds the world no longer
                 self.recorder_gave_up += 1
-                self._recorder_seen = False
                 self._held_since = None
                 self.get_logger().warn(f"the recorder's progress stopped at t={self._recorded_s:.3f} s: "
                                        "the simulation goes on without waiting for it")
+                self._recorded_s = None                # (holds nothing until it is heard again)
                 self.advance()
             return
         if time.monotonic() - self.waiting_since > self.node_params.lockstep_idle_s:
