@@ -80,3 +80,38 @@ def test_supply_voltage_both_ways(sec, nanosec, v, frame):
     ref = SupplyVoltage(voltage=v)
     ref.header.stamp.sec, ref.header.stamp.nanosec, ref.header.frame_id = sec, nanosec, frame
     assert cdr.decode_supply_voltage(serialize_message(ref)) == (stamp(ref), v)
+
+
+@settings(max_examples=100, deadline=None)
+@given(secs, nanos)
+def test_clock_matches_rclpy(sec, nanosec):
+    from rosgraph_msgs.msg import Clock
+    ref = Clock()
+    ref.clock.sec, ref.clock.nanosec = sec, nanosec
+    assert deserialize_message(cdr.encode_clock(sec, nanosec), Clock) == ref
+
+
+@settings(max_examples=200, deadline=None)
+@given(secs, nanos, st.lists(names, max_size=4), st.lists(floats, max_size=4), st.lists(floats, max_size=4),
+       frame_ids)
+def test_joint_states_match_rclpy(sec, nanosec, joint_names, position, velocity, frame):
+    ref = JointState(name=joint_names, position=position, velocity=velocity)
+    ref.header.stamp.sec, ref.header.stamp.nanosec, ref.header.frame_id = sec, nanosec, frame
+    # (rclpy's bytes carry garbage in their padding: the decoded messages are compared)
+    assert deserialize_message(cdr.encode_joint_states(sec, nanosec, tuple(n.encode() for n in joint_names),
+                                                       tuple(position), tuple(velocity), frame.encode()),
+                               JointState) == ref
+
+
+@settings(max_examples=200, deadline=None)
+@given(secs, nanos, st.lists(floats, min_size=9, max_size=9), st.lists(st.booleans(), min_size=3, max_size=3),
+       st.integers(0, 2**32 - 1), frame_ids)
+def test_plant_state_matches_rclpy(sec, nanosec, f, b, faults, frame):
+    from parkact_msgs.msg import PlantState
+    ref = PlantState(cable_position=f[0], drive_runner_position=f[1], motor_speed=f[2], motor_current=f[3],
+                     motor_voltage=f[4], supply_voltage=f[5], spring_force=f[6], gearbox_force=f[7],
+                     latched=b[0], magnet_powered=b[1], bridge_enabled=b[2], cable_speed=f[8], faults=faults,
+                     command_age=f[0] * 0.5)
+    ref.header.stamp.sec, ref.header.stamp.nanosec, ref.header.frame_id = sec, nanosec, frame
+    assert deserialize_message(cdr.encode_plant_state(sec, nanosec, *f[:8], *b, f[8], faults, f[0] * 0.5,
+                                                      frame.encode()), PlantState) == ref

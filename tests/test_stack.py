@@ -287,6 +287,9 @@ def test_bench_stack_prints_its_figures_beside_their_floor():
     assert f["lockstep_rtf"] > 0.0 and f["lockstep_rtf_truth_every_10"] > 0.0
     # the lockstep loop's own floor (nothing in it) is faster than the loop with the stack in it
     assert f["lockstep_floor_rtf"] > 0.0 and f["lockstep_vs_floor"] == f["lockstep_rtf"] / f["lockstep_floor_rtf"]
+    assert f["lockstep_message_floor_rtf"] > 0.0
+    assert f["lockstep_vs_message_floor"] == f["lockstep_rtf"] / f["lockstep_message_floor_rtf"]
+    assert len(f["lockstep_rtf_by_round"]) == len(f["lockstep_floor_rtf_by_round"]) == 3
     # paced at 1.0: it never runs ahead of the wall clock, and is near the asked speed
     assert f["paced_rtf"] <= 1.01 and f["paced_rtf_error"] == abs(f["paced_rtf"] - 1.0)
     assert f["realtime_missed_bound"] == 1.2 * f["floor_missed_periods"] + 10

@@ -21,13 +21,13 @@ def loop_floor(duration_s: float) -> dict:
     return json.loads(out.stdout)
 
 
-def lockstep_floor(periods: int) -> dict:
+def lockstep_floor(periods: int, messages: str = "one") -> dict:
     """The lockstep loop with nothing in it (:mod:`parkact_bringup.lockstep_floor`): two
-    processes, one message each way per period."""
+    processes, one message each way per period (``messages="stack"``: the stack's messages)."""
     import subprocess
     import sys
-    out = subprocess.run([sys.executable, "-m", "parkact_bringup.lockstep_floor", "--periods", str(periods)],
-                         capture_output=True, text=True, timeout=180.0)
+    out = subprocess.run([sys.executable, "-m", "parkact_bringup.lockstep_floor", "--periods", str(periods),
+                          "--messages", messages], capture_output=True, text=True, timeout=180.0)
     if out.returncode:
         raise RuntimeError(f"lockstep_floor failed ({out.returncode}): {out.stderr.strip()[-300:]}")
     return json.loads(out.stdout.strip().splitlines()[-1])
@@ -106,13 +106,17 @@ def bench_stack(as_json: bool, realtime_s: float = 60.0, rounds: int = 3) -> int
                       if "per step:" in ln]
         return sim, wall, (budget or ["?"])[-1]
     try:
-        # the unpaced demo and the loop's floor in turn, twice: the machine's speed drifts
-        runs, floor_runs = [], []
-        for _ in range(2):
+        # the unpaced demo and the loop's two floors in turn, three times: the machine's speed
+        # drifts over seconds (each is the best of its three)
+        runs, floor_runs, message_floor_runs = [], [], []
+        for _ in range(3):
             runs.append(lockstep({}))
-            floor_runs.append(lockstep_floor(int(round(runs[-1][0] / PERIOD_S))))
+            periods = int(round(runs[-1][0] / PERIOD_S))
+            floor_runs.append(lockstep_floor(periods))
+            message_floor_runs.append(lockstep_floor(periods, "stack"))
         sim, wall, budget = max(runs, key=lambda r: r[0] / r[1])
         floor_rtf = max(f["rtf"] for f in floor_runs)
+        message_floor_rtf = max(f["rtf"] for f in message_floor_runs)
         # the same with the ground truth at 100 Hz: what the 1 kHz truth costs
         sim10, wall10, budget10 = lockstep({"node": {"truth_every_n": 10}})
         lockstep_rtf = sim / wall
@@ -127,7 +131,12 @@ def bench_stack(as_json: bool, realtime_s: float = 60.0, rounds: int = 3) -> int
     rt, floor = combine(stacks), combine(floors)
     paced_rtf = sim_p / wall_p
     figures = ({"lockstep_rtf": lockstep_rtf, "lockstep_floor_rtf": floor_rtf,
-                "lockstep_vs_floor": lockstep_rtf / floor_rtf, "lockstep_rtf_truth_every_10": sim10 / wall10,
+                "lockstep_vs_floor": lockstep_rtf / floor_rtf,
+                "lockstep_rtf_by_round": [r[0] / r[1] for r in runs],
+                "lockstep_floor_rtf_by_round": [f["rtf"] for f in floor_runs],
+                "lockstep_message_floor_rtf": message_floor_rtf,
+                "lockstep_vs_message_floor": lockstep_rtf / message_floor_rtf,
+                "lockstep_rtf_truth_every_10": sim10 / wall10,
                 "paced_rtf_asked": 1.0, "paced_rtf": paced_rtf, "paced_rtf_error": abs(paced_rtf - 1.0)}
                | loop_json("realtime", rt) | loop_json("floor", floor)
                | {"realtime_missed_periods_by_round": [r["missed"] for r in stacks],
@@ -144,6 +153,8 @@ def bench_stack(as_json: bool, realtime_s: float = 60.0, rounds: int = 3) -> int
           f"{lockstep_rtf:.2f}x real time (plant per step: {budget})")
     print(f"  its floor, two processes exchanging one message each way per period, no physics or control: "
           f"{floor_rtf:.2f}x; the stack at {lockstep_rtf / floor_rtf:.2f} of it (best of {len(runs)} each)")
+    print(f"  the same loop with the stack's messages (3 samples + ground truth out, 1 command back), no physics or "
+          f"control: {message_floor_rtf:.2f}x; the stack at {lockstep_rtf / message_floor_rtf:.2f} of it")
     print(f"  the same, ground truth at 100 Hz (node.truth_every_n 10): {sim10 / wall10:.2f}x (plant per step: {budget10})")
     print(f"  paced at 1.0 (the default): {sim_p:.2f} s simulated in {wall_p:.3f} s wall = {paced_rtf:.4f}x "
           f"(error {abs(paced_rtf - 1.0) * 100:.2f} %)")

@@ -7,6 +7,11 @@ and a ``parkact_msgs/MotorCommand`` answering it with the same stamp, with the l
 (``node.loop_reliability``), its serialization (:mod:`parkact_ros.wire`) and its spin
 (:class:`parkact_ros.hot_path.HotPath`), and no physics, control, supervision, /clock or
 ground truth. Prints JSON: ``periods``, ``wall_s``, ``rtf`` (simulated periods x period / wall).
+
+``--messages stack``: the same loop with the stack's messages and no physics or control: the
+plant's side sends the three loop samples (supply, current, position) and the ground truth
+(``PlantState``) each period, and the other side answers once all three samples of the period
+are in. Against this floor the stack's gap is its physics, control and supervision alone.
 """
 from __future__ import annotations
 
@@ -19,6 +24,7 @@ import sys
 import time
 
 SAMPLE, COMMAND = "/parkact_bench/floor_sample", "/parkact_bench/floor_command"
+CURRENT, SUPPLY, TRUTH = "/parkact_bench/floor_current", "/parkact_bench/floor_supply", "/parkact_bench/floor_truth"
 
 
 def _node(name):
@@ -36,8 +42,9 @@ def _node(name):
     return node, n, JointState, MotorCommand, lambda writer: loop_qos(n.loop_reliability, writer=writer)
 
 
-def echo() -> int:
-    """The controller's side: answer every sample with a command stamped as it."""
+def echo(stack_messages: bool = False) -> int:
+    """The controller's side: answer every sample (with ``stack_messages``, every period's
+    three) with a command stamped as it."""
     import rclpy
     import rclpy.executors
 
@@ -49,12 +56,24 @@ def echo() -> int:
     node, _, JointState, MotorCommand, qos = _node("lockstep_floor_echo")
     pub = node.create_publisher(MotorCommand, COMMAND, qos(True))
 
-    def on_sample(data: bytes):
-        stamp_s, _ = wire.decode_joint_position(data)
-        sec, ns = divmod(int(round(stamp_s * 1e9)), 1_000_000_000)
-        pub.publish(wire.encode_motor_command(sec, ns, 0.0, False))
-    sub = node.create_subscription(JointState, SAMPLE, on_sample, qos(False), raw=True)
-    node.hot_path.subscriptions = [sub]
+    from parkact_msgs.msg import Current, SupplyVoltage
+    stamps = {}
+    needed = 3 if stack_messages else 1
+
+    def on(stamp_s):
+        stamps[stamp_s] = stamps.get(stamp_s, 0) + 1
+        if stamps[stamp_s] == needed:
+            del stamps[stamp_s]
+            sec, ns = divmod(int(round(stamp_s * 1e9)), 1_000_000_000)
+            pub.publish(wire.encode_motor_command(sec, ns, 0.0, False))
+    subs = [node.create_subscription(JointState, SAMPLE, lambda d: on(wire.decode_joint_position(d)[0]), qos(False),
+                                     raw=True)]
+    if stack_messages:
+        subs += [node.create_subscription(Current, CURRENT, lambda d: on(wire.decode_current(d)[0]), qos(False),
+                                          raw=True),
+                 node.create_subscription(SupplyVoltage, SUPPLY, lambda d: on(wire.decode_supply_voltage(d)[0]),
+                                          qos(False), raw=True)]
+    node.hot_path.subscriptions = subs
     executor = rclpy.executors.SingleThreadedExecutor()
     executor.add_node(node)
     while not stop["now"]:
@@ -64,24 +83,59 @@ def echo() -> int:
     return 0
 
 
-def drive(periods: int, timeout_s: float = 60.0) -> dict:
+def truth_reader() -> int:
+    """The ground truth's reader: takes it raw, in batches, as the scenario runner does."""
+    import rclpy
+    from parkact_msgs.msg import PlantState
+
+    from parkact_ros.hot_path import drain
+    from parkact_ros.qos import TRUTH_QOS
+    stop = {"now": False}
+    for s in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(s, lambda *_: stop.__setitem__("now", True))
+    rclpy.init()
+    node = rclpy.create_node("lockstep_floor_truth")
+    sub = node.create_subscription(PlantState, TRUTH, lambda _: None, TRUTH_QOS, raw=True)
+    while not stop["now"]:
+        drain([sub])
+        time.sleep(0.01)
+    node.destroy_node()
+    rclpy.try_shutdown()
+    return 0
+
+
+def drive(periods: int, timeout_s: float = 60.0, stack_messages: bool = False) -> dict:
     """The plant's side, with the echo in a process of its own: ``periods`` round trips."""
     import rclpy
     import rclpy.executors
 
     from parkact_ros import wire
-    peer = subprocess.Popen([sys.executable, "-m", "parkact_bringup.lockstep_floor", "--echo"],
-                            start_new_session=True)
+    peer = subprocess.Popen([sys.executable, "-m", "parkact_bringup.lockstep_floor", "--echo",
+                             "--messages", "stack" if stack_messages else "one"], start_new_session=True)
+    # the truth has its reader in a third process, as a scenario runner or a recorder is one
+    truth_reader = (subprocess.Popen([sys.executable, "-m", "parkact_bringup.lockstep_floor", "--truth-reader"],
+                                     start_new_session=True) if stack_messages else None)
     rclpy.init()
     try:
         node, n, JointState, MotorCommand, qos = _node("lockstep_floor_drive")
         period_ns = int(round(n.control_period_s * 1e9))
+        from parkact_msgs.msg import Current, PlantState, SupplyVoltage
+        from parkact_ros.qos import TRUTH_QOS
         pub = node.create_publisher(JointState, SAMPLE, qos(True))
+        if stack_messages:
+            pub_cur = node.create_publisher(Current, CURRENT, qos(True))
+            pub_sup = node.create_publisher(SupplyVoltage, SUPPLY, qos(True))
+            pub_truth = node.create_publisher(PlantState, TRUTH, TRUTH_QOS)
         state = {"k": 0, "t0": None}
 
         def send(k):
             sec, ns = divmod(k * period_ns, 1_000_000_000)
+            if stack_messages:
+                pub_sup.publish(wire.encode_supply_voltage(sec, ns, 12.0))
+                pub_cur.publish(wire.encode_current(sec, ns, 0.0))
             pub.publish(wire.encode_joint_position(sec, ns, b"drive_runner", 0.0))
+            if stack_messages:
+                pub_truth.publish(wire.encode_plant_state(sec, ns, *(0.0,) * 8, False, False, False, 0.0, 0, 0.0))
 
         def on_command(data: bytes):
             stamp_s, _, _ = wire.decode_motor_command(data)
@@ -109,18 +163,25 @@ def drive(periods: int, timeout_s: float = 60.0) -> dict:
         return {"periods": done, "wall_s": wall, "rtf": done * n.control_period_s / wall}
     finally:
         rclpy.try_shutdown()
-        os.killpg(peer.pid, signal.SIGTERM)
-        peer.wait(10)
+        for p in (peer, truth_reader):
+            if p is not None:
+                os.killpg(p.pid, signal.SIGTERM)
+                p.wait(10)
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m parkact_bringup.lockstep_floor", description=__doc__.split("\n\n")[0])
     ap.add_argument("--periods", type=int, default=2000)
+    ap.add_argument("--messages", choices=("one", "stack"), default="one",
+                    help="one message each way (the floor), or the stack's messages (see the module's docstring)")
     ap.add_argument("--echo", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--truth-reader", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    if args.truth_reader:
+        return truth_reader()
     if args.echo:
-        return echo()
-    print(json.dumps(drive(args.periods)))
+        return echo(args.messages == "stack")
+    print(json.dumps(drive(args.periods, stack_messages=args.messages == "stack")))
     return 0
 
 

@@ -27,7 +27,6 @@ import sys
 import time
 
 import rclpy
-from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray
 from parkact_msgs.msg import Current, MotorCommand, PlantState, SupplyVoltage
 from parkact_msgs.srv import InjectFault
@@ -55,6 +54,8 @@ TUNABLE = ("node.real_time_factor", "node.pacing_max_lag_s", "node.command_timeo
            "node.diagnostics_period_s", "node.truth_every_n")
 
 STEADY = rclpy.clock.ClockType.STEADY_TIME
+#: the ground truth's joints on /parkact/joint_states (the motor, the two runners' ends)
+JOINT_NAMES = (b"motor", b"drive_runner", b"cable")
 
 
 def _parse(raw):
@@ -342,43 +343,21 @@ class PlantNode(ManagedNode):
         self.pub_sup.publish(wire.encode_supply_voltage(sec, nanosec, out.supply_v))
         self.pub_cur.publish(wire.encode_current(sec, nanosec, out.current_a))
         self.pub_pos.publish(wire.encode_joint_position(sec, nanosec, b"drive_runner", out.position_m))
-        stamp_src = TimeMsg(sec=sec, nanosec=nanosec)
         if self.pub_clock is not None and self.pub_clock.get_subscription_count():
-            self.pub_clock.publish(Clock(clock=stamp_src))
+            self.pub_clock.publish(wire.encode_clock(sec, nanosec))
         if self.steps % self.node_params.truth_every_n:
             return
         if self.pub_js.get_subscription_count():
-            self._publish_joint_states(tr, stamp_src)
+            self.pub_js.publish(wire.encode_joint_states(
+                sec, nanosec, JOINT_NAMES, (tr.motor_angle_rad, tr.drive_runner_position_m, tr.cable_position_m),
+                (tr.motor_speed_rad_s, tr.motor_speed_rad_s * self.params.transmission.ratio_m_per_rad,
+                 tr.cable_speed_m_s)))
         if self.pub_state.get_subscription_count():
-            self._publish_state(tr, stamp_src)
-
-    def _publish_joint_states(self, tr, stamp_src):
-        js = JointState()
-        js.header.stamp = stamp_src
-        js.name = ["motor", "drive_runner", "cable"]
-        js.position = [tr.motor_angle_rad, tr.drive_runner_position_m, tr.cable_position_m]
-        js.velocity = [tr.motor_speed_rad_s, tr.motor_speed_rad_s * self.params.transmission.ratio_m_per_rad,
-                       tr.cable_speed_m_s]
-        self.pub_js.publish(js)
-
-    def _publish_state(self, tr, stamp_src):
-        st = PlantState()
-        st.header.stamp = stamp_src
-        st.cable_position = tr.cable_position_m
-        st.drive_runner_position = tr.drive_runner_position_m
-        st.motor_speed = tr.motor_speed_rad_s
-        st.motor_current = tr.motor_current_a
-        st.motor_voltage = tr.motor_voltage_v
-        st.supply_voltage = tr.supply_voltage_v
-        st.spring_force = tr.spring_force_n
-        st.gearbox_force = tr.gearbox_force_n
-        st.latched = tr.latched
-        st.magnet_powered = tr.magnet_powered
-        st.bridge_enabled = tr.bridge_enabled
-        st.cable_speed = tr.cable_speed_m_s
-        st.faults = tr.faults
-        st.command_age = self.driver.command_age_s
-        self.pub_state.publish(st)
+            self.pub_state.publish(wire.encode_plant_state(
+                sec, nanosec, tr.cable_position_m, tr.drive_runner_position_m, tr.motor_speed_rad_s,
+                tr.motor_current_a, tr.motor_voltage_v, tr.supply_voltage_v, tr.spring_force_n, tr.gearbox_force_n,
+                tr.latched, tr.magnet_powered, tr.bridge_enabled, tr.cable_speed_m_s, tr.faults,
+                self.driver.command_age_s))
 
     def period_budget(self) -> dict[str, float]:
         """Mean wall time per step, us: the plant's own (step + publish) and, in lockstep, the

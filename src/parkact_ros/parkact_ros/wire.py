@@ -52,6 +52,43 @@ def encode_joint_position(sec: int, nanosec: int, name: bytes, position: float, 
     return _pad8(buf) + struct.pack("<dII", position, 0, 0)
 
 
+def encode_clock(sec: int, nanosec: int) -> bytes:
+    """``rosgraph_msgs/msg/Clock``: builtin_interfaces/Time."""
+    return _ENCAP_LE + struct.pack("<iI", sec, nanosec)
+
+
+def _pad4(buf: bytes) -> bytes:
+    return buf + b"\x00" * (-(len(buf) - 4) % 4)
+
+
+def encode_joint_states(sec: int, nanosec: int, names: tuple[bytes, ...], position: tuple[float, ...],
+                        velocity: tuple[float, ...], frame_id: bytes = b"") -> bytes:
+    """``sensor_msgs/msg/JointState`` with names, positions and velocities (no effort)."""
+    buf = _header(sec, nanosec, frame_id) + struct.pack("<I", len(names))
+    for name in names:
+        buf = _pad4(buf) + struct.pack("<I", len(name) + 1) + name + b"\x00"
+    for values in (position, velocity):
+        buf = _pad4(buf) + struct.pack("<I", len(values))
+        if values:
+            buf = _pad8(buf) + struct.pack(f"<{len(values)}d", *values)
+    return _pad4(buf) + struct.pack("<I", 0)
+
+
+# after the header, padded to 8: eight float64, three bools, float64, uint32, float64
+_PLANT_STATE = struct.Struct("<8d3?5xdI4xd")
+
+
+def encode_plant_state(sec: int, nanosec: int, cable_position: float, drive_runner_position: float,
+                       motor_speed: float, motor_current: float, motor_voltage: float, supply_voltage: float,
+                       spring_force: float, gearbox_force: float, latched: bool, magnet_powered: bool,
+                       bridge_enabled: bool, cable_speed: float, faults: int, command_age: float,
+                       frame_id: bytes = b"") -> bytes:
+    """``parkact_msgs/msg/PlantState``, its fields in the message's order."""
+    return _pad8(_header(sec, nanosec, frame_id)) + _PLANT_STATE.pack(
+        cable_position, drive_runner_position, motor_speed, motor_current, motor_voltage, supply_voltage,
+        spring_force, gearbox_force, latched, magnet_powered, bridge_enabled, cable_speed, faults, command_age)
+
+
 class _Reader:
     """Little-endian CDR read from ``data`` (the encapsulation header already checked)."""
 
