@@ -78,6 +78,11 @@ step "colcon build"
   --cmake-args -DPython3_EXECUTABLE="$venv/bin/python" -DBUILD_TESTING=OFF -Wno-dev \
   > log/colcon-build.txt 2>&1 || { tail -40 log/colcon-build.txt >&2; die "colcon build failed (full log: log/colcon-build.txt)"; }
 
+# ---- the rig's firmware (C99): the library the MCU emulator loads, and its unit tests ----
+step "firmware (cmake)"
+{ cmake -S firmware -B build/firmware -Wno-dev && cmake --build build/firmware -j2; } \
+  > log/firmware-build.txt 2>&1 || { tail -40 log/firmware-build.txt >&2; die "firmware build failed (full log: log/firmware-build.txt)"; }
+
 # ---- environment + commands -------------------------------------------------------
 # Capture once what `source install/setup.bash` sets, so the commands start fast.
 env_file="$venv/parkact.env"

@@ -15,6 +15,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/PlantState.msg"
   "msg/SelectorDecision.msg"
   "msg/SupplyVoltage.msg"
+  "msg/RigState.msg"
   "srv/InjectFault.srv"
   "action/Shift.action"
   DEPENDENCIES std_msgs builtin_interfaces action_msgs

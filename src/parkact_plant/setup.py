@@ -16,5 +16,7 @@ setup(
     maintainer_email="dev@parkact.invalid",
     description="Simulated park-actuator plant: physics core (no ROS) and its ROS 2 node.",
     license="Apache-2.0",
-    entry_points={"console_scripts": ["plant = parkact_plant.plant_node:main"]},
+    entry_points={"console_scripts": ["plant = parkact_plant.plant_node:main",
+                                      "rig = parkact_plant.rig_node:main",
+                                      "mcu_emulator = parkact_plant.mcu_emulator:main"]},
 )

@@ -11,6 +11,7 @@ from pathlib import Path
 import yaml
 
 from parkact_common.config import config_path
+from parkact_common.params_io import deep_merge
 
 NODES = (("parkact_plant", "plant", "plant.yaml"),
          ("parkact_controller", "controller", "controller.yaml"),
@@ -48,9 +49,13 @@ class Stack:
 
     def __init__(self, timing: str = "lockstep", overrides: dict | None = None, extra_params: dict | None = None,
                  log_dir: Path | None = None, record: Path | None = None,
-                 placement: dict | None = None, record_topics=(), real_time_factor: float | None = None):
+                 placement: dict | None = None, record_topics=(), real_time_factor: float | None = None,
+                 rig_port: str | None = None):
         """``placement`` maps a process name to ``(command prefix, extra environment)``: where it
-        runs (e.g. ``nsenter`` into another host's namespaces, see ``netns``)."""
+        runs (e.g. ``nsenter`` into another host's namespaces, see ``netns``). ``rig_port``: the
+        plant is the real one, the ``rig`` node on that serial port (its process is still
+        called ``plant`` here; its node is ``rig``)."""
+        self.rig_port = rig_port
         self.placement = placement or {}
         self.record_topics = list(record_topics)
         self.timing = timing
@@ -62,7 +67,12 @@ class Stack:
         self.log_dir = Path(log_dir) if log_dir else Path(self._tmp.name)
         self.record = Path(record) if record else None
 
+    def node_name(self, process: str) -> str:
+        return "rig" if process == "plant" and self.rig_port else process
+
     def command(self, package: str, name: str, file: str) -> list[str]:
+        if name == "plant" and self.rig_port:
+            return self._rig_command()
         cmd = [str(executable(package, name)), "--ros-args", "--params-file", str(config_path(file))]
         for extra in self.extra_params.get(name, []):
             cmd += ["--params-file", str(extra)]
@@ -81,6 +91,13 @@ class Stack:
         if over:
             cmd += ["--params-file", str(write_overrides(name, over, Path(self._tmp.name)))]
         return cmd
+
+    def _rig_command(self) -> list[str]:
+        over = deep_merge(self.overrides.get("rig", {}), {"port": str(self.rig_port), "autostart": False})
+        cmd = [str(executable("parkact_plant", "rig")), "--ros-args", "--params-file", str(config_path("rig.yaml"))]
+        for extra in self.extra_params.get("rig", []):
+            cmd += ["--params-file", str(extra)]
+        return cmd + ["--params-file", str(write_overrides("rig", over, Path(self._tmp.name)))]
 
     def start(self, names=None):
         if self.record is not None:
@@ -111,7 +128,7 @@ class Stack:
         it. A failed transition raises ``LifecycleError`` with the node's log tail."""
         from .lifecycle import LifecycleClient, LifecycleError
         deadline = time.monotonic() + timeout_s
-        managed = {n: LifecycleClient(node, n, spin_once) for n in MANAGED if n in self.procs}
+        managed = {n: LifecycleClient(node, self.node_name(n), spin_once) for n in MANAGED if n in self.procs}
         try:
             for m in managed.values():
                 m.wait(deadline)

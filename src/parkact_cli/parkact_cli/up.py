@@ -12,20 +12,24 @@ def add_parsers(sub) -> None:
     add_timing_options(p, "paced lockstep sim time")
     p.add_argument("--lockstep", action="store_true", help=argparse.SUPPRESS)     # the default since 0.3
     p.add_argument("--params", action="append", default=[], metavar="FILE")
+    p.add_argument("--rig", metavar="PORT", help="the real plant: the rig node on this serial port (or an "
+                   "MCU emulator's link) instead of the simulation; the stack then runs on the wall clock")
     p.set_defaults(func=cmd_up)
 
 
 def cmd_up(args) -> int:
     from parkact_bringup.launch_ros import up
     from parkact_bringup.lifecycle import LifecycleError
-    timing = "realtime" if args.realtime and not args.lockstep else "lockstep"
+    timing = "realtime" if (args.realtime or args.rig) and not args.lockstep else "lockstep"
     log_dir = Path(run_stem("up") + "-logs")
     log_dir.mkdir(parents=True)
     try:
+        plant = f"the rig on {args.rig}" if args.rig else "plant"
+        note = "wall clock" if args.rig else timing_note(timing, args.rtf)
         codes = up(timing, log_dir, {n: [Path(p) for p in args.params] for n in ("plant", "controller", "selector")},
-                   lambda: print(f"parkact: plant, controller and selector running ({timing_note(timing, args.rtf)}); "
+                   lambda: print(f"parkact: {plant}, controller and selector running ({note}); "
                                  f"Ctrl-C stops them; logs in {log_dir}", flush=True),
-                   real_time_factor=args.rtf)
+                   real_time_factor=args.rtf, rig_port=args.rig)
     except (RuntimeError, LifecycleError, FileNotFoundError) as exc:
         return fail(f"{exc} (logs in {log_dir})", 1)
     print(f"parkact: stopped ({codes}); logs in {log_dir}")

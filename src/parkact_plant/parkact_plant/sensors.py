@@ -58,15 +58,19 @@ class CurrentSensor:
         self._full_scale = 2 ** params.adc_bits - 1
         self.open = False
 
-    def read(self, current_a: float) -> float:
+    def counts(self, current_a: float) -> int:
+        """The ADC's raw counts for ``current_a`` flowing (what the rig's MCU sends)."""
         p = self.p
         if self.open:
             volts = 0.0                      # output open: the ADC input pulled to ground
         else:
             i = current_a * (1.0 + p.gain_error) + p.offset_a + self._rng.normal(0.0, p.noise_std_a)
             volts = p.zero_v + p.sensitivity_v_per_a * i
-        counts = adc_counts(volts / p.adc_reference_v, p.adc_bits)
-        return (counts / self._full_scale * p.adc_reference_v - p.zero_v) / p.sensitivity_v_per_a
+        return adc_counts(volts / p.adc_reference_v, p.adc_bits)
+
+    def read(self, current_a: float) -> float:
+        p = self.p
+        return (self.counts(current_a) / self._full_scale * p.adc_reference_v - p.zero_v) / p.sensitivity_v_per_a
 
 
 class SupplySensor:
@@ -77,7 +81,11 @@ class SupplySensor:
         self._rng = rng
         self._full_scale = 2 ** params.adc_bits - 1
 
-    def read(self, supply_v: float) -> float:
+    def counts(self, supply_v: float) -> int:
         p = self.p
         volts = (supply_v + self._rng.normal(0.0, p.noise_std_v)) * p.divider_ratio
-        return adc_counts(volts / p.adc_reference_v, p.adc_bits) / self._full_scale * p.adc_reference_v / p.divider_ratio
+        return adc_counts(volts / p.adc_reference_v, p.adc_bits)
+
+    def read(self, supply_v: float) -> float:
+        p = self.p
+        return self.counts(supply_v) / self._full_scale * p.adc_reference_v / p.divider_ratio
