@@ -1,7 +1,7 @@
 """``parkact``: everything a user does with the stack here (run, shift, fault, record, ...).
 
 One module per verb (``sim``, ``up``, ``shift``, ``fault``, ``bag``, ``faults``, ``soak``,
-``twohost``, ``bench``, ``tune``): each parses its options, calls a library and formats the
+``twohost``, ``bench``, ``tune``, ``identify``, ``rig``): each parses its options, calls a library and formats the
 answer. Each command's ``--help`` says what it does.
 """
 from __future__ import annotations
@@ -9,9 +9,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import bag, bench, fault, faults, identify, shift, sim, soak, tune, twohost, up
+from . import bag, bench, fault, faults, identify, rig, shift, sim, soak, tune, twohost, up
 
-VERBS = (sim, up, shift, fault, bag, faults, soak, twohost, bench, tune, identify)
+VERBS = (sim, up, shift, fault, bag, faults, soak, twohost, bench, tune, identify, rig)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -23,6 +23,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["mcu-emulator"]:
+        # its own command line, options and all (argparse's REMAINDER drops a leading --help)
+        from parkact_plant.mcu_emulator import main as emulator_main
+        return emulator_main(argv[1:], prog="parkact mcu-emulator")
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)

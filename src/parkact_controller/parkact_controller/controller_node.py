@@ -182,6 +182,11 @@ class ControllerNode(ManagedNode):
             # the plant keeps wall time: the controller must answer within its watchdog however
             # loaded the machine is
             self.priority_note = set_fifo_priority(n.realtime_fifo_priority)
+            # what exists now is never garbage: a full collection over it (rclpy, numpy, the
+            # messages) paused the loop for tens of ms, past the plant's 20 ms watchdog
+            import gc
+            gc.collect()
+            gc.freeze()
         self.get_logger().info(f"plant on the {'wall clock' if self.wall_clock_plant else 'lockstep sim time'}: "
                                f"measurement watchdog {self.stale_wall_s:g} s (wall), {self.priority_note}")
 

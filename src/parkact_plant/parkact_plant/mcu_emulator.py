@@ -291,6 +291,9 @@ class McuEmulator:
                 f"dropped {self.dropped}, link utilisation out {self.bytes_out * 10 / wall / self.baud:.1%}")
 
     def run(self, stop: threading.Event) -> None:
+        import gc
+        gc.collect()
+        gc.freeze()                                   # (a full collection would stall the MCU's ticks)
         period = self.default_period_s
         deadlines = Deadlines(period, max_catch_up=5)
         while not stop.is_set():
@@ -321,9 +324,9 @@ def load_emulator_params(files=None) -> dict:
     return raw
 
 
-def main(argv=None) -> int:
+def main(argv=None, prog="mcu_emulator") -> int:
     cfg = load_emulator_params()
-    ap = argparse.ArgumentParser(prog="parkact mcu-emulator", description=__doc__.split("\n\n")[0],
+    ap = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter,
                                  epilog="\n\n".join(__doc__.split("\n\n")[1:]))
     ap.add_argument("--pty", default=cfg["pty"], help=f"the link's path, a symlink to the pty (default {cfg['pty']})")

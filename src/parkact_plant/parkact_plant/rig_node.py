@@ -13,6 +13,7 @@ reported and reconfigured. Nothing pretends to be ground truth: a rig has none.
 """
 from __future__ import annotations
 
+import gc
 import math
 import struct
 import sys
@@ -109,6 +110,10 @@ class RigNode(ManagedNode):
         # command) stalled both directions for 50 ms (the MCU's watchdog and the controller's
         # measurement timeout tripped together)
         self.get_logger().info(f"rig loop: {set_fifo_priority(self.p.realtime_fifo_priority)}")
+        # what exists now is never garbage: a full collection over it pauses every thread for
+        # tens of ms (the MCU's watchdog is 20)
+        gc.collect()
+        gc.freeze()
 
     def stop(self):
         self._send_off()

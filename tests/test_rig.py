@@ -1,0 +1,231 @@
+"""The real plant's path, without hardware: controller and selector (unchanged) against the
+``rig`` node, talking over a pseudo-terminal to the MCU emulator, which runs the firmware's C
+code in real time. One stack for the module; the tests run in order on it, each leaving it
+READY."""
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+import rclpy
+from parkact_msgs.action import Shift
+from parkact_msgs.msg import ActuatorStatus, RigState
+from rclpy.action import ActionClient
+from std_srvs.srv import Trigger
+
+from parkact_bringup.stack import Stack, executable
+from parkact_common.codes import FaultBit, Gear, State
+from parkact_common.config import config_path
+from parkact_controller.params import load_controller_params
+from parkact_ros.qos import STATUS_QOS, TRUTH_QOS
+from ros_util import require_real_time, spin_until, start_stack
+
+CTL = load_controller_params()
+TARGET = {Gear.NOT_P: CTL.not_p_m, Gear.P: CTL.p_m}
+BRAKE_S = 0.1                   # config/rig.yaml brake_ms
+
+
+class Emulator:
+    def __init__(self, tmp_path, *args):
+        self.link = tmp_path / "rig-link"
+        self.log = tmp_path / "emulator.log"
+        self.proc = subprocess.Popen([sys.executable, "-m", "parkact_plant.mcu_emulator", "--pty", str(self.link),
+                                      *args], stdin=subprocess.PIPE, stdout=open(self.log, "w"),
+                                     stderr=subprocess.STDOUT, text=True, start_new_session=True)
+        deadline = time.monotonic() + 30
+        while not self.link.exists():
+            assert self.proc.poll() is None and time.monotonic() < deadline, self.log.read_text()
+            time.sleep(0.05)
+
+    def send(self, line: str) -> None:
+        self.proc.stdin.write(line + "\n")
+        self.proc.stdin.flush()
+
+    def trace(self) -> list[tuple[float, str]]:
+        return [(float(m.group(1)), m.group(2)) for m in re.finditer(r"^t=([0-9.]+) s: (.*)$",
+                                                                      self.log.read_text(), re.M)]
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            os.killpg(self.proc.pid, signal.SIGTERM)
+        self.proc.wait(10)
+
+
+class Probe:
+    def __init__(self):
+        self.node = rclpy.create_node("rig_probe")
+        self.status = None
+        self.rig = None
+        self.node.create_subscription(ActuatorStatus, "/parkact/status", lambda m: setattr(self, "status", m),
+                                      STATUS_QOS)
+        self.node.create_subscription(RigState, "/parkact/rig/state", lambda m: setattr(self, "rig", m), 1)
+        self.shift = ActionClient(self.node, Shift, "/parkact/shift")
+        self.reset = self.node.create_client(Trigger, "/parkact/controller/reset")
+
+    def spin_until(self, cond, timeout_s=10.0):
+        return spin_until(self.node, cond, timeout_s)
+
+    def ready_in(self, gear) -> bool:
+        s = self.status
+        return s is not None and s.state == State.READY and s.gear == gear
+
+    def goal(self, gear, timeout_s=5.0):
+        deadline = time.monotonic() + timeout_s
+        while True:
+            fut = self.shift.send_goal_async(Shift.Goal(gear=gear))
+            rclpy.spin_until_future_complete(self.node, fut, timeout_sec=10)
+            if fut.result() is not None and fut.result().accepted or time.monotonic() > deadline:
+                return fut.result()
+            self.spin_until(lambda: False, 0.05)
+
+    def shift_to(self, gear):
+        handle = self.goal(gear)
+        assert handle is not None and handle.accepted
+        res = handle.get_result_async()
+        rclpy.spin_until_future_complete(self.node, res, timeout_sec=30)
+        return res.result().result
+
+    def reset_controller(self):
+        assert self.reset.wait_for_service(timeout_sec=10)
+        fut = self.reset.call_async(Trigger.Request())
+        rclpy.spin_until_future_complete(self.node, fut, timeout_sec=10)
+        return fut.result()
+
+
+@pytest.fixture(scope="module")
+def rig(tmp_path_factory):
+    require_real_time()
+    tmp = tmp_path_factory.mktemp("rig")
+    emu = Emulator(tmp)
+    rclpy.init()
+    st = Stack(timing="realtime", log_dir=tmp, rig_port=str(emu.link))
+    probe = Probe()
+    try:
+        start_stack(st, probe.node)
+        assert probe.spin_until(lambda: probe.ready_in(Gear.P), 30), (st.logs(), emu.log.read_text())
+        assert probe.shift.wait_for_server(timeout_sec=10)
+        yield emu, st, probe
+    finally:
+        probe.node.destroy_node()
+        codes = st.stop()
+        rclpy.try_shutdown()
+        emu.stop()
+    assert all(c == 0 for c in codes.values()), (codes, st.logs())
+
+
+def _check_shift(r, gear, st):
+    assert r.success, (r.message, st.logs()["controller"][-2000:])
+    assert r.gear == gear and abs(r.position - TARGET[gear]) < 0.5e-3, r
+    # against the simulated real-time plant: 141-145 ms to not-P, 107-112 ms back
+    assert 0.08 < r.duration < 0.3, r.duration
+
+
+def test_spring_loads_and_shifts_through_the_rig(rig):
+    emu, st, probe = rig
+    for gear in (Gear.NOT_P, Gear.P, Gear.NOT_P, Gear.P):
+        _check_shift(probe.shift_to(gear), gear, st)
+    assert probe.spin_until(lambda: probe.rig is not None and probe.rig.link_up)
+    r = probe.rig
+    assert r.lost_frames == 0 and r.crc_errors == 0 and r.mcu_resets == 0, r
+    assert 0.0 < r.round_trip < 5e-3, r.round_trip
+    assert "configured: period 1000 us" in emu.log.read_text()
+
+
+def test_one_percent_corrupted_bytes_are_refused_counted_and_control_holds(rig):
+    emu, st, probe = rig
+    before = probe.rig.crc_errors
+    emu.send("corrupt 0.01")
+    try:
+        for gear in (Gear.NOT_P, Gear.P):
+            _check_shift(probe.shift_to(gear), gear, st)
+    finally:
+        emu.send("corrupt 0")
+    assert probe.spin_until(lambda: probe.rig.crc_errors > before + 50), probe.rig
+    assert probe.spin_until(lambda: probe.ready_in(Gear.P))
+
+
+def test_a_burst_of_garbage_crashes_nothing_and_moves_nothing(rig):
+    emu, st, probe = rig
+    assert probe.spin_until(lambda: probe.ready_in(Gear.P))
+    x0, bad0 = probe.status.position, probe.rig.crc_errors
+    emu.send("garbage 20000")
+    probe.spin_until(lambda: False, 1.0)
+    assert probe.rig.crc_errors > bad0 and probe.rig.link_up
+    assert abs(probe.status.position - x0) < 50e-6
+    st.check_alive()
+    if probe.status.state != State.READY:            # a sample lost to the burst may time the controller out
+        probe.reset_controller()
+    assert probe.spin_until(lambda: probe.ready_in(Gear.P))
+
+
+def test_an_mcu_reset_is_noticed_reported_and_reconfigured(rig):
+    emu, st, probe = rig
+    resets, seq = probe.rig.mcu_resets, probe.rig.sample_seq
+    emu.send("reset")
+    assert probe.spin_until(lambda: probe.rig.mcu_resets == resets + 1 and probe.rig.link_up, 5), probe.rig
+    assert probe.spin_until(lambda: probe.rig.sample_seq > 100 and probe.rig.sample_seq < seq, 5)   # a new session
+    assert "the MCU reset itself" in st.logs()["plant"] and "MCU reconfigured" in st.logs()["plant"]
+    if probe.status.state != State.READY:
+        assert probe.reset_controller().success
+    assert probe.spin_until(lambda: probe.ready_in(Gear.P))
+    _check_shift(probe.shift_to(Gear.NOT_P), Gear.NOT_P, st)
+    _check_shift(probe.shift_to(Gear.P), Gear.P, st)
+
+
+def test_unplugged_mid_shift_the_watchdogs_act_and_replugged_it_shifts_again(rig):
+    emu, st, probe = rig
+    assert probe.spin_until(lambda: probe.ready_in(Gear.P))
+    handle = probe.goal(Gear.NOT_P)
+    assert handle.accepted
+    assert probe.spin_until(lambda: probe.status.state == State.SHIFTING and probe.status.position > 3e-3, 5)
+    emu.send("unplug")
+    # the controller's measurement watchdog latches; the MCU's own watchdog brakes, then opens
+    assert probe.spin_until(lambda: probe.status.state == State.FAULT
+                            and probe.status.faults & FaultBit.MEASUREMENT_TIMEOUT, 5), probe.status
+    probe.spin_until(lambda: False, 0.5)
+    trace = emu.trace()
+    t_unplug = next(t for t, what in trace if what == "unplugged")
+    t_brake = next(t for t, what in trace if t >= t_unplug and what.startswith("watchdog: no command"))
+    t_open = next(t for t, what in trace if t >= t_brake and what == "bridge brake -> open")
+    assert t_brake - t_unplug < 0.05, trace                  # watchdog_ms 20 (+ a period)
+    assert abs((t_open - t_brake) - BRAKE_S) < 0.01, trace
+    emu.send("replug")
+    assert probe.spin_until(lambda: probe.rig.link_up and "rig link back" in st.logs()["plant"], 10), \
+        st.logs()["plant"][-1500:]
+    assert probe.reset_controller().success
+    assert probe.spin_until(lambda: probe.status.state == State.READY, 10), probe.status
+    gear = Gear.P if probe.ready_in(Gear.NOT_P) else Gear.NOT_P
+    if probe.status.gear not in (Gear.P, Gear.NOT_P):
+        gear = Gear.P
+    _check_shift(probe.shift_to(gear), gear, st)
+    if gear != Gear.P:
+        _check_shift(probe.shift_to(Gear.P), Gear.P, st)
+
+
+def test_a_version_mismatch_fails_configure_naming_both(tmp_path):
+    emu = Emulator(tmp_path, "--report-version", "7")
+    try:
+        out = subprocess.run([str(executable("parkact_plant", "rig")), "--ros-args", "--params-file",
+                              str(config_path("rig.yaml")), "-p", f"port:={emu.link}"],
+                             capture_output=True, text=True, timeout=60)
+    finally:
+        emu.stop()
+    assert out.returncode == 2, out.stdout + out.stderr
+    assert "version 7, this host version 1" in out.stderr, out.stderr
+
+
+@pytest.mark.skipif(not os.environ.get("PARKACT_RIG_PORT"), reason="no rig attached (set PARKACT_RIG_PORT to its "
+                    "serial device to run this against the real MCU)")
+def test_a_real_rig_shakes_hands():
+    from parkact_plant.rig_link import RigLink, parse_rig_params
+    from parkact_common.params_io import load_params
+    p = parse_rig_params(load_params([config_path("rig.yaml")], "rig", {"control_period_s": 1e-3}))
+    link = RigLink(os.environ["PARKACT_RIG_PORT"], p.baud)
+    link.open()
+    try:
+        assert link.handshake(p.mcu_config, p.handshake_timeout_s).version == 1
+    finally:
+        link.close()

@@ -1,0 +1,172 @@
+"""The rig protocol without ROS: the shared vectors on both sides (Python here, the C library
+through ctypes and its own unit tests), frames under corruption and garbage, and the handshake
+with the MCU emulator over a pseudo-terminal."""
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import crc
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from parkact_common.config import config_dir
+from parkact_plant import rig_protocol as proto
+from parkact_plant.firmware import c_frame_decode, c_frame_encode, library_path, load_library
+from parkact_plant.rig_link import RigError, RigLink, parse_rig_params
+from parkact_common.params_io import load_params
+
+VECTORS = config_dir().parent / "firmware" / "test" / "vectors.txt"
+
+
+def vectors():
+    for line in VECTORS.read_text().splitlines():
+        if line and not line.startswith("#"):
+            name, payload, frame = line.split()
+            yield name, bytes.fromhex(payload), bytes.fromhex(frame)
+
+
+def test_the_firmware_unit_tests_pass():
+    """The C library's own tests (cmake/ctest's test_fw), over the same vectors file."""
+    exe = library_path().parent / "test_fw"
+    out = subprocess.run([str(exe), str(VECTORS)], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert "vectors: 11 checked" in out.stdout
+
+
+def test_python_writes_and_reads_the_shared_vectors():
+    messages = dict(proto.vector_messages())
+    names = []
+    for name, payload, frame in vectors():
+        names.append(name)
+        msg = messages[name]
+        assert proto.pack(msg) == payload and proto.encode(msg) == frame, name
+        assert proto.unpack(proto.decode_frame(frame[:-1])) == msg
+    assert names == [n for n, _ in proto.vector_messages()]
+
+
+def test_the_stdlib_crc_is_the_catalogued_ccitt_false():
+    ref = crc.Calculator(crc.Crc16.IBM_3740)            # CRC-16/CCITT-FALSE in the crc catalogue
+    for data in (b"123456789", b"", b"\x00" * 7, bytes(range(256))):
+        assert proto.crc16(data) == ref.checksum(data)
+    assert proto.crc16(b"123456789") == 0x29B1
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.binary(min_size=1, max_size=proto.MAX_PAYLOAD))
+def test_python_and_c_frame_byte_for_byte(payload):
+    lib = load_library()
+    frame = proto.encode_frame(payload)
+    assert c_frame_encode(lib, payload) == frame
+    assert c_frame_decode(lib, frame[:-1]) == payload == proto.decode_frame(frame[:-1])
+
+
+def test_every_single_bit_flip_of_every_vector_is_refused_on_both_sides():
+    lib = load_library()
+    n = 0
+    for _, payload, frame in vectors():
+        body = frame[:-1]
+        for i in range(len(body)):
+            for bit in range(8):
+                bad = bytearray(body)
+                bad[i] ^= 1 << bit
+                if 0 in bad:
+                    continue                       # a new delimiter: two short frames, both refused below
+                with pytest.raises(proto.FrameError):
+                    proto.decode_frame(bytes(bad))
+                assert c_frame_decode(lib, bytes(bad)) is None
+                n += 1
+    assert n > 1000
+
+
+def test_garbage_between_frames_costs_only_the_frames_it_hits():
+    import random
+    rng = random.Random(3)
+    good = [proto.Sample(k, k * 1000, k, 2048, 2457, 1, 0, 0, k, 100) for k in range(50)]
+    stream = b""
+    for k, msg in enumerate(good):
+        stream += proto.encode(msg)
+        if k % 10 == 5:
+            stream += bytes(rng.randrange(256) for _ in range(rng.randrange(1, 300)))
+    reader = proto.FrameReader()
+    got = []
+    for i in range(0, len(stream), 7):                # as a UART hands it over: in pieces
+        got += reader.feed(stream[i:i + 7])
+    # a burst may take the frame after it (its delimiter is eaten): at most one per burst
+    assert len(got) >= len(good) - 5 and all(m in good for m in got)
+    assert reader.bad_frames >= 1
+
+
+def test_unknown_type_and_wrong_length_are_errors():
+    with pytest.raises(proto.FrameError, match="unknown message type"):
+        proto.unpack(b"\x7f\x00")
+    with pytest.raises(proto.FrameError, match="expected"):
+        proto.unpack(proto.pack(proto.Hello()) + b"\x00")
+
+
+def test_the_link_budget_fits_half_the_default_baud_rate():
+    """docs/rig-protocol.md: 1 kHz of SAMPLE frames in at most half the UART at the default baud."""
+    p = parse_rig_params(load_params([config_dir() / "rig.yaml"], "rig", {"control_period_s": 1e-3}))
+    bits_per_s = proto.FRAME_BYTES[proto.SAMPLE] * 10 * 1000          # 8N1: 10 bits a byte
+    assert bits_per_s <= 0.5 * p.baud, (bits_per_s, p.baud)
+
+
+@pytest.fixture()
+def emulator(tmp_path):
+    procs = []
+
+    def start(*args):
+        link = tmp_path / f"link{len(procs)}"
+        p = subprocess.Popen([sys.executable, "-m", "parkact_plant.mcu_emulator", "--pty", str(link), *args],
+                             stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                             start_new_session=True)
+        procs.append(p)
+        deadline = time.monotonic() + 30
+        while not link.exists():
+            assert p.poll() is None and time.monotonic() < deadline, p.stdout.read()
+            time.sleep(0.05)
+        return p, link
+    yield start
+    for p in procs:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGTERM)
+        p.wait(10)
+
+
+def _config():
+    return proto.Config(1000, 20, 100, 10000, 32112)
+
+
+def test_handshake_and_samples_from_the_emulator(emulator):
+    p, link = emulator()
+    rl = RigLink(str(link), 921600)
+    rl.open()
+    hello = rl.handshake(_config(), 2.0)
+    assert hello.version == proto.PROTOCOL_VERSION and hello.adc_bits == 12
+    samples = []
+    deadline = time.monotonic() + 2.0
+    while len(samples) < 200 and time.monotonic() < deadline:
+        samples += [m for m in rl.read() if isinstance(m, proto.Sample)]
+    assert len(samples) >= 200
+    seqs = [s.seq for s in samples]
+    assert seqs == list(range(seqs[0], seqs[0] + len(seqs)))          # none lost
+    dts = {(b.mcu_time_us - a.mcu_time_us) for a, b in zip(samples, samples[1:])}
+    assert dts == {1000}                                              # the MCU's timer: a period apart
+    assert all(s.bridge_state == proto.BRIDGE_OPEN for s in samples)  # no command yet: nothing drives
+    rl.close()
+
+
+def test_a_firmware_of_another_version_is_refused_naming_both(emulator):
+    p, link = emulator("--report-version", "2")
+    rl = RigLink(str(link), 921600)
+    rl.open()
+    with pytest.raises(RigError, match="version 2, this host version 1"):
+        rl.handshake(_config(), 2.0)
+    rl.close()
+
+
+def test_a_missing_port_is_a_clear_error(tmp_path):
+    with pytest.raises(RigError, match="cannot open"):
+        RigLink(str(tmp_path / "nothing"), 921600).open()
