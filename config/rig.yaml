@@ -37,5 +37,5 @@ mcu_emulator:
     corrupt_rate: 0.0               # per byte, each way
     drop_rate: 0.0                  # per frame, MCU to host
     latency_s: 0.0
-    fifo_priority: 50               # the MCU's tick under SCHED_FIFO where permitted
+    fifo_priority: 60               # the MCU's tick under SCHED_FIFO, above the host's loop (50): a board never waits for the host
     seed: 1

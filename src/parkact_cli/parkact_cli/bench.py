@@ -7,11 +7,11 @@ import sys
 
 
 def add_parsers(sub) -> None:
-    p = sub.add_parser("bench", help="performance figures: plant, control, stack, floor, record, identify")
-    p.add_argument("what", choices=("plant", "control", "stack", "floor", "record", "identify"),
+    p = sub.add_parser("bench", help="performance figures: plant, control, stack, floor, record, identify, rig")
+    p.add_argument("what", choices=("plant", "control", "stack", "floor", "record", "identify", "rig"),
                    help="floor: the real-time plant's loop without ROS (what the machine itself misses)")
     p.add_argument("--json", action="store_true")
-    p.add_argument("--duration", type=float, default=60.0, help="stack, floor: seconds of the real-time run")
+    p.add_argument("--duration", type=float, default=60.0, help="stack, floor, rig: seconds of the real-time run")
     p.set_defaults(func=cmd_bench)
 
 
@@ -35,6 +35,12 @@ def cmd_bench(args) -> int:
     if args.what == "identify":
         from parkact_sim.bench_identify import bench_identify
         return bench_identify(args.json)
+    if args.what == "rig":
+        from parkact_bringup.bench_rig import bench_rig
+        if not 0.0 < args.duration <= 3600.0:
+            print(f"parkact bench: --duration {args.duration} outside (0, 3600] s", file=sys.stderr)
+            return 2
+        return bench_rig(args.json, args.duration)
     if args.what in ("stack", "floor"):
         from parkact_sim.loop_floor import MAX_DURATION_S
         if not 0.0 < args.duration <= MAX_DURATION_S:

@@ -40,6 +40,8 @@ from .params import load_plant_params
 from .plant import Plant
 
 NODE = "mcu_emulator"
+#: the last stretch before a tick is polled (a sleep is good to ~0.1 ms only)
+SPIN_S = 2e-4
 
 
 @dataclass
@@ -91,6 +93,7 @@ class McuEmulator:
         self._tx: list[tuple[float, bytes]] = []       # (release time, bytes)
         self.bytes_in = self.bytes_out = self.corrupted = self.dropped = 0
         self._now_us = 0
+        self.deadlines = None
         self.fw = Firmware(self._adc, self._time_us, self._on_write)
         self.commands = queue.Queue()
         self._bridge = self.fw.bridge
@@ -288,7 +291,8 @@ class McuEmulator:
         wall = max(self.t_s(), 1e-9)
         return (f"bridge {proto.BRIDGE_NAMES[self.fw.bridge]}, faults 0x{self.fw.faults:04x}, bad frames in "
                 f"{self.fw.frames_bad}, bytes in {self.bytes_in} out {self.bytes_out}, corrupted {self.corrupted}, "
-                f"dropped {self.dropped}, link utilisation out {self.bytes_out * 10 / wall / self.baud:.1%}")
+                f"dropped {self.dropped}, link utilisation out {self.bytes_out * 10 / wall / self.baud:.1%}"
+                + (f"; ticks: {self.deadlines.summary()}" if self.deadlines else ""))
 
     def run(self, stop: threading.Event) -> None:
         import gc
@@ -309,14 +313,15 @@ class McuEmulator:
                 period = wanted
                 deadlines = Deadlines(period, max_catch_up=5)
             until = deadlines.until_next()
-            if until > 2e-4:
-                time.sleep(until - 2e-4)
+            if until > SPIN_S:
+                time.sleep(until - SPIN_S)
                 continue
             if until > 0.0:
                 continue                          # the last stretch polled: sleep is good to ~0.1 ms
             late = deadlines.lateness()
             self.step(period, deadlines.next_s)
             deadlines.done(late)
+            self.deadlines = deadlines
 
 
 def load_emulator_params(files=None) -> dict:
@@ -338,6 +343,7 @@ def main(argv=None, prog="mcu_emulator") -> int:
     ap.add_argument("--report-version", type=int, default=None, help="HELLO_ACKs claim this protocol version")
     ap.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds (0: until stopped)")
     ap.add_argument("--seed", type=int, default=int(cfg["seed"]))
+    ap.add_argument("--figures", metavar="JSON", help="on exit, write the MCU's tick figures and the wire's counts here")
     args = ap.parse_args(argv)
     faults = WireFaults(args.corrupt_rate, args.drop_rate, args.latency_s, args.report_version)
     try:
@@ -347,6 +353,7 @@ def main(argv=None, prog="mcu_emulator") -> int:
         print(f"parkact mcu-emulator: {exc}", file=sys.stderr)
         return 2
     period_s = float(load_params([config_path("controller.yaml")], "controller")["control_period_s"])
+    Plant(plant.params).step(period_s, 0.0, False)       # compile the kernel now (numba), not in the first tick
     emu = McuEmulator(Path(args.pty), plant, faults, period_s, args.baud, args.seed)
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
@@ -368,6 +375,12 @@ def main(argv=None, prog="mcu_emulator") -> int:
     finally:
         emu.say("stopped: " + emu.status())
         emu.close()
+        if args.figures:
+            import json
+            with open(args.figures, "w") as f:
+                json.dump({"ticks": emu.deadlines.figures() if emu.deadlines else {}, "bytes_in": emu.bytes_in,
+                           "bytes_out": emu.bytes_out, "corrupted": emu.corrupted, "dropped": emu.dropped,
+                           "wall_s": emu.t_s()}, f)
     return 0
 
 

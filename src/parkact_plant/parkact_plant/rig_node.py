@@ -30,6 +30,7 @@ from parkact_common.deadline import set_fifo_priority
 from parkact_common.params_io import ParameterError, load_params
 from parkact_ros import wire
 from parkact_ros.diagnostics import ERROR, OK, WARN, diagnostics
+from parkact_ros.hot_path import HotPath
 from parkact_ros.managed_node import ManagedNode
 from parkact_ros.node_main import run_node
 from parkact_ros.parameters import TypedParameters
@@ -43,6 +44,8 @@ STEADY = rclpy.clock.ClockType.STEADY_TIME
 #: the supply below which no duty is computed (the bridge is kept off): below the BTS7960's
 #: undervoltage shutdown nothing drives anyway, and a duty from a near-zero divisor is noise
 MIN_SUPPLY_V = 1.0
+#: s: the executor (services, the diagnostics timer) runs this often beside the commands
+HOUSEKEEPING_S = 0.01
 
 
 class RigNode(ManagedNode):
@@ -55,6 +58,7 @@ class RigNode(ManagedNode):
                                           extra)
         self.p = self.parameters.typed()
         self.autostart = self.p.autostart
+        self.hot_path = HotPath(self, HOUSEKEEPING_S)
         self.link: RigLink | None = None
         self.stats = LinkStats()
         self.clock = McuClock()
@@ -66,6 +70,7 @@ class RigNode(ManagedNode):
         self.link_up = False
         self.stale_commands = 0
         self.bad_commands = 0
+        self.commands_sent = 0
 
     # ------------------------------------------------------------------ lifecycle
     def build(self):
@@ -94,6 +99,8 @@ class RigNode(ManagedNode):
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
         self.sub_cmd = self.create_subscription(MotorCommand, "/parkact/motor_command", self.on_command,
                                                 loop_qos(rel, writer=False), raw=True)
+        # the commands are taken as they come, not through the executor's rebuilt wait set
+        self.hot_path.subscriptions = [self.sub_cmd]
         self.diag_timer = self.create_timer(p.diagnostics_period_s, self.publish_diagnostics,
                                             clock=rclpy.clock.Clock(clock_type=STEADY))
         self.stats = LinkStats()
@@ -103,6 +110,9 @@ class RigNode(ManagedNode):
 
     def start(self):
         self._stop.clear()
+        # the reader and the executor's thread (which writes the commands) share the GIL: hand it
+        # over within 0.5 ms, not Python's default 5 (a command held back that long misses its tick)
+        sys.setswitchinterval(5e-4)
         self._thread = threading.Thread(target=self._reader, name="rig-reader", daemon=True)
         self._thread.start()
         # every thread of the process, not the reader alone: a reader under SCHED_FIFO waiting
@@ -125,6 +135,7 @@ class RigNode(ManagedNode):
     def release(self):
         for pub in (self.pub_pos, self.pub_cur, self.pub_sup, self.pub_state, self.pub_diag):
             self.destroy_publisher(pub)
+        self.hot_path.subscriptions = []
         self.destroy_subscription(self.sub_cmd)
         self.destroy_timer(self.diag_timer)
         if self.link is not None:
@@ -168,6 +179,7 @@ class RigNode(ManagedNode):
                 self.get_logger().warn(str(exc))
                 return
         self.stats.sent(seq, time.monotonic())
+        self.commands_sent += 1
 
     # ------------------------------------------------------------------ samples
     def _reader(self):
@@ -217,22 +229,18 @@ class RigNode(ManagedNode):
         self._publish_state(s, True, (sec, nanosec))
 
     def _publish_state(self, s, link_up: bool, stamp=None):
-        st = RigState()
+        # packed by parkact_ros.wire: a RigState object a sample held the GIL the command writer
+        # waits for
         if stamp is None:
             stamp = divmod(self.get_clock().now().nanoseconds, 1_000_000_000)
-        st.header.stamp.sec, st.header.stamp.nanosec = stamp
-        st.link_up = link_up
-        if s is not None:
-            st.sample_seq, st.mcu_time_us = s.seq, s.mcu_time_us
-            st.pot_counts, st.current_counts, st.supply_counts = s.pot_counts, s.current_counts, s.supply_counts
-            st.bridge_state, st.watchdog_tripped, st.mcu_faults = s.bridge_state, s.watchdog_tripped, s.faults
-            st.last_command_seq, st.duty = s.last_command_seq, s.duty_q15 / proto.Q15
-        st.round_trip = self.stats.last_round_trip_s
-        st.frames = self.link.reader.frames if self.link else 0
-        st.crc_errors = self.link.reader.bad_frames if self.link else 0
-        st.lost_frames, st.mcu_resets = self.stats.lost_frames, self.stats.mcu_resets
-        st.watchdog_trips = self.stats.watchdog_trips
-        self.pub_state.publish(st)
+        s = s or proto.Sample(0, 0, 0, 0, 0, 0, 0, 0, 0, 0)
+        reader = self.link.reader if self.link else None
+        st = self.stats
+        self.pub_state.publish(wire.encode_rig_state(
+            *stamp, link_up, s.seq, s.mcu_time_us, s.pot_counts, s.current_counts, s.supply_counts, s.bridge_state,
+            s.watchdog_tripped, s.faults, s.last_command_seq, s.duty_q15 / proto.Q15, st.last_round_trip_s,
+            reader.frames if reader else 0, reader.bad_frames if reader else 0, st.lost_frames, st.mcu_resets,
+            st.watchdog_trips))
 
     def _on_mcu_reset(self, hello: proto.HelloAck):
         self.stats.mcu_resets += 1
@@ -274,6 +282,14 @@ class RigNode(ManagedNode):
             self.link_up = True
             self._last_sample_wall = time.monotonic()
         self.get_logger().info(f"rig link back on {self.p.port}: MCU reconfigured")
+
+    def close(self):
+        st = self.stats
+        self.get_logger().info(
+            f"rig link: {st.samples} samples, {self.link.reader.bad_frames if self.link else 0} CRC errors, "
+            f"{st.lost_frames} lost, {st.mcu_resets} MCU resets, {st.watchdog_trips} watchdog trips, "
+            f"{self.commands_sent} commands sent, {self.stale_commands} stale ones dropped; round trip "
+            f"p50 {st.round_trip_percentile_s(50) * 1e3:.2f} ms, p99 {st.round_trip_percentile_s(99) * 1e3:.2f} ms")
 
     # ------------------------------------------------------------------ diagnostics
     def publish_diagnostics(self):
