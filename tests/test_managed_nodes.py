@@ -77,6 +77,22 @@ def test_the_managed_nodes_report_active_and_go_through_deactivate_and_back(runn
     assert ctl.state() == LcState.PRIMARY_STATE_ACTIVE
 
 
+def test_a_transition_that_does_not_exist_from_the_state_is_refused_and_the_node_lives_on(running):
+    """``ros2 service call /controller/change_state ... "{transition: {id: 1}}"`` on an active
+    node (configure): rclpy raised out of the executor and the node died; it is refused."""
+    from lifecycle_msgs.msg import Transition
+    from lifecycle_msgs.srv import ChangeState
+    st, node, seen = running
+    cli = node.create_client(ChangeState, "/controller/change_state")
+    for _ in range(2):
+        resp = call_service(cli, ChangeState.Request(transition=Transition(id=Transition.TRANSITION_CONFIGURE)),
+                            _spin(node), 10.0)
+        assert resp is not None and not resp.success
+    st.check_alive()
+    assert LifecycleClient(node, "controller", _spin(node)).state() == LcState.PRIMARY_STATE_ACTIVE
+    assert "change_state refused: transition 1" in st.logs()["controller"]
+
+
 def test_param_set_on_a_tunable_parameter_takes_effect_and_a_bad_value_is_refused_with_the_reason(running):
     st, node, seen = running
     kp = load_params([config_path("controller.yaml")], "controller")["gains"]["p_to_not_p"]["kp"]

@@ -95,6 +95,42 @@ class Probe:
         return fut.result()
 
 
+# (these two start stacks of their own: before the module's stack exists, never beside it)
+def test_parkact_sim_runs_a_scenario_on_the_rig(tmp_path):
+    """``parkact sim --rig``: the scenario's requests stamped from the rig's first sample, the
+    summary from its measurements (no ground truth); a scenario with plant faults is refused."""
+    require_real_time()
+    emu = Emulator(tmp_path)
+    try:
+        out = subprocess.run([sys.executable, "-m", "parkact_cli.main", "sim", "--scenario", "shift_cycle", "--rig",
+                              str(emu.link), "--json", "--quiet"], capture_output=True, text=True, timeout=180)
+        refused = subprocess.run([sys.executable, "-m", "parkact_cli.main", "sim", "--scenario", "demo", "--rig",
+                                  str(emu.link)], capture_output=True, text=True, timeout=60)
+    finally:
+        emu.stop()
+    assert out.returncode == 0, out.stdout + out.stderr
+    import json
+    res = json.loads(out.stdout.strip().splitlines()[-1])
+    phases = res["phases"]
+    # the last two shifts (not-P at 2.0 s, P at 2.4 s) end in their gear, measured by the rig's pot
+    assert abs(phases[-2]["final_cable_m"] - TARGET[Gear.NOT_P]) < 0.2e-3, phases
+    assert abs(phases[-1]["final_cable_m"] - TARGET[Gear.P]) < 0.5e-3, phases
+    assert all(p["faults"] == "none" for p in phases), phases
+    assert refused.returncode == 2 and "injects plant faults" in refused.stderr
+
+
+def test_a_version_mismatch_fails_configure_naming_both(tmp_path):
+    emu = Emulator(tmp_path, "--report-version", "7")
+    try:
+        out = subprocess.run([str(executable("parkact_plant", "rig")), "--ros-args", "--params-file",
+                              str(config_path("rig.yaml")), "-p", f"port:={emu.link}"],
+                             capture_output=True, text=True, timeout=60)
+    finally:
+        emu.stop()
+    assert out.returncode == 2, out.stdout + out.stderr
+    assert "version 7, this host version 1" in out.stderr, out.stderr
+
+
 @pytest.fixture(scope="module")
 def rig(tmp_path_factory):
     require_real_time()
@@ -203,18 +239,6 @@ def test_unplugged_mid_shift_the_watchdogs_act_and_replugged_it_shifts_again(rig
     _check_shift(probe.shift_to(gear), gear, st)
     if gear != Gear.P:
         _check_shift(probe.shift_to(Gear.P), Gear.P, st)
-
-
-def test_a_version_mismatch_fails_configure_naming_both(tmp_path):
-    emu = Emulator(tmp_path, "--report-version", "7")
-    try:
-        out = subprocess.run([str(executable("parkact_plant", "rig")), "--ros-args", "--params-file",
-                              str(config_path("rig.yaml")), "-p", f"port:={emu.link}"],
-                             capture_output=True, text=True, timeout=60)
-    finally:
-        emu.stop()
-    assert out.returncode == 2, out.stdout + out.stderr
-    assert "version 7, this host version 1" in out.stderr, out.stderr
 
 
 @pytest.mark.skipif(not os.environ.get("PARKACT_RIG_PORT"), reason="no rig attached (set PARKACT_RIG_PORT to its "

@@ -11,7 +11,8 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from parkact_msgs.msg import ActuatorStatus, GearRequest, PlantState
+from parkact_msgs.msg import ActuatorStatus, Current, GearRequest, PlantState
+from sensor_msgs.msg import JointState
 from parkact_msgs.srv import InjectFault
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -22,7 +23,7 @@ from parkact_common.codes import Gear, State, fault_names
 from parkact_ros.qos import REQUEST_QOS, STATUS_QOS, TRUTH_QOS, s_to_stamp, stamp_to_s
 from parkact_ros.services import call_service
 from parkact_ros.hot_path import drain
-from parkact_ros.wire import header_stamp_s
+from parkact_ros.wire import decode_current, decode_joint_position, header_stamp_s
 
 from parkact_plant.plant import Fault
 
@@ -41,10 +42,18 @@ def recorder_counts(message: str) -> dict[str, int]:
 
 
 class ScenarioRunner(Node):
-    def __init__(self, events: list[Event], duration_s: float, name="parkact_scenario"):
+    """``wall_clock``: the plant keeps wall time (``--realtime``, a rig): the run's time 0 is its
+    first sample (``origin_s``), the events are stamped from it once that has come. ``rig``: the
+    plant is the real one: no ground truth, no fault service; the trace is what it measures."""
+
+    def __init__(self, events: list[Event], duration_s: float, name="parkact_scenario", wall_clock: bool = False,
+                 rig: bool = False):
         super().__init__(name)
         self.events = list(events)
         self.duration_s = duration_s
+        self.rig = rig
+        self.wall_clock = wall_clock or rig
+        self.origin_s: float | None = None if self.wall_clock else 0.0
         self.t_s = 0.0
         self.status: ActuatorStatus | None = None
         self.status_log: list[tuple[float, int, int, int, str]] = []
@@ -56,8 +65,16 @@ class ScenarioRunner(Node):
         # lockstep loop, whose two processes it shares two cores with, little
         self._raw_truth: list[bytes] = []
         self._trace: list[tuple] = []
-        self._state_sub = self.create_subscription(PlantState, "/parkact/plant/state", self.on_state, TRUTH_QOS,
-                                                   raw=True)
+        if rig:
+            # a rig has no ground truth: the trace is its measurements (drive runner, current)
+            self._raw_current: dict[float, float] = {}
+            self._state_sub = self.create_subscription(JointState, "/parkact/position", self.on_state, TRUTH_QOS,
+                                                       raw=True)
+            self._current_sub = self.create_subscription(Current, "/parkact/current", self.on_current, TRUTH_QOS,
+                                                         raw=True)
+        else:
+            self._state_sub = self.create_subscription(PlantState, "/parkact/plant/state", self.on_state,
+                                                       TRUTH_QOS, raw=True)
         self.create_subscription(ActuatorStatus, "/parkact/status", self.on_status, STATUS_QOS)
         # one executor for the node's life: rclpy.spin_once(node) sets one up per call, too slow
         # for ~1000 messages/s of wall time
@@ -70,7 +87,7 @@ class ScenarioRunner(Node):
         # while the truth flows it is taken in batches (drain) and the executor (which rebuilds
         # a wait set of every entity per call) runs every HOUSEKEEPING_S: waking for each 1 kHz
         # sample would make this observer as busy as the loop it watches
-        n = drain([self._state_sub])
+        n = drain([self._state_sub] + ([self._current_sub] if self.rig else []))
         now = time.monotonic()
         if n:
             self._last_truth = now
@@ -88,18 +105,37 @@ class ScenarioRunner(Node):
     BATCH_S, HOUSEKEEPING_S, IDLE_AFTER_S = 0.002, 0.005, 0.05
 
     def on_state(self, data: bytes):
-        self.t_s = max(self.t_s, header_stamp_s(data))
+        stamp = header_stamp_s(data)
+        if self.origin_s is None:
+            self.origin_s = stamp
+        self.t_s = max(self.t_s, stamp - self.origin_s)
         self._raw_truth.append(data)
+
+    def on_current(self, data: bytes):
+        t, i = decode_current(data)
+        self._raw_current[t] = i
 
     @property
     def trace(self) -> list[tuple]:
-        """Per truth sample: ``TRACE_FIELDS``."""
+        """Per truth sample (a rig: per measurement): ``TRACE_FIELDS``, time from ``origin_s``."""
+        origin = self.origin_s or 0.0
+        later = []
+        newest_current = max(self._raw_current, default=-float("inf")) if self.rig else 0.0
         for data in self._raw_truth:
+            if self.rig:
+                t, x = decode_joint_position(data)
+                if t not in self._raw_current and t > newest_current - 0.1:
+                    later.append(data)                # its current may still be on the way
+                    continue
+                i = self._raw_current.pop(t, float("nan"))
+                # the measured drive runner: the cable's position while latched (the rig cannot see the cable)
+                self._trace.append((t - origin, x, x, i, float("nan"), True, True, float("nan")))
+                continue
             msg = deserialize_message(data, PlantState)
-            self._trace.append((stamp_to_s(msg.header.stamp), msg.cable_position, msg.drive_runner_position,
+            self._trace.append((stamp_to_s(msg.header.stamp) - origin, msg.cable_position, msg.drive_runner_position,
                                 msg.motor_current, msg.motor_voltage, msg.latched, msg.bridge_enabled,
                                 msg.command_age))
-        self._raw_truth.clear()
+        self._raw_truth[:] = later
         return self._trace
 
     def on_status(self, msg: ActuatorStatus):
@@ -128,17 +164,28 @@ class ScenarioRunner(Node):
         activate the plant: its clock starts with every event in place."""
         deadline = time.monotonic() + timeout_s
         stack.bring_up(self, self.spin_once, activate_plant=False, timeout_s=timeout_s)
+        if self.rig and any(ev.kind == "fault" for ev in self.events):
+            raise RuntimeError("this scenario injects plant faults: a rig takes none (run it on the simulated plant)")
         while time.monotonic() < deadline:
             self.spin_once(0.05)
-            if (self.pub_req.get_subscription_count() > 0 and self.cli_fault.service_is_ready()
-                    and self.status is not None
-                    and self.cli_reset.service_is_ready() and self.count_publishers("/parkact/plant/state") > 0):
+            if (self.pub_req.get_subscription_count() > 0 and self.status is not None
+                    and self.cli_reset.service_is_ready()
+                    and (self.rig or (self.cli_fault.service_is_ready()
+                                      and self.count_publishers("/parkact/plant/state") > 0))):
                 break
         else:
             raise TimeoutError("the stack did not come up (selector, plant services) within "
                                f"{timeout_s:.0f} s")
         if recorder:
             self.wait_recorder(deadline)
+        if self.wall_clock:
+            # the plant's clock is the wall's: it starts now, and the events are stamped from its
+            # first sample (the controller holds each request until then)
+            stack.activate_plant()
+            while self.origin_s is None:
+                if time.monotonic() > deadline:
+                    raise TimeoutError("no sample from the plant after its activation")
+                self.spin_once(0.01)
         # the request topics keep 10 samples per writer: with more in flight some would be
         # lost, so the gear requests go out with at most a few unconfirmed by the controller
         faults, sent = [], 0
@@ -160,6 +207,8 @@ class ScenarioRunner(Node):
                 raise TimeoutError("the plant did not acknowledge the scheduled faults")
             if not resp.success:
                 raise RuntimeError(f"the plant refused a scheduled fault: {resp.message}")
+        if self.wall_clock:
+            return
         # gear requests go selector -> controller: start only once the controller holds them all
         n_gear = sum(1 for ev in self.events if ev.kind == "gear")
         while self.status is None or self.status.pending_requests < n_gear:
@@ -175,7 +224,7 @@ class ScenarioRunner(Node):
         sends it and waits for the plant's answer)."""
         if ev.kind == "gear":
             msg = GearRequest()
-            s_to_stamp(ev.t_s, msg.header.stamp)
+            s_to_stamp(ev.t_s + (self.origin_s or 0.0), msg.header.stamp)
             msg.gear = ev.value
             msg.source = "scenario"
             self.pub_req.publish(msg)
@@ -227,7 +276,8 @@ class ScenarioRunner(Node):
         for k in range(len(bounds) - 1):
             a, b = bounds[k], bounds[k + 1]
             m = (tr["t"] > a) & (tr["t"] <= b + 1e-9) if len(tr["t"]) else np.array([], bool)
-            faults = [s for s in self.status_log if s[0] < b - 1e-6]
+            origin = self.origin_s or 0.0
+            faults = [s for s in self.status_log if s[0] - origin < b - 1e-6]
             last = faults[-1] if faults else None
             rows.append({
                 "phase": names[k] if k < len(names) else f"phase {k}",

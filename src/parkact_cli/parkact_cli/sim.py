@@ -19,6 +19,9 @@ def add_parsers(sub) -> None:
         p.add_argument("--quiet", action="store_true", help="no progress lines")
         if p.prog.endswith("sim"):
             add_timing_options(p, "paced lockstep sim time")
+            p.add_argument("--rig", metavar="PORT", help="run it on the real plant: the rig node on this serial port "
+                           "(or an MCU emulator's link), on the wall clock; scenarios that inject plant faults "
+                           "or set plant parameters are refused")
     p = sub.add_parser("demo", help="the main job: the demo scenario on the default simulated plant")
     options(p)
     p.add_argument("--rtf", type=real_time_factor, metavar="X",
@@ -51,17 +54,21 @@ def cmd_sim(args) -> int:
         sc = load_scenario(args.scenario)
     except ScenarioError as exc:
         return fail(str(exc))
-    timing = "realtime" if args.realtime else "lockstep"
+    timing = "realtime" if args.realtime or getattr(args, "rig", None) else "lockstep"
+    if getattr(args, "rig", None) and any(ev.kind == "fault" for ev in sc.events):
+        return fail(f"scenario {sc.name} injects plant faults: a rig takes none (run it on the simulated plant)")
     stem = run_stem(sc.name)
     record = args.record
     if record == "" or (record is None and args.default_record):
         record = stem + ".mcap"
     if record and Path(record).exists():
         return fail(f"{record} exists: refusing to overwrite a recording")
-    print(f"parkact: scenario {sc.name} ({sc.description}); {timing_note(timing, args.rtf)}, {sc.duration_s:.2f} s")
+    note = f"the rig on {args.rig}, wall clock" if args.rig else timing_note(timing, args.rtf)
+    print(f"parkact: scenario {sc.name} ({sc.description}); {note}, {sc.duration_s:.2f} s")
     try:
         res = run_scenario(sc, timing, {n: [Path(p) for p in args.params] for n in ("plant", "controller", "selector")},
-                           record, None if args.quiet else progress_line, real_time_factor=args.rtf)
+                           record, None if args.quiet else progress_line, real_time_factor=args.rtf,
+                           rig_port=getattr(args, "rig", None))
     except RunError as exc:
         return fail(str(exc), 1)
     if res.interrupted:

@@ -16,11 +16,33 @@ class ManagedNode(LifecycleNode):
 
     def __init__(self, name: str):
         super().__init__(name)
+        self._guard_change_state()
         self.autostart = False
         self.hot_path = None
         self.setup_error = ""          # why the last configure failed
         self.active = False
         self.configured = False
+
+    def _guard_change_state(self) -> None:
+        """rclpy's ``change_state`` service raises out of the executor for a transition id that
+        does not exist from the current state (``ros2 service call .../change_state`` with
+        ``id: 1`` on a configured node): the node died with exit code 1. Such a request is
+        refused instead, with the reason in the log."""
+        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+        for srv in self.services:
+            if srv.srv_name.endswith("/change_state"):
+                inner = srv.callback
+
+                def guarded(req, resp, inner=inner):
+                    try:
+                        return inner(req, resp)
+                    except _rclpy.RCLError:
+                        state = self._state_machine.current_state[1]
+                        self.get_logger().warn(f"change_state refused: transition {req.transition.id} "
+                                               f"'{req.transition.label}' does not exist from state '{state}'")
+                        resp.success = False
+                        return resp
+                srv.callback = guarded
 
     def build(self) -> None:
         raise NotImplementedError
