@@ -119,15 +119,16 @@ def test_plant_state_matches_rclpy(sec, nanosec, f, b, faults, frame):
 
 @settings(max_examples=200, deadline=None)
 @given(secs, nanos, st.lists(st.booleans(), min_size=3, max_size=3), st.lists(st.integers(0, 65535), min_size=6,
-       max_size=6), st.integers(0, 2**32 - 1), st.integers(0, 255), floats, floats,
+       max_size=6), st.integers(0, 2**32 - 1), st.integers(0, 255), floats, floats, floats,
        st.lists(st.integers(0, 2**32 - 1), min_size=5, max_size=5), frame_ids)
-def test_rig_state_matches_rclpy(sec, nanosec, b, u16, mcu_us, bridge, duty, rtt, u32, frame):
+def test_rig_state_matches_rclpy(sec, nanosec, b, u16, mcu_us, bridge, duty, rtt, rtt2, u32, frame):
     from parkact_msgs.msg import RigState
     ref = RigState(link_up=b[0], sample_seq=u16[0], mcu_time_us=mcu_us, pot_counts=u16[1], current_counts=u16[2],
                    supply_counts=u16[3], bridge_state=bridge, watchdog_tripped=b[1], mcu_faults=u16[4],
-                   last_command_seq=u16[5], duty=duty, round_trip=rtt, frames=u32[0], crc_errors=u32[1],
+                   last_command_seq=u16[5], duty=duty, round_trip=rtt, round_trip_receipt=rtt2, frames=u32[0],
+                   crc_errors=u32[1],
                    lost_frames=u32[2], mcu_resets=u32[3], watchdog_trips=u32[4])
     ref.header.stamp.sec, ref.header.stamp.nanosec, ref.header.frame_id = sec, nanosec, frame
     got = cdr.encode_rig_state(sec, nanosec, b[0], u16[0], mcu_us, u16[1], u16[2], u16[3], bridge, b[1], u16[4],
-                               u16[5], duty, rtt, *u32, frame.encode())
+                               u16[5], duty, rtt, rtt2, *u32, frame.encode())
     assert deserialize_message(got, RigState) == ref

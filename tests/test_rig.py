@@ -241,6 +241,19 @@ def test_unplugged_mid_shift_the_watchdogs_act_and_replugged_it_shifts_again(rig
         _check_shift(probe.shift_to(Gear.P), Gear.P, st)
 
 
+def test_rig_calibrate_records_the_pots_counts_where_the_runner_is(rig, tmp_path):
+    import yaml
+    emu, st, probe = rig
+    assert probe.spin_until(lambda: probe.ready_in(Gear.P))
+    counts = probe.rig.pot_counts
+    out = tmp_path / "cal.yaml"
+    run = subprocess.run([sys.executable, "-m", "parkact_cli.main", "rig", "calibrate", "--at", "low", "--out", str(out)],
+                         capture_output=True, text=True, timeout=60)
+    assert run.returncode == 0, run.stdout + run.stderr
+    pot = yaml.safe_load(out.read_text())["rig"]["ros__parameters"]["calibration"]["pot"]
+    assert abs(pot["low_counts"] - counts) <= 3 and pot["high_counts"] == 4095, pot
+
+
 @pytest.mark.skipif(not os.environ.get("PARKACT_RIG_PORT"), reason="no rig attached (set PARKACT_RIG_PORT to its "
                     "serial device to run this against the real MCU)")
 def test_a_real_rig_shakes_hands():

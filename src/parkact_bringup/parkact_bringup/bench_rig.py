@@ -4,7 +4,8 @@ The stack's rig path (the ``rig`` node and the controller, READY and commanding 
 against the emulator running the firmware, for ``duration_s`` after a warm-up. Figures from
 the rig node's own counters (``/parkact/rig/state``): ``frames_per_s``, ``lost_frames``,
 ``crc_errors``, ``round_trip_p50_s`` / ``round_trip_p99_s`` (a command sent to the first sample
-that reports it applied), ``link_utilisation`` (the busier direction, 8N1 at the configured
+that reports it applied, at that sample's time: the MCU's, on the host's clock),
+``round_trip_receipt_p50_s`` / ``_p99_s`` (the same to the sample's arrival here), ``link_utilisation`` (the busier direction, 8N1 at the configured
 baud rate). Side by side, in the same run: the pty itself with no ROS (a frame out, a sample
 frame back, between two threads: ``pty_round_trip_p99_s``) and the structural floor of the
 round trip, a period (the MCU applies a command at its next tick: ``round_trip_floor_p99_s`` =
@@ -119,13 +120,15 @@ def bench_rig(as_json: bool, duration_s: float = 60.0, warmup_s: float = 3.0) ->
     first, last = up[0], up[-1]
     frames = last.frames - first.frames
     commands = (last.last_command_seq - first.last_command_seq) & 0xFFFF
-    rtts, seen = [], None
+    rtts, receipts, seen = [], [], None
     for s in up:
         if s.last_command_seq != seen:
             seen = s.last_command_seq
             if s.round_trip == s.round_trip:
                 rtts.append(s.round_trip)
+                receipts.append(s.round_trip_receipt)
     rt = np.array(rtts) if rtts else np.array([float("nan")])
+    rr = np.array(receipts) if receipts else np.array([float("nan")])
     # the MCU's clock says how long the samples took (this observer may take the last ones late)
     fps = frames / max((last.mcu_time_us - first.mcu_time_us) & 0xFFFFFFFF, 1) * 1e6
     up_bits = fps * proto.FRAME_BYTES[proto.SAMPLE] * 10
@@ -135,6 +138,8 @@ def bench_rig(as_json: bool, duration_s: float = 60.0, warmup_s: float = 3.0) ->
                "watchdog_trips": last.watchdog_trips - first.watchdog_trips,
                "round_trip_p50_s": float(np.percentile(rt, 50)), "round_trip_p99_s": float(np.percentile(rt, 99)),
                "round_trip_max_s": float(rt.max()), "round_trips": len(rtts),
+               "round_trip_receipt_p50_s": float(np.percentile(rr, 50)),
+               "round_trip_receipt_p99_s": float(np.percentile(rr, 99)),
                "link_utilisation": max(up_bits, down_bits) / baud,
                "link_utilisation_mcu_to_host": up_bits / baud, "link_utilisation_host_to_mcu": down_bits / baud,
                "baud": baud, "period_s": period_s,
@@ -158,6 +163,8 @@ def bench_rig(as_json: bool, duration_s: float = 60.0, warmup_s: float = 3.0) ->
     print(f"  round trip (command -> the sample reporting it applied), {len(rtts)} commands: "
           f"p50 {f['round_trip_p50_s'] * 1e3:.2f} ms, p99 {f['round_trip_p99_s'] * 1e3:.2f} ms, "
           f"max {f['round_trip_max_s'] * 1e3:.2f} ms")
+    print(f"  the same to the samples' arrival on this host (adds the host's scheduling of its reader): "
+          f"p50 {f['round_trip_receipt_p50_s'] * 1e3:.2f} ms, p99 {f['round_trip_receipt_p99_s'] * 1e3:.2f} ms")
     print(f"  its floor: a period ({period_s * 1e3:g} ms, the MCU applies at its next tick) + the pty alone "
           f"(p50 {f['pty_round_trip_p50_s'] * 1e6:.0f} us, p99 {f['pty_round_trip_p99_s'] * 1e6:.0f} us) = "
           f"{f['round_trip_floor_p99_s'] * 1e3:.2f} ms")

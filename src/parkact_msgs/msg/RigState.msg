@@ -21,8 +21,11 @@ uint16 mcu_faults
 uint16 last_command_seq
 # duty applied when sampled, signed fraction of the supply
 float64 duty
-# s, the last command to the first sample reporting it applied (NaN before one)
+# s, the last command to the first sample reporting it applied, at that sample's own time (the
+# MCU's, on the host's clock; NaN before one) ...
 float64 round_trip
+# ... and at its arrival on the host (adds the host's scheduling of its serial reader)
+float64 round_trip_receipt
 uint32 frames
 uint32 crc_errors
 uint32 lost_frames

@@ -73,7 +73,10 @@ def calibration_from_params(c: dict) -> RigCalibration:
 
 class LinkStats:
     """The link's health: frames, CRC errors, frames lost (gaps in the samples' sequence), MCU
-    resets, and the round trip from a command sent to the first sample that reports it applied."""
+    resets, and the round trip from a command sent to the first sample that reports it applied:
+    to that sample's own time (the MCU's, on the host's clock: ``round_trips``) and to its
+    arrival here (``receipt_round_trips``, which adds this host's scheduling of its reader).
+    All times on one clock (the node's)."""
 
     def __init__(self, window: int = 5000):
         self.samples = 0
@@ -84,7 +87,9 @@ class LinkStats:
         self._sent: dict[int, float] = {}
         self._last_applied: int | None = None
         self.round_trips: deque = deque(maxlen=window)
+        self.receipt_round_trips: deque = deque(maxlen=window)
         self.last_round_trip_s = float("nan")
+        self.last_receipt_round_trip_s = float("nan")
         self._tripped = False
 
     def restart(self) -> None:
@@ -99,7 +104,8 @@ class LinkStats:
             for k in list(self._sent)[:128]:
                 del self._sent[k]
 
-    def sample(self, s: proto.Sample, t_s: float) -> None:
+    def sample(self, s: proto.Sample, t_s: float, sample_time_s: float | None = None) -> None:
+        """A sample arrived at ``t_s``; ``sample_time_s``: when the MCU took it (default: ``t_s``)."""
         self.samples += 1
         if self._last_seq is not None:
             gap = (s.seq - self._last_seq - 1) & 0xFFFF
@@ -110,16 +116,19 @@ class LinkStats:
             self._last_applied = s.last_command_seq
             sent = self._sent.pop(s.last_command_seq, None)
             if sent is not None:
-                self.last_round_trip_s = t_s - sent
+                self.last_round_trip_s = (t_s if sample_time_s is None else sample_time_s) - sent
                 self.round_trips.append(self.last_round_trip_s)
+                self.last_receipt_round_trip_s = t_s - sent
+                self.receipt_round_trips.append(self.last_receipt_round_trip_s)
         if s.watchdog_tripped and not self._tripped:
             self.watchdog_trips += 1
         self._tripped = s.watchdog_tripped
 
-    def round_trip_percentile_s(self, q: float) -> float:
-        if not self.round_trips:
+    def round_trip_percentile_s(self, q: float, receipt: bool = False) -> float:
+        values = self.receipt_round_trips if receipt else self.round_trips
+        if not values:
             return float("nan")
-        xs = sorted(self.round_trips)
+        xs = sorted(values)
         return xs[min(len(xs) - 1, int(q / 100.0 * len(xs)))]
 
 
@@ -273,7 +282,9 @@ class McuClock:
     by at most ``slew`` of the MCU's interval per sample: the stamps keep the MCU's spacing to
     within that fraction. (Stamped with their arrival, two samples read out of the port in one
     go are microseconds apart: a period's travel in microseconds, which the controller's
-    position-rate check rightly takes for a broken sensor.) The 32-bit microseconds are unwrapped.
+    position-rate check rightly takes for a broken sensor.) No stamp is later than its sample's
+    arrival. Give it a monotonic clock (a stepped wall clock would read as a changed delay); the
+    32-bit microseconds are unwrapped.
     """
 
     def __init__(self, drift: float = 1e-4, slew: float = 0.05):
@@ -304,5 +315,6 @@ class McuClock:
             self._target_s = min(d, self._target_s + self.drift * max(0.0, arrival_s - self._last_arrival))
             limit = self.slew * step_s
             self._offset_s += max(-limit, min(limit, self._target_s - self._offset_s))
+            self._offset_s = min(self._offset_s, d)           # never a stamp after the sample's arrival
         self._last_arrival = arrival_s
         return mcu_s + self._offset_s

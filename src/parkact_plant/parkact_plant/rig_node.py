@@ -213,10 +213,13 @@ class RigNode(ManagedNode):
 
     def _on_sample(self, s: proto.Sample, now_wall: float):
         self._last_sample_wall = now_wall
-        self.stats.sample(s, now_wall)
         self._last = (s, now_wall)
-        # stamped with the MCU's own time of the sample, on the host's clock (McuClock)
-        ns = int(round(self.clock.stamp_s(s.mcu_time_us, self.get_clock().now().nanoseconds * 1e-9) * 1e9))
+        # stamped with the MCU's own time of the sample, mapped onto the monotonic clock (McuClock),
+        # then onto ROS time as it reads now
+        arrival_s = time.monotonic()
+        sample_s = self.clock.stamp_s(s.mcu_time_us, arrival_s)
+        self.stats.sample(s, arrival_s, sample_s)
+        ns = self.get_clock().now().nanoseconds - int(round((arrival_s - sample_s) * 1e9))
         self._stamp_to_seq[ns] = s.seq
         if len(self._stamp_to_seq) > 64:
             for k in list(self._stamp_to_seq)[:32]:
@@ -239,6 +242,7 @@ class RigNode(ManagedNode):
         self.pub_state.publish(wire.encode_rig_state(
             *stamp, link_up, s.seq, s.mcu_time_us, s.pot_counts, s.current_counts, s.supply_counts, s.bridge_state,
             s.watchdog_tripped, s.faults, s.last_command_seq, s.duty_q15 / proto.Q15, st.last_round_trip_s,
+            st.last_receipt_round_trip_s,
             reader.frames if reader else 0, reader.bad_frames if reader else 0, st.lost_frames, st.mcu_resets,
             st.watchdog_trips))
 
@@ -289,7 +293,8 @@ class RigNode(ManagedNode):
             f"rig link: {st.samples} samples, {self.link.reader.bad_frames if self.link else 0} CRC errors, "
             f"{st.lost_frames} lost, {st.mcu_resets} MCU resets, {st.watchdog_trips} watchdog trips, "
             f"{self.commands_sent} commands sent, {self.stale_commands} stale ones dropped; round trip "
-            f"p50 {st.round_trip_percentile_s(50) * 1e3:.2f} ms, p99 {st.round_trip_percentile_s(99) * 1e3:.2f} ms")
+            f"p50 {st.round_trip_percentile_s(50) * 1e3:.2f} ms, p99 {st.round_trip_percentile_s(99) * 1e3:.2f} ms "
+            f"(to the samples' arrival: p99 {st.round_trip_percentile_s(99, receipt=True) * 1e3:.2f} ms)")
 
     # ------------------------------------------------------------------ diagnostics
     def publish_diagnostics(self):
@@ -310,6 +315,7 @@ class RigNode(ManagedNode):
              ("mcu_resets", st.mcu_resets), ("watchdog_trips", st.watchdog_trips),
              ("round_trip_p50_s", f"{st.round_trip_percentile_s(50):.6f}"),
              ("round_trip_p99_s", f"{st.round_trip_percentile_s(99):.6f}"),
+             ("round_trip_receipt_p99_s", f"{st.round_trip_percentile_s(99, receipt=True):.6f}"),
              ("stale_commands", self.stale_commands), ("bad_commands", self.bad_commands),
              ("mcu_faults", "none" if last is None or not last.faults else
               ", ".join(n for b, n in proto.MCU_FAULTS.items() if last.faults & b)))))

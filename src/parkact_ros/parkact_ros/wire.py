@@ -97,13 +97,14 @@ def _append_aligned(buf: bytearray, fmt: str, values) -> None:
         buf += struct.pack("<" + code, value)
 
 
-#: RigState after its header: bool, u16, u32, u16 x3, u8, bool, u16 x2, f64 x2, u32 x5
-_RIG_STATE_FIELDS = "?HIHHHB?HHddIIIII"
+#: RigState after its header: bool, u16, u32, u16 x3, u8, bool, u16 x2, f64 x3, u32 x5
+_RIG_STATE_FIELDS = "?HIHHHB?HHdddIIIII"
 
 
 def encode_rig_state(sec: int, nanosec: int, link_up: bool, sample_seq: int, mcu_time_us: int, pot_counts: int,
                      current_counts: int, supply_counts: int, bridge_state: int, watchdog_tripped: bool,
-                     mcu_faults: int, last_command_seq: int, duty: float, round_trip: float, frames: int,
+                     mcu_faults: int, last_command_seq: int, duty: float, round_trip: float,
+                     round_trip_receipt: float, frames: int,
                      crc_errors: int, lost_frames: int, mcu_resets: int, watchdog_trips: int,
                      frame_id: bytes = b"") -> bytes:
     """``parkact_msgs/msg/RigState``, its fields in the message's order."""
@@ -111,7 +112,8 @@ def encode_rig_state(sec: int, nanosec: int, link_up: bool, sample_seq: int, mcu
     buf = bytearray(_ENCAP_LE + _HEADER.pack(sec, nanosec, len(frame_id) + 1) + frame_id + b"\x00")
     _append_aligned(buf, _RIG_STATE_FIELDS, (link_up, sample_seq, mcu_time_us, pot_counts, current_counts,
                                              supply_counts, bridge_state, watchdog_tripped, mcu_faults,
-                                             last_command_seq, duty, round_trip, frames, crc_errors, lost_frames,
+                                             last_command_seq, duty, round_trip, round_trip_receipt, frames,
+                                             crc_errors, lost_frames,
                                              mcu_resets, watchdog_trips))
     return bytes(buf)
 
