@@ -88,6 +88,14 @@ class Probe:
         rclpy.spin_until_future_complete(self.node, res, timeout_sec=30)
         return res.result().result
 
+    def make_ready(self):
+        """READY again whatever an earlier test left (a latched fault is reset)."""
+        if self.status is not None and self.status.state in (State.FAULT, State.EMERGENCY):
+            self.reset_controller()
+        assert self.spin_until(lambda: self.status is not None and self.status.state == State.READY, 10), self.status
+        if self.status.gear != Gear.P:
+            assert self.shift_to(Gear.P).success
+
     def reset_controller(self):
         assert self.reset.wait_for_service(timeout_sec=10)
         fut = self.reset.call_async(Trigger.Request())
@@ -172,6 +180,7 @@ def test_spring_loads_and_shifts_through_the_rig(rig):
 
 def test_one_percent_corrupted_bytes_are_refused_counted_and_control_holds(rig):
     emu, st, probe = rig
+    probe.make_ready()
     before = probe.rig.crc_errors
     emu.send("corrupt 0.01")
     try:
@@ -185,6 +194,7 @@ def test_one_percent_corrupted_bytes_are_refused_counted_and_control_holds(rig):
 
 def test_a_burst_of_garbage_crashes_nothing_and_moves_nothing(rig):
     emu, st, probe = rig
+    probe.make_ready()
     assert probe.spin_until(lambda: probe.ready_in(Gear.P))
     x0, bad0 = probe.status.position, probe.rig.crc_errors
     emu.send("garbage 20000")
@@ -199,6 +209,7 @@ def test_a_burst_of_garbage_crashes_nothing_and_moves_nothing(rig):
 
 def test_an_mcu_reset_is_noticed_reported_and_reconfigured(rig):
     emu, st, probe = rig
+    probe.make_ready()
     resets, seq = probe.rig.mcu_resets, probe.rig.sample_seq
     emu.send("reset")
     assert probe.spin_until(lambda: probe.rig.mcu_resets == resets + 1 and probe.rig.link_up, 5), probe.rig
@@ -213,6 +224,7 @@ def test_an_mcu_reset_is_noticed_reported_and_reconfigured(rig):
 
 def test_unplugged_mid_shift_the_watchdogs_act_and_replugged_it_shifts_again(rig):
     emu, st, probe = rig
+    probe.make_ready()
     assert probe.spin_until(lambda: probe.ready_in(Gear.P))
     handle = probe.goal(Gear.NOT_P)
     assert handle.accepted
@@ -244,6 +256,7 @@ def test_unplugged_mid_shift_the_watchdogs_act_and_replugged_it_shifts_again(rig
 def test_rig_calibrate_records_the_pots_counts_where_the_runner_is(rig, tmp_path):
     import yaml
     emu, st, probe = rig
+    probe.make_ready()
     assert probe.spin_until(lambda: probe.ready_in(Gear.P))
     counts = probe.rig.pot_counts
     out = tmp_path / "cal.yaml"

@@ -16,5 +16,6 @@ setup(
     maintainer_email="dev@parkact.invalid",
     description="rosbag2-compatible MCAP: schema, writer, reader with recovery, recorder node, player node, report.",
     license="Apache-2.0",
-    entry_points={"console_scripts": ["recorder = parkact_bag.recorder_node:main", "player = parkact_bag.player_node:main"]},
+    entry_points={"console_scripts": ["recorder = parkact_bag.recorder_node:main", "player = parkact_bag.player_node:main",
+                                      "foxglove_bridge = parkact_bag.foxglove_bridge:main"]},
 )

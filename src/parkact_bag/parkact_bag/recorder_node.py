@@ -25,12 +25,11 @@ import time
 
 import rclpy
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
 from parkact_ros.hot_path import HotPath
-from parkact_ros.qos import PROGRESS_QOS
+from parkact_ros.qos import PROGRESS_QOS, matching_qos
 from parkact_ros.wire import header_stamp_s
 from parkact_ros.node_main import run_node
 
@@ -78,12 +77,7 @@ class Recorder(Node):
             if not pubs:
                 continue
             offered = [p.qos_profile for p in pubs]
-            qos = QoSProfile(
-                history=HistoryPolicy.KEEP_LAST, depth=1000,
-                reliability=(ReliabilityPolicy.RELIABLE if all(q.reliability == ReliabilityPolicy.RELIABLE
-                                                               for q in offered) else ReliabilityPolicy.BEST_EFFORT),
-                durability=(DurabilityPolicy.TRANSIENT_LOCAL if all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL
-                                                                    for q in offered) else DurabilityPolicy.VOLATILE))
+            qos = matching_qos(offered, depth=1000)
             type_name = types[0]
             try:
                 msg_cls = import_type(type_name)

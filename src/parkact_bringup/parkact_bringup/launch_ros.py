@@ -11,7 +11,8 @@ from .stack import Stack
 
 
 def up(timing: str, log_dir: Path, extra_params: dict | None = None, on_running=None,
-       real_time_factor: float | None = None, rig_port: str | None = None) -> dict[str, int]:
+       real_time_factor: float | None = None, rig_port: str | None = None,
+       foxglove_port: int | None = None) -> dict[str, int]:
     """Start plant, controller and selector, configure and activate them, then wait: SIGINT,
     SIGTERM or SIGHUP stop them all (their exit codes returned). ``on_running()`` once they are
     active. A node that dies raises RuntimeError, a failed transition ``LifecycleError``; the
@@ -22,7 +23,7 @@ def up(timing: str, log_dir: Path, extra_params: dict | None = None, on_running=
         raise KeyboardInterrupt
     old = {s: signal.signal(s, stop) for s in (signal.SIGTERM, signal.SIGHUP)}
     stack = Stack(timing=timing, log_dir=log_dir, extra_params=extra_params, real_time_factor=real_time_factor,
-                  rig_port=rig_port)
+                  rig_port=rig_port, foxglove_port=foxglove_port)
     try:
         with ros_session():
             node = rclpy.create_node("parkact_launcher")

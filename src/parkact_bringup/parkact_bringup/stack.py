@@ -50,12 +50,13 @@ class Stack:
     def __init__(self, timing: str = "lockstep", overrides: dict | None = None, extra_params: dict | None = None,
                  log_dir: Path | None = None, record: Path | None = None,
                  placement: dict | None = None, record_topics=(), real_time_factor: float | None = None,
-                 rig_port: str | None = None):
+                 rig_port: str | None = None, foxglove_port: int | None = None):
         """``placement`` maps a process name to ``(command prefix, extra environment)``: where it
         runs (e.g. ``nsenter`` into another host's namespaces, see ``netns``). ``rig_port``: the
         plant is the real one, the ``rig`` node on that serial port (its process is still
         called ``plant`` here; its node is ``rig``)."""
         self.rig_port = rig_port
+        self.foxglove_port = foxglove_port        # the Foxglove bridge beside the nodes, on this port
         self.placement = placement or {}
         self.record_topics = list(record_topics)
         self.timing = timing
@@ -109,6 +110,9 @@ class Stack:
             if names and name not in names:
                 continue
             self.start_process(name, self.command(package, name, file))
+        if self.foxglove_port is not None:
+            self.start_process("foxglove", [str(executable("parkact_bag", "foxglove_bridge")), "--ros-args",
+                                            "-p", f"port:={int(self.foxglove_port)}"])
         return self
 
     def start_process(self, name, cmd):

@@ -67,3 +67,21 @@ def gear_name(code) -> str:
         return Gear(code).name
     except ValueError:
         return str(code)
+
+
+def add_foxglove_options(p) -> None:
+    """``--foxglove [--port N]``: the Foxglove bridge beside the nodes (``foxglove_port``: N or None)."""
+    p.add_argument("--foxglove", action="store_true",
+                   help="serve every parkact topic to Foxglove (WebSocket, foxglove.sdk.v1); a client may publish "
+                        "/parkact/gear_request; layout: config/foxglove/parkact.json")
+    p.add_argument("--port", type=int, default=8765, metavar="N", help="the Foxglove server's port (default 8765)")
+
+
+def foxglove_port(args) -> int | None:
+    """The Foxglove bridge's port, or None without ``--foxglove``."""
+    return args.port if getattr(args, "foxglove", False) else None
+
+
+def foxglove_note(args) -> str:
+    port = foxglove_port(args)
+    return f"; Foxglove: ws://127.0.0.1:{port} (layout config/foxglove/parkact.json)" if port else ""

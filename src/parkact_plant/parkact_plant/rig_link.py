@@ -280,15 +280,15 @@ class McuClock:
     The offset follows the smallest ``arrival - mcu_time`` seen (the sample that came with the
     least delay), allowed to creep up by ``drift`` (s/s) for the two clocks' drift, and it moves
     by at most ``slew`` of the MCU's interval per sample: the stamps keep the MCU's spacing to
-    within that fraction. (Stamped with their arrival, two samples read out of the port in one
-    go are microseconds apart: a period's travel in microseconds, which the controller's
-    position-rate check rightly takes for a broken sensor.) No stamp is later than its sample's
-    arrival. Give it a monotonic clock (a stepped wall clock would read as a changed delay); the
+    within that fraction (``fast_slew`` while the stamps run ahead of the arrivals). (Stamped
+    with their arrival, two samples read out of the port in one go are microseconds apart: a
+    period's travel in microseconds, which the controller's position-rate check rightly takes
+    for a broken sensor.) Give it a monotonic clock (a stepped wall clock would read as a changed delay); the
     32-bit microseconds are unwrapped.
     """
 
-    def __init__(self, drift: float = 1e-4, slew: float = 0.05):
-        self.drift, self.slew = drift, slew
+    def __init__(self, drift: float = 1e-4, slew: float = 0.05, fast_slew: float = 0.3):
+        self.drift, self.slew, self.fast_slew = drift, slew, fast_slew
         self.restart()
 
     def restart(self) -> None:
@@ -313,8 +313,10 @@ class McuClock:
             self._offset_s = self._target_s = d
         else:
             self._target_s = min(d, self._target_s + self.drift * max(0.0, arrival_s - self._last_arrival))
-            limit = self.slew * step_s
+            # a stamp after its sample's arrival (the offset still above this delay) comes down
+            # faster, still keeping 70 % of the MCU's spacing (a hard cut to the arrival
+            # squeezed two samples together: a position "faster than the mechanism")
+            limit = (self.fast_slew if d < self._offset_s else self.slew) * step_s
             self._offset_s += max(-limit, min(limit, self._target_s - self._offset_s))
-            self._offset_s = min(self._offset_s, d)           # never a stamp after the sample's arrival
         self._last_arrival = arrival_s
         return mcu_s + self._offset_s

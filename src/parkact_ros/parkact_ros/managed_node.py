@@ -28,7 +28,6 @@ class ManagedNode(LifecycleNode):
         does not exist from the current state (``ros2 service call .../change_state`` with
         ``id: 1`` on a configured node): the node died with exit code 1. Such a request is
         refused instead, with the reason in the log."""
-        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
         for srv in self.services:
             if srv.srv_name.endswith("/change_state"):
                 inner = srv.callback
@@ -36,7 +35,7 @@ class ManagedNode(LifecycleNode):
                 def guarded(req, resp, inner=inner):
                     try:
                         return inner(req, resp)
-                    except _rclpy.RCLError:
+                    except Exception:  # noqa: BLE001 - rclpy's RCLError for a transition not in the state machine
                         state = self._state_machine.current_state[1]
                         self.get_logger().warn(f"change_state refused: transition {req.transition.id} "
                                                f"'{req.transition.label}' does not exist from state '{state}'")

@@ -61,3 +61,14 @@ def s_to_sec_nanosec(t_s: float) -> tuple[int, int]:
 def s_to_stamp(t_s: float, msg_stamp):
     msg_stamp.sec, msg_stamp.nanosec = s_to_sec_nanosec(t_s)
     return msg_stamp
+
+
+def matching_qos(offered, depth: int = 1000) -> QoSProfile:
+    """A reader for what the publishers ``offered`` (as rosbag2 asks): reliable and transient
+    local only where every one of them is, KEEP_LAST ``depth``."""
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=depth,
+        reliability=(ReliabilityPolicy.RELIABLE if all(q.reliability == ReliabilityPolicy.RELIABLE for q in offered)
+                     else ReliabilityPolicy.BEST_EFFORT),
+        durability=(DurabilityPolicy.TRANSIENT_LOCAL if all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                                                            for q in offered) else DurabilityPolicy.VOLATILE))

@@ -1,0 +1,157 @@
+"""``ros2 run parkact_bag foxglove_bridge``: the running stack live in Foxglove.
+
+Serves every parkact topic over the Foxglove WebSocket protocol (``foxglove.sdk.v1``) with the
+``foxglove-sdk`` package's server, as ``foxglove_bridge`` does for ROS 2: one channel per
+topic, its schema the type's ``ros2msg`` text as rosbag2 stores it
+(:func:`parkact_bag.schema.message_definition`), its messages the CDR bytes as they came (taken
+raw: nothing is deserialized here). Topics are found by polling the graph, as the recorder
+finds them. Clients may publish on ``/parkact/gear_request`` (CDR, or JSON with the field
+names): a Publish panel in Foxglove shifts the actuator; anything else a client advertises is
+refused with the reason in the log.
+
+Parameters: ``port`` (8765), ``host`` (127.0.0.1; 0.0.0.0 to serve the network), ``topics``
+(empty: every topic but the graph's own).
+"""
+from __future__ import annotations
+
+import json
+import sys
+import threading
+import time
+
+import rclpy
+from parkact_msgs.msg import GearRequest
+from rclpy.node import Node
+from rclpy.serialization import deserialize_message, serialize_message
+
+from parkact_ros.hot_path import HotPath
+from parkact_ros.node_main import run_node
+from parkact_ros.qos import REQUEST_QOS, matching_qos
+
+from .schema import BagError, import_type, message_definition
+
+SKIP = {"/parameter_events", "/rosout"}
+#: what a client may publish (the driver's request; the selector validates it like any other)
+CLIENT_TOPICS = {"/parkact/gear_request": ("parkact_msgs/msg/GearRequest", GearRequest)}
+
+
+class FoxgloveBridge(Node):
+    def __init__(self):
+        super().__init__("foxglove_bridge")
+        import foxglove
+        self.declare_parameter("port", 8765)
+        self.declare_parameter("host", "127.0.0.1")
+        self.declare_parameter("topics", [""])
+        self.wanted = {t for t in self.get_parameter("topics").value if t}
+        self.channels: dict[str, object] = {}
+        self.subs = {}
+        self._lock = threading.Lock()
+        self._client_channels: dict[tuple[int, int], tuple[str, str]] = {}    # (client, channel) -> (topic, encoding)
+        self.pub_request = self.create_publisher(GearRequest, "/parkact/gear_request", REQUEST_QOS)
+        self.hot_path = HotPath(self, housekeeping_s=0.01)
+        port = int(self.get_parameter("port").value)
+        self.server = foxglove.start_server(
+            name="parkact", host=self.get_parameter("host").value, port=port,
+            capabilities=[foxglove.Capability.ClientPublish], supported_encodings=["cdr", "json"],
+            server_listener=_Listener(self))
+        self.create_timer(0.2, self.discover, clock=rclpy.clock.Clock(clock_type=rclpy.clock.ClockType.STEADY_TIME))
+        self.discover()
+        self.get_logger().info(f"Foxglove WebSocket server on ws://{self.get_parameter('host').value}:{self.server.port} "
+                               "(open it in Foxglove: Open connection -> Foxglove WebSocket; layout "
+                               "config/foxglove/parkact.json)")
+
+    def discover(self):
+        import foxglove
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self.subs or topic in SKIP or (self.wanted and topic not in self.wanted):
+                continue
+            if len(types) != 1 or not topic.startswith(("/parkact", "/clock", "/diagnostics")):
+                continue
+            pubs = self.get_publishers_info_by_topic(topic)
+            if not pubs:
+                continue
+            type_name = types[0]
+            try:
+                msg_cls = import_type(type_name)
+                schema = foxglove.Schema(name=type_name, encoding="ros2msg",
+                                         data=message_definition(type_name).encode())
+            except (BagError, ImportError, AttributeError) as exc:
+                self.get_logger().warn(f"not serving {topic}: {exc}")
+                self.subs[topic] = None
+                continue
+            channel = foxglove.Channel(topic, schema=schema, message_encoding="cdr")
+            self.channels[topic] = channel
+            self.subs[topic] = self.create_subscription(
+                msg_cls, topic, lambda data, ch=channel: ch.log(data, log_time=time.time_ns()),
+                matching_qos([p.qos_profile for p in pubs], depth=100), raw=True)
+            self.hot_path.subscriptions.append(self.subs[topic])
+
+    # ---------------------------------------------------------------- client publishing
+    def client_advertised(self, client_id: int, channel) -> None:
+        topic, encoding = channel.topic, channel.encoding
+        if topic not in CLIENT_TOPICS or encoding not in ("cdr", "json"):
+            self.get_logger().warn(f"client {client_id} advertised {topic} ({encoding}): refused; clients may "
+                                   f"publish {', '.join(CLIENT_TOPICS)} in cdr or json")
+            return
+        with self._lock:
+            self._client_channels[(client_id, channel.id)] = (topic, encoding)
+        self.get_logger().info(f"client {client_id} publishes on {topic} ({encoding})")
+
+    def client_unadvertised(self, client_id: int, channel_id: int) -> None:
+        with self._lock:
+            self._client_channels.pop((client_id, channel_id), None)
+
+    def client_message(self, client_id: int, channel_id: int, data: bytes) -> None:
+        with self._lock:
+            known = self._client_channels.get((client_id, channel_id))
+        if known is None:
+            return
+        topic, encoding = known
+        _, cls = CLIENT_TOPICS[topic]
+        try:
+            if encoding == "cdr":
+                msg = deserialize_message(data, cls)
+            else:
+                fields = json.loads(data)
+                msg = cls(gear=int(fields["gear"]), source=str(fields.get("source", "foxglove")))
+        except Exception as exc:  # noqa: BLE001 - whatever a client sends: refused, never published
+            self.get_logger().warn(f"client {client_id}: undecodable {topic} message ({exc}): not published")
+            return
+        if not msg.source:
+            msg.source = "foxglove"
+        # (the stamp as the client sent it: 0 is "now" on whatever clock the stack runs, as
+        # from `ros2 topic pub`; this node's wall clock would be the future in sim time)
+        self.pub_request.publish(msg)             # the selector validates it as any other request
+
+    def close(self):
+        self.server.stop()
+
+
+class _Listener:
+    """The SDK's callbacks (its own thread), handed to the node."""
+
+    def __init__(self, bridge: FoxgloveBridge):
+        self.bridge = bridge
+
+    def on_client_advertise(self, client, channel) -> None:
+        self.bridge.client_advertised(client.id, channel)
+
+    def on_client_unadvertise(self, client, client_channel_id) -> None:
+        self.bridge.client_unadvertised(client.id, client_channel_id)
+
+    def on_message_data(self, client, client_channel_id, data) -> None:
+        self.bridge.client_message(client.id, client_channel_id, data)
+
+    def on_subscribe(self, client, channel) -> None:
+        pass
+
+    def on_unsubscribe(self, client, channel) -> None:
+        pass
+
+
+def main(args=None) -> int:
+    return run_node(FoxgloveBridge, "foxglove_bridge", args, setup_errors=(OSError, RuntimeError))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

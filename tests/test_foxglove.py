@@ -1,0 +1,155 @@
+"""The running stack live in Foxglove, seen by a client written here from the protocol's
+specification (https://github.com/foxglove/ws-protocol, subprotocol ``foxglove.sdk.v1``) with
+the ``websockets`` library alone: server info, the advertised channels and their ``ros2msg``
+schemas, messages decoded from the advertised schema alone (mcap_ros2's dynamic CDR reader,
+which knows nothing of parkact), and a gear request published by the client reaching the
+actuator."""
+import asyncio
+import json
+import socket
+import struct
+import time
+
+import pytest
+import rclpy
+import websockets
+from mcap_ros2._dynamic import generate_dynamic, serialize_dynamic
+
+from parkact_bringup.stack import Stack
+from ros_util import start_stack
+
+SUBPROTOCOL = "foxglove.sdk.v1"
+OP_MESSAGE_DATA = 0x01          # server -> client: subscription id u32, log time u64, payload
+OP_CLIENT_MESSAGE_DATA = 0x01   # client -> server: channel id u32, payload
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def served():
+    rclpy.init()
+    port = free_port()
+    st = Stack(timing="lockstep", foxglove_port=port)
+    node = rclpy.create_node("foxglove_probe")
+    try:
+        start_stack(st, node)
+        yield st, port
+    finally:
+        node.destroy_node()
+        codes = st.stop()
+        rclpy.try_shutdown()
+    assert all(c == 0 for c in codes.values()), (codes, st.logs())
+
+
+async def _session(port, want_topics, publish_gear=None, until=None, timeout_s=30.0):
+    """Connect, wait for the channels, subscribe; decode messages until ``until(decoded)``."""
+    async with websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=[SUBPROTOCOL]) as ws:
+        assert ws.subprotocol == SUBPROTOCOL
+        info, channels, decoded = None, {}, {}
+        deadline = time.monotonic() + timeout_s
+        while info is None or not set(want_topics) <= {c["topic"] for c in channels.values()}:
+            assert time.monotonic() < deadline, (info, [c["topic"] for c in channels.values()])
+            raw = await asyncio.wait_for(ws.recv(), timeout=deadline - time.monotonic())
+            if isinstance(raw, str):
+                msg = json.loads(raw)
+                if msg["op"] == "serverInfo":
+                    info = msg
+                elif msg["op"] == "advertise":
+                    channels.update({c["id"]: c for c in msg["channels"]})
+        by_topic = {c["topic"]: c for c in channels.values()}
+        subs, decoders = {}, {}
+        for k, topic in enumerate(want_topics, start=1):
+            c = by_topic[topic]
+            assert c["encoding"] == "cdr" and c["schemaEncoding"] == "ros2msg", c
+            decoders[k] = generate_dynamic(c["schemaName"], c["schema"])[c["schemaName"]]
+            subs[k] = topic
+        await ws.send(json.dumps({"op": "subscribe",
+                                  "subscriptions": [{"id": k, "channelId": by_topic[t]["id"]} for k, t in subs.items()]}))
+        if publish_gear is not None:
+            await ws.send(json.dumps({"op": "advertise", "channels": [
+                {"id": 7, "topic": "/parkact/gear_request", "encoding": "cdr", "schemaName": "parkact_msgs/msg/GearRequest"}]}))
+        sent = False
+        while until is None or not until(decoded):
+            assert time.monotonic() < deadline, {t: len(v) for t, v in decoded.items()}
+            raw = await asyncio.wait_for(ws.recv(), timeout=deadline - time.monotonic())
+            if isinstance(raw, bytes) and raw[0] == OP_MESSAGE_DATA:
+                sub_id, log_time = struct.unpack_from("<IQ", raw, 1)
+                decoded.setdefault(subs[sub_id], []).append(decoders[sub_id](raw[13:]))
+            if publish_gear is not None and not sent and decoded.get("/parkact/status"):
+                payload = serialize_dynamic("parkact_msgs/msg/GearRequest", GEAR_REQUEST_SCHEMA)[
+                    "parkact_msgs/msg/GearRequest"]({"header": {"stamp": {"sec": 0, "nanosec": 0}, "frame_id": ""},
+                                                    "gear": publish_gear, "source": "foxglove-test"})
+                await ws.send(struct.pack("<BI", OP_CLIENT_MESSAGE_DATA, 7) + payload)
+                sent = True
+            if until is None:
+                break
+        return info, channels, decoded
+
+
+# the GearRequest schema as the client knows it from the interface (the ros2msg text of the contract)
+GEAR_REQUEST_SCHEMA = """uint8 GEAR_P=0
+uint8 GEAR_NOT_P=1
+uint8 GEAR_R=2
+uint8 GEAR_N=3
+uint8 GEAR_D=4
+uint8 GEAR_UNKNOWN=255
+std_msgs/Header header
+uint8 gear
+string source
+================================================================================
+MSG: std_msgs/Header
+builtin_interfaces/Time stamp
+string frame_id
+================================================================================
+MSG: builtin_interfaces/Time
+int32 sec
+uint32 nanosec
+"""
+
+
+def test_server_info_channels_and_messages_decoded_from_their_schema(served):
+    st, port = served
+    topics = ["/parkact/status", "/parkact/position", "/parkact/plant/state"]
+    info, channels, decoded = asyncio.run(_session(
+        port, topics, until=lambda d: all(len(d.get(t, [])) >= 3 for t in topics)))
+    assert "clientPublish" in info["capabilities"] and "cdr" in info.get("supportedEncodings", [])
+    served_topics = {c["topic"] for c in channels.values()}
+    assert {"/parkact/motor_command", "/parkact/current", "/parkact/status", "/diagnostics"} <= served_topics
+    assert all(c["schema"].strip() for c in channels.values())
+    status = decoded["/parkact/status"][-1]
+    assert status.state in range(0, 10) and hasattr(status, "faults")
+    pos = decoded["/parkact/position"][-1]
+    assert list(pos.name) == ["drive_runner"] and -2e-3 < pos.position[0] < 30e-3
+    truth = decoded["/parkact/plant/state"][-1]
+    assert -1e-3 < truth.cable_position < 13e-3
+
+
+def test_a_client_publishes_a_gear_request_and_the_actuator_shifts(served):
+    st, port = served
+    from parkact_common.codes import Gear, State
+
+    def in_not_p(d):
+        return any(s.state == State.READY and s.gear == Gear.NOT_P for s in d.get("/parkact/status", []))
+    asyncio.run(_session(port, ["/parkact/status"], publish_gear=int(Gear.NOT_P), until=in_not_p, timeout_s=60))
+    assert "client" in st.logs()["foxglove"] and "publishes on /parkact/gear_request" in st.logs()["foxglove"]
+
+
+def test_a_client_may_not_publish_elsewhere(served):
+    st, port = served
+
+    async def go():
+        async with websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=[SUBPROTOCOL]) as ws:
+            await ws.send(json.dumps({"op": "advertise", "channels": [
+                {"id": 3, "topic": "/parkact/motor_command", "encoding": "cdr",
+                 "schemaName": "parkact_msgs/msg/MotorCommand"}]}))
+            await ws.send(struct.pack("<BI", OP_CLIENT_MESSAGE_DATA, 3) + b"\x00\x01\x00\x00" + b"\x00" * 24)
+            await asyncio.sleep(0.5)
+    asyncio.run(go())
+    deadline = time.monotonic() + 5
+    while "advertised /parkact/motor_command (cdr): refused" not in st.logs()["foxglove"]:
+        assert time.monotonic() < deadline, st.logs()["foxglove"]
+        time.sleep(0.1)
