@@ -5,7 +5,8 @@ Serves every parkact topic over the Foxglove WebSocket protocol (``foxglove.sdk.
 topic, its schema the type's ``ros2msg`` text as rosbag2 stores it
 (:func:`parkact_bag.schema.message_definition`), its messages the CDR bytes as they came (taken
 raw: nothing is deserialized here). Topics are found by polling the graph, as the recorder
-finds them. Clients may publish on ``/parkact/gear_request`` (CDR, or JSON with the field
+finds them, and advertised; a topic is subscribed to only while a client subscribes to its
+channel, so a bridge nobody watches costs the 1 kHz loop no reader. Clients may publish on ``/parkact/gear_request`` (CDR, or JSON with the field
 names): a Publish panel in Foxglove shifts the actuator; anything else a client advertises is
 refused with the reason in the log.
 
@@ -44,7 +45,10 @@ class FoxgloveBridge(Node):
         self.declare_parameter("topics", [""])
         self.wanted = {t for t in self.get_parameter("topics").value if t}
         self.channels: dict[str, object] = {}
-        self.subs = {}
+        self.subs = {}                               # topic -> subscription (None: not servable)
+        self._known: dict[str, tuple] = {}           # topic -> (message class, QoS) of an advertised channel
+        self._watchers: dict[str, set] = {}          # topic -> the client ids subscribed to it
+        self._pending: list[str] = []                # topics whose watchers changed (the SDK's thread)
         self._lock = threading.Lock()
         self._client_channels: dict[tuple[int, int], tuple[str, str]] = {}    # (client, channel) -> (topic, encoding)
         self.pub_request = self.create_publisher(GearRequest, "/parkact/gear_request", REQUEST_QOS)
@@ -54,7 +58,10 @@ class FoxgloveBridge(Node):
             name="parkact", host=self.get_parameter("host").value, port=port,
             capabilities=[foxglove.Capability.ClientPublish], supported_encodings=["cdr", "json"],
             server_listener=_Listener(self))
-        self.create_timer(0.2, self.discover, clock=rclpy.clock.Clock(clock_type=rclpy.clock.ClockType.STEADY_TIME))
+        steady = rclpy.clock.Clock(clock_type=rclpy.clock.ClockType.STEADY_TIME)
+        self.create_timer(0.2, self.discover, clock=steady)
+        # subscriptions are made and dropped in this thread (the executor's), as clients come and go
+        self.create_timer(0.02, self.update_subscriptions, clock=steady)
         self.discover()
         self.get_logger().info(f"Foxglove WebSocket server on ws://{self.get_parameter('host').value}:{self.server.port} "
                                "(open it in Foxglove: Open connection -> Foxglove WebSocket; layout "
@@ -63,7 +70,7 @@ class FoxgloveBridge(Node):
     def discover(self):
         import foxglove
         for topic, types in self.get_topic_names_and_types():
-            if topic in self.subs or topic in SKIP or (self.wanted and topic not in self.wanted):
+            if topic in self.channels or topic in SKIP or (self.wanted and topic not in self.wanted):
                 continue
             if len(types) != 1 or not topic.startswith(("/parkact", "/clock", "/diagnostics")):
                 continue
@@ -77,14 +84,37 @@ class FoxgloveBridge(Node):
                                          data=message_definition(type_name).encode())
             except (BagError, ImportError, AttributeError) as exc:
                 self.get_logger().warn(f"not serving {topic}: {exc}")
-                self.subs[topic] = None
+                self.channels[topic] = None
                 continue
-            channel = foxglove.Channel(topic, schema=schema, message_encoding="cdr")
-            self.channels[topic] = channel
-            self.subs[topic] = self.create_subscription(
-                msg_cls, topic, lambda data, ch=channel: ch.log(data, log_time=time.time_ns()),
-                matching_qos([p.qos_profile for p in pubs], depth=100), raw=True)
-            self.hot_path.subscriptions.append(self.subs[topic])
+            self.channels[topic] = foxglove.Channel(topic, schema=schema, message_encoding="cdr")
+            self._known[topic] = (msg_cls, matching_qos([p.qos_profile for p in pubs], depth=100))
+            self.subs.setdefault(topic, None)
+
+    def watch(self, client_id: int, topic: str, on: bool) -> None:
+        """A client (un)subscribed to ``topic``'s channel (the SDK's thread)."""
+        with self._lock:
+            w = self._watchers.setdefault(topic, set())
+            (w.add if on else w.discard)(client_id)
+            self._pending.append(topic)
+
+    def update_subscriptions(self) -> None:
+        with self._lock:
+            pending, self._pending = self._pending, []
+            wanted = {t: bool(self._watchers.get(t)) for t in pending}
+        for topic, on in wanted.items():
+            sub = self.subs.get(topic)
+            if on and sub is None and topic in self._known:
+                msg_cls, qos = self._known[topic]
+                channel = self.channels[topic]
+                sub = self.create_subscription(msg_cls, topic,
+                                               lambda data, ch=channel: ch.log(data, log_time=time.time_ns()),
+                                               qos, raw=True)
+                self.subs[topic] = sub
+                self.hot_path.subscriptions.append(sub)
+            elif not on and sub is not None:
+                self.hot_path.subscriptions.remove(sub)
+                self.destroy_subscription(sub)
+                self.subs[topic] = None
 
     # ---------------------------------------------------------------- client publishing
     def client_advertised(self, client_id: int, channel) -> None:
@@ -143,10 +173,10 @@ class _Listener:
         self.bridge.client_message(client.id, client_channel_id, data)
 
     def on_subscribe(self, client, channel) -> None:
-        pass
+        self.bridge.watch(client.id, channel.topic, True)
 
     def on_unsubscribe(self, client, channel) -> None:
-        pass
+        self.bridge.watch(client.id, channel.topic, False)
 
 
 def main(args=None) -> int:

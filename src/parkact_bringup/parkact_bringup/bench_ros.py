@@ -63,7 +63,7 @@ def realtime_stack(duration_s: float) -> dict:
         return json.loads(figures.read_text())
 
 
-def bench_stack(as_json: bool, realtime_s: float = 60.0, rounds: int = 3) -> int:
+def bench_stack(as_json: bool, realtime_s: float = 60.0, rounds: int = 3, foxglove: bool = False) -> int:
     """Three processes over DDS: lockstep real-time factor on the demo scenario (first to last
     sample, start-up excluded), and the real-time plant's period error over ``realtime_s``
     (the plant's own record of each tick's start after its deadline: p50, p99; a tick a period
@@ -87,11 +87,17 @@ def bench_stack(as_json: bool, realtime_s: float = 60.0, rounds: int = 3) -> int
     sc = load_scenario("demo")
     rclpy.init()
 
-    def lockstep(plant_over, rtf=0.0):
+    def lockstep(plant_over, rtf=0.0, with_foxglove=False):
+        import socket
+        port = None
+        if with_foxglove:
+            with socket.socket() as sk:
+                sk.bind(("127.0.0.1", 0))
+                port = sk.getsockname()[1]
         with tempfile.TemporaryDirectory() as logs, \
                 Stack(timing="lockstep", overrides={"plant": deep_merge(sc.plant, plant_over),
                                                     "controller": sc.controller}, log_dir=Path(logs),
-                      real_time_factor=rtf) as st:
+                      real_time_factor=rtf, foxglove_port=port) as st:
             runner = ScenarioRunner(sc.events, sc.duration_s)
             runner.wait_ready(st)
             # (wall, sim) at each progress call (every 0.25 s of sim time), first to last: the
@@ -108,9 +114,11 @@ def bench_stack(as_json: bool, realtime_s: float = 60.0, rounds: int = 3) -> int
     try:
         # the unpaced demo and the loop's two floors in turn, three times: the machine's speed
         # drifts over seconds (each is the best of its three)
-        runs, floor_runs, message_floor_runs = [], [], []
+        runs, floor_runs, message_floor_runs, fox_runs = [], [], [], []
         for _ in range(3):
             runs.append(lockstep({}))
+            if foxglove:
+                fox_runs.append(lockstep({}, with_foxglove=True))     # the same, the Foxglove bridge beside it
             periods = int(round(runs[-1][0] / PERIOD_S))
             floor_runs.append(lockstep_floor(periods))
             message_floor_runs.append(lockstep_floor(periods, "stack"))
@@ -146,9 +154,21 @@ def bench_stack(as_json: bool, realtime_s: float = 60.0, rounds: int = 3) -> int
                   "realtime_missed_within_bound": rt["missed"] <= 1.2 * floor["missed"] + 10,
                   "realtime_p99_bound_s": 1.5 * floor["p99_s"],
                   "realtime_p99_within_bound": rt["p99_s"] <= 1.5 * floor["p99_s"]})
+    if foxglove:
+        fox = max(r[0] / r[1] for r in fox_runs)
+        figures |= {"lockstep_rtf_foxglove": fox, "lockstep_rtf_foxglove_by_round": [r[0] / r[1] for r in fox_runs],
+                    "foxglove_rtf_ratio": fox / lockstep_rtf,
+                    # what the bridge costs the loop, best against best (faster with it is noise: no cost)
+                    "foxglove_cost": max(0.0, 1.0 - fox / lockstep_rtf),
+                    "foxglove_within_5_percent": fox / lockstep_rtf >= 0.95}
     if as_json:
         print(json.dumps(figures))
         return 0
+    if foxglove:
+        print(f"with the Foxglove bridge beside it (no client): {figures['lockstep_rtf_foxglove']:.2f}x, "
+              f"{figures['foxglove_rtf_ratio']:.3f} of the stack without (best of {len(fox_runs)} each, alternating; "
+              f"costs at most 5 %: "
+              f"{'yes' if figures['foxglove_within_5_percent'] else 'NO'})")
     print(f"lockstep, demo scenario, 3 processes, 1 kHz: {sim:.2f} s simulated in {wall:.2f} s wall = "
           f"{lockstep_rtf:.2f}x real time (plant per step: {budget})")
     print(f"  its floor, two processes exchanging one message each way per period, no physics or control: "

@@ -49,7 +49,7 @@ class RunError(RuntimeError):
 
 def run_scenario(sc: Scenario, timing: str = "lockstep", extra_params: dict | None = None,
                  record: str | None = None, progress=None, real_time_factor: float | None = None,
-                 rig_port: str | None = None) -> SimResult:
+                 rig_port: str | None = None, foxglove_port: int | None = None) -> SimResult:
     """Start the nodes (and the recorder, with ``record``), run ``sc``, stop everything.
 
     ``real_time_factor`` paces lockstep (0: as fast as it can; None: the parameter files', 1.0
@@ -57,10 +57,10 @@ def run_scenario(sc: Scenario, timing: str = "lockstep", extra_params: dict | No
     Raises :class:`RunError` when the stack fails; SIGINT/SIGTERM end the run early
     (``interrupted``), every node process stopped either way."""
     with ros_session():
-        return _run(sc, timing, extra_params, record, progress, real_time_factor, rig_port)
+        return _run(sc, timing, extra_params, record, progress, real_time_factor, rig_port, foxglove_port)
 
 
-def _run(sc, timing, extra_params, record, progress, real_time_factor, rig_port=None) -> SimResult:
+def _run(sc, timing, extra_params, record, progress, real_time_factor, rig_port=None, foxglove_port=None) -> SimResult:
     from .lifecycle import LifecycleError
     from .scenario_node import ScenarioRunner
     from .stack import Stack
@@ -69,7 +69,8 @@ def _run(sc, timing, extra_params, record, progress, real_time_factor, rig_port=
         if sc.plant:
             raise RunError(f"scenario {sc.name} sets plant parameters ({', '.join(sc.plant)}): a rig has its own")
     stack = Stack(timing=timing, overrides={"plant": sc.plant, "controller": sc.controller},
-                  extra_params=extra_params, record=record, real_time_factor=real_time_factor, rig_port=rig_port)
+                  extra_params=extra_params, record=record, real_time_factor=real_time_factor, rig_port=rig_port,
+                  foxglove_port=foxglove_port)
     runner = None
     interrupted = False
 

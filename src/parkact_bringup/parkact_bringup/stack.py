@@ -33,6 +33,30 @@ def executable(package: str, name: str) -> Path:
     return exe
 
 
+class serve_foxglove:
+    """``with serve_foxglove(port):`` the Foxglove bridge as a process of its own for the block
+    (beside a replay; a Stack starts its own); None: nothing."""
+
+    def __init__(self, port: int | None):
+        self.port, self.proc = port, None
+
+    def __enter__(self):
+        if self.port is not None:
+            self.proc = subprocess.Popen([str(executable("parkact_bag", "foxglove_bridge")), "--ros-args", "-p",
+                                          f"port:={int(self.port)}"], start_new_session=True,
+                                         env=dict(os.environ, PARKACT_PARENT_PID=str(os.getpid())))
+        return self
+
+    def __exit__(self, *exc):
+        if self.proc is not None and self.proc.poll() is None:
+            os.killpg(self.proc.pid, signal.SIGINT)
+            try:
+                self.proc.wait(5)
+            except subprocess.TimeoutExpired:
+                os.killpg(self.proc.pid, signal.SIGKILL)
+                self.proc.wait()
+
+
 def write_overrides(node: str, params: dict, directory: Path) -> Path:
     path = directory / f"{node}-overrides.yaml"
     path.write_text(yaml.safe_dump({node: {"ros__parameters": params}}))

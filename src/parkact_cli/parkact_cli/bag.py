@@ -6,6 +6,8 @@ import os
 import sys
 from pathlib import Path
 
+from .common import add_foxglove_options, foxglove_note, foxglove_port
+
 
 
 def add_parsers(sub) -> None:
@@ -23,6 +25,7 @@ def add_parsers(sub) -> None:
     p.add_argument("--wait", type=float, default=2.0, help="seconds to wait for subscribers first")
     p.add_argument("--ack-wait", type=float, default=5.0,
                    help="seconds to wait at the end for reliable subscribers to acknowledge everything")
+    add_foxglove_options(p)
     p.set_defaults(func=cmd_replay)
     p = sub.add_parser("report", help="per-phase metrics and a plot of a recorded run; --compare another")
     p.add_argument("file")
@@ -72,8 +75,12 @@ def cmd_replay(args) -> int:
         print("parkact: --rate must be > 0", file=sys.stderr)
         return 2
     from parkact_bag.player_node import play
-    acked = play(bag, args.rate, args.topics, args.clock, args.loop, args.wait, args.ack_wait,
-                 lambda n, loops: print(f"parkact: replayed {n} messages ({loops})", flush=True))
+    from parkact_bringup.stack import serve_foxglove
+    with serve_foxglove(foxglove_port(args)):
+        if foxglove_port(args):
+            print(f"parkact: replaying{foxglove_note(args)}", flush=True)
+        acked = play(bag, args.rate, args.topics, args.clock, args.loop, args.wait, args.ack_wait,
+                     lambda n, loops: print(f"parkact: replayed {n} messages ({loops})", flush=True))
     if not acked:
         print(f"parkact: replay: not every subscriber acknowledged the last messages in {args.ack_wait} s",
               file=sys.stderr)

@@ -12,6 +12,7 @@ def add_parsers(sub) -> None:
                    help="floor: the real-time plant's loop without ROS (what the machine itself misses)")
     p.add_argument("--json", action="store_true")
     p.add_argument("--duration", type=float, default=60.0, help="stack, floor, rig: seconds of the real-time run")
+    p.add_argument("--foxglove", action="store_true", help="stack: also the lockstep runs with the Foxglove bridge beside them")
     p.set_defaults(func=cmd_bench)
 
 
@@ -48,7 +49,7 @@ def cmd_bench(args) -> int:
             return 2
     if args.what == "stack":
         from parkact_bringup.bench_ros import bench_stack
-        return bench_stack(args.json, args.duration)
+        return bench_stack(args.json, args.duration, foxglove=args.foxglove)
     if args.what == "floor":
         from parkact_sim.loop_floor import bench_floor
         return bench_floor(args.json, args.duration)

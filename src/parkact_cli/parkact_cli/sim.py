@@ -4,7 +4,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from .common import add_timing_options, fail, gear_name, real_time_factor, run_stem, state_name, timing_note
+from .common import (add_foxglove_options, add_timing_options, fail, foxglove_note, foxglove_port, gear_name,
+                     real_time_factor, run_stem, state_name, timing_note)
 
 
 def add_parsers(sub) -> None:
@@ -17,6 +18,7 @@ def add_parsers(sub) -> None:
         p.add_argument("--trace", metavar="NPZ", help="write the ground-truth trace (numpy .npz)")
         p.add_argument("--json", action="store_true", help="also print the summary as JSON")
         p.add_argument("--quiet", action="store_true", help="no progress lines")
+        add_foxglove_options(p)
         if p.prog.endswith("sim"):
             add_timing_options(p, "paced lockstep sim time")
             p.add_argument("--rig", metavar="PORT", help="run it on the real plant: the rig node on this serial port "
@@ -64,11 +66,11 @@ def cmd_sim(args) -> int:
     if record and Path(record).exists():
         return fail(f"{record} exists: refusing to overwrite a recording")
     note = f"the rig on {args.rig}, wall clock" if args.rig else timing_note(timing, args.rtf)
-    print(f"parkact: scenario {sc.name} ({sc.description}); {note}, {sc.duration_s:.2f} s")
+    print(f"parkact: scenario {sc.name} ({sc.description}); {note}, {sc.duration_s:.2f} s{foxglove_note(args)}")
     try:
         res = run_scenario(sc, timing, {n: [Path(p) for p in args.params] for n in ("plant", "controller", "selector")},
                            record, None if args.quiet else progress_line, real_time_factor=args.rtf,
-                           rig_port=getattr(args, "rig", None))
+                           rig_port=getattr(args, "rig", None), foxglove_port=foxglove_port(args))
     except RunError as exc:
         return fail(str(exc), 1)
     if res.interrupted:
