@@ -65,7 +65,9 @@ def test_embedded_schemas_alone_decode_every_message(demo_bag):
         assert summary.statistics.message_count > 12000
         for ch in summary.channels.values():
             assert ch.message_encoding == "cdr"
-            assert summary.schemas[ch.schema_id].encoding == "ros2msg"
+            # (an action's feedback type has no .msg: rosbag2 stores its IDL)
+            want = "ros2idl" if ch.topic.endswith("/_action/feedback") else "ros2msg"
+            assert summary.schemas[ch.schema_id].encoding == want, ch.topic
             assert "history:" in ch.metadata["offered_qos_profiles"]
         n = 0
         stamps = []
@@ -276,3 +278,52 @@ def test_a_recorder_that_stops_for_a_while_holds_the_lockstep_run_and_loses_noth
     for topic in CONTROL_TOPICS:
         stamps = [m.publish_time_ns * 1e-9 for m in bag.of(topic)]
         assert len(stamps) > 2500 and missing_periods(stamps, 1e-3) == 0, (topic, len(stamps))
+
+
+def test_a_shift_through_the_action_is_recorded_goal_feedback_and_result(tmp_path):
+    """The Shift action's topics recorded as rosbag2 does: the feedback (no .msg: its schema
+    ``ros2idl``) and the goal status; both read back by rosbags from the file alone."""
+    from mcap.reader import make_reader
+    from rosbags.highlevel import AnyReader
+
+    from parkact_bringup.stack import Stack
+    from ros_util import start_stack
+    bag = tmp_path / "shift.mcap"
+    rclpy.init()
+    node = rclpy.create_node("action_record_probe")
+    st = Stack(timing="lockstep", record=bag, real_time_factor=0.0)
+    try:
+        start_stack(st, node)
+        status = {}
+        node.create_subscription(ActuatorStatus, "/parkact/status", lambda m: status.__setitem__("s", m), 10)
+        assert spin_until(node, lambda: "s" in status and status["s"].state == State.READY, 30)
+        # the recorder has found the action's topics (it polls the graph every 0.1 s)
+        time.sleep(1.0)
+        out = subprocess.run([sys.executable, "-m", "parkact_cli.main", "shift", "notP"], capture_output=True,
+                             text=True, timeout=60)
+        assert out.returncode == 0, out.stdout + out.stderr
+    finally:
+        node.destroy_node()
+        codes = st.stop()
+        rclpy.try_shutdown()
+    assert all(c == 0 for c in codes.values()), (codes, st.logs())
+    with open(bag, "rb") as f:
+        summary = make_reader(f).get_summary()
+    chans = {c.topic: c for c in summary.channels.values()}
+    fb = chans["/parkact/shift/_action/feedback"]
+    schema = summary.schemas[fb.schema_id]
+    assert schema.name == "parkact_msgs/action/Shift_FeedbackMessage" and schema.encoding == "ros2idl"
+    assert "IDL: parkact_msgs/action/Shift" in schema.data.decode()
+    assert summary.statistics.channel_message_counts[fb.id] >= 1
+    assert summary.statistics.channel_message_counts[chans["/parkact/shift/_action/status"].id] >= 1
+    feedback, statuses = [], []
+    with AnyReader([bag]) as reader:
+        for conn, t_ns, raw in reader.messages():
+            if conn.topic == "/parkact/shift/_action/feedback":
+                feedback.append(reader.deserialize(raw, conn.msgtype))
+            elif conn.topic == "/parkact/shift/_action/status":
+                statuses.append(reader.deserialize(raw, conn.msgtype))
+    assert feedback and all(len(m.goal_id.uuid) == 16 for m in feedback)
+    assert max(m.feedback.position for m in feedback) > 1e-3            # the runner moved toward not-P
+    # the goal ended SUCCEEDED (action_msgs/msg/GoalStatus: 4)
+    assert any(s.status == 4 for st_ in statuses for s in st_.status_list)

@@ -111,7 +111,68 @@ def qos_yaml(profiles) -> str:
 
 
 
-def import_type(type_name: str):
-    """The Python message class of ``pkg/msg/Name`` (ImportError, AttributeError if absent)."""
+_INCLUDE = re.compile(r'^#include "([^"]+)\.idl"', re.M)
+#: the message types rosidl makes for an action's topics: type name suffix -> its IDL struct body
+_ACTION_TOPIC_TYPES = {"_FeedbackMessage": "unique_identifier_msgs::msg::UUID goal_id;\n      "
+                                           "{pkg}::action::{name}_Feedback feedback;"}
+
+
+def _idl_text(resource: str) -> str:
+    from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+    pkg, rest = resource.split("/", 1)
+    try:
+        path = Path(get_package_share_directory(pkg)) / f"{rest}.idl"
+    except PackageNotFoundError:
+        raise BagError(f"no installed package {pkg} for {resource}") from None
+    if not path.is_file():
+        raise BagError(f"no .idl definition installed for {resource} ({path})")
+    return path.read_text()
+
+
+def idl_definition(type_name: str) -> str:
+    """The ``ros2idl`` text rosbag2 stores for a type without a ``.msg`` (an action's feedback
+    message): each IDL definition after a line of 80 ``=`` and ``IDL: <name>``, the type's own
+    first, then every ``#include`` it needs (depth first, once). An action topic's type (e.g.
+    ``pkg/action/Shift_FeedbackMessage``) is the struct rosidl makes for it, written out here,
+    followed by the action's ``.idl`` and what that includes. (``#include`` lines are left out of
+    the texts: each dependency is there as a definition of its own.)"""
     pkg, ns, name = type_name.split("/")
-    return getattr(importlib.import_module(f"{pkg}.{ns}"), name)
+    parts, seen = [], set()
+
+    def add(resource: str, text: str) -> None:
+        seen.add(resource)
+        # the #include lines name what follows as definitions of their own; without them the text
+        # is plain IDL for a reader with no preprocessor (rosbags parses each definition alone)
+        parts.append(f"{DELIMITER}\nIDL: {resource}\n{_INCLUDE.sub('', text).strip()}\n")
+        for dep in _INCLUDE.findall(text):
+            if dep not in seen:
+                add(dep, _idl_text(dep))
+    for suffix, body in _ACTION_TOPIC_TYPES.items():
+        if ns == "action" and name.endswith(suffix):
+            action = name[: -len(suffix)]
+            struct_text = (f'#include "unique_identifier_msgs/msg/UUID.idl"\n#include "{pkg}/action/{action}.idl"\n\n'
+                           f"module {pkg} {{\n  module action {{\n    struct {name} {{\n      "
+                           f"{body.format(pkg=pkg, name=action)}\n    }};\n  }};\n}};\n")
+            add(type_name, struct_text)
+            return "".join(parts)
+    add(type_name, _idl_text(type_name))
+    return "".join(parts)
+
+
+def schema_for(type_name: str) -> tuple[str, str]:
+    """``(encoding, text)`` of a type's schema, as rosbag2 chooses: ``ros2msg`` where a ``.msg``
+    is installed, else ``ros2idl``."""
+    try:
+        return "ros2msg", message_definition(type_name)
+    except BagError:
+        return "ros2idl", idl_definition(type_name)
+
+
+def import_type(type_name: str):
+    """The Python message class of ``pkg/msg/Name`` or of an action topic's type
+    (``pkg/action/Name_FeedbackMessage``): ImportError, AttributeError if absent."""
+    pkg, ns, name = type_name.split("/")
+    module = importlib.import_module(f"{pkg}.{ns}")
+    if ns == "action" and name.endswith("_FeedbackMessage"):
+        return getattr(module, name[: -len("_FeedbackMessage")]).Impl.FeedbackMessage
+    return getattr(module, name)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from .schema import BagError, first_field_is_stamp, message_definition, stamp_ns
+from .schema import BagError, first_field_is_stamp, schema_for, stamp_ns
 
 class BagWriter:
     """An MCAP file in the ros2 profile. ``chunk_size`` bounds what a crash can lose."""
@@ -37,9 +37,9 @@ class BagWriter:
         if topic in self.channels:
             return self.channels[topic]
         if type_name not in self._schemas:
-            text = definition if definition is not None else message_definition(type_name)
-            self._schemas[type_name] = self._w.register_schema(type_name, "ros2msg", text.encode())
-            self.stamped[type_name] = first_field_is_stamp(text)
+            encoding, text = ("ros2msg", definition) if definition is not None else schema_for(type_name)
+            self._schemas[type_name] = self._w.register_schema(type_name, encoding, text.encode())
+            self.stamped[type_name] = encoding == "ros2msg" and first_field_is_stamp(text)
         cid = self._w.register_channel(topic, "cdr", self._schemas[type_name],
                                        {"offered_qos_profiles": offered_qos})
         self.channels[topic] = cid
