@@ -189,8 +189,32 @@ def bench_stack(as_json: bool, realtime_s: float = 60.0, rounds: int = 3, foxglo
     return 0
 
 
-def bench_record(as_json: bool, n_messages: int = 20000) -> int:
-    """Recorder throughput against the raw mcap writer, and drops while recording the demo.
+def _recorded_demo(path, load: int = 0, fifo_priority: int = 1) -> tuple[int, float, list]:
+    """The demo recorded in lockstep, unpaced, with ``load`` busy processes beside it (the first
+    under SCHED_FIFO where permitted): periods missing on its 1 kHz topics, its real-time
+    factor, the busy processes' scheduling."""
+    import subprocess
+    import sys
+
+    from parkact_bag.reader import read_bag
+    from parkact_common.load import busy
+    with busy(load, fifo_priority) as notes:
+        proc = subprocess.run([sys.executable, "-m", "parkact_bringup.run_ros", "--scenario", "demo", "--record",
+                               str(path), "--rtf", "0"], capture_output=True, text=True, timeout=600)
+    if proc.returncode != 0:
+        raise RuntimeError(proc.stdout + proc.stderr)
+    res = json.loads(proc.stdout.strip().splitlines()[-1])
+    bag = read_bag(path)
+    drops = 0
+    for topic in ("/parkact/position", "/parkact/current", "/parkact/motor_command", "/parkact/plant/state",
+                  "/parkact/joint_states", "/clock"):
+        drops += missing_periods([m.publish_time_ns * 1e-9 for m in bag.of(topic)], PERIOD_S)
+    return drops, res["sim_s"] / res["wall_s"], notes
+
+
+def bench_record(as_json: bool, n_messages: int = 20000, load: int = 0) -> int:
+    """Recorder throughput against the raw mcap writer, and drops while recording the demo
+    (and, with ``load``, the same beside that many busy processes: ``demo_drops_loaded``).
 
     Raw: ``n_messages`` serialized PlantState through :class:`BagWriter` alone. Recorder: the
     same count published as fast as rclpy can from this process to the recorder node (another
@@ -253,24 +277,27 @@ def bench_record(as_json: bool, n_messages: int = 20000) -> int:
     rec_rate = len(got) / span_s
     lost_bench = n_messages - len(got)
 
-    demo = tmp / "demo.mcap"
-    proc = subprocess.run([sys.executable, "-m", "parkact_bringup.run_ros", "--scenario", "demo", "--record", str(demo)],
-                          capture_output=True, text=True, timeout=300)
-    if proc.returncode != 0:
-        print(proc.stdout + proc.stderr, file=sys.stderr)
+    try:
+        drops, demo_rtf, _ = _recorded_demo(tmp / "demo.mcap")
+        loaded = _recorded_demo(tmp / "demo-loaded.mcap", load) if load else None
+    except RuntimeError as exc:
+        print(exc, file=sys.stderr)
         return 1
-    bag = read_bag(demo)
-    drops = 0
-    for topic in ("/parkact/position", "/parkact/current", "/parkact/motor_command", "/parkact/plant/state",
-                  "/parkact/joint_states", "/clock"):
-        drops += missing_periods([m.publish_time_ns * 1e-9 for m in bag.of(topic)], PERIOD_S)
     figures = {"recorder_msgs_per_s": rec_rate, "raw_writer_msgs_per_s": raw_rate, "demo_drops": drops,
-               "recorder_lost_in_burst": lost_bench}
+               "recorder_lost_in_burst": lost_bench, "recorder_vs_raw": rec_rate / raw_rate, "demo_rtf": demo_rtf}
+    if loaded:
+        figures |= {"load_processes": load, "demo_drops_loaded": loaded[0], "demo_rtf_loaded": loaded[1],
+                    "load_scheduling": loaded[2]}
     if as_json:
         print(json.dumps(figures))
         return 0
     print(f"raw mcap writer (BagWriter, zstd, {n_messages} PlantState): {raw_rate:10.0f} msgs/s")
     print(f"recorder node (another process, reliable, as fast as rclpy publishes): {rec_rate:10.0f} msgs/s, "
           f"{lost_bench} of {n_messages} lost")
-    print(f"recorded lockstep demo at 1 kHz: {drops} periods missing on the six 1 kHz topics")
+    print(f"recorder / raw writer: {rec_rate / raw_rate:.2f}")
+    print(f"recorded lockstep demo at 1 kHz, unpaced: {drops} periods missing on the six 1 kHz topics, "
+          f"{demo_rtf:.2f}x real time")
+    if loaded:
+        print(f"  the same beside {load} busy processes ({'; '.join(loaded[2])}): {loaded[0]} periods missing, "
+              f"{loaded[1]:.2f}x real time")
     return 0

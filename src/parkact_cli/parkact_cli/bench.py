@@ -12,6 +12,8 @@ def add_parsers(sub) -> None:
                    help="floor: the real-time plant's loop without ROS (what the machine itself misses)")
     p.add_argument("--json", action="store_true")
     p.add_argument("--duration", type=float, default=60.0, help="stack, floor, rig: seconds of the real-time run")
+    p.add_argument("--load", type=int, default=0, metavar="N",
+                   help="record: also the demo beside N busy processes (the first under SCHED_FIFO where permitted)")
     p.add_argument("--foxglove", action="store_true", help="stack: also the lockstep runs with the Foxglove bridge beside them")
     p.set_defaults(func=cmd_bench)
 
@@ -54,4 +56,7 @@ def cmd_bench(args) -> int:
         from parkact_sim.loop_floor import bench_floor
         return bench_floor(args.json, args.duration)
     from parkact_bringup.bench_ros import bench_record
-    return bench_record(args.json)
+    if not 0 <= args.load <= 16:
+        print(f"parkact bench: --load {args.load} outside [0, 16]", file=sys.stderr)
+        return 2
+    return bench_record(args.json, load=args.load)
