@@ -253,19 +253,25 @@ def bench_record(as_json: bool, n_messages: int = 20000, load: int = 0) -> int:
                            start_new_session=True)
     rclpy.init()
     node = rclpy.create_node("bench_publisher")
+    # the writer keeps the whole burst until acknowledged: what is lost is lost at the recorder
     pub = node.create_publisher(PlantState, "/bench",
-                                QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                                QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=n_messages,
                                            reliability=ReliabilityPolicy.RELIABLE))
     try:
         deadline = time.monotonic() + 20
         while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
             rclpy.spin_once(node, timeout_sec=0.05)
-        msg = PlantState()
-        for k in range(n_messages):
-            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(k, 1000)[0], (k % 1000) * 1_000_000
-            pub.publish(msg)
+        # serialized beforehand (parkact_ros.wire) and published as bytes: building a message
+        # object per publish held this side to ~28k msgs/s, below what the recorder takes
+        from parkact_ros import wire
+        burst = [wire.encode_plant_state(k // 1000, (k % 1000) * 1_000_000, *(0.0,) * 8, False, False, False, 0.0,
+                                         0, 0.0) for k in range(n_messages)]
+        t_pub = time.perf_counter()
+        for k, data in enumerate(burst):
+            pub.publish(data)
             if k % 500 == 499:
                 time.sleep(0.001)                 # let reliable acknowledgements flow
+        pub_rate = n_messages / (time.perf_counter() - t_pub)
         time.sleep(2.0)
     finally:
         os.killpg(rec.pid, signal.SIGINT)
@@ -284,7 +290,9 @@ def bench_record(as_json: bool, n_messages: int = 20000, load: int = 0) -> int:
         print(exc, file=sys.stderr)
         return 1
     figures = {"recorder_msgs_per_s": rec_rate, "raw_writer_msgs_per_s": raw_rate, "demo_drops": drops,
-               "recorder_lost_in_burst": lost_bench, "recorder_vs_raw": rec_rate / raw_rate, "demo_rtf": demo_rtf}
+               "recorder_lost_in_burst": lost_bench, "recorder_vs_raw": rec_rate / raw_rate, "demo_rtf": demo_rtf,
+               # the yardstick of the recorder's rate: how fast the burst went out (it cannot take faster)
+               "publisher_msgs_per_s": pub_rate}
     if loaded:
         figures |= {"load_processes": load, "demo_drops_loaded": loaded[0], "demo_rtf_loaded": loaded[1],
                     "load_scheduling": loaded[2]}
@@ -294,6 +302,7 @@ def bench_record(as_json: bool, n_messages: int = 20000, load: int = 0) -> int:
     print(f"raw mcap writer (BagWriter, zstd, {n_messages} PlantState): {raw_rate:10.0f} msgs/s")
     print(f"recorder node (another process, reliable, as fast as rclpy publishes): {rec_rate:10.0f} msgs/s, "
           f"{lost_bench} of {n_messages} lost")
+    print(f"  (the burst went out at {pub_rate:.0f} msgs/s: the recorder cannot take faster than that)")
     print(f"recorder / raw writer: {rec_rate / raw_rate:.2f}")
     print(f"recorded lockstep demo at 1 kHz, unpaced: {drops} periods missing on the six 1 kHz topics, "
           f"{demo_rtf:.2f}x real time")
