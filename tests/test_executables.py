@@ -115,7 +115,9 @@ def test_the_three_nodes_started_by_hand_with_the_shipped_files_are_the_default_
                              text=True, timeout=60)
         assert out.returncode == 0 and out.stdout.startswith("ok: in NOT_P"), out.stdout + out.stderr
         (w0, s0), (w1, s1) = clock[len(clock) // 4], clock[-1]
-        assert s1 - s0 <= 1.02 * (w1 - w0) + 0.002            # paced at 1.0: never ahead of the wall
+        # paced at 1.0: never ahead of the wall (the probe's wall times are when it took the
+        # samples: up to a few tens of ms late on a busy machine, hence the allowance)
+        assert s1 - s0 <= 1.02 * (w1 - w0) + 0.05
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
