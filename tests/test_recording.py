@@ -327,3 +327,47 @@ def test_a_shift_through_the_action_is_recorded_goal_feedback_and_result(tmp_pat
     assert max(m.feedback.position for m in feedback) > 1e-3            # the runner moved toward not-P
     # the goal ended SUCCEEDED (action_msgs/msg/GoalStatus: 4)
     assert any(s.status == 4 for st_ in statuses for s in st_.status_list)
+
+
+def test_a_full_disk_stops_the_recorder_which_says_so_and_what_it_wrote_stays_readable(tmp_path):
+    """The disk fills (here: the recorder's file size limit, RLIMIT_FSIZE, which fails its writes
+    as ENOSPC would): the recorder stops by itself and says why; the file reads back up to its
+    last complete chunk."""
+    import resource
+
+    from parkact_ros import wire
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    out = tmp_path / "full.mcap"
+    limit = 120_000
+
+    def small_disk():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+    rec = subprocess.Popen([str(executable("parkact_bag", "recorder")), "--ros-args", "-p", f"output:={out}",
+                            "-p", "topics:=[/full_disk]", "-p", "chunk_size:=16384", "-p", "compression:=none"],
+                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True,
+                           preexec_fn=small_disk)
+    rclpy.init()
+    node = rclpy.create_node("full_disk_publisher")
+    pub = node.create_publisher(PlantState, "/full_disk", QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                                                                      reliability=ReliabilityPolicy.RELIABLE))
+    try:
+        assert spin_until(node, lambda: pub.get_subscription_count() > 0, 20)
+        k = 0
+        deadline = time.monotonic() + 30
+        while rec.poll() is None and time.monotonic() < deadline:
+            pub.publish(wire.encode_plant_state(k // 1000, (k % 1000) * 1_000_000, *(0.0,) * 8, False, False, False,
+                                                0.0, 0, 0.0))
+            k += 1
+            if k % 50 == 0:
+                rclpy.spin_once(node, timeout_sec=0.005)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        if rec.poll() is None:
+            os.killpg(rec.pid, signal.SIGKILL)
+    log = rec.stdout.read()
+    assert rec.wait(10) == 0, log
+    assert "recording stopped" in log and "File too large" in log, log
+    bag = read_bag(out)
+    assert bag.recovered and len(bag.of("/full_disk")) > 100, bag.note
+    assert out.stat().st_size <= limit

@@ -30,6 +30,7 @@ class Bag:
     recovered: bool                     # the file had no summary (recorder killed)
     note: str = ""
     undecodable: dict = field(default_factory=dict)    # topic -> messages its schema cannot decode
+    metadata: dict = field(default_factory=dict)       # MCAP metadata records: name -> {key: value}
 
     def of(self, topic: str) -> list[BagMessage]:
         return [m for m in self.messages if m.topic == topic]
@@ -55,6 +56,7 @@ def read_bag(path: str | Path, topics=None) -> Bag:
             raise BagError(f"{path}: MCAP profile {profile!r}, not a ROS 2 bag (profile 'ros2')")
         f.seek(0)
         recovered = False
+        metadata = {}
         schemas, topic_types, qos, msgs = {}, {}, {}, []
         try:
             reader = make_reader(f)
@@ -64,6 +66,7 @@ def read_bag(path: str | Path, topics=None) -> Bag:
             it = reader.iter_messages(topics=topics)
             for schema, channel, message in it:
                 _collect(schema, channel, message, schemas, topic_types, qos, msgs)
+            metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
             for ch in summary.channels.values():
                 sch = summary.schemas.get(ch.schema_id)
                 if sch is not None and (topics is None or ch.topic in topics):
@@ -86,7 +89,7 @@ def read_bag(path: str | Path, topics=None) -> Bag:
                 raise BagError(f"{path}: damaged beyond recovery (no complete chunk)")
     note = (f"{path.name} was not finalised (recorder killed?): recovered {len(msgs)} messages "
             f"from its complete chunks") if recovered else ""
-    return Bag(path, topic_types, qos, schemas, msgs, recovered, note)
+    return Bag(path, topic_types, qos, schemas, msgs, recovered, note, metadata=metadata)
 
 
 def _collect(schema, channel, message, schemas, topic_types, qos, msgs):

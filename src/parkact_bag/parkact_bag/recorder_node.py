@@ -19,11 +19,13 @@ simulation instead of losing samples from the writers' queues: lossless by const
 """
 from __future__ import annotations
 
+import signal
 import struct
 import sys
 import time
 
 import rclpy
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
@@ -33,6 +35,7 @@ from parkact_ros.qos import PROGRESS_QOS, matching_qos
 from parkact_ros.wire import header_stamp_s
 from parkact_ros.node_main import run_node
 
+from .losses import METADATA_NAME, LossCounter, to_metadata
 from .schema import BagError, import_type, qos_yaml
 from .writer import BagWriter
 
@@ -60,6 +63,8 @@ class Recorder(Node):
         self.create_service(Trigger, "/parkact/recorder/status", self.on_status)
         self.pub_progress = self.create_publisher(Clock, "/parkact/recorder/progress", PROGRESS_QOS)
         self.latest: dict[str, float] = {}
+        self.failed = ""                              # why recording stopped (a full disk), or ""
+        self.losses: dict[str, LossCounter] = {}      # the flow topics' gaps and the middleware's lost samples
         self._progress_s = self._published_s = float("-inf")
         # (each advance of 10 ms goes out at once; the rest, caught up, within 5 ms)
         self.create_timer(0.005, self.publish_progress,
@@ -87,18 +92,45 @@ class Recorder(Node):
                 self.subs[topic] = None
                 continue
             write = (lambda data, t=topic: self.write_flow(t, data)) if topic in FLOW_TOPICS else \
-                (lambda data, t=topic: self.bag.write(t, data, time.time_ns()))
-            self.subs[topic] = self.create_subscription(msg_cls, topic, write, qos, raw=True)
+                (lambda data, t=topic: self._write(t, data))
+            events = None
+            if topic in FLOW_TOPICS:
+                self.losses[topic] = LossCounter()
+                events = SubscriptionEventCallbacks(message_lost=lambda info, t=topic: self._middleware_lost(t, info))
+            self.subs[topic] = self.create_subscription(msg_cls, topic, write, qos, raw=True, event_callbacks=events)
             # taken directly by the spin loop: the executor's per-message dispatch would cap the
             # recorder at a few thousand messages a second
             self.hot_path.subscriptions.append(self.subs[topic])
 
+    def _middleware_lost(self, topic: str, info) -> None:
+        self.losses[topic].middleware_lost = int(info.total_count)
+
+    def _write(self, topic: str, data: bytes) -> bool:
+        if self.failed:
+            return False
+        try:
+            self.bag.write(topic, data, time.time_ns())
+            return True
+        except OSError as exc:
+            # a full disk (ENOSPC, EDQUOT, EFBIG): stop, say so; the chunks written stay readable
+            self.failed = f"{exc.strerror or exc} writing {self.bag.path}"
+            n = sum(self.bag.counts.values())
+            self.get_logger().error(f"recording stopped: {self.failed}; {n} messages recorded, readable up to the "
+                                    "last complete chunk (parkact report/replay recover them)")
+            for sub in list(self.hot_path.subscriptions):
+                self.hot_path.subscriptions.remove(sub)
+                self.destroy_subscription(sub)
+            signal.raise_signal(signal.SIGTERM)        # the node ends as on a stop signal
+            return False
+
     def write_flow(self, topic: str, data: bytes) -> None:
-        self.bag.write(topic, data, time.time_ns())
+        if not self._write(topic, data):
+            return
         try:
             self.latest[topic] = header_stamp_s(data)
         except (struct.error, IndexError):
             return
+        self.losses[topic].observe(self.latest[topic])
         self._progress_s = min(self.latest.values())
         if self._progress_s - self._published_s >= 0.01:
             self.publish_progress()
@@ -117,6 +149,18 @@ class Recorder(Node):
         return resp
 
     def close(self):
+        if self.failed:
+            try:
+                self.bag.close()
+            except OSError:
+                pass                                  # no room for the summary: a reader recovers the chunks
+            print(f"recorder: stopped early ({self.failed}): {sum(self.bag.counts.values())} messages written to "
+                  f"{self.bag.path}", flush=True)
+            return
+        if self.losses:
+            self.bag.add_metadata(METADATA_NAME, to_metadata(self.losses))
+            lost = {t: c.missing + c.middleware_lost for t, c in self.losses.items() if c.missing or c.middleware_lost}
+            print(f"recorder: samples missing on the flow topics: {lost or 'none'}", flush=True)
         self.bag.close()
         total = sum(self.bag.counts.values())
         print(f"recorder: {total} messages on {len(self.bag.counts)} topics written to {self.bag.path}", flush=True)

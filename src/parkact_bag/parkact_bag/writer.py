@@ -58,12 +58,21 @@ class BagWriter:
                             publish_time=publish_time_ns, sequence=self._seq[topic])
         self.counts[topic] += 1
 
+    def add_metadata(self, name: str, data: dict[str, str]) -> None:
+        """An MCAP metadata record (written with the summary's index)."""
+        self._w.add_metadata(name, data)
+
     def close(self) -> None:
         if not self.finished:
             self.finished = True
-            self._w.finish()
-            self._file.flush()
-            os.fsync(self._file.fileno())
-            self._file.close()
+            try:
+                self._w.finish()
+                self._file.flush()
+                os.fsync(self._file.fileno())
+            finally:
+                try:
+                    self._file.close()
+                except OSError:
+                    pass           # (a full disk: the buffered tail is lost, the chunks before it are not)
 
 

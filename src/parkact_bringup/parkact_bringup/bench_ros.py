@@ -212,7 +212,30 @@ def _recorded_demo(path, load: int = 0, fifo_priority: int = 1) -> tuple[int, fl
     return drops, res["sim_s"] / res["wall_s"], notes
 
 
-def bench_record(as_json: bool, n_messages: int = 20000, load: int = 0) -> int:
+def _recorded_realtime(path, duration_s: float) -> dict:
+    """The real-time stack recorded for ``duration_s``: the recorder's loss counts per flow topic."""
+    import tempfile
+    from pathlib import Path
+
+    import rclpy
+
+    from parkact_bag.losses import METADATA_NAME, from_metadata
+    from parkact_bag.reader import read_bag
+    from .stack import Stack
+    with tempfile.TemporaryDirectory() as logs:
+        rclpy.init()
+        try:
+            node = rclpy.create_node("bench_record_rt")
+            with Stack(timing="realtime", record=path, log_dir=Path(logs)) as st:
+                st.bring_up(node, lambda t: rclpy.spin_once(node, timeout_sec=t))
+                time.sleep(duration_s)
+            node.destroy_node()
+        finally:
+            rclpy.try_shutdown()
+    return from_metadata(read_bag(path).metadata.get(METADATA_NAME, {}))
+
+
+def bench_record(as_json: bool, n_messages: int = 20000, load: int = 0, realtime_s: float = 60.0) -> int:
     """Recorder throughput against the raw mcap writer, and drops while recording the demo
     (and, with ``load``, the same beside that many busy processes: ``demo_drops_loaded``).
 
@@ -283,6 +306,7 @@ def bench_record(as_json: bool, n_messages: int = 20000, load: int = 0) -> int:
     rec_rate = len(got) / span_s
     lost_bench = n_messages - len(got)
 
+    rt_losses = _recorded_realtime(tmp / "realtime.mcap", realtime_s) if realtime_s > 0 else {}
     try:
         drops, demo_rtf, _ = _recorded_demo(tmp / "demo.mcap")
         loaded = _recorded_demo(tmp / "demo-loaded.mcap", load) if load else None
@@ -292,7 +316,12 @@ def bench_record(as_json: bool, n_messages: int = 20000, load: int = 0) -> int:
     figures = {"recorder_msgs_per_s": rec_rate, "raw_writer_msgs_per_s": raw_rate, "demo_drops": drops,
                "recorder_lost_in_burst": lost_bench, "recorder_vs_raw": rec_rate / raw_rate, "demo_rtf": demo_rtf,
                # the yardstick of the recorder's rate: how fast the burst went out (it cannot take faster)
-               "publisher_msgs_per_s": pub_rate}
+               "publisher_msgs_per_s": pub_rate,
+               # the real-time stack recorded, as the recorder counted its losses
+               "realtime_recorded_s": realtime_s,
+               "realtime_missing_by_stamp": sum(c["missing_by_stamp"] for c in rt_losses.values()),
+               "realtime_middleware_lost": sum(c["middleware_lost"] for c in rt_losses.values()),
+               "realtime_losses_by_topic": rt_losses}
     if loaded:
         figures |= {"load_processes": load, "demo_drops_loaded": loaded[0], "demo_rtf_loaded": loaded[1],
                     "load_scheduling": loaded[2]}
@@ -302,6 +331,9 @@ def bench_record(as_json: bool, n_messages: int = 20000, load: int = 0) -> int:
     print(f"raw mcap writer (BagWriter, zstd, {n_messages} PlantState): {raw_rate:10.0f} msgs/s")
     print(f"recorder node (another process, reliable, as fast as rclpy publishes): {rec_rate:10.0f} msgs/s, "
           f"{lost_bench} of {n_messages} lost")
+    print(f"real-time stack recorded for {realtime_s:g} s: {figures['realtime_missing_by_stamp']} samples missing "
+          f"by the stamps, {figures['realtime_middleware_lost']} lost in DDS; by topic: "
+          + ", ".join(f"{t} {c['missing_by_stamp']}" for t, c in rt_losses.items()))
     print(f"  (the burst went out at {pub_rate:.0f} msgs/s: the recorder cannot take faster than that)")
     print(f"recorder / raw writer: {rec_rate / raw_rate:.2f}")
     print(f"recorded lockstep demo at 1 kHz, unpaced: {drops} periods missing on the six 1 kHz topics, "

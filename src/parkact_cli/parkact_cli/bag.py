@@ -120,6 +120,16 @@ def cmd_report(args) -> int:
               f"{f(r, 'rms_current_a', 1, '{:.2f}'):>6s} {f(r, 'final_position_m', 1e3, '{:.3f}'):>9s} "
               f"{f(r, 'return_s', 1e3):>9s}")
     result = {"phases": rows, "recovered": bag.recovered}
+    from parkact_bag.losses import METADATA_NAME, from_metadata
+    if METADATA_NAME in bag.metadata:
+        losses = from_metadata(bag.metadata[METADATA_NAME])
+        result["losses"] = losses
+        print("samples missing, as the recorder counted them (from the stamps; lost in the middleware):")
+        for topic, c in losses.items():
+            print(f"  {topic:28s} {c['missing_by_stamp']:6d} of {c['samples'] + c['missing_by_stamp']:7d}; "
+                  f"{c['middleware_lost']} lost in DDS")
+    elif not bag.recovered:
+        print("(no loss counts in this file: recorded by another tool, or nothing at 1 kHz was recorded)")
     if other is not None:
         cmp = compare((sig, phs), other)
         print(f"NRMSE against {args.compare} (aligned on the phase starts):")

@@ -11,7 +11,7 @@ def add_parsers(sub) -> None:
     p.add_argument("what", choices=("plant", "control", "stack", "floor", "record", "identify", "rig"),
                    help="floor: the real-time plant's loop without ROS (what the machine itself misses)")
     p.add_argument("--json", action="store_true")
-    p.add_argument("--duration", type=float, default=60.0, help="stack, floor, rig: seconds of the real-time run")
+    p.add_argument("--duration", type=float, default=60.0, help="stack, floor, rig, record: seconds of the real-time run")
     p.add_argument("--load", type=int, default=0, metavar="N",
                    help="record: also the demo beside N busy processes (the first under SCHED_FIFO where permitted)")
     p.add_argument("--foxglove", action="store_true", help="stack: also the lockstep runs with the Foxglove bridge beside them")
@@ -59,4 +59,4 @@ def cmd_bench(args) -> int:
     if not 0 <= args.load <= 16:
         print(f"parkact bench: --load {args.load} outside [0, 16]", file=sys.stderr)
         return 2
-    return bench_record(args.json, load=args.load)
+    return bench_record(args.json, load=args.load, realtime_s=args.duration)

@@ -1,0 +1,61 @@
+"""The recorder's loss counts: gaps in a topic's stamps (no ROS), and a real-time recording
+whose recorder is stopped for a while, its losses in the file's metadata and in `parkact report`."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import rclpy
+
+from parkact_bag.losses import LossCounter, from_metadata, to_metadata
+
+
+def test_gaps_in_the_stamps_are_counted_in_periods_of_the_topic():
+    c = LossCounter(learn=10)
+    t = [k * 1e-3 for k in range(100)]
+    del t[60:63]                                   # three samples missing
+    del t[80]                                      # and one
+    for s in t:
+        c.observe(s)
+    assert c.period_s == 1e-3 and c.missing == 4 and c.samples == 96
+    slow = LossCounter(learn=10)                   # a topic every 10 periods is not missing 9 of 10
+    for k in range(50):
+        slow.observe(k * 1e-2)
+    assert slow.missing == 0 and slow.period_s == 1e-2
+    early = LossCounter(learn=10)                  # a gap while still learning the period counts too
+    for s in [0.0, 0.001, 0.004] + [0.004 + k * 1e-3 for k in range(1, 20)]:
+        early.observe(s)
+    assert early.missing == 2
+    assert from_metadata(to_metadata({"/a": c}))["/a"]["missing_by_stamp"] == 4
+
+
+def test_a_real_time_recording_counts_what_a_stalled_recorder_lost(tmp_path):
+    from parkact_bringup.stack import Stack
+    from ros_util import start_stack
+    bag = tmp_path / "rt.mcap"
+    rclpy.init()
+    node = rclpy.create_node("losses_probe")
+    st = Stack(timing="realtime", record=bag, log_dir=tmp_path)
+    try:
+        start_stack(st, node)
+        time.sleep(2.0)
+        rec = st.procs["recorder"]
+        os.killpg(rec.pid, signal.SIGSTOP)          # its reader keeps 1000 samples: 2.5 s at 1 kHz lose some
+        time.sleep(2.5)
+        os.killpg(rec.pid, signal.SIGCONT)
+        time.sleep(1.5)
+    finally:
+        node.destroy_node()
+        st.stop()
+        rclpy.try_shutdown()
+    out = subprocess.run([sys.executable, "-m", "parkact_cli.main", "report", str(bag), "--json"],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stdout + out.stderr
+    losses = json.loads(out.stdout.strip().splitlines()[-1])["losses"]
+    pos = losses["/parkact/position"]
+    assert pos["period_s"] is not None and abs(pos["period_s"] - 1e-3) < 1e-4
+    assert pos["missing_by_stamp"] >= 400, losses       # ~1.5 s of the 2.5 s stop did not fit its queue
+    assert "samples missing, as the recorder counted them" in out.stdout
+    assert "/parkact/position" in out.stdout
