@@ -40,6 +40,9 @@ from .schema import BagError, import_type, qos_yaml
 from .writer import BagWriter
 
 SKIP = {"/parameter_events", "/rosout"}
+#: each topic's reader keeps this many samples not yet taken (20 s at 1 kHz): with 1000 a burst
+#: overflowed it while the recorder was busy writing, and the samples were gone
+READER_DEPTH = 20000
 #: what a lockstep plant writes every period: the recorder's progress is the oldest of their newest stamps
 FLOW_TOPICS = ("/parkact/position", "/parkact/current", "/parkact/supply", "/parkact/motor_command", "/clock",
                "/parkact/plant/state", "/parkact/joint_states")
@@ -58,7 +61,10 @@ class Recorder(Node):
         self.wanted = {t for t in self.get_parameter("topics").value if t}
         self.bag = BagWriter(out, self.get_parameter("compression").value, int(self.get_parameter("chunk_size").value))
         self.subs = {}
-        self.hot_path = HotPath(self, housekeeping_s=0.002)
+        # the executor (the discovery and progress timers, the status service) only every 10 ms:
+        # each run rebuilds a wait set of every entity (~0.3-0.6 ms); every 2 ms it cost a burst
+        # a fifth of the recorder's time (bench record: 26-29k msgs/s then, 63-67k now)
+        self.hot_path = HotPath(self, housekeeping_s=0.01)
         self.create_timer(0.1, self.discover, clock=rclpy.clock.Clock(clock_type=rclpy.clock.ClockType.STEADY_TIME))
         self.create_service(Trigger, "/parkact/recorder/status", self.on_status)
         self.pub_progress = self.create_publisher(Clock, "/parkact/recorder/progress", PROGRESS_QOS)
@@ -82,7 +88,7 @@ class Recorder(Node):
             if not pubs:
                 continue
             offered = [p.qos_profile for p in pubs]
-            qos = matching_qos(offered, depth=1000)
+            qos = matching_qos(offered, depth=READER_DEPTH)
             type_name = types[0]
             try:
                 msg_cls = import_type(type_name)
