@@ -226,13 +226,16 @@ def _recorded_realtime(path, duration_s: float) -> dict:
         rclpy.init()
         try:
             node = rclpy.create_node("bench_record_rt")
-            with Stack(timing="realtime", record=path, log_dir=Path(logs)) as st:
+            figures = Path(logs) / "loop.json"
+            with Stack(timing="realtime", record=path, log_dir=Path(logs),
+                       overrides={"plant": {"node": {"loop_figures_file": str(figures)}}}) as st:
                 st.bring_up(node, lambda t: rclpy.spin_once(node, timeout_sec=t))
                 time.sleep(duration_s)
             node.destroy_node()
+            plant = json.loads(figures.read_text()) if figures.is_file() else {}
         finally:
             rclpy.try_shutdown()
-    return from_metadata(read_bag(path).metadata.get(METADATA_NAME, {}))
+    return from_metadata(read_bag(path).metadata.get(METADATA_NAME, {})), plant
 
 
 def bench_record(as_json: bool, n_messages: int = 20000, load: int = 0, realtime_s: float = 60.0) -> int:
@@ -306,7 +309,12 @@ def bench_record(as_json: bool, n_messages: int = 20000, load: int = 0, realtime
     rec_rate = len(got) / span_s
     lost_bench = n_messages - len(got)
 
-    rt_losses = _recorded_realtime(tmp / "realtime.mcap", realtime_s) if realtime_s > 0 else {}
+    rt_losses, rt_plant = _recorded_realtime(tmp / "realtime.mcap", realtime_s) if realtime_s > 0 else ({}, {})
+    # what the recording lacks of what the plant sent: its missing samples less the periods the
+    # plant's loop lost itself (no sample went out for those)
+    plant_gaps = rt_plant.get("gap_periods", 0)
+    rt_recorder_lost = max((rt_losses.get(t, {}).get("missing_by_stamp", 0) - plant_gaps
+                            for t in ("/parkact/position", "/parkact/current", "/parkact/supply")), default=0)
     try:
         drops, demo_rtf, _ = _recorded_demo(tmp / "demo.mcap")
         loaded = _recorded_demo(tmp / "demo-loaded.mcap", load) if load else None
@@ -321,7 +329,9 @@ def bench_record(as_json: bool, n_messages: int = 20000, load: int = 0, realtime
                "realtime_recorded_s": realtime_s,
                "realtime_missing_by_stamp": sum(c["missing_by_stamp"] for c in rt_losses.values()),
                "realtime_middleware_lost": sum(c["middleware_lost"] for c in rt_losses.values()),
-               "realtime_losses_by_topic": rt_losses}
+               "realtime_losses_by_topic": rt_losses,
+               "realtime_plant_lost_periods": plant_gaps,
+               "realtime_recorder_lost": max(0, rt_recorder_lost) + sum(c["middleware_lost"] for c in rt_losses.values())}
     if loaded:
         figures |= {"load_processes": load, "demo_drops_loaded": loaded[0], "demo_rtf_loaded": loaded[1],
                     "load_scheduling": loaded[2]}
@@ -334,6 +344,8 @@ def bench_record(as_json: bool, n_messages: int = 20000, load: int = 0, realtime
     print(f"real-time stack recorded for {realtime_s:g} s: {figures['realtime_missing_by_stamp']} samples missing "
           f"by the stamps, {figures['realtime_middleware_lost']} lost in DDS; by topic: "
           + ", ".join(f"{t} {c['missing_by_stamp']}" for t, c in rt_losses.items()))
+    print(f"  the plant's own loop lost {plant_gaps} periods (no sample went out): the recording lacks "
+          f"{figures['realtime_recorder_lost']} of what the plant sent")
     print(f"  (the burst went out at {pub_rate:.0f} msgs/s: the recorder cannot take faster than that)")
     print(f"recorder / raw writer: {rec_rate / raw_rate:.2f}")
     print(f"recorded lockstep demo at 1 kHz, unpaced: {drops} periods missing on the six 1 kHz topics, "

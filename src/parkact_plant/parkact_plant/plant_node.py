@@ -376,7 +376,9 @@ class PlantNode(ManagedNode):
                                f"{self.node_params.realtime_stats_after_s:g} s: {deadlines.summary()}")
         if self.node_params.loop_figures_file:
             with open(self.node_params.loop_figures_file, "w") as f:
-                json.dump(deadlines.figures() | {"priority": self.priority_note}, f)
+                # (gap_periods: over the whole run, warm-up included: the periods no sample went out for)
+                json.dump(deadlines.figures() | {"priority": self.priority_note, "gap_periods": self.gap_periods,
+                                                 "samples": self.steps}, f)
 
     def close(self):
         if self.steps:

@@ -17,7 +17,11 @@ from .params import CurrentSensorParams, PositionSensorParams, SupplySensorParam
 def adc_counts(fraction: float, bits: int) -> int:
     """An ideal ADC: ``fraction`` of full scale -> counts, rounded and clipped to its range."""
     full_scale = 2 ** bits - 1
-    return int(min(max(round(fraction * full_scale), 0), full_scale))
+    if not fraction > 0.0:                  # (a NaN reads as the bottom rail too)
+        return 0
+    if fraction >= 1.0:                     # clipped before rounding: an infinite input is a rail, not an error
+        return full_scale
+    return int(min(round(fraction * full_scale), full_scale))
 
 
 class PositionSensor:
