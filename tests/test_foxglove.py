@@ -72,19 +72,21 @@ async def _session(port, want_topics, publish_gear=None, until=None, timeout_s=3
         if publish_gear is not None:
             await ws.send(json.dumps({"op": "advertise", "channels": [
                 {"id": 7, "topic": "/parkact/gear_request", "encoding": "cdr", "schemaName": "parkact_msgs/msg/GearRequest"}]}))
-        sent = False
+        sent = 0.0
         while until is None or not until(decoded):
             assert time.monotonic() < deadline, {t: len(v) for t, v in decoded.items()}
             raw = await asyncio.wait_for(ws.recv(), timeout=deadline - time.monotonic())
             if isinstance(raw, bytes) and raw[0] == OP_MESSAGE_DATA:
                 sub_id, log_time = struct.unpack_from("<IQ", raw, 1)
                 decoded.setdefault(subs[sub_id], []).append(decoders[sub_id](raw[13:]))
-            if publish_gear is not None and not sent and decoded.get("/parkact/status"):
+            # (sent again each second until it takes, as a user clicks a Publish panel's button again:
+            # the first may reach a selector that is not yet READY)
+            if publish_gear is not None and decoded.get("/parkact/status") and time.monotonic() - sent > 1.0:
                 payload = serialize_dynamic("parkact_msgs/msg/GearRequest", GEAR_REQUEST_SCHEMA)[
                     "parkact_msgs/msg/GearRequest"]({"header": {"stamp": {"sec": 0, "nanosec": 0}, "frame_id": ""},
                                                     "gear": publish_gear, "source": "foxglove-test"})
                 await ws.send(struct.pack("<BI", OP_CLIENT_MESSAGE_DATA, 7) + payload)
-                sent = True
+                sent = time.monotonic()
             if until is None:
                 break
         return info, channels, decoded

@@ -52,16 +52,17 @@ class FoxgloveBridge(Node):
         self._lock = threading.Lock()
         self._client_channels: dict[tuple[int, int], tuple[str, str]] = {}    # (client, channel) -> (topic, encoding)
         self.pub_request = self.create_publisher(GearRequest, "/parkact/gear_request", REQUEST_QOS)
-        self.hot_path = HotPath(self, housekeeping_s=0.01)
+        # idle (no client watching) it wakes for its timers alone: it shares the cores with the loop
+        self.hot_path = HotPath(self, housekeeping_s=0.01, idle_wait_s=0.2)
         port = int(self.get_parameter("port").value)
         self.server = foxglove.start_server(
             name="parkact", host=self.get_parameter("host").value, port=port,
             capabilities=[foxglove.Capability.ClientPublish], supported_encodings=["cdr", "json"],
             server_listener=_Listener(self))
         steady = rclpy.clock.Clock(clock_type=rclpy.clock.ClockType.STEADY_TIME)
-        self.create_timer(0.2, self.discover, clock=steady)
+        self.create_timer(0.5, self.discover, clock=steady)
         # subscriptions are made and dropped in this thread (the executor's), as clients come and go
-        self.create_timer(0.02, self.update_subscriptions, clock=steady)
+        self.create_timer(0.1, self.update_subscriptions, clock=steady)
         self.discover()
         self.get_logger().info(f"Foxglove WebSocket server on ws://{self.get_parameter('host').value}:{self.server.port} "
                                "(open it in Foxglove: Open connection -> Foxglove WebSocket; layout "
