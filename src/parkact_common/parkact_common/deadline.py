@@ -198,4 +198,3 @@ def set_fifo_priority(priority: int) -> str:
         return f"SCHED_FIFO priority {priority}, {len(tids)} threads"
     except (PermissionError, OSError, AttributeError) as exc:
         return f"normal priority (SCHED_FIFO not permitted: {exc})"
-
