@@ -42,7 +42,7 @@ def test_a_real_time_recording_counts_what_a_stalled_recorder_lost(tmp_path):
         start_stack(st, node)
         time.sleep(2.0)
         rec = st.procs["recorder"]
-        os.killpg(rec.pid, signal.SIGSTOP)          # its reader keeps 1000 samples: 2.5 s at 1 kHz lose some
+        os.killpg(rec.pid, signal.SIGSTOP)          # stopped for 2.5 s in real time: the writers cannot wait
         time.sleep(2.5)
         os.killpg(rec.pid, signal.SIGCONT)
         time.sleep(1.5)
@@ -56,6 +56,9 @@ def test_a_real_time_recording_counts_what_a_stalled_recorder_lost(tmp_path):
     losses = json.loads(out.stdout.strip().splitlines()[-1])["losses"]
     pos = losses["/parkact/position"]
     assert pos["period_s"] is not None and abs(pos["period_s"] - 1e-3) < 1e-4
-    assert pos["missing_by_stamp"] >= 400, losses       # ~1.5 s of the 2.5 s stop did not fit its queue
+    # the writers keep 100-1000 samples for a reader that does not acknowledge: of 2.5 s at
+    # 1 kHz most is gone, seen as a gap in the stamps or reported lost by DDS (either or both)
+    lost = sum(c["missing_by_stamp"] + c["middleware_lost"] for c in losses.values())
+    assert lost >= 400, losses
     assert "samples missing, as the recorder counted them" in out.stdout
     assert "/parkact/position" in out.stdout
