@@ -45,7 +45,7 @@ def test_a_real_time_recording_counts_what_a_stalled_recorder_lost(tmp_path):
         os.killpg(rec.pid, signal.SIGSTOP)          # stopped for 2.5 s in real time: the writers cannot wait
         time.sleep(2.5)
         os.killpg(rec.pid, signal.SIGCONT)
-        time.sleep(1.5)
+        time.sleep(5.0)                             # (DDS takes a second or two to move past what it lost)
     finally:
         node.destroy_node()
         st.stop()
@@ -57,8 +57,8 @@ def test_a_real_time_recording_counts_what_a_stalled_recorder_lost(tmp_path):
     pos = losses["/parkact/position"]
     assert pos["period_s"] is not None and abs(pos["period_s"] - 1e-3) < 1e-4
     # the writers keep 100-1000 samples for a reader that does not acknowledge: of 2.5 s at
-    # 1 kHz most is gone, seen as a gap in the stamps or reported lost by DDS (either or both)
-    lost = sum(c["missing_by_stamp"] + c["middleware_lost"] for c in losses.values())
-    assert lost >= 400, losses
+    # 1 kHz most is gone: a gap in the stamps, and DDS's own count of lost samples
+    assert pos["missing_by_stamp"] >= 400, losses
+    assert sum(c["middleware_lost"] for c in losses.values()) > 0, losses
     assert "samples missing, as the recorder counted them" in out.stdout
     assert "/parkact/position" in out.stdout
