@@ -214,12 +214,11 @@ class RigNode(ManagedNode):
     def _on_sample(self, s: proto.Sample, now_wall: float):
         self._last_sample_wall = now_wall
         self._last = (s, now_wall)
-        # stamped with the MCU's own time of the sample, mapped onto the monotonic clock (McuClock),
-        # then onto ROS time as it reads now
-        arrival_s = time.monotonic()
-        sample_s = self.clock.stamp_s(s.mcu_time_us, arrival_s)
-        self.stats.sample(s, arrival_s, sample_s)
-        ns = self.get_clock().now().nanoseconds - int(round((arrival_s - sample_s) * 1e9))
+        # stamped with the MCU's own time of the sample, mapped onto the monotonic clock (McuClock;
+        # its arrival: when the read that brought it returned), then onto ROS time as it reads now
+        sample_s = self.clock.stamp_s(s.mcu_time_us, now_wall)
+        self.stats.sample(s, now_wall, sample_s)
+        ns = self.get_clock().now().nanoseconds - int(round((time.monotonic() - sample_s) * 1e9))
         self._stamp_to_seq[ns] = s.seq
         if len(self._stamp_to_seq) > 64:
             for k in list(self._stamp_to_seq)[:32]:
