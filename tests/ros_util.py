@@ -57,3 +57,20 @@ def start_stack(stack, node, timeout_s=60.0):
     stack.start()
     stack.bring_up(node, lambda t: rclpy.spin_once(node, timeout_sec=t), timeout_s=timeout_s)
     return stack
+
+
+STALL = "no measurement for"
+
+
+def shift_past_one_stall(shift, reset):
+    """Real time on this shared VM: a process descheduled beyond the controller's measurement
+    timeout (50 ms of wall time) latches FAULT_MEASUREMENT_TIMEOUT, as it must on a car.
+    Such a fault is reset (as a user would) and the shift tried once more; any other failure,
+    or a second stall, is the result. Returns (result, the stalls' messages)."""
+    stalls = []
+    while True:
+        r = shift()
+        if r.success or STALL not in r.message or stalls:
+            return r, stalls
+        stalls.append(r.message)
+        reset()

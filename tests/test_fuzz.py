@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 from parkact_common.codes import SUPPORTED_GEARS, Gear, State
 from parkact_common.config import config_path
-from parkact_common.params_io import ParameterError, load_params
+from parkact_common.params_io import ParameterError, load_params, recorded_ranges
 from parkact_controller.params import parse_controller_params
 from parkact_plant.params import parse_plant_params
 from parkact_plant.plant import Plant, command_error
@@ -123,6 +123,34 @@ def test_parameters_out_of_range_are_refused_by_name(raw, parse, runs, data):
         assert "parameter" in str(exc), exc
         return
     runs(params)         # accepted: a value let through must be one the core can use
+
+
+def test_every_plant_parameter_at_either_end_of_its_range_runs_the_core():
+    """The ranges are the promise: a value on its bound is accepted and simulated, one past it is
+    refused by name (hypothesis found a 1e-200 gear ratio and a 1e200 screw lead that overflowed)."""
+    ranges = recorded_ranges(parse_plant_params, PLANT_RAW)
+    checked = 0
+    for name, (lo, hi) in sorted(ranges.items()):
+        if name.startswith(("node.", "gearboxes.")):
+            continue
+        path = name.split(".")
+        for value in (lo, hi):
+            if not math.isfinite(value):
+                continue
+            doc = copy.deepcopy(PLANT_RAW)
+            node = doc
+            for k in path[:-1]:
+                node = node[k]
+            node[path[-1]] = int(value) if isinstance(node[path[-1]], int) else value
+            try:
+                params = parse_plant_params(doc)
+            except ParameterError as exc:
+                # a bound can still conflict with another value (a runner's travel beyond the pot)
+                assert "parameter '" in str(exc)
+                continue
+            _runs_plant(params)
+            checked += 1
+    assert checked > 40
 
 
 # ---------------------------------------------------------------------------- gear codes

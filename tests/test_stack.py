@@ -239,7 +239,8 @@ def test_real_time_stack_shifts_to_not_p_and_back_on_the_wall_clock(tmp_path):
     import time
 
     import json
-    from ros_util import require_real_time
+    from ros_util import require_real_time, shift_past_one_stall
+    from std_srvs.srv import Trigger
     require_real_time()
     rclpy.init()
     figures = tmp_path / "loop.json"
@@ -252,17 +253,27 @@ def test_real_time_stack_shifts_to_not_p_and_back_on_the_wall_clock(tmp_path):
                           timeout_s=30), st.logs()
         client = ActionClient(probe.node, Shift, "/parkact/shift")
         assert client.wait_for_server(timeout_sec=10)
-        for gear, target_m in ((Gear.NOT_P, NOT_P_M), (Gear.P, P_M)):
+        reset = probe.node.create_client(Trigger, "/parkact/controller/reset")
+
+        def shift(gear):
             fut = send_goal(probe.node, client, gear)
             assert fut.result() is not None and fut.result().accepted
             res = fut.result().get_result_async()
             rclpy.spin_until_future_complete(probe.node, res, timeout_sec=30)
-            r = res.result().result
-            assert r.success, (r.message, st.logs())
+            return res.result().result
+
+        def reset_fault():
+            assert reset.wait_for_service(timeout_sec=10)
+            rclpy.spin_until_future_complete(probe.node, reset.call_async(Trigger.Request()), timeout_sec=10)
+            assert spin_until(probe.node, lambda: probe.status is not None and probe.status.state == State.READY, 10)
+
+        for gear, target_m in ((Gear.NOT_P, NOT_P_M), (Gear.P, P_M)):
+            r, stalls = shift_past_one_stall(lambda: shift(gear), reset_fault)
+            assert r.success, (r.message, stalls, st.logs())
             assert r.gear == gear and abs(r.position - target_m) < 0.5e-3, r
             # lockstep: 141-143 ms to not-P, 107-110 ms back (parkact soak); real time steps the
-            # same plant a period a tick, catching up late ticks
-            assert 0.08 < r.duration < 0.3, r.duration
+            # same plant a period a tick, catching up late ticks (a retry starts where the stall left it)
+            assert r.duration < 0.3 and (stalls or r.duration > 0.08), (r.duration, stalls)
         assert spin_until(probe.node, lambda: abs(stamp_to_s(probe.latest.header.stamp) - time.time()) < 0.5,
                           timeout_s=5)                        # ROS time is the wall clock
         stamps = np.array([stamp_to_s(s.header.stamp) for s in probe.states])

@@ -30,6 +30,7 @@ class SupervisorParams:
     max_speed_m_s: float
     stuck_voltage_v: float
     stuck_time_s: float
+    stuck_settle_s: float
     stuck_current_fraction: float
     stall_model_resistance_ohm: float
     stuck_current_rise_a: float

@@ -37,6 +37,8 @@ class Supervisor:
         self._oc_since: float | None = None
         self._stall_since: float | None = None
         self._stuck_since: float | None = None
+        self._driven_since: float | None = None
+        self._driven_sign = 0.0
         self._noi_since: float | None = None
         self._range_since: float | None = None
         self._last_current: float | None = None
@@ -124,7 +126,10 @@ class Supervisor:
                 if speed > p.max_speed_m_s:
                     self.trip(FaultBit.POSITION_SENSOR,
                               f"position moved {speed:.2f} m/s, faster than the mechanism can")
-                driven = motor_on and abs(command_v) > p.stuck_voltage_v
+                sign = math.copysign(1.0, command_v) if motor_on and abs(command_v) > p.stuck_voltage_v else 0.0
+                if sign != self._driven_sign:
+                    self._driven_sign, self._driven_since = sign, None
+                driven = self._timer("_driven_since", sign != 0.0, t_s, p.stuck_settle_s)
                 frozen = position_m == self._last_pos
                 # a blocked actuator draws near |V|/R; one that turns (back-emf) much less, and
                 # less and less as it speeds up. A current still rising is the electrical

@@ -165,82 +165,82 @@ class PlantParams:
         return parse_plant_params(deep_merge(self.raw, overrides))
 
 
-def _group(reader: Reader, name: str, checks: Mapping[str, str]) -> dict:
-    """The values of group ``name``, each checked as ``checks`` says."""
+def _group(reader: Reader, name: str, ranges: Mapping[str, tuple[float, float]]) -> dict:
+    """The values of group ``name``, each within its plausibility range ``(lo, hi)``.
+
+    A zero ``lo`` is open (the value must be positive) for the keys in ``_POSITIVE``. The ranges
+    bound the space the core is built for: far beyond a park actuator's (a 1e200 gear ratio)
+    the model's arithmetic overflows, so such a value is refused by name, not simulated.
+    """
     sub = reader.sub(name)
-    values = {}
-    for key, kind in checks.items():
-        if kind == "positive":
-            values[key] = sub.positive(key)
-        elif kind == "nonneg":
-            values[key] = sub.number(key, 0.0)
-        elif kind == "fraction":
-            values[key] = sub.fraction(key)
-        elif kind == "number":
-            values[key] = sub.number(key)
-        else:
-            raise AssertionError(kind)
-    return values
+    return {key: sub.number(key, lo, hi, lo_open=(lo == 0.0 and key in _POSITIVE)) for key, (lo, hi) in ranges.items()}
+
+
+# keys whose range starts at an open zero: a divisor or a time constant
+_POSITIVE = frozenset({
+    "resistance_ohm", "inductance_h", "torque_constant_nm_per_a", "inertia_kg_m2", "gear_ratio",
+    "gear_efficiency", "screw_lead_m_per_rad", "screw_efficiency", "cable_runner_mass_kg",
+    "stopped_speed_rad_s", "cable_stopped_speed_m_s", "stiffness_n_per_m", "loading_stroke_m"})
 
 
 def parse_plant_params(raw: Mapping) -> PlantParams:
     """Validate a nested parameter dict (the ``ros__parameters`` of the plant)."""
     r = Reader(raw)
     m = _group(r, "motor", {
-        "resistance_ohm": "positive", "inductance_h": "positive", "torque_constant_nm_per_a": "positive",
-        "inertia_kg_m2": "positive", "viscous_nm_s_per_rad": "nonneg", "no_load_current_a": "nonneg"})
+        "resistance_ohm": (1e-3, 100.0), "inductance_h": (1e-7, 1.0), "torque_constant_nm_per_a": (1e-4, 10.0),
+        "inertia_kg_m2": (1e-9, 1.0), "viscous_nm_s_per_rad": (0.0, 1.0), "no_load_current_a": (0.0, 50.0)})
     motor = MotorParams(**m)
     t = _group(r, "transmission", {
-        "gear_ratio": "positive", "gear_efficiency": "fraction", "screw_lead_m_per_rad": "positive",
-        "screw_efficiency": "fraction", "drive_runner_min_m": "number", "drive_runner_max_m": "number"})
+        "gear_ratio": (0.01, 1e4), "gear_efficiency": (0.0, 1.0), "screw_lead_m_per_rad": (1e-6, 0.1),
+        "screw_efficiency": (0.0, 1.0), "drive_runner_min_m": (-1.0, 1.0), "drive_runner_max_m": (-1.0, 1.0)})
     transmission = TransmissionParams(**t)
     if transmission.drive_runner_max_m <= transmission.drive_runner_min_m:
         raise ParameterError("parameter 'transmission.drive_runner_max_m' must exceed 'transmission.drive_runner_min_m'")
     ru = _group(r, "runners", {
-        "drive_runner_mass_kg": "nonneg", "cable_runner_mass_kg": "positive", "friction_static_nm": "nonneg",
-        "friction_dynamic_nm": "nonneg", "cable_friction_static_n": "nonneg", "cable_friction_dynamic_n": "nonneg",
-        "stopped_speed_rad_s": "positive", "cable_stopped_speed_m_s": "positive"})
+        "drive_runner_mass_kg": (0.0, 100.0), "cable_runner_mass_kg": (1e-4, 100.0), "friction_static_nm": (0.0, 10.0),
+        "friction_dynamic_nm": (0.0, 10.0), "cable_friction_static_n": (0.0, 1e4), "cable_friction_dynamic_n": (0.0, 1e4),
+        "stopped_speed_rad_s": (1e-6, 100.0), "cable_stopped_speed_m_s": (1e-8, 1.0)})
     runners = RunnerParams(**ru)
     if runners.friction_dynamic_nm > runners.friction_static_nm:
         raise ParameterError("parameter 'runners.friction_dynamic_nm' exceeds 'runners.friction_static_nm' (mu_d < mu_s, 3.3.1)")
     if runners.cable_friction_dynamic_n > runners.cable_friction_static_n:
         raise ParameterError("parameter 'runners.cable_friction_dynamic_n' exceeds 'runners.cable_friction_static_n'")
     sp = _group(r, "spring", {
-        "stiffness_n_per_m": "positive", "preload_m": "nonneg", "loading_stroke_m": "positive"})
+        "stiffness_n_per_m": (1e-3, 1e7), "preload_m": (0.0, 1.0), "loading_stroke_m": (1e-5, 1.0)})
     spring = SpringParams(**sp)
     la = _group(r, "latch", {
-        "release_delay_s": "nonneg",
-        "capture_gap_m": "nonneg"})
+        "release_delay_s": (0.0, 10.0),
+        "capture_gap_m": (0.0, 0.1)})
     latch = LatchParams(**la)
 
     b = r.sub("bridge")
     bridge = BridgeParams(
-        supply_voltage_v=b.positive("supply_voltage_v"),
+        supply_voltage_v=b.number("supply_voltage_v", 0.0, 100.0, lo_open=True),
         pwm_frequency_hz=b.number("pwm_frequency_hz", 100.0, 200e3),
         mode=b.choice("mode", ("averaged", "switching")),
         switching_substeps_per_period=b.integer("switching_substeps_per_period", 4, 10000),
         averaged_substep_s=b.number("averaged_substep_s", 1e-7, 1e-3),
         diode_drop_v=b.number("diode_drop_v", 0.0, 5.0),
-        undervoltage_v=b.number("undervoltage_v", 0.0),
+        undervoltage_v=b.number("undervoltage_v", 0.0, 100.0),
     )
 
     ps = r.sub("position_sensor")
     position_sensor = PositionSensorParams(
-        stroke_m=ps.positive("stroke_m"), zero_offset_m=ps.number("zero_offset_m"),
-        adc_bits=ps.integer("adc_bits", 4, 24), noise_std_m=ps.number("noise_std_m", 0.0))
+        stroke_m=ps.number("stroke_m", 1e-4, 1.0), zero_offset_m=ps.number("zero_offset_m", -1.0, 1.0),
+        adc_bits=ps.integer("adc_bits", 4, 24), noise_std_m=ps.number("noise_std_m", 0.0, 0.01))
     cs = r.sub("current_sensor")
     current_sensor = CurrentSensorParams(
-        range_a=cs.positive("range_a"), sensitivity_v_per_a=cs.positive("sensitivity_v_per_a"),
-        zero_v=cs.number("zero_v", 0.0), adc_reference_v=cs.positive("adc_reference_v"),
+        range_a=cs.number("range_a", 0.01, 1e4), sensitivity_v_per_a=cs.number("sensitivity_v_per_a", 1e-5, 100.0),
+        zero_v=cs.number("zero_v", 0.0, 100.0), adc_reference_v=cs.number("adc_reference_v", 0.01, 100.0),
         adc_bits=cs.integer("adc_bits", 4, 24), gain_error=cs.number("gain_error", -0.5, 0.5),
-        noise_std_a=cs.number("noise_std_a", 0.0), offset_a=cs.number("offset_a", -5.0, 5.0))
+        noise_std_a=cs.number("noise_std_a", 0.0, 100.0), offset_a=cs.number("offset_a", -5.0, 5.0))
 
     ss = r.sub("supply_sensor")
     supply_sensor = SupplySensorParams(
-        divider_ratio=ss.fraction("divider_ratio"), adc_reference_v=ss.positive("adc_reference_v"),
-        adc_bits=ss.integer("adc_bits", 4, 24), noise_std_v=ss.number("noise_std_v", 0.0))
+        divider_ratio=ss.fraction("divider_ratio"), adc_reference_v=ss.number("adc_reference_v", 0.01, 100.0),
+        adc_bits=ss.integer("adc_bits", 4, 24), noise_std_v=ss.number("noise_std_v", 0.0, 10.0))
 
-    not_p = r.sub("cable").positive("not_p_position_m")
+    not_p = r.sub("cable").number("not_p_position_m", 0.0, 1.0, lo_open=True)
     pot_lo = position_sensor.zero_offset_m
     pot_hi = pot_lo + position_sensor.stroke_m
     if transmission.drive_runner_min_m < pot_lo or transmission.drive_runner_max_m > pot_hi:
