@@ -90,6 +90,9 @@ controller:
     supervisor:
       rated_current_a: 8.0          # table 2.1
       overcurrent_time_s: 0.15      # above rating longer than this: FAULT_OVERCURRENT (6.4)
+      # ... while spring loading, which draws about the rating for its whole stroke (6.4) and
+      # more with a hot motor (kt falls): 0.15 s failed it above 25 degC (parkact sweep)
+      spring_loading_overcurrent_time_s: 0.4
       continuous_current_a: 8.0     # I2t: heating above this
       i2t_limit_a2s: 40.0           # (i^2 - i_cont^2) integrated, A^2 s
       i2t_cooling_per_s: 0.5        # the estimate relaxes with this rate when below i_cont

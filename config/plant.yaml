@@ -34,6 +34,9 @@ plant:
     latch:
       release_delay_s: 5.0e-3      # assumed
       capture_gap_m: 0.1e-3        # runners this close (delta >= s_load - gap) and powered: latched
+      # assumed: a 12 V holding magnet drops out near a third of its rated voltage, so it holds
+      # through a 6 V cranking dip and lets go when the supply is really lost
+      magnet_dropout_v: 4.0
     cable:
       not_p_position_m: 12.0e-3    # X_shift, assumed
     load:
@@ -80,6 +83,21 @@ plant:
       adc_reference_v: 5.0
       adc_bits: 12                 # ~4.9 mV/count at the divider, ~20 mV on the rail
       noise_std_v: 0.02            # assumed
+    thermal:                       # the automotive range, -40 ... +85 degC (module parkact_plant.thermal)
+      ambient_c: 20.0              # motor, runners and grease; R and kt above are their 20 degC values
+      copper_alpha_per_k: 0.00393  # R(T) = R20 (1 + alpha (T - 20)), copper
+      # kt(T) = kt20 (1 + c (T - 20)): assumed ferrite magnets (a brushed motor of this size and
+      # price), remanence -0.2 %/K; NdFeB would be about -0.12 %/K
+      magnet_kt_coeff_per_k: -0.002
+      # grease stiffens in the cold: the runners' frictions x factor below each edge (assumed,
+      # from typical lithium-grease torque curves: x1.3 below 0 degC, x2 below -20 degC)
+      cold_friction_below_c: [-20.0, 0.0]
+      cold_friction_factor: [2.0, 1.3]
+      # the winding, lumped with the motor it sits in (winding, iron, can: ~250 g, C = tau / R_th
+      # = 60 J/K), one time constant to the ambient; assumed. A shift warms it ~0.1 K
+      winding_resistance_k_per_w: 6.0
+      winding_time_constant_s: 360.0
+      winding_limit_c: 155.0       # insulation class F: the supervisor's I2t must act before this
     initial:
       spring_loaded: false         # power-up: cable at P, drive runner at s_load
       cable_position_m: 0.0

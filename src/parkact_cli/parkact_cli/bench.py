@@ -7,14 +7,16 @@ import sys
 
 
 def add_parsers(sub) -> None:
-    p = sub.add_parser("bench", help="performance figures: plant, control, stack, floor, record, identify, rig")
-    p.add_argument("what", choices=("plant", "control", "stack", "floor", "record", "identify", "rig"),
+    p = sub.add_parser("bench", help="performance figures: plant, control, stack, floor, record, identify, rig, sweep")
+    p.add_argument("what", choices=("plant", "control", "stack", "floor", "record", "identify", "rig", "sweep"),
                    help="floor: the real-time plant's loop without ROS (what the machine itself misses)")
     p.add_argument("--json", action="store_true")
     p.add_argument("--duration", type=float, default=60.0, help="stack, floor, rig, record: seconds of the real-time run")
     p.add_argument("--load", type=int, default=0, metavar="N",
                    help="record: also the demo beside N busy processes (the first under SCHED_FIFO where permitted)")
     p.add_argument("--foxglove", action="store_true", help="stack: also the lockstep runs with the Foxglove bridge beside them")
+    p.add_argument("--samples", type=int, default=48, help="sweep: samples of the 1- and 2-worker runs")
+    p.add_argument("--full", action="store_true", help="sweep: also time a 10 000-sample sweep on all cores")
     p.set_defaults(func=cmd_bench)
 
 
@@ -35,6 +37,12 @@ def cmd_bench(args) -> int:
                       f"final error {r['final_error_m'] * 1e6:+.1f} um  spring loading {r['spring_load_s'] * 1e3:.0f} ms, "
                       f"peak {r['spring_load_peak_a']:.1f} A")
         return 0
+    if args.what == "sweep":
+        from parkact_sim.bench_sweep import bench_sweep
+        if not 4 <= args.samples <= 100_000:
+            print(f"parkact bench: --samples {args.samples} outside [4, 100000]", file=sys.stderr)
+            return 2
+        return bench_sweep(args.json, args.samples, args.full)
     if args.what == "identify":
         from parkact_sim.bench_identify import bench_identify
         return bench_identify(args.json)

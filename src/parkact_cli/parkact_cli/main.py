@@ -1,7 +1,7 @@
 """``parkact``: everything a user does with the stack here (run, shift, fault, record, ...).
 
 One module per verb (``sim``, ``up``, ``shift``, ``fault``, ``bag``, ``faults``, ``soak``,
-``twohost``, ``bench``, ``tune``, ``identify``, ``rig``): each parses its options, calls a library and formats the
+``twohost``, ``bench``, ``tune``, ``identify``, ``rig``, ``sweep``): each parses its options, calls a library and formats the
 answer. Each command's ``--help`` says what it does.
 """
 from __future__ import annotations
@@ -9,9 +9,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import bag, bench, fault, faults, identify, rig, shift, sim, soak, tune, twohost, up
+from . import bag, bench, fault, faults, identify, rig, shift, sim, soak, sweep, tune, twohost, up
 
-VERBS = (sim, up, shift, fault, bag, faults, soak, twohost, bench, tune, identify, rig)
+VERBS = (sim, up, shift, fault, bag, faults, soak, twohost, bench, tune, identify, rig, sweep)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -191,7 +191,8 @@ class ActuatorController:
         holding = self.state == State.READY and self.spring_loaded
         faults = self.supervisor.check(t_s, position_m, position_stamp_s, current_a, current_stamp_s,
                                        self.command.voltage_v, self.command.enable, holding,
-                                       dt if dt > 0 else p.control_period_s, supply_v)
+                                       dt if dt > 0 else p.control_period_s, supply_v,
+                                       spring_loading=self.state == State.SPRING_LOADING)
         if faults:
             if faults & FaultBit.POWER_LOSS:
                 new_state = State.EMERGENCY
@@ -214,6 +215,10 @@ class ActuatorController:
             return OFF
         self._update_gear(position_m)
         self._estimate_speed(position_m, dt)
+        # the bridge makes its mean voltage from the supply it has: at 9 V the PI saturates at
+        # 9 V, so its anti-windup acts where the output really stops (not at the nominal 12 V)
+        if supply_v is not None and math.isfinite(supply_v) and supply_v > 0.0:
+            self.pid.set_output_limit(min(p.supply_voltage_v, supply_v))
 
         if self.state == State.BOOT and self.hold_boot:
             self.message = "booting: waiting for a steady measurement stream"

@@ -18,6 +18,7 @@ CONDITIONS = ("spring_loading", "p_to_not_p", "not_p_to_p", "test_gearbox")
 class SupervisorParams:
     rated_current_a: float
     overcurrent_time_s: float
+    spring_loading_overcurrent_time_s: float
     continuous_current_a: float
     i2t_limit_a2s: float
     i2t_cooling_per_s: float
@@ -113,7 +114,7 @@ def parse_controller_params(raw: Mapping) -> ControllerParams:
     # all non-negative but the pot's lower end, which may sit below the runner's zero
     sup = SupervisorParams(**{k: sv.number(k) if k == "position_sensor_min_m" else sv.number(k, 0.0)
                               for k in SupervisorParams.__dataclass_fields__})
-    for k in ("overcurrent_time_s", "measurement_timeout_s", "shift_timeout_s", "power_loss_time_s",
+    for k in ("overcurrent_time_s", "spring_loading_overcurrent_time_s", "measurement_timeout_s", "shift_timeout_s", "power_loss_time_s",
               "stall_time_s", "stuck_time_s", "rated_current_a", "current_range_a", "i2t_limit_a2s"):
         if getattr(sup, k) <= 0.0:
             raise ParameterError(f"parameter 'supervisor.{k}' must be > 0")

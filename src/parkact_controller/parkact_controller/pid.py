@@ -88,6 +88,12 @@ class Pid:
         if hasattr(self, "u_i"):
             self.u_i = max(-integral_limit, min(integral_limit, self.u_i))
 
+    def set_output_limit(self, output_limit: float) -> None:
+        """The saturation alone, each period if need be (the supply the bridge has now, V > 0)."""
+        if not math.isfinite(output_limit) or output_limit <= 0.0:
+            raise ValueError(f"output_limit must be a finite number > 0, got {output_limit!r}")
+        self.output_limit = output_limit
+
     def reset(self, integral: float = 0.0) -> None:
         self.u_i = max(-self.integral_limit, min(self.integral_limit, integral))
         self._last_measurement: float | None = None

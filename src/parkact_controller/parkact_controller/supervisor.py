@@ -64,7 +64,8 @@ class Supervisor:
 
     def check(self, t_s: float, position_m: float | None, position_stamp_s: float | None,
               current_a: float | None, current_stamp_s: float | None, command_v: float,
-              motor_on: bool, holding: bool, dt_s: float, supply_v: float | None = None) -> FaultBit:
+              motor_on: bool, holding: bool, dt_s: float, supply_v: float | None = None,
+              spring_loading: bool = False) -> FaultBit:
         """Evaluate one control period; returns the latched fault bits. ``dt_s`` is the measured
         interval since the last period. Nothing is integrated over more than the measurement
         timeout of it (what flowed while no sample came is unknown, not the last sample's current),
@@ -97,9 +98,12 @@ class Supervisor:
                 self.trip(FaultBit.CURRENT_SENSOR,
                           f"current reading {current_a:.1f} A beyond the sensor's +-{p.current_range_a:.0f} A")
             if abs(current_a) <= p.current_range_a:
-                if self._timer("_oc_since", abs(current_a) > p.rated_current_a, t_s, p.overcurrent_time_s):
-                    self.trip(FaultBit.OVERCURRENT,
-                              f"|i| above {p.rated_current_a:.1f} A for {p.overcurrent_time_s * 1e3:.0f} ms")
+                # spring loading is meant to draw above the rating (thesis 6.4: "so it must be
+                # quick"): it has its own time, and the I2t estimate still bounds the heat
+                oc_time_s = p.spring_loading_overcurrent_time_s if spring_loading else p.overcurrent_time_s
+                if self._timer("_oc_since", abs(current_a) > p.rated_current_a, t_s, oc_time_s):
+                    self.trip(FaultBit.OVERCURRENT, f"|i| above {p.rated_current_a:.1f} A for {oc_time_s * 1e3:.0f} ms"
+                              + (" of spring loading" if spring_loading else ""))
                 heat = current_a * current_a - p.continuous_current_a ** 2
                 seen_s = min(dt_s, p.measurement_timeout_s)
                 if heat > 0.0:

@@ -16,6 +16,7 @@ from parkact_common.config import config_path
 from parkact_common.params_io import ParameterError, Reader, load_params
 
 from .gearbox import GearboxProfile, no_load, profile_from_params
+from .thermal import ThermalParams
 
 NODE_NAME = "plant"
 
@@ -96,6 +97,7 @@ class SpringParams:
 class LatchParams:
     release_delay_s: float
     capture_gap_m: float
+    magnet_dropout_v: float      # the holding magnet lets go with its supply below this
 
 
 @dataclass(frozen=True)
@@ -152,6 +154,7 @@ class PlantParams:
     position_sensor: PositionSensorParams
     current_sensor: CurrentSensorParams
     supply_sensor: SupplySensorParams
+    thermal: ThermalParams
     not_p_position_m: float
     gearbox: GearboxProfile
     initial_spring_loaded: bool
@@ -192,13 +195,13 @@ def parse_plant_params(raw: Mapping) -> PlantParams:
     motor = MotorParams(**m)
     t = _group(r, "transmission", {
         "gear_ratio": (0.01, 1e4), "gear_efficiency": (0.0, 1.0), "screw_lead_m_per_rad": (1e-6, 0.1),
-        "screw_efficiency": (0.0, 1.0), "drive_runner_min_m": (-1.0, 1.0), "drive_runner_max_m": (-1.0, 1.0)})
+        "screw_efficiency": (0.0, 1.0), "drive_runner_min_m": (-10.0, 10.0), "drive_runner_max_m": (-10.0, 10.0)})
     transmission = TransmissionParams(**t)
     if transmission.drive_runner_max_m <= transmission.drive_runner_min_m:
         raise ParameterError("parameter 'transmission.drive_runner_max_m' must exceed 'transmission.drive_runner_min_m'")
     ru = _group(r, "runners", {
-        "drive_runner_mass_kg": (0.0, 100.0), "cable_runner_mass_kg": (1e-4, 100.0), "friction_static_nm": (0.0, 10.0),
-        "friction_dynamic_nm": (0.0, 10.0), "cable_friction_static_n": (0.0, 1e4), "cable_friction_dynamic_n": (0.0, 1e4),
+        "drive_runner_mass_kg": (0.0, 100.0), "cable_runner_mass_kg": (1e-4, 100.0), "friction_static_nm": (0.0, 1e3),
+        "friction_dynamic_nm": (0.0, 1e3), "cable_friction_static_n": (0.0, 1e4), "cable_friction_dynamic_n": (0.0, 1e4),
         "stopped_speed_rad_s": (1e-6, 100.0), "cable_stopped_speed_m_s": (1e-8, 1.0)})
     runners = RunnerParams(**ru)
     if runners.friction_dynamic_nm > runners.friction_static_nm:
@@ -210,7 +213,7 @@ def parse_plant_params(raw: Mapping) -> PlantParams:
     spring = SpringParams(**sp)
     la = _group(r, "latch", {
         "release_delay_s": (0.0, 10.0),
-        "capture_gap_m": (0.0, 0.1)})
+        "capture_gap_m": (0.0, 0.1), "magnet_dropout_v": (0.0, 100.0)})
     latch = LatchParams(**la)
 
     b = r.sub("bridge")
@@ -226,7 +229,7 @@ def parse_plant_params(raw: Mapping) -> PlantParams:
 
     ps = r.sub("position_sensor")
     position_sensor = PositionSensorParams(
-        stroke_m=ps.number("stroke_m", 1e-4, 1.0), zero_offset_m=ps.number("zero_offset_m", -1.0, 1.0),
+        stroke_m=ps.number("stroke_m", 1e-4, 20.0), zero_offset_m=ps.number("zero_offset_m", -10.0, 10.0),
         adc_bits=ps.integer("adc_bits", 4, 24), noise_std_m=ps.number("noise_std_m", 0.0, 0.01))
     cs = r.sub("current_sensor")
     current_sensor = CurrentSensorParams(
@@ -239,6 +242,21 @@ def parse_plant_params(raw: Mapping) -> PlantParams:
     supply_sensor = SupplySensorParams(
         divider_ratio=ss.fraction("divider_ratio"), adc_reference_v=ss.number("adc_reference_v", 0.01, 100.0),
         adc_bits=ss.integer("adc_bits", 4, 24), noise_std_v=ss.number("noise_std_v", 0.0, 10.0))
+
+    th = r.sub("thermal")
+    edges = th.numbers("cold_friction_below_c")
+    factors = th.numbers("cold_friction_factor")
+    if len(edges) != len(factors) or edges != sorted(edges) or not all(0.1 <= f <= 10.0 for f in factors):
+        raise ParameterError("parameter 'thermal.cold_friction_below_c'/'cold_friction_factor': one factor in "
+                             "[0.1, 10] per band edge, the edges ascending")
+    thermal = ThermalParams(
+        ambient_c=th.number("ambient_c", -60.0, 150.0),
+        copper_alpha_per_k=th.number("copper_alpha_per_k", 0.0, 0.01),
+        magnet_kt_coeff_per_k=th.number("magnet_kt_coeff_per_k", -0.005, 0.0),
+        cold_friction_below_c=tuple(edges), cold_friction_factor=tuple(factors),
+        winding_resistance_k_per_w=th.number("winding_resistance_k_per_w", 0.1, 1000.0),
+        winding_time_constant_s=th.number("winding_time_constant_s", 0.1, 1e5),
+        winding_limit_c=th.number("winding_limit_c", 20.0, 300.0))
 
     not_p = r.sub("cable").number("not_p_position_m", 0.0, 1.0, lo_open=True)
     pot_lo = position_sensor.zero_offset_m
@@ -272,7 +290,7 @@ def parse_plant_params(raw: Mapping) -> PlantParams:
     return PlantParams(
         motor=motor, transmission=transmission, runners=runners, spring=spring, latch=latch,
         bridge=bridge, position_sensor=position_sensor, current_sensor=current_sensor, supply_sensor=supply_sensor,
-        not_p_position_m=not_p, gearbox=gearbox,
+        thermal=thermal, not_p_position_m=not_p, gearbox=gearbox,
         initial_spring_loaded=ini.boolean("spring_loaded"),
         initial_cable_position_m=ini.number("cable_position_m", 0.0, not_p),
         seed=seed, raw=dict(raw))

@@ -22,6 +22,7 @@ from . import kernel as K
 from .discretize import held_rotor, motor_matrices, zoh
 from .params import PlantParams
 from .sensors import CurrentSensor, PositionSensor, SupplySensor
+from .thermal import WindingThermal, friction_factor, resistance_at, torque_constant_at
 
 
 class Fault(enum.IntEnum):
@@ -119,9 +120,11 @@ class Plant:
         self._j_coupled = p.motor.inertia_kg_m2 + (m_r + m_c) * tr ** 2
         self._j_split = p.motor.inertia_kg_m2 + m_r * tr ** 2
         kc = np.zeros(K.N_CONST)
-        kc[K.K_R] = p.motor.resistance_ohm
+        th = p.thermal
+        cold = friction_factor(th, th.ambient_c)
+        kc[K.K_R] = resistance_at(p.motor.resistance_ohm, th.ambient_c, th.copper_alpha_per_k)
         kc[K.K_L] = p.motor.inductance_h
-        kc[K.K_KT] = p.motor.torque_constant_nm_per_a
+        kc[K.K_KT] = torque_constant_at(p.motor.torque_constant_nm_per_a, th.ambient_c, th.magnet_kt_coeff_per_k)
         kc[K.K_J_COUPLED] = self._j_coupled
         kc[K.K_J_SPLIT] = self._j_split
         kc[K.K_BETA] = p.motor.viscous_nm_s_per_rad
@@ -131,10 +134,10 @@ class Plant:
         kc[K.K_R_MIN] = p.transmission.drive_runner_min_m
         kc[K.K_R_MAX] = p.transmission.drive_runner_max_m
         kc[K.K_M_CABLE] = m_c
-        kc[K.K_T_STATIC] = p.runners.friction_static_nm
-        kc[K.K_T_DYNAMIC] = p.runners.friction_dynamic_nm
-        kc[K.K_F_C_STATIC] = p.runners.cable_friction_static_n
-        kc[K.K_F_C_DYNAMIC] = p.runners.cable_friction_dynamic_n
+        kc[K.K_T_STATIC] = p.runners.friction_static_nm * cold
+        kc[K.K_T_DYNAMIC] = p.runners.friction_dynamic_nm * cold
+        kc[K.K_F_C_STATIC] = p.runners.cable_friction_static_n * cold
+        kc[K.K_F_C_DYNAMIC] = p.runners.cable_friction_dynamic_n * cold
         kc[K.K_W_STOP] = p.runners.stopped_speed_rad_s
         kc[K.K_VC_STOP] = p.runners.cable_stopped_speed_m_s
         kc[K.K_K_SPRING] = p.spring.stiffness_n_per_m
@@ -157,6 +160,8 @@ class Plant:
         else:
             self.substep_s = p.bridge.averaged_substep_s
         self._disc: dict[float, tuple] = {}
+        self.winding = WindingThermal(th)
+        self._r_discretised = kc[K.K_R]
 
         self._rng = np.random.default_rng(p.seed)
         self.position_sensor = PositionSensor(p.position_sensor, self._rng)
@@ -188,12 +193,12 @@ class Plant:
         d = self._disc.get(key)
         if d is None:
             m, tr = self.params.motor, self.params.transmission.ratio_m_per_rad
+            r_ohm, kt = self._kc[K.K_R], self._kc[K.K_KT]
             mats = []
             for j in (self._j_coupled, self._j_split):
-                a, b = motor_matrices(m.resistance_ohm, m.inductance_h, m.torque_constant_nm_per_a,
-                                      j, m.viscous_nm_s_per_rad, tr)
+                a, b = motor_matrices(r_ohm, m.inductance_h, kt, j, m.viscous_nm_s_per_rad, tr)
                 mats.extend(zoh(a, b, dt_s))
-            d = (*mats, *held_rotor(m.resistance_ohm, m.inductance_h, dt_s))
+            d = (*mats, *held_rotor(r_ohm, m.inductance_h, dt_s))
             self._disc[key] = d
         return d
 
@@ -220,8 +225,20 @@ class Plant:
         u[K.U_MAGNET] = 1.0 if self.magnet_powered else 0.0
         u[K.U_BLOCKED] = 1.0 if self.cable_blocked else 0.0
         self.enabled = bool(enable)
+        copper_before_j = self.state[K.S_E_CU]
         K.advance(self.state, self._kc, u, self._tables, ad_c, bd_c, ad_s, bd_s, sa, sb, sub, n_sub)
+        self._warm(self.state[K.S_E_CU] - copper_before_j, dt_s)
         return self.read()
+
+    def _warm(self, copper_j: float, dt_s: float) -> None:
+        """The winding heats by the period's copper losses; R follows it (re-discretised once it
+        moved 0.1 %: a shift warms the winding by about a kelvin, 0.4 % of R)."""
+        th = self.params.thermal
+        t_c = self.winding.heat(float(copper_j), dt_s)
+        r_ohm = resistance_at(self.params.motor.resistance_ohm, t_c, th.copper_alpha_per_k)
+        if abs(r_ohm - self._r_discretised) > 1e-3 * self._r_discretised:
+            self._kc[K.K_R] = self._r_discretised = r_ohm     # the kernel and its matrices agree
+            self._disc.clear()
 
     def run_schedule(self, period_s: float, volts) -> np.ndarray:
         """Open loop: one voltage per period (bridge enabled), all in one compiled call.
@@ -297,6 +314,20 @@ class Plant:
                             mechanical_loss_j=float(s[K.S_E_LOSS]), load_work_j=float(s[K.S_E_LOAD]),
                             stored_j=float(K.stored_energy(s, self._kc)))
 
+    # ------------------------------------------------------------------ supply
+    def set_supply(self, voltage_v: float) -> str:
+        """The vehicle's supply at the actuator from now on (V; a plant input: a cranking dip, a
+        sag, an over-voltage). The bridge makes its mean voltage from it (below its
+        undervoltage it shuts off), the freewheel diodes clamp to it, the magnet holds while it
+        stays above ``latch.magnet_dropout_v``. Raises ValueError unless finite and >= 0."""
+        if not (isinstance(voltage_v, (int, float, np.floating)) and math.isfinite(voltage_v) and voltage_v >= 0.0):
+            raise ValueError(f"supply voltage must be a finite number of volts >= 0, got {voltage_v!r}")
+        self.supply_voltage_v = float(voltage_v)
+        self.magnet_powered = self.supply_voltage_v >= self.params.latch.magnet_dropout_v
+        if voltage_v > 0.0:           # lost: the bulk capacitor holds the last rail
+            self._kc[K.K_V_RAIL] = self.supply_voltage_v
+        return f"supply {self.supply_voltage_v:.2f} V"
+
     # ------------------------------------------------------------------ faults
     def inject(self, fault: int) -> str:
         """Apply a :class:`Fault`; returns what was done. Raises ValueError for an unknown code."""
@@ -306,11 +337,9 @@ class Plant:
             raise ValueError(f"unknown fault code {fault!r}; known: "
                              + ", ".join(f"{x.value}={x.name}" for x in Fault)) from None
         if f == Fault.POWER_LOSS:
-            self.supply_voltage_v = 0.0
-            self.magnet_powered = False
+            self.set_supply(0.0)
         elif f in (Fault.POWER_RESTORE, Fault.CLEAR):
-            self.supply_voltage_v = self.params.bridge.supply_voltage_v
-            self.magnet_powered = True
+            self.set_supply(self.params.bridge.supply_voltage_v)
         if f == Fault.POSITION_SENSOR_OPEN:
             self.position_sensor.open = True
         elif f == Fault.POSITION_SENSOR_STUCK:

@@ -23,12 +23,13 @@ FIELDS = ("t", "cable", "runner", "current", "current_meas", "position_meas", "v
 
 @dataclass(frozen=True)
 class Event:
-    """A timed scenario action: ``gear`` (a Gear), ``fault`` (a plant Fault), ``reset``, or
-    ``kill`` (the controller stops: no command from then on)."""
+    """A timed scenario action: ``gear`` (a Gear), ``fault`` (a plant Fault), ``supply`` (the
+    vehicle's supply from then on, V), ``reset``, or ``kill`` (the controller stops: no command
+    from then on)."""
 
     t_s: float
     kind: str
-    value: int = 0
+    value: float = 0
 
 
 @dataclass
@@ -62,6 +63,8 @@ class ClosedLoop:
             self.log.append((self.t_s, f"request {Gear(ev.value).name}: {why}"))
         elif ev.kind == "fault":
             self.log.append((self.t_s, self.plant.inject(ev.value)))
+        elif ev.kind == "supply":
+            self.log.append((self.t_s, self.plant.set_supply(float(ev.value))))
         elif ev.kind == "reset":
             self.log.append((self.t_s, self.controller.reset(self.t_s)[1]))
         elif ev.kind == "kill":
