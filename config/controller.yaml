@@ -33,6 +33,9 @@ controller:
       # (KEEP_LAST 1, nothing re-sent); both ends must agree. parkact twohost --loop-qos compares them
       loop_reliability: reliable
     supply_voltage_v: 12.0          # output saturation +-supply (6.3)
+    # the PI saturates at the measured supply once it reads this far below the nominal (a 9 V
+    # cold start): nearer, the sensor's +-20 mV noise would move the saturation every period
+    supply_saturation_margin_v: 0.25
     positions:
       p_m: 0.0                      # drive runner == cable while latched (model.md section 2)
       not_p_m: 12.0e-3

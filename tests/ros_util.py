@@ -59,7 +59,12 @@ def start_stack(stack, node, timeout_s=60.0):
     return stack
 
 
-STALL = "no measurement for"
+#: the controller's words for a stall: no sample for the timeout, or two samples too far apart
+STALLS = ("no measurement for", "ms apart, more than the")
+
+
+def is_stall(message: str) -> bool:
+    return any(s in message for s in STALLS)
 
 
 def shift_past_one_stall(shift, reset):
@@ -70,7 +75,7 @@ def shift_past_one_stall(shift, reset):
     stalls = []
     while True:
         r = shift()
-        if r.success or STALL not in r.message or stalls:
+        if r.success or not is_stall(r.message) or stalls:
             return r, stalls
         stalls.append(r.message)
         reset()

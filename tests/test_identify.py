@@ -30,7 +30,9 @@ def record(factors: dict, seed: int, events=None, duration_s=None, extra=None):
     over = {}
     for name, f in factors.items():
         idf._set(over, idf.PARAMETERS[name][0], idf._get(base, idf.PARAMETERS[name][0]) * f)
-    raw = deep_merge(deep_merge(base, over), extra or {})
+    # (the identification's model is isothermal: the recording's winding is held at the ambient,
+    # as a rig's is between shifts; a winding warming by 1 K over the run biases R by ~1 %)
+    raw = deep_merge(deep_merge(deep_merge(base, over), {"thermal": {"winding_resistance_k_per_w": 0.1}}), extra or {})
     raw["seed"] = seed
     sc = load_scenario("identify")
     # (the recording's controller tolerates the longer spring loading of a slower motor: it is

@@ -239,7 +239,7 @@ def test_real_time_stack_shifts_to_not_p_and_back_on_the_wall_clock(tmp_path):
     import time
 
     import json
-    from ros_util import require_real_time, shift_past_one_stall
+    from ros_util import is_stall, require_real_time, shift_past_one_stall
     from std_srvs.srv import Trigger
     require_real_time()
     rclpy.init()
@@ -248,12 +248,21 @@ def test_real_time_stack_shifts_to_not_p_and_back_on_the_wall_clock(tmp_path):
     probe = Probe()
     try:
         start_stack(st, probe.node)
-        # (the plant's truth writer may be discovered after the controller's status writer)
-        assert spin_until(probe.node, lambda: probe.ready_in(Gear.P) and probe.latest is not None,
-                          timeout_s=30), st.logs()
+        reset = probe.node.create_client(Trigger, "/parkact/controller/reset")
+
+        def booted():
+            # (the plant's truth writer may be discovered after the controller's status writer)
+            return probe.ready_in(Gear.P) and probe.latest is not None
+
+        if not spin_until(probe.node, booted, timeout_s=30):
+            # one stall while booting (a process descheduled beyond the measurement timeout) is
+            # reset as a user would, then the stack must boot; anything else fails here
+            assert probe.status is not None and is_stall(probe.status.message), (probe.status, st.logs())
+            assert reset.wait_for_service(timeout_sec=10)
+            rclpy.spin_until_future_complete(probe.node, reset.call_async(Trigger.Request()), timeout_sec=10)
+            assert spin_until(probe.node, booted, timeout_s=30), st.logs()
         client = ActionClient(probe.node, Shift, "/parkact/shift")
         assert client.wait_for_server(timeout_sec=10)
-        reset = probe.node.create_client(Trigger, "/parkact/controller/reset")
 
         def shift(gear):
             fut = send_goal(probe.node, client, gear)

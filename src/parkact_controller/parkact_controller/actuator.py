@@ -218,7 +218,8 @@ class ActuatorController:
         # the bridge makes its mean voltage from the supply it has: at 9 V the PI saturates at
         # 9 V, so its anti-windup acts where the output really stops (not at the nominal 12 V)
         if supply_v is not None and math.isfinite(supply_v) and supply_v > 0.0:
-            self.pid.set_output_limit(min(p.supply_voltage_v, supply_v))
+            low = supply_v < p.supply_voltage_v - p.supply_saturation_margin_v
+            self.pid.set_output_limit(supply_v if low else p.supply_voltage_v)
 
         if self.state == State.BOOT and self.hold_boot:
             self.message = "booting: waiting for a steady measurement stream"

@@ -52,6 +52,7 @@ class SupervisorParams:
 class ControllerParams:
     control_period_s: float
     supply_voltage_v: float
+    supply_saturation_margin_v: float
     p_m: float
     not_p_m: float
     spring_loaded_m: float
@@ -121,6 +122,7 @@ def parse_controller_params(raw: Mapping) -> ControllerParams:
     p = ControllerParams(
         control_period_s=r.number("control_period_s", 1e-5, 0.1),
         supply_voltage_v=r.positive("supply_voltage_v"),
+        supply_saturation_margin_v=r.number("supply_saturation_margin_v", 0.0, 5.0),
         p_m=pos.number("p_m"), not_p_m=pos.number("not_p_m"),
         spring_loaded_m=pos.number("spring_loaded_m"), relaxed_m=pos.number("relaxed_m"),
         p_enter_m=hyst.number("p_enter_m"), p_leave_m=hyst.number("p_leave_m"),

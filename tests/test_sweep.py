@@ -1,0 +1,176 @@
+"""The automotive operating range (issue 18): supply and temperature in the plant core, the
+controller at the measured supply, and ``parkact sweep`` on Dask."""
+import csv
+import json
+import math
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from parkact_common.codes import Gear, State
+from parkact_controller.actuator import ActuatorController
+from parkact_controller.params import load_controller_params
+from parkact_plant.params import load_plant_params
+from parkact_plant.plant import Plant
+from parkact_plant.thermal import WindingThermal, friction_factor, resistance_at, torque_constant_at
+from parkact_sim import sweep
+from parkact_sim.closed_loop import ClosedLoop, Event, ready_in
+
+HOLD_ROTOR = {"runners": {"friction_static_nm": 100.0, "friction_dynamic_nm": 99.0}}
+
+
+def _cli(*args, timeout=300):
+    return subprocess.run([sys.executable, "-m", "parkact_cli.main", *args], capture_output=True, text=True,
+                          timeout=timeout, env=dict(os.environ))
+
+
+# ---------------------------------------------------------------------------- temperature
+def test_copper_and_magnet_laws_at_the_range_ends():
+    assert resistance_at(0.7, 85.0, 0.00393) == pytest.approx(0.7 * (1 + 0.00393 * 65))
+    assert resistance_at(0.7, -40.0, 0.00393) == pytest.approx(0.7 * (1 - 0.00393 * 60))
+    assert torque_constant_at(12.6e-3, 85.0, -0.002) < 12.6e-3 < torque_constant_at(12.6e-3, -40.0, -0.002)
+    th = load_plant_params().thermal
+    assert friction_factor(th, -40.0) == 2.0 and friction_factor(th, -10.0) == 1.3 and friction_factor(th, 20.0) == 1.0
+
+
+@pytest.mark.parametrize("ambient_c", [-40.0, 20.0, 85.0])
+def test_held_rotor_stall_current_is_the_supply_over_r_at_the_ambient(ambient_c):
+    p = load_plant_params(overrides=HOLD_ROTOR | {"thermal": {"ambient_c": ambient_c}})
+    plant = Plant(p)
+    for _ in range(200):
+        out = plant.step(1e-4, 12.0)
+    r_t = resistance_at(p.motor.resistance_ohm, ambient_c, p.thermal.copper_alpha_per_k)
+    # 20 ms of 17 A warms the lumped winding by a few mK: R(T) at the ambient holds to 0.1 %
+    assert abs(out.truth.motor_current_a) == pytest.approx(12.0 / r_t, rel=2e-3)
+
+
+def test_the_winding_heats_by_its_copper_losses_and_r_follows():
+    th = load_plant_params().thermal
+    w = WindingThermal(th)
+    power_w = 10.0
+    for _ in range(100):
+        w.heat(power_w * 10.0, 10.0)          # 1000 s, ~3 time constants
+    steady = th.ambient_c + power_w * th.winding_resistance_k_per_w
+    assert w.temperature_c == pytest.approx(steady - (steady - th.ambient_c) * math.exp(-1000.0 / th.winding_time_constant_s))
+    # held rotor for 2 s at 12 V: ~400 W into a 60 J/K winding warms it by kelvins, the current falls with R
+    p = load_plant_params(overrides=HOLD_ROTOR)
+    plant = Plant(p)
+    first = abs(plant.step(1e-3, 12.0).truth.motor_current_a)
+    for _ in range(2000):
+        last = abs(plant.step(1e-3, 12.0).truth.motor_current_a)
+    t_w = plant.winding.temperature_c
+    assert t_w > th.ambient_c + 5.0
+    assert last == pytest.approx(12.0 / resistance_at(p.motor.resistance_ohm, t_w, th.copper_alpha_per_k), rel=5e-3)
+    assert last < first
+
+
+# ---------------------------------------------------------------------------- supply
+def _loop(plant_over=None):
+    return ClosedLoop(Plant(load_plant_params(overrides=plant_over)), ActuatorController(load_controller_params()))
+
+
+def test_a_supply_below_the_nominal_limits_the_command_and_the_shift_still_completes():
+    loop = _loop()
+    loop.plant.set_supply(9.0)
+    loop.run(1.0, until=ready_in(Gear.P))
+    assert loop.controller.status.spring_loaded
+    loop.controller.request(Gear.NOT_P, loop.t_s)
+    tr = loop.run(0.6, until=ready_in(Gear.NOT_P))
+    assert loop.controller.status.state == State.READY and loop.controller.status.gear == Gear.NOT_P
+    # the PI saturates at the 9 V it measures, not at the nominal 12 V
+    assert np.abs(tr["voltage_cmd"]).max() <= 9.0 + 0.1
+
+
+def test_a_cranking_dip_keeps_the_latch_and_a_lost_supply_releases_it():
+    loop = _loop()
+    loop.run(1.0, until=ready_in(Gear.P))
+    loop.controller.request(Gear.NOT_P, loop.t_s)
+    loop.run(0.6, until=ready_in(Gear.NOT_P))
+    t = loop.t_s
+    dip_v = 6.0
+    assert dip_v > loop.plant.params.latch.magnet_dropout_v
+    loop.run(0.3, events=[Event(t + 0.01, "supply", dip_v), Event(t + 0.05, "supply", 12.0)])
+    assert loop.plant.truth.latched and loop.plant.truth.cable_position_m > 11e-3      # still in not-P
+    loop.run(0.3, events=[Event(loop.t_s + 0.01, "supply", 2.0)])
+    assert not loop.plant.truth.latched and loop.plant.truth.cable_position_m < 0.1e-3  # the spring took it to P
+    with pytest.raises(ValueError, match="supply voltage"):
+        loop.plant.set_supply(float("nan"))
+    with pytest.raises(ValueError, match="supply voltage"):
+        loop.plant.set_supply(-1.0)
+
+
+# ---------------------------------------------------------------------------- the sweep core
+def test_samples_corners_and_tolerances_are_drawn_as_the_spec_says():
+    spec = sweep.load_spec()
+    c = sweep.corners(spec)
+    assert len(c) == len(spec.motor_sets) * 5
+    assert {(s["supply_v"], s["ambient_c"]) for s in c} == {(12.0, 20.0), (9.0, -40.0), (9.0, 85.0), (16.0, -40.0), (16.0, 85.0)}
+    a, b = sweep.monte_carlo(spec, 50, seed=3), sweep.monte_carlo(spec, 50, seed=3)
+    assert a == b and a != sweep.monte_carlo(spec, 50, seed=4)
+    nominal = load_plant_params().raw["motor"]["resistance_ohm"]
+    rs = [s["parts"]["motor.resistance_ohm"] for s in a if s["motor_set"] == "chosen"]
+    sigma = spec.tolerances["motor.resistance_ohm"].width
+    assert rs and all(abs(r / nominal - 1.0) <= 3 * sigma + 1e-12 for r in rs)
+    assert all(spec.supply_v[0] <= s["supply_v"] <= spec.supply_v[1] for s in a)
+
+
+def test_the_nominal_actuator_passes_and_an_impossible_one_fails_with_its_reason():
+    spec = sweep.load_spec()
+    nominal = next(s for s in sweep.corners(spec) if s["motor_set"] == "chosen")
+    row = sweep.evaluate(nominal, spec)
+    assert row["failures"] == "", row
+    assert 0.1 < row["spring_loading_s"] < 0.4 and 0.08 < row["p_to_not_p_s"] < 0.3 and 0.05 < row["not_p_to_p_s"] < 0.3
+    assert 0.0 < row["emergency_return_s"] < spec.emergency_return_s
+    assert abs(row["p_to_not_p_error_m"]) <= spec.final_error_m
+    weak = dict(nominal, supply_v=6.5, sample=99)
+    bad = sweep.evaluate(weak, spec)
+    assert bad["failures"].startswith("spring loading"), bad
+    s = sweep.summarize([row, bad], spec)
+    assert s["samples"] == 2 and s["failed"] == 1 and s["failures"][0]["sample"] == 99
+    assert s["metrics"]["p_to_not_p_s"]["n"] == 1
+
+
+def test_a_bad_tolerances_file_is_refused_by_name(tmp_path):
+    f = tmp_path / "tol.yaml"
+    f.write_text("operating_range: {supply_v: [9, 16], ambient_c: [-40, 85], nominal_supply_v: 12, "
+                 "nominal_ambient_c: 20, motor_sets: {chosen: ''}}\ntolerances: {motor.resistance_ohm: {dist: cauchy}}\n"
+                 "limits: {}\n")
+    out = _cli("sweep", "--spec", str(f), "--samples", "2", timeout=60)
+    assert out.returncode == 2 and "tolerances.motor.resistance_ohm" in out.stderr and "Traceback" not in out.stderr
+    out = _cli("sweep", "--samples", "2", "--out", str(tmp_path / "t.xlsx"), timeout=60)
+    assert out.returncode == 2 and ".parquet or .csv" in out.stderr
+
+
+# ---------------------------------------------------------------------------- on Dask
+def test_parkact_sweep_runs_on_a_local_dask_cluster_and_writes_table_and_plot(tmp_path):
+    table, png = tmp_path / "sweep.csv", tmp_path / "sweep.png"
+    out = _cli("sweep", "--samples", "6", "--corners", "--workers", "2", "--json", "--out", str(table),
+               "--plot", str(png))
+    assert out.returncode in (0, 1), out.stdout + out.stderr
+    s = json.loads(out.stdout.strip().splitlines()[-1])
+    assert s["samples"] == 6 + 10 and s["workers"] == 2
+    assert out.returncode == (1 if s["failed"] else 0)
+    rows = list(csv.DictReader(table.open()))
+    assert len(rows) == 16 and [int(r["sample"]) for r in rows] == list(range(16))
+    assert sum(1 for r in rows if r["failures"]) == s["failed"] == len(s["failures"])
+    assert png.stat().st_size > 10_000
+    # the nominal corners pass: the failures the sweep reports are the range's, not the tool's
+    nominal = [r for r in rows if r["kind"] == "corner" and float(r["supply_v"]) == 12.0 and float(r["ambient_c"]) == 20.0]
+    assert len(nominal) == 2 and all(not r["failures"] for r in nominal), nominal
+
+
+def test_a_scheduler_that_is_not_there_is_a_one_line_refusal():
+    out = _cli("sweep", "--samples", "2", "--scheduler", "tcp://127.0.0.1:9", timeout=120)
+    assert out.returncode == 2 and "scheduler" in out.stderr and "Traceback" not in out.stderr, out.stderr[-2000:]
+
+
+def test_bench_sweep_prints_its_figures_beside_their_yardsticks():
+    out = _cli("bench", "sweep", "--json", "--samples", "8")
+    assert out.returncode == 0, out.stdout + out.stderr
+    f = json.loads(out.stdout.strip().splitlines()[-1])
+    assert f["shifts_per_s_per_core"] > 0 and f["worker_scaling"] == f["one_worker_s"] / f["two_workers_s"]
+    assert f["worker_scaling_yardstick"] == min(2, f["cores"]) and f["sweep_10k_s_estimate"] > 0
+    assert f["two_workers_vs_in_process"] > 0
