@@ -130,7 +130,16 @@ controller:
       shift_timeout_s: 0.6
       # the measured supply below this: supply lost, EMERGENCY at once, motor off from then on
       # (the spring returns the cable to P; a motor driven against it re-engaged the park lock)
-      supply_lost_v: 6.0
+      # (4.5 V: just above the holding magnet's 4 V drop-out, so a 6 V cranking dip is ridden through)
+      supply_lost_v: 4.5
+      # ... below this (the bridge shuts off at 5.5 V) the motor is not driven: a shift waits,
+      # its timeout running, and goes on when the supply is back
+      supply_min_drive_v: 5.8
+      # the bridge open this long (the freewheel current has decayed) and the current still reads
+      # above this for current_rest_time_s: the sensor's zero is off (FAULT_CURRENT_SENSOR)
+      current_rest_max_a: 0.5
+      current_rest_settle_s: 0.02
+      current_rest_time_s: 0.01
       power_loss_voltage_v: 6.0     # without a supply measurement: a command above this ...
       power_loss_current_a: 0.15    # ... and |current| below this ...
       power_loss_time_s: 0.004      # ... for this long: supply lost

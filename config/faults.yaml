@@ -8,6 +8,7 @@ phases:                       # gear requests before the fault, then the fault a
   shift_not_p_to_p: {requests: [[0.40, notP], [0.80, P]], t_fault_s: 0.83}
 horizon_s: 0.6                # simulated after the fault
 power_restore_after_s: 0.1    # power_restore: the supply returns this long after the loss
+double_fault_after_s: 0.02    # stuck_sensor_then_power_loss: the supply lost this long after the pot sticks
 sensor_periods: 5             # a sensor fault: motor off within this many control periods
 at_p_m: 0.1e-3                # "the cable at P": within this of P
 # once the motor is no longer driven, the runner stops on the braking bridge within this

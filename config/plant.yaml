@@ -98,6 +98,15 @@ plant:
       winding_resistance_k_per_w: 6.0
       winding_time_constant_s: 360.0
       winding_limit_c: 155.0       # insulation class F: the supervisor's I2t must act before this
+    fault_levels:                  # the injected faults of the operating range (InjectFault 8-15)
+      undervoltage_v: 5.0          # below the bridge's 5.5 V shutdown, above the magnet's drop-out
+      crank_dip_v: 6.0             # a cold crank (ISO 16750-2 starting profile, shortened) ...
+      crank_dip_s: 0.04            # ... for this long, then back to the nominal supply
+      overvoltage_v: 18.0          # a jump start / regulator fault
+      current_offset_a: 1.5        # the Hall sensor's zero drifted by this
+      position_offset_m: 2.0e-3    # the pot's mounting slipped by this
+      position_noise_m: 1.0e-3     # a worn track: this much extra noise ...
+      position_noise_s: 0.05       # ... for this long
     initial:
       spring_loaded: false         # power-up: cable at P, drive runner at s_load
       cable_position_m: 0.0

@@ -22,6 +22,12 @@ ROWS = [
     ("controller_killed", "shift_p_to_not_p"),
     ("selector_killed", "ready_not_p"),
     ("plant_killed", "shift_not_p_to_p"),
+    # the operating range (issue 18): the InjectFault codes 8-15 through the plant node
+    ("cranking_dip", "shift_p_to_not_p"),
+    ("undervoltage", "shift_not_p_to_p"),
+    ("motor_open", "shift_not_p_to_p"),
+    ("current_sensor_offset", "ready_not_p"),
+    ("stuck_sensor_then_power_loss", "shift_p_to_not_p"),
 ]
 
 
@@ -37,7 +43,7 @@ def test_fault_row_over_dds_as_required(ros, fault, phase):
     row = run_stack_case(fault, phase)
     assert row.source == "stack"
     assert row.passed, row
-    if fault not in ("selector_killed",):
+    if fault not in ("selector_killed", "cranking_dip"):       # (a dip ridden through detects nothing)
         assert row.detect_s is not None and row.detect_s > 0.0, row
 
 

@@ -41,6 +41,7 @@ class FaultBit(enum.IntFlag):
     POWER_LOSS = 64
     OVERTEMPERATURE = 128
     SPRING_LOAD_TIMEOUT = 256
+    DRIVE_CIRCUIT = 512          # no armature current under a full command, the supply present
 
 
 def fault_names(bits: int) -> str:

@@ -89,6 +89,7 @@ class ActuatorController:
         self.hold_boot = getattr(self, "hold_boot", False)
         self.state = State.BOOT
         self.spring_loaded = False
+        self._message_before_wait: str | None = None
         self.gear = Gear.UNKNOWN
         self.target_gear = Gear.P
         self.target_m = self.p.spring_loaded_m
@@ -221,6 +222,20 @@ class ActuatorController:
             low = supply_v < p.supply_voltage_v - p.supply_saturation_margin_v
             self.pid.set_output_limit(supply_v if low else p.supply_voltage_v)
 
+        if (supply_v is not None and math.isfinite(supply_v) and supply_v < p.supervisor.supply_min_drive_v
+                and (self.state in (State.SPRING_LOADING, State.SHIFTING) or self._correcting)):
+            # the bridge cannot drive (it shuts off at its undervoltage): wait, motor off, the
+            # phase's timeout running; the magnet still holds (the loss is below supply_lost_v)
+            if self._message_before_wait is None:
+                self._message_before_wait = self.message
+                self._event(t_s, f"waiting for the supply ({supply_v:.1f} V)")
+            self.message = (f"waiting for the supply: {supply_v:.1f} V, below the "
+                            f"{p.supervisor.supply_min_drive_v:.1f} V the bridge drives at")
+            self.command = OFF
+            return OFF
+        if self._message_before_wait is not None:
+            self.message, self._message_before_wait = self._message_before_wait, None
+            self._event(t_s, "supply back: going on")
         if self.state == State.BOOT and self.hold_boot:
             self.message = "booting: waiting for a steady measurement stream"
             self.command = OFF

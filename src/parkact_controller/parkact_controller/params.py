@@ -32,6 +32,10 @@ class SupervisorParams:
     stuck_voltage_v: float
     stuck_time_s: float
     stuck_settle_s: float
+    supply_min_drive_v: float
+    current_rest_max_a: float
+    current_rest_settle_s: float
+    current_rest_time_s: float
     stuck_current_fraction: float
     stall_model_resistance_ohm: float
     stuck_current_rise_a: float

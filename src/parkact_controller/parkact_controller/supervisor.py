@@ -38,6 +38,8 @@ class Supervisor:
         self._stall_since: float | None = None
         self._stuck_since: float | None = None
         self._driven_since: float | None = None
+        self._open_since: float | None = None
+        self._offset_since: float | None = None
         self._driven_sign = 0.0
         self._noi_since: float | None = None
         self._range_since: float | None = None
@@ -112,10 +114,23 @@ class Supervisor:
                     self.i2t_a2s = max(0.0, self.i2t_a2s - p.i2t_cooling_per_s * self.i2t_a2s * seen_s)
                 if self.i2t_a2s > p.i2t_limit_a2s:
                     self.trip(FaultBit.OVERTEMPERATURE, f"I2t estimate {self.i2t_a2s:.1f} A2s above its limit")
-                # supply lost: a full command and no current
+                # a full command and no current: with the supply measured present, the motor or
+                # the bridge is open or shorted; without a supply measurement, the supply is lost
                 no_current = motor_on and abs(command_v) > p.power_loss_voltage_v and abs(current_a) < p.power_loss_current_a
                 if self._timer("_noi_since", no_current, t_s, p.power_loss_time_s):
-                    self.trip(FaultBit.POWER_LOSS, "full voltage commanded and no current: supply lost")
+                    if supply_v is not None and math.isfinite(supply_v) and supply_v >= p.supply_min_drive_v:
+                        self.trip(FaultBit.DRIVE_CIRCUIT, f"full voltage commanded and no current with the supply at "
+                                                          f"{supply_v:.1f} V: motor or bridge open or shorted")
+                    else:
+                        self.trip(FaultBit.POWER_LOSS, "full voltage commanded and no current: supply lost")
+                # the bridge open a while, the freewheel current gone: what the sensor still reads
+                # is its own offset (checked before any other fault: a back-driven motor's
+                # current after a release is real)
+                resting = self._timer("_open_since", not motor_on, t_s, p.current_rest_settle_s)
+                if self._timer("_offset_since", resting and not self.faults and abs(current_a) > p.current_rest_max_a,
+                               t_s, p.current_rest_time_s):
+                    self.trip(FaultBit.CURRENT_SENSOR, f"current reads {current_a:.2f} A with the bridge open: "
+                                                       f"the sensor's zero is off")
 
         # -- position sensor plausibility, stall, spring release
         if position_m is not None:

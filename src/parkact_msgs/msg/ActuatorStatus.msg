@@ -18,6 +18,8 @@ uint32 FAULT_POWER_LOSS=64
 uint32 FAULT_OVERTEMPERATURE=128
 # spring loading did not latch within its timeout
 uint32 FAULT_SPRING_LOAD_TIMEOUT=256
+# no armature current under a full command with the supply present: motor or bridge open/shorted
+uint32 FAULT_DRIVE_CIRCUIT=512
 
 std_msgs/Header header
 uint8 state

@@ -101,6 +101,20 @@ class LatchParams:
 
 
 @dataclass(frozen=True)
+class FaultLevels:
+    """How hard the operating range's injected faults strike (``fault_levels``)."""
+
+    undervoltage_v: float
+    crank_dip_v: float
+    crank_dip_s: float
+    overvoltage_v: float
+    current_offset_a: float
+    position_offset_m: float
+    position_noise_m: float
+    position_noise_s: float
+
+
+@dataclass(frozen=True)
 class BridgeParams:
     supply_voltage_v: float
     pwm_frequency_hz: float
@@ -155,6 +169,7 @@ class PlantParams:
     current_sensor: CurrentSensorParams
     supply_sensor: SupplySensorParams
     thermal: ThermalParams
+    fault_levels: FaultLevels
     not_p_position_m: float
     gearbox: GearboxProfile
     initial_spring_loaded: bool
@@ -258,6 +273,11 @@ def parse_plant_params(raw: Mapping) -> PlantParams:
         winding_time_constant_s=th.number("winding_time_constant_s", 0.1, 1e5),
         winding_limit_c=th.number("winding_limit_c", 20.0, 300.0))
 
+    fault_levels = FaultLevels(**_group(r, "fault_levels", {
+        "undervoltage_v": (0.0, 100.0), "crank_dip_v": (0.0, 100.0), "crank_dip_s": (1e-3, 10.0),
+        "overvoltage_v": (0.0, 100.0), "current_offset_a": (-100.0, 100.0), "position_offset_m": (-0.1, 0.1),
+        "position_noise_m": (0.0, 0.1), "position_noise_s": (1e-3, 10.0)}))
+
     not_p = r.sub("cable").number("not_p_position_m", 0.0, 1.0, lo_open=True)
     pot_lo = position_sensor.zero_offset_m
     pot_hi = pot_lo + position_sensor.stroke_m
@@ -290,7 +310,7 @@ def parse_plant_params(raw: Mapping) -> PlantParams:
     return PlantParams(
         motor=motor, transmission=transmission, runners=runners, spring=spring, latch=latch,
         bridge=bridge, position_sensor=position_sensor, current_sensor=current_sensor, supply_sensor=supply_sensor,
-        thermal=thermal, not_p_position_m=not_p, gearbox=gearbox,
+        thermal=thermal, fault_levels=fault_levels, not_p_position_m=not_p, gearbox=gearbox,
         initial_spring_loaded=ini.boolean("spring_loaded"),
         initial_cable_position_m=ini.number("cable_position_m", 0.0, not_p),
         seed=seed, raw=dict(raw))

@@ -35,6 +35,15 @@ class Fault(enum.IntEnum):
     CURRENT_SENSOR_OPEN = 5
     CABLE_BLOCKED = 6
     CLEAR = 7
+    # the operating range's faults (levels in config/plant.yaml fault_levels)
+    UNDERVOLTAGE = 8             # supply down to undervoltage_v, below the bridge's shutdown
+    CRANKING_DIP = 9             # supply to crank_dip_v for crank_dip_s, then back
+    OVERVOLTAGE = 10             # supply up to overvoltage_v
+    MOTOR_OPEN = 11              # the armature circuit open (a broken brush or lead)
+    BRIDGE_LEG_SHORT = 12        # one half-bridge's low side shorted: the armature only brakes
+    CURRENT_SENSOR_OFFSET = 13   # the current sensor's zero off by current_offset_a
+    POSITION_SENSOR_OFFSET = 14  # the pot's reading off by position_offset_m (slipped mounting)
+    POSITION_SENSOR_NOISE = 15   # a noise burst of position_noise_m for position_noise_s
 
 
 @dataclass(frozen=True)
@@ -174,6 +183,10 @@ class Plant:
         self.supply_voltage_v = p.bridge.supply_voltage_v
         self.magnet_powered = True
         self.cable_blocked = False
+        self.motor_open = False
+        self.leg_shorted = False
+        #: plant-time actions a fault scheduled (the crank's recovery, a burst's end): (t_s, what)
+        self._timed: list[tuple[float, str]] = []
         self.enabled = False
         self.state = K.new_state()
         c0 = p.initial_cable_position_m
@@ -219,8 +232,11 @@ class Plant:
         sub = dt_s / n_sub
         ad_c, bd_c, ad_s, bd_s, sa, sb = self._discretisation(sub)
         u = self._u
-        u[K.U_V_CMD] = float(voltage_v)
-        u[K.U_ENABLE] = 1.0 if enable else 0.0
+        if self._timed:
+            self._run_timed()
+        u[K.U_V_CMD] = 0.0 if self.leg_shorted else float(voltage_v)
+        # an open armature takes no current whatever the bridge does; a shorted leg brakes it always
+        u[K.U_ENABLE] = 0.0 if self.motor_open else 1.0 if (enable or self.leg_shorted) else 0.0
         u[K.U_SUPPLY] = self.supply_voltage_v
         u[K.U_MAGNET] = 1.0 if self.magnet_powered else 0.0
         u[K.U_BLOCKED] = 1.0 if self.cable_blocked else 0.0
@@ -314,6 +330,16 @@ class Plant:
                             mechanical_loss_j=float(s[K.S_E_LOSS]), load_work_j=float(s[K.S_E_LOAD]),
                             stored_j=float(K.stored_energy(s, self._kc)))
 
+    def _run_timed(self) -> None:
+        now = float(self.state[K.S_T])
+        due = [w for t, w in self._timed if t <= now + 1e-12]
+        self._timed = [(t, w) for t, w in self._timed if t > now + 1e-12]
+        for what in due:
+            if what == "supply_nominal":
+                self.set_supply(self.params.bridge.supply_voltage_v)
+            elif what == "noise_end":
+                self.position_sensor.fault_noise_m = 0.0
+
     # ------------------------------------------------------------------ supply
     def set_supply(self, voltage_v: float) -> str:
         """The vehicle's supply at the actuator from now on (V; a plant input: a cranking dip, a
@@ -340,6 +366,26 @@ class Plant:
             self.set_supply(0.0)
         elif f in (Fault.POWER_RESTORE, Fault.CLEAR):
             self.set_supply(self.params.bridge.supply_voltage_v)
+        lv = self.params.fault_levels
+        now = float(self.state[K.S_T])
+        if f == Fault.UNDERVOLTAGE:
+            self.set_supply(lv.undervoltage_v)
+        elif f == Fault.CRANKING_DIP:
+            self.set_supply(lv.crank_dip_v)
+            self._timed.append((now + lv.crank_dip_s, "supply_nominal"))
+        elif f == Fault.OVERVOLTAGE:
+            self.set_supply(lv.overvoltage_v)
+        elif f == Fault.MOTOR_OPEN:
+            self.motor_open = True
+        elif f == Fault.BRIDGE_LEG_SHORT:
+            self.leg_shorted = True
+        elif f == Fault.CURRENT_SENSOR_OFFSET:
+            self.current_sensor.fault_offset_a = lv.current_offset_a
+        elif f == Fault.POSITION_SENSOR_OFFSET:
+            self.position_sensor.fault_offset_m = lv.position_offset_m
+        elif f == Fault.POSITION_SENSOR_NOISE:
+            self.position_sensor.fault_noise_m = lv.position_noise_m
+            self._timed.append((now + lv.position_noise_s, "noise_end"))
         if f == Fault.POSITION_SENSOR_OPEN:
             self.position_sensor.open = True
         elif f == Fault.POSITION_SENSOR_STUCK:
@@ -352,6 +398,10 @@ class Plant:
             self.position_sensor.open = self.position_sensor.stuck = False
             self.current_sensor.open = False
             self.cable_blocked = False
+            self.motor_open = self.leg_shorted = False
+            self.current_sensor.fault_offset_a = 0.0
+            self.position_sensor.fault_offset_m = self.position_sensor.fault_noise_m = 0.0
+            self._timed = []
             self._faults = 0
         elif f == Fault.POWER_RESTORE:
             self._faults &= ~(1 << Fault.POWER_LOSS)

@@ -33,12 +33,18 @@ class PositionSensor:
         self._full_scale = 2 ** params.adc_bits - 1
         self.open = False
         self.stuck = False
+        #: faults: the wiper's offset (a slipped mounting) and extra noise (a worn track), m
+        self.fault_offset_m = 0.0
+        self.fault_noise_m = 0.0
         self._last_m = params.zero_offset_m
 
     def counts(self, position_m: float) -> int:
         if self.open:
             return self._full_scale          # wiper open: pulled up to the rail
-        x = (position_m - self.p.zero_offset_m + self._rng.normal(0.0, self.p.noise_std_m)) / self.p.stroke_m
+        noise_m = self._rng.normal(0.0, self.p.noise_std_m)
+        if self.fault_noise_m > 0.0:
+            noise_m += self._rng.normal(0.0, self.fault_noise_m)
+        x = (position_m + self.fault_offset_m - self.p.zero_offset_m + noise_m) / self.p.stroke_m
         return adc_counts(x, self.p.adc_bits)
 
     def read(self, position_m: float) -> float:
@@ -61,6 +67,7 @@ class CurrentSensor:
         self._rng = rng
         self._full_scale = 2 ** params.adc_bits - 1
         self.open = False
+        self.fault_offset_a = 0.0            # a fault: the Hall sensor's zero drifted, as current
 
     def counts(self, current_a: float) -> int:
         """The ADC's raw counts for ``current_a`` flowing (what the rig's MCU sends)."""
@@ -68,7 +75,7 @@ class CurrentSensor:
         if self.open:
             volts = 0.0                      # output open: the ADC input pulled to ground
         else:
-            i = current_a * (1.0 + p.gain_error) + p.offset_a + self._rng.normal(0.0, p.noise_std_a)
+            i = current_a * (1.0 + p.gain_error) + p.offset_a + self.fault_offset_a + self._rng.normal(0.0, p.noise_std_a)
             volts = p.zero_v + p.sensitivity_v_per_a * i
         return adc_counts(volts / p.adc_reference_v, p.adc_bits)
 

@@ -33,10 +33,20 @@ from parkact_common.params_io import ParameterError
 
 from .closed_loop import Event, driven
 
+#: the operating range's faults (issue 18): the supply's, the drive circuit's, the sensors'
+RANGE_FAULTS = ("undervoltage", "cranking_dip", "overvoltage", "motor_open", "bridge_leg_short",
+                "current_sensor_offset", "position_sensor_offset", "position_sensor_noise",
+                "stuck_sensor_then_power_loss")
 PLANT_FAULTS = ("power_loss", "power_restore", "position_sensor_open", "position_sensor_stuck",
-                "current_sensor_open", "cable_blocked")
+                "current_sensor_open", "cable_blocked") + RANGE_FAULTS
 PROCESS_FAULTS = ("controller_killed", "selector_killed", "plant_killed")
 FAULTS = PLANT_FAULTS + PROCESS_FAULTS
+#: rows the physics does not let meet the requirement (the runner mid-shift at full speed and
+#: nothing to brake it: an open armature; a bridge shut off by its undervoltage, the back-emf
+#: below the 5 V rail plus its diodes): it coasts ~18 mm on toward not-P. Listed, not hidden:
+#: ``parkact faults`` fails them and the tests check they still do
+KNOWN_UNMET = {("undervoltage", "shift_p_to_not_p"): "coasts with the bridge shut off",
+               ("motor_open", "shift_p_to_not_p"): "coasts with the armature open"}
 #: what the closed-loop core can run: the plant faults, and a controller that stops (the
 #: plant's command watchdog is in the core too); the others need the node processes
 CORE_FAULTS = PLANT_FAULTS + ("controller_killed",)
@@ -47,6 +57,7 @@ class MatrixSpec:
     phases: Mapping[str, tuple[tuple[Event, ...], float]]
     horizon_s: float
     power_restore_after_s: float
+    double_fault_after_s: float
     sensor_periods: int
     at_p_m: float
     stopping_distance_m: float
@@ -68,6 +79,7 @@ def load_spec(path=None) -> MatrixSpec:
     st = doc["stack"]
     return MatrixSpec(phases=phases, horizon_s=float(doc["horizon_s"]),
                       power_restore_after_s=float(doc["power_restore_after_s"]),
+                      double_fault_after_s=float(doc["double_fault_after_s"]),
                       sensor_periods=int(doc["sensor_periods"]), at_p_m=float(doc["at_p_m"]),
                       stopping_distance_m=float(doc["stopping_distance_m"]),
                       selector_request_after_s=float(doc["selector_request_after_s"]),
@@ -112,6 +124,9 @@ def fault_events(fault: str, t_f: float, spec: MatrixSpec) -> list[Event]:
     if fault == "power_restore":
         return [Event(t_f, "fault", int(Fault.POWER_LOSS)),
                 Event(t_f + spec.power_restore_after_s, "fault", int(Fault.POWER_RESTORE))]
+    if fault == "stuck_sensor_then_power_loss":
+        return [Event(t_f, "fault", int(Fault.POSITION_SENSOR_STUCK)),
+                Event(t_f + spec.double_fault_after_s, "fault", int(Fault.POWER_LOSS))]
     if fault in PLANT_FAULTS:
         return [Event(t_f, "fault", int(Fault[fault.upper()]))]
     return []
@@ -145,7 +160,9 @@ def evaluate(fault: str, phase: str, obs: Observation, t_f: float, spec: MatrixS
     detect = None if t_off is None else t_off - t_f
     moving = phase.startswith("shift") or phase == "spring_loading"
     sp = obs.final_faults
-    if fault in ("power_loss", "power_restore"):
+    if fault in RANGE_FAULTS:
+        required, ok, detect = _range_requirement(fault, phase, obs, t_f, t_off, moving, detect, spec)
+    elif fault in ("power_loss", "power_restore"):
         required = "EMERGENCY, cable at P by the spring"
         after = t > t_f + 1e-9
         em = np.flatnonzero(obs.state[after] == State.EMERGENCY)
@@ -174,6 +191,43 @@ def evaluate(fault: str, phase: str, obs: Observation, t_f: float, spec: MatrixS
         required += f"; then at most {spec.stopping_distance_m * 1e3:.1f} mm further from P (braking)"
     ok = ok and away <= spec.stopping_distance_m
     return Row(fault, phase, required, observed, None if detect is None else float(detect), bool(ok), source)
+
+
+def _range_requirement(fault, phase, obs, t_f, t_off, moving, detect, spec):
+    """(required, met, detection time) of an operating-range fault's row."""
+    sp, end = obs.final_faults, obs.final_state
+    never_emergency = not (obs.state[obs.t_s > t_f + 1e-9] == State.EMERGENCY).any()
+    if fault in ("undervoltage",):
+        # the bridge cannot drive; the magnet holds: never an emergency, the motor not driven
+        # (a shift waits, its timeout running, and ends in a fault if the supply stays low)
+        return ("no EMERGENCY (the magnet holds), motor not driven while low; a shift waits or ends in a fault",
+                never_emergency and end != State.EMERGENCY and t_off is not None
+                and (not moving or end in (State.FAULT, State.SHIFTING, State.SPRING_LOADING)), detect)
+    if fault in ("cranking_dip", "overvoltage"):
+        return (("rides through the dip" if fault == "cranking_dip" else "drives on (the duty scales with the supply)")
+                + ": no fault, READY in its gear at the end",
+                never_emergency and end == State.READY and not sp and obs.spring_loaded, None)
+    if fault in ("motor_open", "bridge_leg_short"):
+        if not moving:
+            return "holds its gear (nothing asked to move)", end == State.READY, None
+        # an open armature draws nothing: DRIVE_CIRCUIT in a few periods; a shorted leg brakes
+        # the runner to rest first, so the reading freezes while driven (the stuck-sensor verdict)
+        return ("a fault latched (DRIVE_CIRCUIT, STALL, or the frozen reading of a braked runner), motor off",
+                end == State.FAULT and bool(sp) and t_off is not None, detect)
+    if fault == "current_sensor_offset":
+        return ("CURRENT_SENSOR latched once the bridge is open, motor off",
+                bool(sp & FaultBit.CURRENT_SENSOR) and t_off is not None, detect)
+    if fault in ("position_sensor_offset", "position_sensor_noise"):
+        return (f"motor off within {spec.sensor_periods} periods, POSITION_SENSOR latched",
+                bool(sp & FaultBit.POSITION_SENSOR) and detect is not None
+                and detect <= spec.sensor_periods * obs.period_s + 1e-9, detect)
+    # the double fault: a stuck pot, then the supply lost: the spring still takes the cable to P
+    after = obs.t_s > t_f + spec.double_fault_after_s + 1e-9
+    em = np.flatnonzero(obs.state[after] == State.EMERGENCY)
+    cable_end = float(obs.cable_m[-1]) if len(obs.t_s) else float("nan")
+    return ("EMERGENCY once the supply goes (whatever the stuck pot says), cable at P by the spring",
+            end == State.EMERGENCY and cable_end <= spec.at_p_m,
+            float(obs.t_s[after][em[0]] - t_f - spec.double_fault_after_s) if len(em) else None)
 
 
 def judge_controller_killed(phase: str, tr, t_f: float, cmd_timeout_s: float, period_s: float,
