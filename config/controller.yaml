@@ -99,6 +99,14 @@ controller:
       continuous_current_a: 8.0     # I2t: heating above this
       i2t_limit_a2s: 40.0           # (i^2 - i_cont^2) integrated, A^2 s
       i2t_cooling_per_s: 0.5        # the estimate relaxes with this rate when below i_cont
+      # the winding's temperature, estimated from the measured current with the motor's lumped
+      # thermal model (config/plant.yaml thermal: the controller's copy) from the hottest ambient
+      # it may sit in: above winding_trip_c, OVERTEMPERATURE (insulation class F is 155 degC)
+      thermal_ambient_c: 85.0
+      thermal_copper_alpha_per_k: 0.00393
+      thermal_resistance_k_per_w: 6.0
+      thermal_time_constant_s: 360.0
+      winding_trip_c: 145.0
       stall_voltage_v: 6.0          # |command| above this ...
       stall_speed_m_s: 2.0e-3       # ... and the position moving slower than this ...
       stall_time_s: 0.2             # ... for this long: FAULT_STALL

@@ -174,3 +174,29 @@ def test_bench_sweep_prints_its_figures_beside_their_yardsticks():
     assert f["shifts_per_s_per_core"] > 0 and f["worker_scaling"] == f["one_worker_s"] / f["two_workers_s"]
     assert f["worker_scaling_yardstick"] == min(2, f["cores"]) and f["sweep_10k_s_estimate"] > 0
     assert f["two_workers_vs_in_process"] > 0
+
+
+def test_the_supervisor_estimates_the_winding_and_stops_it_before_its_limit():
+    """Back-to-back shifts at 85 degC heat the winding (here a 20 s motor, both in the plant and
+    in the controller's copy of its model, to keep the test short): the supervisor's estimate
+    follows the plant's winding and trips OVERTEMPERATURE before the insulation's limit."""
+    thermal = {"winding_time_constant_s": 20.0}
+    plant = Plant(load_plant_params(overrides={"thermal": thermal | {"ambient_c": 85.0}}))
+    ctl = ActuatorController(load_controller_params(overrides={"supervisor": {"thermal_time_constant_s": 20.0}}))
+    loop = ClosedLoop(plant, ctl)
+    loop.run(1.0, until=ready_in(Gear.P))
+    limit_c = plant.params.thermal.winding_limit_c
+    hottest = 0.0
+    while loop.t_s < 120.0 and ctl.status.state == State.READY:
+        gear = Gear.NOT_P if ctl.status.gear == Gear.P else Gear.P
+        ctl.request(gear, loop.t_s)
+        loop.run(0.6, until=ready_in(gear))
+        hottest = max(hottest, plant.winding.temperature_c)
+        assert abs(ctl.supervisor.winding_c - plant.winding.temperature_c) < 5.0
+    assert ctl.status.state == State.FAULT and "winding estimated" in ctl.status.message, ctl.status.message
+    assert plant.winding.temperature_c > 130.0 and hottest < limit_c
+    # a fault reset does not forget the heat (the estimate cools only as the winding does)
+    before_c = ctl.supervisor.winding_c
+    assert before_c > ctl.p.supervisor.winding_trip_c - 5.0
+    ctl.reset(loop.t_s)
+    assert ctl.supervisor.winding_c == before_c

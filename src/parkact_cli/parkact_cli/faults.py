@@ -24,7 +24,7 @@ def add_parsers(sub) -> None:
 def cmd_faults(args) -> int:
     from parkact_common.params_io import ParameterError
 
-    from parkact_sim.fault_judge import CORE_FAULTS, FAULTS, load_spec, run_core_case
+    from parkact_sim.fault_judge import CORE_FAULTS, FAULTS, KNOWN_UNMET, load_spec, run_core_case
     try:
         spec = load_spec(args.spec)
     except (OSError, ParameterError, KeyError, TypeError, ValueError) as exc:
@@ -53,6 +53,8 @@ def cmd_faults(args) -> int:
         print(f"{'PASS' if r.passed else 'FAIL'} {r.fault:22s} {r.phase:17s} {det:>8s}  {r.observed}", flush=True)
         if not r.passed:
             print(f"     required: {r.required}", flush=True)
+            if (r.fault, r.phase) in KNOWN_UNMET:
+                print(f"     known: {KNOWN_UNMET[(r.fault, r.phase)]} (the physics; README, the fault matrix)", flush=True)
     quiet = args.json
     if args.core:
         if not quiet:

@@ -11,6 +11,9 @@ def add_parsers(sub) -> None:
     p.add_argument("--samples", type=int, default=200, help="global random-search samples per condition")
     p.add_argument("--iterations", type=int, default=120, help="Nelder-Mead iterations per condition")
     p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--corners", action="store_true",
+                   help="tune against every corner of supply x temperature x motor set (config/tolerances.yaml), "
+                        "not the nominal plants only")
     p.set_defaults(func=cmd_tune)
 
 
@@ -18,7 +21,7 @@ def cmd_tune(args) -> int:
     import yaml
 
     from parkact_sim.control_metrics import tune
-    gains = tune(max_iter=args.iterations, samples=args.samples, seed=args.seed)
+    gains = tune(max_iter=args.iterations, samples=args.samples, seed=args.seed, at_corners=args.corners)
     out = {"controller": {"ros__parameters": {"gains": gains}}}
     Path(args.out).write_text("# written by `parkact tune`: PID gains and reference limits per condition\n"
                               + yaml.safe_dump(out, sort_keys=False))

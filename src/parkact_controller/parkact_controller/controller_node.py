@@ -278,7 +278,8 @@ class ControllerNode(ManagedNode):
         self.pub_diag.publish(diagnostics(
             self, "parkact/controller", ERROR if st.faults else OK, st.message,
             (("state", st.state.name), ("gear", st.gear.name), ("faults", fault_names(st.faults)),
-             ("active", self.active), ("i2t_a2s", f"{self.ctl.supervisor.i2t_a2s:.2f}"), ("time_s", self.last_t),
+             ("active", self.active), ("i2t_a2s", f"{self.ctl.supervisor.i2t_a2s:.2f}"),
+             ("winding_estimate_c", f"{self.ctl.supervisor.winding_c:.1f}"), ("time_s", self.last_t),
              ("plant_clock", {None: "unknown", True: "wall", False: "lockstep"}[self.wall_clock_plant]),
              ("bad_measurements", self.bad_measurements))))
 

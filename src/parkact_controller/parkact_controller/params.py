@@ -22,6 +22,11 @@ class SupervisorParams:
     continuous_current_a: float
     i2t_limit_a2s: float
     i2t_cooling_per_s: float
+    thermal_ambient_c: float
+    thermal_copper_alpha_per_k: float
+    thermal_resistance_k_per_w: float
+    thermal_time_constant_s: float
+    winding_trip_c: float
     stall_voltage_v: float
     stall_speed_m_s: float
     stall_time_s: float
@@ -117,10 +122,11 @@ def parse_controller_params(raw: Mapping) -> ControllerParams:
     sl = r.sub("spring_loading")
     sv = r.sub("supervisor")
     # all non-negative but the pot's lower end, which may sit below the runner's zero
-    sup = SupervisorParams(**{k: sv.number(k) if k == "position_sensor_min_m" else sv.number(k, 0.0)
+    sup = SupervisorParams(**{k: sv.number(k) if k in ("position_sensor_min_m", "thermal_ambient_c") else sv.number(k, 0.0)
                               for k in SupervisorParams.__dataclass_fields__})
     for k in ("overcurrent_time_s", "spring_loading_overcurrent_time_s", "measurement_timeout_s", "shift_timeout_s", "power_loss_time_s",
-              "stall_time_s", "stuck_time_s", "rated_current_a", "current_range_a", "i2t_limit_a2s"):
+              "stall_time_s", "stuck_time_s", "rated_current_a", "current_range_a", "i2t_limit_a2s",
+              "thermal_resistance_k_per_w", "thermal_time_constant_s", "winding_trip_c"):
         if getattr(sup, k) <= 0.0:
             raise ParameterError(f"parameter 'supervisor.{k}' must be > 0")
     p = ControllerParams(

@@ -29,6 +29,9 @@ from .params import SupervisorParams
 class Supervisor:
     def __init__(self, params: SupervisorParams):
         self.p = params
+        #: the winding's temperature as the supervisor estimates it (degC); a fault reset keeps
+        #: it: the heat is still in the motor
+        self.winding_c = params.thermal_ambient_c
         self.reset()
 
     def reset(self) -> None:
@@ -114,6 +117,15 @@ class Supervisor:
                     self.i2t_a2s = max(0.0, self.i2t_a2s - p.i2t_cooling_per_s * self.i2t_a2s * seen_s)
                 if self.i2t_a2s > p.i2t_limit_a2s:
                     self.trip(FaultBit.OVERTEMPERATURE, f"I2t estimate {self.i2t_a2s:.1f} A2s above its limit")
+                # the winding's own heat, the plant's lumped model (parkact_plant.thermal) run on the
+                # measured current from an assumed worst ambient: the I2t alone tripped after 20
+                # back-to-back shifts with the winding 2 K warm, and never at 85 degC with it at 121 degC
+                r_ohm = p.stall_model_resistance_ohm * (1.0 + p.thermal_copper_alpha_per_k * (self.winding_c - 20.0))
+                steady_c = p.thermal_ambient_c + current_a * current_a * r_ohm * p.thermal_resistance_k_per_w
+                self.winding_c = steady_c + (self.winding_c - steady_c) * math.exp(-seen_s / p.thermal_time_constant_s)
+                if self.winding_c > p.winding_trip_c:
+                    self.trip(FaultBit.OVERTEMPERATURE, f"winding estimated at {self.winding_c:.0f} degC, above "
+                                                        f"{p.winding_trip_c:.0f} degC")
                 # a full command and no current: with the supply measured present, the motor or
                 # the bridge is open or shorted; without a supply measurement, the supply is lost
                 no_current = motor_on and abs(command_v) > p.power_loss_voltage_v and abs(current_a) < p.power_loss_current_a

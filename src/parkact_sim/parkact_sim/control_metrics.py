@@ -42,13 +42,18 @@ def spring_loading(plant_params: PlantParams, controller_params: ControllerParam
 
 
 def shift_metrics(plant_params: PlantParams, controller_params: ControllerParams, gear: Gear,
-                  band_m: float = 0.1e-3, horizon_s: float = 0.6, tail_s: float = 0.1) -> ShiftMetrics:
-    """Start latched in the other gear, ask for ``gear``, measure (see the module doc)."""
+                  band_m: float = 0.1e-3, horizon_s: float = 0.6, tail_s: float = 0.1,
+                  supply_v: float | None = None) -> ShiftMetrics:
+    """Start latched in the other gear, ask for ``gear``, measure (see the module doc); the
+    plant on ``supply_v`` (V) when given, else on its nominal supply."""
     start_m = controller_params.p_m if gear == Gear.NOT_P else controller_params.not_p_m
     target = controller_params.not_p_m if gear == Gear.NOT_P else controller_params.p_m
     other = Gear.P if gear == Gear.NOT_P else Gear.NOT_P
     pp = plant_params.with_overrides({"initial": {"spring_loaded": True, "cable_position_m": start_m}})
-    loop = ClosedLoop(Plant(pp), ActuatorController(controller_params))
+    plant = Plant(pp)
+    if supply_v is not None:
+        plant.set_supply(supply_v)
+    loop = ClosedLoop(plant, ActuatorController(controller_params))
     if other == Gear.P:
         loop.run(1.0, until=ready_in(Gear.P))
     else:
@@ -76,6 +81,7 @@ def _bang_bang_rest(plant_params: PlantParams, start_m: float, target_m: float, 
     (rest position, time of rest)."""
     pp = plant_params.with_overrides({"initial": {"spring_loaded": True, "cable_position_m": start_m}})
     plant = Plant(pp)
+    plant.set_supply(supply_v)
     sign = 1.0 if target_m > start_m else -1.0
     t = 0.0
     moved = False
@@ -123,6 +129,58 @@ def _plant_sets(extra_files=()):
     return [load_plant_params(files=[*extra_files, *([config_path(f)] if f else [])]) for f in MOTOR_SETS]
 
 
+@dataclass(frozen=True)
+class Corner:
+    """One operating point of the tuner and the corner report: a motor set at a supply and an
+    ambient temperature (``config/tolerances.yaml``'s range; its nominal point included)."""
+
+    motor_set: str
+    supply_v: float
+    ambient_c: float
+    plant: PlantParams
+    nominal: bool
+
+    @property
+    def label(self) -> str:
+        return f"{self.motor_set} {self.supply_v:g} V {self.ambient_c:g} degC"
+
+
+def corners(extra_files=()) -> list[Corner]:
+    """Each motor set at its nominal point and at every end of supply x temperature."""
+    import itertools
+
+    from parkact_common.config import config_path
+
+    from .sweep import load_spec
+    spec = load_spec()
+    out = []
+    for name, preset in sorted(spec.motor_sets.items()):
+        points = [(spec.nominal_supply_v, spec.nominal_ambient_c, True)] + [
+            (v, t, False) for v, t in itertools.product(spec.supply_v, spec.ambient_c)]
+        for supply_v, ambient_c, nominal in points:
+            p = load_plant_params(files=[*extra_files, *([config_path(preset)] if preset else [])],
+                                  overrides={"thermal": {"ambient_c": ambient_c}})
+            out.append(Corner(name, supply_v, ambient_c, p, nominal))
+    return out
+
+
+def corner_report(controller_params: ControllerParams | None = None) -> list[dict]:
+    """The shipped (or given) gains at every corner: each move class's settle time against the
+    bang-bang time on the same plant and supply, overshoot and final error."""
+    cp = controller_params or load_controller_params()
+    rows = []
+    for c in corners():
+        for cond, gear, start, target in (("p_to_not_p", Gear.NOT_P, cp.p_m, cp.not_p_m),
+                                          ("not_p_to_p", Gear.P, cp.not_p_m, cp.p_m)):
+            m = shift_metrics(c.plant, cp, gear, supply_v=c.supply_v)
+            bb = bang_bang_time(c.plant, start, target, c.supply_v)
+            rows.append({"corner": c.label, "nominal": c.nominal, "motor_set": c.motor_set, "supply_v": c.supply_v,
+                         "ambient_c": c.ambient_c, "move": cond, "settle_s": m.settle_s, "bangbang_s": bb,
+                         "settle_ratio": m.settle_s / bb, "overshoot_frac": m.overshoot_frac,
+                         "final_error_m": m.final_error_m, "reached": m.reached})
+    return rows
+
+
 #: search box of the tuner, log-uniform: kp V/m, ki V/(m s), kd V s/m, reference speed m/s,
 #: acceleration and deceleration m/s^2
 TUNE_BOUNDS = ((1e3, 5e5), (10.0, 2e4), (1.0, 400.0), (0.06, 0.25), (1.0, 40.0), (1.0, 40.0))
@@ -130,23 +188,29 @@ TUNE_BOUNDS = ((1e3, 5e5), (10.0, 2e4), (1.0, 400.0), (0.06, 0.25), (1.0, 40.0),
 
 def tune(condition_gears=(("p_to_not_p", Gear.NOT_P), ("not_p_to_p", Gear.P)), max_iter: int = 120,
          samples: int = 200, seed: int = 1, overshoot_spec: float = 0.015, error_spec_m: float = 40e-6,
-         log=print) -> dict:
+         log=print, at_corners: bool = False) -> dict:
     """Nelder-Mead over log (kp, ki, kd, reference speed, acceleration, deceleration) per condition,
-    on both thesis motor sets (the gains must hold for the R/L uncertainty of thesis 5.1).
+    on both thesis motor sets (the gains must hold for the R/L uncertainty of thesis 5.1), and
+    with ``at_corners`` at every corner of supply x temperature too (:func:`corners`).
 
-    Cost: the worse motor set's settle time over its bang-bang time, plus penalties for
+    Cost: the worst plant's settle time over its bang-bang time, plus penalties for
     overshoot above ``overshoot_spec``, final error above ``error_spec_m`` and not arriving.
     """
     from scipy.optimize import minimize
     base = load_controller_params()
     if not base.profile_enabled:
         raise ValueError("the tuner tunes the reference profile too: set profile.enabled true")
-    plants = _plant_sets()
+    if at_corners:
+        points = [(c.plant, c.supply_v) for c in corners()]
+    else:
+        points = [(p, base.supply_voltage_v) for p in _plant_sets()]
+    plants = [p for p, _ in points]
+    supplies = [v for _, v in points]
     out = {}
     for cond, gear in condition_gears:
         start = base.not_p_m if gear == Gear.P else base.p_m
         target = base.not_p_m if gear == Gear.NOT_P else base.p_m
-        bb = [bang_bang_time(p, start, target, base.supply_voltage_v) for p in plants]
+        bb = [bang_bang_time(p, start, target, v) for p, v in points]
         g0 = base.gains[cond]
 
         def gains_of(x):
@@ -155,14 +219,16 @@ def tune(condition_gears=(("p_to_not_p", Gear.NOT_P), ("not_p_to_p", Gear.P)), m
 
         def cost(x):
             cp = load_controller_params(overrides={"gains": {cond: gains_of(x)}})
-            worst = 0.0
-            for p, t_bb in zip(plants, bb):
-                m = shift_metrics(p, cp, gear)
+            costs = []
+            for p, v, t_bb in zip(plants, supplies, bb):
+                m = shift_metrics(p, cp, gear, supply_v=v)
                 c = (m.settle_s / t_bb if math.isfinite(m.settle_s) else 10.0)
                 c += 50.0 * max(0.0, m.overshoot_frac - overshoot_spec)
                 c += 2e4 * max(0.0, abs(m.final_error_m) - error_spec_m)
-                worst = max(worst, c)
-            return worst
+                costs.append(c)
+            # at the corners one plant may not be able to arrive at all (a hot, weak motor): the
+            # mean keeps a slope where the worst alone is flat
+            return max(costs) + (float(np.mean(costs)) if at_corners else 0.0)
 
         # global stage: seeded log-uniform samples (the cost is rough: stiction, discrete settling)
         rng = np.random.default_rng(seed)
@@ -198,3 +264,33 @@ def control_report(extra_files=()) -> dict:
                       "overshoot_frac": m.overshoot_frac, "final_error_m": m.final_error_m,
                       "spring_load_s": sl_t, "spring_load_peak_a": sl_peak}
     return rows
+
+
+def corner_summary(as_json: bool) -> int:
+    """``parkact bench control --corners``: :func:`corner_report` against the issue's targets
+    (settle <= 1.25 x bang-bang at every corner, <= 1.15 x at nominal; overshoot <= 2 %, final
+    error <= 50 um everywhere). The bang-bang time on the same plant and supply is each row's
+    yardstick."""
+    import json
+    rows = corner_report()
+    finite = [r["settle_ratio"] for r in rows if math.isfinite(r["settle_ratio"])]
+    f = {"rows": rows,
+         "worst_corner_ratio": max((r["settle_ratio"] for r in rows), default=math.nan),
+         "worst_nominal_ratio": max((r["settle_ratio"] for r in rows if r["nominal"]), default=math.nan),
+         "max_overshoot_frac": max(r["overshoot_frac"] for r in rows),
+         "max_abs_final_error_m": max(abs(r["final_error_m"]) for r in rows),
+         "not_reached": [f"{r['corner']} {r['move']}" for r in rows if not r["reached"] or not math.isfinite(r["settle_s"])],
+         "corners_meeting_targets": sum(1 for r in rows if r["settle_ratio"] <= (1.15 if r["nominal"] else 1.25)
+                                        and r["overshoot_frac"] <= 0.02 and abs(r["final_error_m"]) <= 50e-6),
+         "rows_total": len(rows), "median_ratio": float(np.median(finite)) if finite else math.nan}
+    if as_json:
+        print(json.dumps(f, default=float))
+        return 0
+    for r in rows:
+        print(f"  {r['corner']:30s} {r['move']:11s} settle {r['settle_s'] * 1e3:6.1f} ms  bang-bang "
+              f"{r['bangbang_s'] * 1e3:6.1f} ms  ratio {r['settle_ratio']:5.2f}  overshoot {r['overshoot_frac'] * 100:5.2f} %  "
+              f"final error {r['final_error_m'] * 1e6:+7.0f} um")
+    print(f"worst ratio {f['worst_corner_ratio']:.2f} at the corners (target 1.25), {f['worst_nominal_ratio']:.2f} at nominal "
+          f"(target 1.15); {f['corners_meeting_targets']} of {f['rows_total']} rows meet every target; not reached: "
+          f"{', '.join(f['not_reached']) or 'none'}")
+    return 0
