@@ -110,6 +110,7 @@ plant:
     initial:
       spring_loaded: false         # power-up: cable at P, drive runner at s_load
       cable_position_m: 0.0
+      supply_v: 12.0               # the vehicle's supply at power-up (a scenario may start at 9 V)
     seed: 1
     node:                          # the ROS adapter, not the physics
       timing: lockstep             # lockstep (publishes /clock, steps on each command) | realtime

@@ -200,3 +200,46 @@ def test_the_supervisor_estimates_the_winding_and_stops_it_before_its_limit():
     assert before_c > ctl.p.supervisor.winding_trip_c - 5.0
     ctl.reset(loop.t_s)
     assert ctl.supervisor.winding_c == before_c
+
+
+# ---------------------------------------------------------------------------- supply profiles
+def test_a_supply_ramp_is_linear_in_plant_time_and_bad_ones_are_refused():
+    from parkact_plant.driver import PlantDriver
+    from parkact_plant.params import load_plant_node_params
+    plant = Plant(load_plant_params(overrides={"initial": {"supply_v": 12.0}}))
+    d = PlantDriver(plant, load_plant_node_params().watchdog)
+    assert "scheduled" in d.schedule_supply(0.1, 9.0, 0.5)
+    seen = {}
+    for _ in range(700):
+        d.advance(1e-3)
+        seen[round(d.t_s, 3)] = plant.supply_voltage_v
+    assert seen[0.05] == 12.0 and seen[0.35] == pytest.approx(10.5, abs=0.02) and seen[0.7] == 9.0
+    for bad in ((float("nan"), 0.0), (9.0, -1.0), (-1.0, 0.0), (9.0, float("inf"))):
+        with pytest.raises(ValueError):
+            d.schedule_supply(1.0, *bad)
+
+
+def test_scenario_supply_events_are_parsed_and_refused_with_the_reason():
+    from parkact_sim.scenario import ScenarioError, load_scenario, parse_scenario
+    sc = load_scenario("supply_range")
+    supply = [e for e in sc.events if e.kind == "supply"]
+    assert supply and supply[0].value == 16.0 and supply[0].ramp_s == 0.4
+    with pytest.raises(ScenarioError, match="supply_v must be a number"):
+        parse_scenario({"duration_s": 1.0, "events": [{"t": 0.1, "supply_v": float("nan")}]})
+    with pytest.raises(ScenarioError, match="ramp_s only with supply_v"):
+        parse_scenario({"duration_s": 1.0, "events": [{"t": 0.1, "gear": "P", "ramp_s": 1.0}]})
+
+
+def test_the_supply_range_scenario_over_dds_shifts_at_9_v_and_at_16_v():
+    """``parkact sim --scenario supply_range``: the three nodes in lockstep, the supply set over
+    /parkact/plant/set_supply (a 9 V start, a ramp to 16 V) and the faults 9 and 10: every
+    shift arrives, nothing latches, and the 16 V shift draws more than the 9 V one."""
+    out = _cli("sim", "--scenario", "supply_range", "--rtf", "0", "--json", "--quiet", timeout=180)
+    assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]
+    s = json.loads(out.stdout.strip().splitlines()[-1])
+    phases = s["phases"]
+    assert all(p["faults"] == "none" for p in phases), phases
+    shifts = [p for p in phases if p["phase"] == "request NOT_P"]
+    assert len(shifts) == 2 and all(abs(p["final_cable_m"] - 12e-3) < 0.1e-3 for p in shifts)
+    assert shifts[1]["peak_current_a"] > 1.15 * shifts[0]["peak_current_a"], shifts
+    assert phases[-1]["state"] == "READY" and phases[-1]["final_cable_m"] < 0.1e-3

@@ -17,6 +17,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/SupplyVoltage.msg"
   "msg/RigState.msg"
   "srv/InjectFault.srv"
+  "srv/SetSupply.srv"
   "action/Shift.action"
   DEPENDENCIES std_msgs builtin_interfaces action_msgs
 )

@@ -13,7 +13,7 @@ import time
 import numpy as np
 from parkact_msgs.msg import ActuatorStatus, Current, GearRequest, PlantState
 from sensor_msgs.msg import JointState
-from parkact_msgs.srv import InjectFault
+from parkact_msgs.srv import InjectFault, SetSupply
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
@@ -60,6 +60,7 @@ class ScenarioRunner(Node):
         self.log: list[tuple[float, str]] = []
         self.pub_req = self.create_publisher(GearRequest, "/parkact/gear_request", REQUEST_QOS)
         self.cli_fault = self.create_client(InjectFault, "/parkact/plant/inject_fault")
+        self.cli_supply = self.create_client(SetSupply, "/parkact/plant/set_supply")
         self.cli_reset = self.create_client(Trigger, "/parkact/controller/reset")
         # the truth is taken raw and decoded when read (``trace``): this observer then costs the
         # lockstep loop, whose two processes it shares two cores with, little
@@ -164,13 +165,16 @@ class ScenarioRunner(Node):
         activate the plant: its clock starts with every event in place."""
         deadline = time.monotonic() + timeout_s
         stack.bring_up(self, self.spin_once, activate_plant=False, timeout_s=timeout_s)
-        if self.rig and any(ev.kind == "fault" for ev in self.events):
-            raise RuntimeError("this scenario injects plant faults: a rig takes none (run it on the simulated plant)")
+        if self.rig and any(ev.kind in ("fault", "supply") for ev in self.events):
+            raise RuntimeError("this scenario injects plant faults or sets the supply: a rig takes neither "
+                               "(run it on the simulated plant)")
         while time.monotonic() < deadline:
             self.spin_once(0.05)
             if (self.pub_req.get_subscription_count() > 0 and self.status is not None
                     and self.cli_reset.service_is_ready()
                     and (self.rig or (self.cli_fault.service_is_ready()
+                                      and (self.cli_supply.service_is_ready()
+                                           or not any(ev.kind == "supply" for ev in self.events))
                                       and self.count_publishers("/parkact/plant/state") > 0))):
                 break
         else:
@@ -202,7 +206,8 @@ class ScenarioRunner(Node):
             if req is not None:
                 faults.append(req)
         for req in faults:          # scheduling is idempotent in the plant: a lost answer is asked again
-            resp = call_service(self.cli_fault, req, self.spin_once, max(0.0, deadline - time.monotonic()))
+            client = self.cli_supply if isinstance(req, SetSupply.Request) else self.cli_fault
+            resp = call_service(client, req, self.spin_once, max(0.0, deadline - time.monotonic()))
             if resp is None:
                 raise TimeoutError("the plant did not acknowledge the scheduled faults")
             if not resp.success:
@@ -234,6 +239,11 @@ class ScenarioRunner(Node):
             req.fault = ev.value
             req.at_time_s = ev.t_s
             self.log.append((ev.t_s, f"fault {Fault(ev.value).name.lower()}"))
+            return req
+        elif ev.kind == "supply":
+            req = SetSupply.Request()
+            req.voltage_v, req.at_time_s, req.ramp_s = float(ev.value), ev.t_s, float(ev.ramp_s)
+            self.log.append((ev.t_s, f"supply {ev.value:.1f} V" + (f" over {ev.ramp_s:g} s" if ev.ramp_s else "")))
             return req
         elif ev.kind == "reset":
             raise ValueError("a scheduled controller reset is not supported over ROS yet "

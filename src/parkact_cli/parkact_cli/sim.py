@@ -59,6 +59,8 @@ def cmd_sim(args) -> int:
     timing = "realtime" if args.realtime or getattr(args, "rig", None) else "lockstep"
     if getattr(args, "rig", None) and any(ev.kind == "fault" for ev in sc.events):
         return fail(f"scenario {sc.name} injects plant faults: a rig takes none (run it on the simulated plant)")
+    if getattr(args, "rig", None) and any(ev.kind == "supply" for ev in sc.events):
+        return fail(f"scenario {sc.name} sets the supply: a rig's is its bench supply (run it on the simulated plant)")
     stem = run_stem(sc.name)
     record = args.record
     if record == "" or (record is None and args.default_record):

@@ -23,7 +23,7 @@ from .plant import Fault, Plant, StepResult, command_error
 
 @dataclass
 class DriverEvent:
-    """Something the driver did that its user may want to log: ``kind`` is ``fault``,
+    """Something the driver did that its user may want to log: ``kind`` is ``fault``, ``supply``,
     ``watchdog`` (commands stopped), ``commands`` (they came back) or ``bad_command``."""
 
     t_s: float
@@ -43,6 +43,7 @@ class PlantDriver:
     last_command_t_s: float | None = None
     bad_commands: int = 0
     _faults: list = field(default_factory=list)      # sorted (t_s, fault)
+    _supply: list = field(default_factory=list)      # sorted (t_s, voltage_v, ramp_s)
     _fresh: bool = True
     watchdog_trips: int = 0                          # times the command watchdog took the bridge
 
@@ -67,6 +68,19 @@ class PlantDriver:
             bisect.insort(self._faults, (at_s, int(fault)))
         return f"{fault.name.lower()} scheduled at t={at_s:.4f} s"
 
+    def schedule_supply(self, at_s: float, voltage_v: float, ramp_s: float = 0.0) -> str:
+        """The supply to ``voltage_v`` (over ``ramp_s``) at plant time ``at_s`` (now if that has
+        passed); idempotent like :meth:`schedule_fault`. ValueError for a bad voltage or ramp."""
+        for name, value in (("voltage_v", voltage_v), ("ramp_s", ramp_s)):
+            if not (isinstance(value, (int, float)) and value == value and abs(value) != float("inf") and value >= 0.0):
+                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        if at_s <= self.t_s:
+            return self.plant.ramp_supply(voltage_v, ramp_s)
+        item = (at_s, float(voltage_v), float(ramp_s))
+        if item not in self._supply:
+            bisect.insort(self._supply, item)
+        return f"supply {voltage_v:.2f} V (ramp {ramp_s:g} s) scheduled at t={at_s:.4f} s"
+
     @property
     def command_age_s(self) -> float:
         """Plant time since the last command (inf before the first)."""
@@ -89,6 +103,9 @@ class PlantDriver:
         while self._faults and self._faults[0][0] <= self.t_s + 1e-9:
             _, fault = self._faults.pop(0)
             events.append(DriverEvent(self.t_s, "fault", self.plant.inject(fault)))
+        while self._supply and self._supply[0][0] <= self.t_s + 1e-9:
+            _, voltage_v, ramp_s = self._supply.pop(0)
+            events.append(DriverEvent(self.t_s, "supply", self.plant.ramp_supply(voltage_v, ramp_s)))
         voltage_v, enable, why = self.bridge_input()
         fresh = why == "command"
         if fresh != self._fresh:

@@ -174,6 +174,7 @@ class PlantParams:
     gearbox: GearboxProfile
     initial_spring_loaded: bool
     initial_cable_position_m: float
+    initial_supply_v: float
     seed: int
     raw: Mapping = field(repr=False, compare=False, default_factory=dict)
 
@@ -313,6 +314,7 @@ def parse_plant_params(raw: Mapping) -> PlantParams:
         thermal=thermal, fault_levels=fault_levels, not_p_position_m=not_p, gearbox=gearbox,
         initial_spring_loaded=ini.boolean("spring_loaded"),
         initial_cable_position_m=ini.number("cable_position_m", 0.0, not_p),
+        initial_supply_v=ini.number("supply_v", 0.0, 100.0),
         seed=seed, raw=dict(raw))
 
 

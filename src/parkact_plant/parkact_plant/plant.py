@@ -187,6 +187,7 @@ class Plant:
         self.leg_shorted = False
         #: plant-time actions a fault scheduled (the crank's recovery, a burst's end): (t_s, what)
         self._timed: list[tuple[float, str]] = []
+        self._ramp: tuple[float, float, float, float] | None = None     # (t0, v0, t1, v1) of a supply ramp
         self.enabled = False
         self.state = K.new_state()
         c0 = p.initial_cable_position_m
@@ -199,6 +200,7 @@ class Plant:
             self.state[K.S_R] = c0 + p.spring.loading_stroke_m
         self.state[K.S_F_SP] = (p.spring.force_n(p.spring.loading_stroke_m)
                                 if p.initial_spring_loaded else 0.0)
+        self.set_supply(p.initial_supply_v)
 
     # ------------------------------------------------------------------ discretisation
     def _discretisation(self, dt_s: float):
@@ -234,6 +236,8 @@ class Plant:
         u = self._u
         if self._timed:
             self._run_timed()
+        if self._ramp is not None:
+            self._follow_ramp()
         u[K.U_V_CMD] = 0.0 if self.leg_shorted else float(voltage_v)
         # an open armature takes no current whatever the bridge does; a shorted leg brakes it always
         u[K.U_ENABLE] = 0.0 if self.motor_open else 1.0 if (enable or self.leg_shorted) else 0.0
@@ -340,14 +344,38 @@ class Plant:
             elif what == "noise_end":
                 self.position_sensor.fault_noise_m = 0.0
 
+    def _follow_ramp(self) -> None:
+        t0, v0, t1, v1 = self._ramp
+        now = float(self.state[K.S_T])
+        frac = min(1.0, max(0.0, (now - t0) / (t1 - t0)))
+        self.set_supply(v0 + frac * (v1 - v0), keep_ramp=True)
+        if frac >= 1.0:
+            self._ramp = None
+
+    def ramp_supply(self, voltage_v: float, ramp_s: float) -> str:
+        """The supply to ``voltage_v`` linearly over ``ramp_s`` of plant time from now (a slow sag,
+        a charging system coming up); ``ramp_s`` 0 is :meth:`set_supply`. ValueError for a
+        voltage that is not finite and >= 0 or a ramp that is not finite and >= 0."""
+        if not (isinstance(ramp_s, (int, float, np.floating)) and math.isfinite(ramp_s) and ramp_s >= 0.0):
+            raise ValueError(f"ramp_s must be a finite time >= 0, got {ramp_s!r}")
+        if not (isinstance(voltage_v, (int, float, np.floating)) and math.isfinite(voltage_v) and voltage_v >= 0.0):
+            raise ValueError(f"supply voltage must be a finite number of volts >= 0, got {voltage_v!r}")
+        if ramp_s == 0.0:
+            return self.set_supply(voltage_v)
+        now = float(self.state[K.S_T])
+        self._ramp = (now, self.supply_voltage_v, now + float(ramp_s), float(voltage_v))
+        return f"supply {self.supply_voltage_v:.2f} V -> {voltage_v:.2f} V over {ramp_s:g} s"
+
     # ------------------------------------------------------------------ supply
-    def set_supply(self, voltage_v: float) -> str:
+    def set_supply(self, voltage_v: float, keep_ramp: bool = False) -> str:
         """The vehicle's supply at the actuator from now on (V; a plant input: a cranking dip, a
         sag, an over-voltage). The bridge makes its mean voltage from it (below its
         undervoltage it shuts off), the freewheel diodes clamp to it, the magnet holds while it
         stays above ``latch.magnet_dropout_v``. Raises ValueError unless finite and >= 0."""
         if not (isinstance(voltage_v, (int, float, np.floating)) and math.isfinite(voltage_v) and voltage_v >= 0.0):
             raise ValueError(f"supply voltage must be a finite number of volts >= 0, got {voltage_v!r}")
+        if not keep_ramp:
+            self._ramp = None
         self.supply_voltage_v = float(voltage_v)
         self.magnet_powered = self.supply_voltage_v >= self.params.latch.magnet_dropout_v
         if voltage_v > 0.0:           # lost: the bulk capacitor holds the last rail

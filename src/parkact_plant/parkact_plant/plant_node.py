@@ -29,7 +29,7 @@ import time
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from parkact_msgs.msg import Current, MotorCommand, PlantState, SupplyVoltage
-from parkact_msgs.srv import InjectFault
+from parkact_msgs.srv import InjectFault, SetSupply
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
@@ -109,6 +109,7 @@ class PlantNode(ManagedNode):
         self.sub_cmd = self.create_subscription(MotorCommand, "/parkact/motor_command", self.on_command,
                                                 loop_qos(n.loop_reliability, writer=False), raw=True)
         self.srv_fault = self.create_service(InjectFault, "/parkact/plant/inject_fault", self.on_inject)
+        self.srv_supply = self.create_service(SetSupply, "/parkact/plant/set_supply", self.on_set_supply)
         self.diag_timer = self.create_timer(n.diagnostics_period_s, self.publish_diagnostics,
                                             clock=rclpy.clock.Clock(clock_type=STEADY))
         self.idle_timer = None
@@ -183,6 +184,7 @@ class PlantNode(ManagedNode):
         if self.sub_progress is not None:
             self.destroy_subscription(self.sub_progress)
         self.destroy_service(self.srv_fault)
+        self.destroy_service(self.srv_supply)
         self.destroy_timer(self.diag_timer)
         self.hot_path.subscriptions = []
         self.driver = None
@@ -263,6 +265,19 @@ class PlantNode(ManagedNode):
             return resp
         if not req.at_time_s > self.driver.t_s:
             self.get_logger().warn(f"fault injected: {resp.message}")
+        resp.success = True
+        return resp
+
+    def on_set_supply(self, req: SetSupply.Request, resp: SetSupply.Response):
+        try:
+            resp.message = self.driver.schedule_supply(req.at_time_s, req.voltage_v, req.ramp_s)
+        except ValueError as exc:
+            resp.success = False
+            resp.message = f"refused: {exc}"
+            self.get_logger().warn(f"set_supply {resp.message}")
+            return resp
+        if not req.at_time_s > self.driver.t_s:
+            self.get_logger().warn(f"supply set: {resp.message}")
         resp.success = True
         return resp
 

@@ -30,6 +30,7 @@ class Event:
     t_s: float
     kind: str
     value: float = 0
+    ramp_s: float = 0.0          # ``supply``: reach the value over this long (0: a step)
 
 
 @dataclass
@@ -64,7 +65,7 @@ class ClosedLoop:
         elif ev.kind == "fault":
             self.log.append((self.t_s, self.plant.inject(ev.value)))
         elif ev.kind == "supply":
-            self.log.append((self.t_s, self.plant.set_supply(float(ev.value))))
+            self.log.append((self.t_s, self.plant.ramp_supply(float(ev.value), ev.ramp_s)))
         elif ev.kind == "reset":
             self.log.append((self.t_s, self.controller.reset(self.t_s)[1]))
         elif ev.kind == "kill":

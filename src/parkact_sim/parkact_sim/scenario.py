@@ -10,6 +10,7 @@ Format::
       - {t: 0.4, gear: notP}        # P | notP
       - {t: 1.6, fault: power_loss} # power_loss, power_restore, position_sensor_open, ...
       - {t: 1.9, reset: true}       # clear the controller's latched faults
+      - {t: 2.0, supply_v: 9.0, ramp_s: 0.5}   # the supply (V) from then on; ramp_s: linearly
 """
 from __future__ import annotations
 
@@ -96,9 +97,10 @@ def parse_scenario(doc, path: Path = Path("<scenario>")) -> Scenario:
         t = ev["t"]
         if isinstance(t, bool) or not isinstance(t, (int, float)) or not math.isfinite(t) or not 0 <= t <= dur:
             raise ScenarioError(f"{where}: events[{k}].t must be within [0, duration_s], got {t!r}")
-        kinds = set(ev) - {"t"}
-        if len(kinds) != 1 or not kinds <= {"gear", "fault", "reset"}:
-            raise ScenarioError(f"{where}: events[{k}] needs exactly one of gear, fault, reset")
+        kinds = set(ev) - {"t", "ramp_s"}
+        if len(kinds) != 1 or not kinds <= {"gear", "fault", "reset", "supply_v"} or ("ramp_s" in ev and "supply_v" not in ev):
+            raise ScenarioError(f"{where}: events[{k}] needs exactly one of gear, fault, reset, supply_v "
+                                "(ramp_s only with supply_v)")
         kind = kinds.pop()
         if kind == "gear":
             try:
@@ -113,6 +115,12 @@ def parse_scenario(doc, path: Path = Path("<scenario>")) -> Scenario:
             if name not in FAULT_NAMES:
                 raise ScenarioError(f"{where}: events[{k}]: unknown fault {name!r}; known: {', '.join(FAULT_NAMES)}")
             events.append(Event(float(t), "fault", int(FAULT_NAMES[name])))
+        elif kind == "supply_v":
+            v, ramp = ev["supply_v"], ev.get("ramp_s", 0.0)
+            for name, x, hi in (("supply_v", v, 100.0), ("ramp_s", ramp, 3600.0)):
+                if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) or not 0 <= x <= hi:
+                    raise ScenarioError(f"{where}: events[{k}].{name} must be a number in [0, {hi:g}], got {x!r}")
+            events.append(Event(float(t), "supply", float(v), float(ramp)))
         else:
             events.append(Event(float(t), "reset", 0))
     for key in ("plant", "controller"):
