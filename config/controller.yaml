@@ -54,6 +54,12 @@ controller:
       # spread the shift times over 11 ms (7 %); two counts: 2 ms, final error still <= 43 um
       exit_margin_m: 15.0e-6
       resume_band_m: 0.5e-3
+      # at rest the reading left its band more than resume_limit times within resume_window_s:
+      # a drifting pot (held to its target, the runner follows the drift away from P), not a
+      # runner that moves: FAULT_POSITION_SENSOR
+      resume_limit: 2
+      resume_window_s: 2.0
+      correction_max_s: 0.25        # ... or one correction at rest still going after this (it chases the drift)
     load_profile: customer          # customer | test_gearbox: which shift gains
     gains:                          # kp V/m, ki V/(m s), kd V s/m
       # p_to_not_p: PID from `parkact tune` (both thesis motor sets, conditional anti-windup);

@@ -107,6 +107,9 @@ plant:
       position_offset_m: 2.0e-3    # the pot's mounting slipped by this
       position_noise_m: 1.0e-3     # a worn track: this much extra noise ...
       position_noise_s: 0.05       # ... for this long
+      # the reading drifting (a wiper's contact going): lower, so a controller holding the
+      # reading drives the runner away from P; fast enough to show within the matrix's 0.6 s
+      position_drift_m_per_s: -5.0e-3
     initial:
       spring_loaded: false         # power-up: cable at P, drive runner at s_load
       cable_position_m: 0.0

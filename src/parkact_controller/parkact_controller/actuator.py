@@ -90,6 +90,8 @@ class ActuatorController:
         self.state = State.BOOT
         self.spring_loaded = False
         self._message_before_wait: str | None = None
+        self._resumes: list[float] = []       # times control resumed at rest (a drifting reading)
+        self._correct_since = 0.0
         self.gear = Gear.UNKNOWN
         self.target_gear = Gear.P
         self.target_m = self.p.spring_loaded_m
@@ -259,10 +261,22 @@ class ActuatorController:
         elif self.state == State.READY:
             if abs(position_m - self.target_m) > p.resume_band_m or self._correcting:
                 if not self._correcting:
+                    self._resumes = [t for t in self._resumes if t > t_s - p.resume_window_s] + [t_s]
+                    if len(self._resumes) > p.resume_limit:
+                        self.trip(FaultBit.POSITION_SENSOR,
+                                  f"the reading left its band {len(self._resumes)} times in "
+                                  f"{p.resume_window_s:g} s at rest: the pot drifts", t_s)
+                        return OFF
                     self._correcting = True
+                    self._correct_since = t_s
                     self.pid.reset()
                     self._in_band_since = None
                     self._event(t_s, "position left the band: control resumes")
+                elif t_s - self._correct_since > p.correction_max_s:
+                    # a 0.5 mm correction takes ~50 ms; one that never ends chases a reading that moves
+                    self.trip(FaultBit.POSITION_SENSOR, f"a correction at rest still going after "
+                                                        f"{p.correction_max_s:g} s: the pot drifts", t_s)
+                    return OFF
                 self.command = self._position_control(t_s, position_m, dt)
             else:
                 self.command = OFF

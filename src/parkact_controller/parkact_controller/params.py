@@ -74,6 +74,9 @@ class ControllerParams:
     stop_hold_s: float
     stop_exit_margin_m: float
     resume_band_m: float
+    resume_limit: int
+    resume_window_s: float
+    correction_max_s: float
     load_profile: str
     gains: Mapping[str, PidGains]
     profiles: Mapping[str, tuple[float, float, float]]  # condition -> (max speed m/s, accel, decel m/s^2)
@@ -140,6 +143,9 @@ def parse_controller_params(raw: Mapping) -> ControllerParams:
         stop_tolerance_m=stop.positive("tolerance_m"), stop_hold_s=stop.number("hold_s", 0.0),
         stop_exit_margin_m=stop.number("exit_margin_m", 0.0),
         resume_band_m=stop.positive("resume_band_m"),
+        resume_limit=stop.integer("resume_limit", 1, 1000),
+        resume_window_s=stop.number("resume_window_s", 0.01, 3600.0),
+        correction_max_s=stop.number("correction_max_s", 0.01, 60.0),
         load_profile=r.choice("load_profile", ("customer", "test_gearbox")),
         gains=gains,
         profiles=profiles,

@@ -112,6 +112,7 @@ class FaultLevels:
     position_offset_m: float
     position_noise_m: float
     position_noise_s: float
+    position_drift_m_per_s: float
 
 
 @dataclass(frozen=True)
@@ -277,7 +278,8 @@ def parse_plant_params(raw: Mapping) -> PlantParams:
     fault_levels = FaultLevels(**_group(r, "fault_levels", {
         "undervoltage_v": (0.0, 100.0), "crank_dip_v": (0.0, 100.0), "crank_dip_s": (1e-3, 10.0),
         "overvoltage_v": (0.0, 100.0), "current_offset_a": (-100.0, 100.0), "position_offset_m": (-0.1, 0.1),
-        "position_noise_m": (0.0, 0.1), "position_noise_s": (1e-3, 10.0)}))
+        "position_noise_m": (0.0, 0.1), "position_noise_s": (1e-3, 10.0),
+        "position_drift_m_per_s": (-1.0, 1.0)}))
 
     not_p = r.sub("cable").number("not_p_position_m", 0.0, 1.0, lo_open=True)
     pot_lo = position_sensor.zero_offset_m

@@ -44,6 +44,7 @@ class Fault(enum.IntEnum):
     CURRENT_SENSOR_OFFSET = 13   # the current sensor's zero off by current_offset_a
     POSITION_SENSOR_OFFSET = 14  # the pot's reading off by position_offset_m (slipped mounting)
     POSITION_SENSOR_NOISE = 15   # a noise burst of position_noise_m for position_noise_s
+    POSITION_SENSOR_DRIFT = 16   # the pot's reading drifting at position_drift_m_per_s
 
 
 @dataclass(frozen=True)
@@ -248,6 +249,8 @@ class Plant:
         copper_before_j = self.state[K.S_E_CU]
         K.advance(self.state, self._kc, u, self._tables, ad_c, bd_c, ad_s, bd_s, sa, sb, sub, n_sub)
         self._warm(self.state[K.S_E_CU] - copper_before_j, dt_s)
+        if self.position_sensor.fault_drift_m_per_s:
+            self.position_sensor.fault_offset_m += self.position_sensor.fault_drift_m_per_s * dt_s
         return self.read()
 
     def _warm(self, copper_j: float, dt_s: float) -> None:
@@ -411,6 +414,8 @@ class Plant:
             self.current_sensor.fault_offset_a = lv.current_offset_a
         elif f == Fault.POSITION_SENSOR_OFFSET:
             self.position_sensor.fault_offset_m = lv.position_offset_m
+        elif f == Fault.POSITION_SENSOR_DRIFT:
+            self.position_sensor.fault_drift_m_per_s = lv.position_drift_m_per_s
         elif f == Fault.POSITION_SENSOR_NOISE:
             self.position_sensor.fault_noise_m = lv.position_noise_m
             self._timed.append((now + lv.position_noise_s, "noise_end"))
@@ -429,6 +434,7 @@ class Plant:
             self.motor_open = self.leg_shorted = False
             self.current_sensor.fault_offset_a = 0.0
             self.position_sensor.fault_offset_m = self.position_sensor.fault_noise_m = 0.0
+            self.position_sensor.fault_drift_m_per_s = 0.0
             self._timed = []
             self._faults = 0
         elif f == Fault.POWER_RESTORE:

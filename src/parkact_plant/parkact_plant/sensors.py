@@ -36,6 +36,7 @@ class PositionSensor:
         #: faults: the wiper's offset (a slipped mounting) and extra noise (a worn track), m
         self.fault_offset_m = 0.0
         self.fault_noise_m = 0.0
+        self.fault_drift_m_per_s = 0.0       # a drifting wiper: the offset grows at this rate
         self._last_m = params.zero_offset_m
 
     def counts(self, position_m: float) -> int:

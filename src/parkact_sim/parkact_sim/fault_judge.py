@@ -35,7 +35,7 @@ from .closed_loop import Event, driven
 
 #: the operating range's faults (issue 18): the supply's, the drive circuit's, the sensors'
 RANGE_FAULTS = ("undervoltage", "cranking_dip", "overvoltage", "motor_open", "bridge_leg_short",
-                "current_sensor_offset", "position_sensor_offset", "position_sensor_noise",
+                "current_sensor_offset", "position_sensor_offset", "position_sensor_noise", "position_sensor_drift",
                 "stuck_sensor_then_power_loss")
 PLANT_FAULTS = ("power_loss", "power_restore", "position_sensor_open", "position_sensor_stuck",
                 "current_sensor_open", "cable_blocked") + RANGE_FAULTS
@@ -221,6 +221,16 @@ def _range_requirement(fault, phase, obs, t_f, t_off, moving, detect, spec):
         return (f"motor off within {spec.sensor_periods} periods, POSITION_SENSOR latched",
                 bool(sp & FaultBit.POSITION_SENSOR) and detect is not None
                 and detect <= spec.sensor_periods * obs.period_s + 1e-9, detect)
+    if fault == "position_sensor_drift":
+        # one pot cannot tell a slow drift from motion: held to its target, the runner follows it,
+        # until the reading's repeated departures at rest give it away
+        after = obs.t_s > t_f + 1e-9
+        k_f = int(np.searchsorted(obs.t_s, t_f))
+        excursion = float(obs.cable_m[after].max() - obs.cable_m[min(k_f, len(obs.t_s) - 1)]) if after.any() else 0.0
+        return (f"POSITION_SENSOR latched, motor off; meanwhile at most {spec.stopping_distance_m * 1e3:.1f} mm "
+                f"further from P than at the fault",
+                bool(sp & FaultBit.POSITION_SENSOR) and t_off is not None
+                and (moving or excursion <= spec.stopping_distance_m), detect)
     # the double fault: a stuck pot, then the supply lost: the spring still takes the cable to P
     after = obs.t_s > t_f + spec.double_fault_after_s + 1e-9
     em = np.flatnonzero(obs.state[after] == State.EMERGENCY)
