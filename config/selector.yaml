@@ -2,3 +2,15 @@
 selector:
   ros__parameters:
     shift_timeout_s: 10.0     # wall time an action goal may take (lockstep runs faster than real time)
+    # the vehicle interlocks (parkact_selector.interlocks), from /parkact/vehicle (VehicleState)
+    interlocks:
+      # true: no vehicle signals (never received, or stale) is no permission: leaving P and
+      # P itself are refused. false (this simulated bench): the rules apply once signals came
+      require_vehicle: false
+      brake_to_leave_p: true        # leave P only with the brake pressed
+      p_max_speed_kph: 3.0          # P only below this ...
+      p_defer: false                # ... else refused; true: held until the speed drops ...
+      p_defer_timeout_s: 5.0        # ... for at most this long
+      r_max_speed_kph: 5.0          # R refused above this forward, D above it backward
+      auto_p_on_ignition_off: true  # a valid ignition off asks for P (subject to the speed rule)
+      vehicle_timeout_s: 0.05       # signals older than this are missing (five 10 ms CAN cycles)

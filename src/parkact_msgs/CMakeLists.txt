@@ -16,6 +16,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/SelectorDecision.msg"
   "msg/SupplyVoltage.msg"
   "msg/RigState.msg"
+  "msg/VehicleState.msg"
   "srv/InjectFault.srv"
   "srv/SetSupply.srv"
   "action/Shift.action"

@@ -21,7 +21,7 @@ import time
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from parkact_msgs.action import Shift
-from parkact_msgs.msg import ActuatorStatus, GearRequest, SelectorDecision
+from parkact_msgs.msg import ActuatorStatus, GearRequest, SelectorDecision, VehicleState
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.node import Node
 from rclpy.task import Future
@@ -34,22 +34,36 @@ from parkact_ros.node_main import run_node
 from parkact_ros.parameters import TypedParameters
 from parkact_ros.qos import DECISION_QOS, DIAGNOSTICS_QOS, REQUEST_QOS, STATUS_QOS, stamp_to_s
 
+from dataclasses import dataclass
+
+from . import interlocks as il
 from .shift_goal import Outcome, ShiftGoal
 from .validation import validate
 
 NODE_NAME = "selector"
 
 
-def _parse(raw) -> float:
-    return Reader(raw).number("shift_timeout_s", 0.01, 3600.0)
+@dataclass(frozen=True)
+class SelectorParams:
+    shift_timeout_s: float
+    interlocks: il.InterlockParams
+
+
+def _parse(raw) -> SelectorParams:
+    r = Reader(raw)
+    return SelectorParams(r.number("shift_timeout_s", 0.01, 3600.0), il.parse_interlocks(r.sub("interlocks")))
 
 
 class SelectorNode(Node):
     def __init__(self):
         super().__init__(NODE_NAME)
         self.parameters = TypedParameters(self, NODE_NAME, [config_path("selector.yaml")], _parse,
-                                          ("shift_timeout_s",), self._retune)
-        self.shift_timeout_s = self.parameters.typed()
+                                          ("shift_timeout_s", "interlocks."), self._retune)
+        typed = self.parameters.typed()
+        self.shift_timeout_s, self.interlocks = typed.shift_timeout_s, typed.interlocks
+        self.vehicle: il.Vehicle | None = None
+        self.vehicle_heard = False
+        self.deferred = None            # a P request held for the speed to drop: (gear, source, since)
         self.status: ActuatorStatus | None = None
         self.accepted = self.refused = 0
         self.last_decision = "none yet"
@@ -60,15 +74,17 @@ class SelectorNode(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
         self.create_subscription(GearRequest, "/parkact/gear_request", self.on_request, REQUEST_QOS)
         self.create_subscription(ActuatorStatus, "/parkact/status", self.on_status, STATUS_QOS)
+        self.create_subscription(VehicleState, "/parkact/vehicle", self.on_vehicle, REQUEST_QOS)
         steady = rclpy.clock.Clock(clock_type=rclpy.clock.ClockType.STEADY_TIME)
         self.create_timer(1.0, self.publish_diagnostics, clock=steady)
         self.create_timer(0.1, self.check_goal, clock=steady)
+        self.create_timer(0.02, self.check_deferred, clock=steady)
         self.action = ActionServer(self, Shift, "/parkact/shift", execute_callback=self.execute,
                                    goal_callback=self.on_goal, handle_accepted_callback=self.on_accepted,
                                    cancel_callback=lambda handle: CancelResponse.ACCEPT)
 
-    def _retune(self, timeout_s, names):
-        self.shift_timeout_s = timeout_s
+    def _retune(self, typed, names):
+        self.shift_timeout_s, self.interlocks = typed.shift_timeout_s, typed.interlocks
 
     # ------------------------------------------------------------------ decisions
     def decide(self, gear: int, source: str, ok: bool, why: str) -> bool:
@@ -86,8 +102,53 @@ class SelectorNode(Node):
         return ok
 
     def judge(self, gear: int) -> tuple[bool, str]:
+        verdict, why = self.judge_with_vehicle(gear)
+        return verdict == il.ACCEPT, why
+
+    def judge_with_vehicle(self, gear: int) -> tuple[str, str]:
+        """The actuator's state first (validate), then the vehicle's interlocks."""
         st = self.status
-        return validate(gear, State(st.state) if st else None, bool(st and st.spring_loaded))
+        ok, why = validate(gear, State(st.state) if st else None, bool(st and st.spring_loaded))
+        if not ok:
+            return il.REFUSE, why
+        current = Gear(st.gear) if st.gear in Gear._value2member_map_ else Gear.UNKNOWN
+        verdict, reason = il.check(Gear(int(gear)), current, self.vehicle, self.vehicle_heard,
+                                   time.monotonic(), self.interlocks)
+        if verdict == il.ACCEPT:
+            return verdict, why
+        return verdict, ("held: " if verdict == il.DEFER else "refused: ") + reason
+
+    def on_vehicle(self, msg: VehicleState):
+        v = il.Vehicle(msg.speed_kph, msg.brake_pressed, msg.ignition_on, msg.speed_valid, msg.brake_valid,
+                       msg.ignition_valid, time.monotonic())
+        before, self.vehicle, self.vehicle_heard = self.vehicle, v, True
+        if self.interlocks.auto_p_on_ignition_off and il.ignition_went_off(before, v):
+            self.request(int(Gear.P), "auto_p (ignition off)")
+
+    def request(self, gear: int, source: str, stamp=None):
+        """A request to judge now: forwarded, refused, or held (P above the speed, p_defer)."""
+        verdict, why = self.judge_with_vehicle(gear)
+        if verdict == il.DEFER:
+            self.deferred = (gear, source, time.monotonic())
+            self.decide(gear, source, False, why)
+            return
+        self.deferred = None
+        if self.decide(gear, source, verdict == il.ACCEPT, why):
+            self.forward(gear, source, stamp)
+
+    def check_deferred(self):
+        if self.deferred is None:
+            return
+        gear, source, since = self.deferred
+        verdict, why = self.judge_with_vehicle(gear)
+        if verdict == il.ACCEPT:
+            self.deferred = None
+            if self.decide(gear, source, True, f"{why} (held {time.monotonic() - since:.2f} s for the speed)"):
+                self.forward(gear, source)
+        elif verdict == il.REFUSE or time.monotonic() - since > self.interlocks.p_defer_timeout_s:
+            self.deferred = None
+            self.decide(gear, source, False, why if verdict == il.REFUSE else
+                        f"refused: held {self.interlocks.p_defer_timeout_s:g} s and the speed did not drop")
 
     def forward(self, gear: int, source: str, stamp=None):
         msg = GearRequest(gear=gear, source=source)
@@ -106,7 +167,8 @@ class SelectorNode(Node):
             ok = gear is not None
             why = why if not ok else f"scheduled: {gear.name} at t={stamp_to_s(msg.header.stamp):.3f} s"
         else:
-            ok, why = self.judge(msg.gear)
+            self.request(msg.gear, source, msg.header.stamp)
+            return
         if self.decide(msg.gear, source, ok, why):
             self.forward(msg.gear, source, msg.header.stamp)
 
@@ -123,8 +185,9 @@ class SelectorNode(Node):
 
     # ------------------------------------------------------------------ the action
     def on_goal(self, goal) -> GoalResponse:
+        # (a goal is not held: P above the speed is refused here, p_defer holds topic requests)
         ok, why = self.judge(goal.gear)
-        self.decide(goal.gear, "action", ok, why)
+        self.decide(goal.gear, "action", ok, why.replace("held: ", "refused: ") if not ok else why)
         return GoalResponse.ACCEPT if ok else GoalResponse.REJECT
 
     def on_accepted(self, handle):

@@ -1,0 +1,132 @@
+"""The selector's vehicle interlocks (issue 17): the rules on their own, then the selector node
+in a lockstep stack fed /parkact/vehicle."""
+import pytest
+import rclpy
+from parkact_msgs.msg import ActuatorStatus, GearRequest, SelectorDecision, VehicleState
+
+from parkact_bringup.stack import Stack
+from parkact_common.codes import Gear, State
+from parkact_common.config import config_path
+from parkact_common.params_io import Reader, load_params
+from parkact_ros.qos import DECISION_QOS, REQUEST_QOS, STATUS_QOS
+from parkact_selector import interlocks as il
+from ros_util import spin_until, start_stack
+
+P_DEFAULT = il.parse_interlocks(Reader(load_params([config_path("selector.yaml")], "selector")).sub("interlocks"))
+
+
+def _v(speed=0.0, brake=True, ign=True, valid=(True, True, True), at=0.0):
+    return il.Vehicle(speed, brake, ign, *valid, received_s=at)
+
+
+# ---------------------------------------------------------------------------- the rules
+@pytest.mark.parametrize("gear, current, vehicle, now, verdict, words", [
+    (Gear.NOT_P, Gear.P, _v(brake=True), 0.01, il.ACCEPT, "met"),
+    (Gear.NOT_P, Gear.P, _v(brake=False), 0.01, il.REFUSE, "brake pressed"),
+    (Gear.NOT_P, Gear.P, _v(valid=(True, False, True)), 0.01, il.REFUSE, "brake signal flagged invalid"),
+    (Gear.NOT_P, Gear.P, _v(), 1.0, il.REFUSE, "brake signal missing"),          # stale
+    (Gear.NOT_P, Gear.P, None, 1.0, il.REFUSE, "never received"),
+    (Gear.P, Gear.NOT_P, _v(speed=2.0), 0.01, il.ACCEPT, "met"),
+    (Gear.P, Gear.NOT_P, _v(speed=-20.0), 0.01, il.REFUSE, "above 3 km/h"),
+    (Gear.P, Gear.NOT_P, _v(valid=(False, True, True)), 0.01, il.REFUSE, "speed flagged invalid"),
+    (Gear.P, Gear.NOT_P, _v(), 1.0, il.REFUSE, "speed missing"),
+    (Gear.R, Gear.NOT_P, _v(speed=10.0), 0.01, il.REFUSE, "forward"),
+    (Gear.R, Gear.NOT_P, _v(speed=-10.0), 0.01, il.ACCEPT, "met"),
+    (Gear.D, Gear.NOT_P, _v(speed=-10.0), 0.01, il.REFUSE, "backward"),
+    (Gear.D, Gear.NOT_P, _v(speed=30.0), 0.01, il.ACCEPT, "met"),
+])
+def test_each_rule_and_no_unknown_signal_is_permission(gear, current, vehicle, now, verdict, words):
+    v, why = il.check(gear, current, vehicle, True, now, P_DEFAULT)
+    assert v == verdict and words in why, why
+
+
+def test_p_above_the_speed_is_held_when_deferred_and_a_bench_without_signals_is_free():
+    deferring = il.InterlockParams(**{**P_DEFAULT.__dict__, "p_defer": True})
+    assert il.check(Gear.P, Gear.NOT_P, _v(speed=20.0), True, 0.0, deferring)[0] == il.DEFER
+    # require_vehicle false: never heard is a bench; heard once and gone is missing (refused)
+    assert il.check(Gear.NOT_P, Gear.P, None, False, 0.0, P_DEFAULT)[0] == il.ACCEPT
+    strict = il.InterlockParams(**{**P_DEFAULT.__dict__, "require_vehicle": True})
+    assert il.check(Gear.NOT_P, Gear.P, None, False, 0.0, strict)[0] == il.REFUSE
+    assert il.ignition_went_off(_v(ign=True), _v(ign=False))
+    assert not il.ignition_went_off(_v(ign=True), _v(ign=False, valid=(True, True, False)))
+
+
+# ---------------------------------------------------------------------------- the node
+class Car:
+    """A vehicle ECU at 100 Hz on /parkact/vehicle, a shifter on /parkact/gear_request."""
+
+    def __init__(self):
+        self.node = rclpy.create_node("car_probe")
+        self.signals = dict(speed_kph=0.0, brake_pressed=False, ignition_on=True, speed_valid=True,
+                            brake_valid=True, ignition_valid=True)
+        self.sending = True
+        self.pub_v = self.node.create_publisher(VehicleState, "/parkact/vehicle", REQUEST_QOS)
+        self.pub_r = self.node.create_publisher(GearRequest, "/parkact/gear_request", REQUEST_QOS)
+        self.status = None
+        self.decisions = []
+        self.node.create_subscription(ActuatorStatus, "/parkact/status", lambda m: setattr(self, "status", m), STATUS_QOS)
+        self.node.create_subscription(SelectorDecision, "/parkact/selector/decision", self.decisions.append, DECISION_QOS)
+        self.node.create_timer(0.01, self._send)
+
+    def _send(self):
+        if self.sending:
+            self.pub_v.publish(VehicleState(source="test", **self.signals))
+
+    def spin_until(self, cond, timeout_s=10.0):
+        return spin_until(self.node, cond, timeout_s)
+
+    def ask(self, gear):
+        self.spin_until(lambda: False, 0.05)          # the latest signals reach the selector first
+        n = len(self.decisions)
+        self.pub_r.publish(GearRequest(gear=int(gear), source="test"))
+        assert self.spin_until(lambda: len(self.decisions) > n, 5.0)
+        return self.decisions[-1]
+
+    def ready_in(self, gear):
+        s = self.status
+        return s is not None and s.state == State.READY and s.gear == gear and s.target_gear == gear
+
+
+@pytest.fixture(scope="module")
+def car(tmp_path_factory):
+    rclpy.init()
+    st = Stack(log_dir=tmp_path_factory.mktemp("interlocks"))
+    car = Car()
+    try:
+        start_stack(st, car.node)
+        assert car.spin_until(lambda: car.ready_in(Gear.P), 30), st.logs()
+        yield car
+    finally:
+        car.node.destroy_node()
+        st.stop()
+        rclpy.try_shutdown()
+
+
+def test_leaving_p_needs_the_brake_and_p_needs_standstill(car):
+    car.signals.update(brake_pressed=False, speed_kph=0.0)
+    d = car.ask(Gear.NOT_P)
+    assert not d.accepted and "leaving P needs the brake pressed" in d.reason
+    assert car.spin_until(lambda: False, 0.3) is False and car.ready_in(Gear.P)       # no motion
+    car.signals.update(brake_pressed=True)
+    d = car.ask(Gear.NOT_P)
+    assert d.accepted, d.reason
+    assert car.spin_until(lambda: car.ready_in(Gear.NOT_P), 10)
+    car.signals.update(speed_kph=25.0)
+    d = car.ask(Gear.P)
+    assert not d.accepted and "above 3 km/h" in d.reason
+    assert car.ready_in(Gear.NOT_P)
+
+
+def test_lost_vehicle_signals_are_no_permission_and_ignition_off_asks_for_p(car):
+    car.signals.update(speed_kph=0.0, brake_pressed=True)
+    if not car.ready_in(Gear.NOT_P):
+        assert car.ask(Gear.NOT_P).accepted and car.spin_until(lambda: car.ready_in(Gear.NOT_P), 10)
+    car.sending = False                                       # the vehicle goes silent
+    car.spin_until(lambda: False, 0.2)
+    d = car.ask(Gear.P)
+    assert not d.accepted and "speed missing" in d.reason
+    car.sending = True
+    car.spin_until(lambda: False, 0.1)
+    car.signals.update(ignition_on=False)                    # auto-P
+    assert car.spin_until(lambda: any(x.source.startswith("auto_p") and x.accepted for x in car.decisions), 5)
+    assert car.spin_until(lambda: car.ready_in(Gear.P), 10)
