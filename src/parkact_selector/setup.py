@@ -16,5 +16,6 @@ setup(
     maintainer_email="dev@parkact.invalid",
     description="Driver gear-request validation and the Shift action server.",
     license="Apache-2.0",
-    entry_points={"console_scripts": ["selector = parkact_selector.selector_node:main"]},
+    entry_points={"console_scripts": ["selector = parkact_selector.selector_node:main",
+                                      "can_bridge = parkact_selector.can_bridge:main"]},
 )

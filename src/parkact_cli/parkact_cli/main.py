@@ -9,9 +9,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import bag, bench, fault, faults, identify, rig, shift, sim, soak, sweep, tune, twohost, up
+from . import bag, bench, can_shifter, fault, faults, identify, rig, shift, sim, soak, sweep, tune, twohost, up
 
-VERBS = (sim, up, shift, fault, bag, faults, soak, twohost, bench, tune, identify, rig, sweep)
+VERBS = (sim, up, shift, fault, bag, faults, soak, twohost, bench, tune, identify, rig, sweep, can_shifter)
 
 
 def build_parser() -> argparse.ArgumentParser:

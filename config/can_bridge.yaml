@@ -1,0 +1,13 @@
+# The CAN bridge (ros2 run parkact_selector can_bridge): shifter and vehicle frames in,
+# the actuator's status out, as config/can/parkact.dbc defines them (cycle times, E2E data ids).
+can_bridge:
+  ros__parameters:
+    # python-can interface: socketcan (a real or vcan bus), udp_multicast (a bus between
+    # processes on this machine without vcan), virtual (within one process)
+    interface: udp_multicast
+    channel: 239.74.163.2          # socketcan: can0 / vcan0; udp_multicast: a multicast group
+    port: 43113                    # udp_multicast only
+    dbc: ""                        # "": config/can/parkact.dbc
+    stale_cycles: 3                # a frame older than this many of its cycles is stale
+    request_repeat_s: 0.5          # a held lever's request asked again while the actuator is elsewhere
+    diagnostics_period_s: 1.0

@@ -1,0 +1,116 @@
+"""The CAN frames of ``config/can/parkact.dbc``, E2E protected, without ROS.
+
+Decoding and encoding are cantools' (the DBC is the one description of the frames). The
+protection is AUTOSAR E2E profile 1's idea: a 4-bit alive counter and a CRC-8 (SAE J1850, the
+``crc`` package's catalogue entry) over the frame's data id (two bytes, little-endian; the
+DBC's ``E2EDataId``) and its payload without the CRC byte. A receiver checks, in order: the
+frame's length, the CRC, the counter (one more than the last accepted; a repeat or a jump is
+refused, and a jump resynchronises on the next frame), and the age of the last good frame
+(older than ``stale_cycles`` of its ``GenMsgCycleTime``: stale).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cantools
+from crc import Calculator, Crc8
+
+from parkact_common.config import config_path
+
+_CRC8 = Calculator(Crc8.SAEJ1850)
+
+
+def load_dbc(path: str | Path | None = None):
+    return cantools.database.load_file(str(path or config_path("can/parkact.dbc")))
+
+
+def _data_id(msg) -> int:
+    return int(msg.dbc.attributes["E2EDataId"].value)
+
+
+def _crc_byte(msg) -> int:
+    sig = msg.get_signal_by_name("CRC")
+    return sig.start // 8
+
+
+def e2e_crc(msg, payload: bytes) -> int:
+    """CRC-8 SAE J1850 over the data id (LE) and ``payload`` without its CRC byte."""
+    k = _crc_byte(msg)
+    did = _data_id(msg)
+    return _CRC8.checksum(bytes([did & 0xFF, did >> 8]) + payload[:k] + payload[k + 1:])
+
+
+@dataclass
+class Sender:
+    """Encodes one message name's frames with a running alive counter and their CRC."""
+
+    db: object
+    name: str
+    counter: int = 0
+
+    def encode(self, signals: dict) -> bytes:
+        msg = self.db.get_message_by_name(self.name)
+        self.counter = (self.counter + 1) % 16
+        data = bytearray(msg.encode({**signals, "AliveCounter": self.counter, "CRC": 0}, scaling=True))
+        data[_crc_byte(msg)] = e2e_crc(msg, bytes(data))
+        return bytes(data)
+
+    @property
+    def frame_id(self) -> int:
+        return self.db.get_message_by_name(self.name).frame_id
+
+
+@dataclass
+class Verdict:
+    ok: bool
+    name: str | None
+    reason: str = ""
+    signals: dict = field(default_factory=dict)
+
+
+class Receiver:
+    """Checks and decodes frames; counts what it refused, by reason."""
+
+    def __init__(self, db, names, stale_cycles: int = 3):
+        self.db = db
+        self.stale_cycles = stale_cycles
+        self.msgs = {db.get_message_by_name(n).frame_id: db.get_message_by_name(n) for n in names}
+        self.last_counter: dict[str, int | None] = {m.name: None for m in self.msgs.values()}
+        self.last_ok_s: dict[str, float | None] = {m.name: None for m in self.msgs.values()}
+        self.rejected: dict[str, int] = {}
+        self.accepted = 0
+
+    def _reject(self, name, reason) -> Verdict:
+        key = reason.split(" (")[0]
+        self.rejected[key] = self.rejected.get(key, 0) + 1
+        return Verdict(False, name, reason)
+
+    def check(self, frame_id: int, data: bytes, now_s: float) -> Verdict:
+        msg = self.msgs.get(frame_id)
+        if msg is None:
+            return Verdict(False, None, "not ours")         # other traffic: neither counted nor an error
+        if len(data) != msg.length:
+            return self._reject(msg.name, f"wrong length ({len(data)} bytes, the DBC says {msg.length})")
+        if data[_crc_byte(msg)] != e2e_crc(msg, bytes(data)):
+            return self._reject(msg.name, "CRC mismatch")
+        signals = msg.decode(bytes(data), scaling=True, decode_choices=False)
+        counter = int(signals["AliveCounter"])
+        last = self.last_counter[msg.name]
+        if last is not None:
+            delta = (counter - last) % 16
+            if delta == 0:
+                return self._reject(msg.name, "counter repeated")
+            if delta != 1:
+                self.last_counter[msg.name] = counter       # resynchronise on the next frame
+                return self._reject(msg.name, f"counter jumped (by {delta})")
+        self.last_counter[msg.name] = counter
+        self.last_ok_s[msg.name] = now_s
+        self.accepted += 1
+        return Verdict(True, msg.name, "", signals)
+
+    def stale(self, name: str, now_s: float) -> bool:
+        """No good frame of ``name`` for ``stale_cycles`` of its cycle time (or none at all)."""
+        msg = self.db.get_message_by_name(name)
+        last = self.last_ok_s[name]
+        return last is None or now_s - last > self.stale_cycles * msg.cycle_time * 1e-3

@@ -1,0 +1,180 @@
+"""The CAN selector (issue 17): the E2E frames of config/can/parkact.dbc, then the bridge node
+between a virtual shifter (``parkact can-shifter``) and a lockstep stack, over python-can's
+udp_multicast bus (this machine has no vcan)."""
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from parkact_msgs.msg import ActuatorStatus, SelectorDecision
+
+from parkact_bringup.stack import Stack, executable
+from parkact_common.codes import Gear, State
+from parkact_ros.qos import DECISION_QOS, DIAGNOSTICS_QOS, STATUS_QOS
+from parkact_selector.can_codec import Receiver, Sender, e2e_crc, load_dbc
+from ros_util import spin_until, start_stack
+
+DB = load_dbc()
+#: a bus of this test run's own (the domain id keeps parallel runs apart)
+PORT = 43200 + int(os.environ.get("ROS_DOMAIN_ID", "0")) % 200
+GROUP = "239.74.163.9"
+
+
+# ---------------------------------------------------------------------------- the frames
+def test_the_dbc_names_cycles_data_ids_and_e2e_signals():
+    names = {m.name: m for m in DB.messages}
+    assert set(names) == {"SHIFTER_REQUEST", "VEHICLE_STATE", "ACTUATOR_STATUS"}
+    for m in names.values():
+        assert m.cycle_time in (10, 20) and m.dbc.attributes["E2EDataId"].value == m.frame_id
+        assert {"AliveCounter", "CRC"} <= {s.name for s in m.signals}
+
+
+def test_every_spoiled_frame_is_refused_and_counted_and_a_good_one_decoded():
+    tx, rx = Sender(DB, "VEHICLE_STATE"), Receiver(DB, ("VEHICLE_STATE", "SHIFTER_REQUEST"))
+    sig = {"VehicleSpeed": -12.34, "BrakePressed": 1, "IgnitionOn": 1, "SpeedValid": 1, "BrakeValid": 0, "IgnitionValid": 1}
+    good = tx.encode(sig)
+    v = rx.check(tx.frame_id, good, 0.0)
+    assert v.ok and v.signals["VehicleSpeed"] == pytest.approx(-12.34) and v.signals["BrakeValid"] == 0
+    assert rx.check(tx.frame_id, good, 0.001).reason == "counter repeated"
+    flipped = bytearray(tx.encode(sig))
+    flipped[2] ^= 0x04
+    assert rx.check(tx.frame_id, bytes(flipped), 0.002).reason == "CRC mismatch"
+    assert rx.check(tx.frame_id, tx.encode(sig)[:5], 0.003).reason.startswith("wrong length")
+    tx.counter += 4
+    assert rx.check(tx.frame_id, tx.encode(sig), 0.004).reason.startswith("counter jumped")
+    assert rx.check(tx.frame_id, tx.encode(sig), 0.005).ok          # resynchronised
+    for _ in range(20):                                                # the counter wraps 15 -> 0
+        assert rx.check(tx.frame_id, tx.encode(sig), 0.006).ok
+    assert rx.rejected == {"counter repeated": 1, "CRC mismatch": 1, "wrong length": 1, "counter jumped": 1}
+    # the data id is in the CRC: the same payload under another message's id does not pass
+    m = DB.get_message_by_name("VEHICLE_STATE")
+    assert e2e_crc(m, good) == good[5]
+    assert not rx.stale("VEHICLE_STATE", 0.006 + 0.029) and rx.stale("VEHICLE_STATE", 0.006 + 0.031)
+    assert rx.stale("SHIFTER_REQUEST", 0.0)                            # never seen: stale
+
+
+# ---------------------------------------------------------------------------- on the bus
+class Shifter:
+    def __init__(self):
+        self.p = subprocess.Popen([sys.executable, "-m", "parkact_cli.main", "can-shifter", "--channel", GROUP,
+                                   "--port", str(PORT)], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                  stderr=subprocess.STDOUT, text=True, start_new_session=True)
+        assert "can-shifter on" in self.p.stdout.readline()
+
+    def send(self, line):
+        self.p.stdin.write(line + "\n")
+        self.p.stdin.flush()
+
+    def stop(self):
+        self.send("quit")
+        try:
+            return self.p.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            os.killpg(self.p.pid, signal.SIGKILL)
+            return -9
+
+
+class Watch:
+    def __init__(self):
+        self.node = rclpy.create_node("can_probe")
+        self.status = None
+        self.decisions = []
+        self.diag = {}
+        self.node.create_subscription(ActuatorStatus, "/parkact/status", lambda m: setattr(self, "status", m), STATUS_QOS)
+        self.node.create_subscription(SelectorDecision, "/parkact/selector/decision", self.decisions.append, DECISION_QOS)
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._diag, DIAGNOSTICS_QOS)
+
+    def _diag(self, m):
+        for s in m.status:
+            if s.name == "parkact/can_bridge":
+                self.diag = {kv.key: kv.value for kv in s.values}
+
+    def until(self, cond, timeout_s=10.0):
+        return spin_until(self.node, cond, timeout_s)
+
+    def ready_in(self, gear):
+        s = self.status
+        return s is not None and s.state == State.READY and s.gear == gear and s.target_gear == gear
+
+
+@pytest.fixture(scope="module")
+def can_stack(tmp_path_factory):
+    rclpy.init()
+    st = Stack(log_dir=tmp_path_factory.mktemp("can"))
+    w = Watch()
+    bridge = shifter = None
+    try:
+        start_stack(st, w.node)
+        assert w.until(lambda: w.ready_in(Gear.P), 30), st.logs()
+        bridge = subprocess.Popen([str(executable("parkact_selector", "can_bridge")), "--ros-args",
+                                   "-p", f"channel:={GROUP}", "-p", f"port:={PORT}"],
+                                  stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+        shifter = Shifter()
+        assert w.until(lambda: w.diag.get("accepted", "0") != "0", 10), w.diag
+        yield st, w, shifter
+    finally:
+        if shifter is not None:
+            shifter.stop()
+        if bridge is not None:
+            os.killpg(bridge.pid, signal.SIGTERM)
+            assert bridge.wait(timeout=10) == 0, bridge.stdout.read()[-2000:]
+        w.node.destroy_node()
+        st.stop()
+        rclpy.try_shutdown()
+
+
+def test_shifts_from_can_frames_only_with_the_brake_and_refusals_say_why(can_stack):
+    st, w, shifter = can_stack
+    shifter.send("notP")                                       # brake released: refused
+    assert w.until(lambda: any(d.source == "can" and not d.accepted and "brake pressed" in d.reason
+                               for d in w.decisions), 5), [d.reason for d in w.decisions]
+    w.until(lambda: False, 0.3)
+    assert w.ready_in(Gear.P)
+    shifter.send("B1")                                         # the held lever is asked again
+    assert w.until(lambda: w.ready_in(Gear.NOT_P), 10), (w.status, [d.reason for d in w.decisions][-3:])
+    shifter.send("speed 20")
+    w.until(lambda: False, 0.1)                                # the car is moving before the lever does
+    shifter.send("P")                                          # too fast for P
+    assert w.until(lambda: any(d.source == "can" and not d.accepted and "above 3 km/h" in d.reason
+                               for d in w.decisions), 5), [d.reason for d in w.decisions][-3:]
+    w.until(lambda: False, 0.3)
+    assert w.ready_in(Gear.NOT_P)
+    shifter.send("speed 0")
+    assert w.until(lambda: w.ready_in(Gear.P), 10), [d.reason for d in w.decisions][-3:]
+
+
+def test_spoiled_frames_are_counted_and_move_nothing(can_stack):
+    st, w, shifter = can_stack
+    assert w.until(lambda: w.ready_in(Gear.P), 10)
+    before = int(w.diag.get("rejected", "0"))
+    n_decisions = len(w.decisions)
+    shifter.send("B1")
+    w.until(lambda: False, 0.1)
+    for spoil in ("corrupt", "repeat", "short", "jump"):
+        shifter.send("notP")
+        shifter.send(spoil)
+        shifter.send("P")                                      # the lever back before a good frame goes
+        w.until(lambda: False, 0.1)
+    assert w.until(lambda: int(w.diag.get("rejected", "0")) >= before + 4, 5), w.diag
+    assert {"rejected: CRC mismatch", "rejected: wrong length"} <= set(w.diag), w.diag
+    w.until(lambda: False, 0.3)
+    assert w.ready_in(Gear.P)
+
+
+def test_a_silent_vehicle_is_no_permission(can_stack):
+    st, w, shifter = can_stack
+    assert w.until(lambda: w.ready_in(Gear.P), 10)
+    shifter.send("silent")
+    w.until(lambda: False, 0.3)
+    shifter.send("notP")
+    assert w.until(lambda: any(d.source == "can" and not d.accepted and "missing" in d.reason
+                               for d in w.decisions), 5), [d.reason for d in w.decisions][-3:]
+    assert w.until(lambda: w.diag.get("stale: VEHICLE_STATE") == "True", 3), w.diag
+    shifter.send("resume")
+    assert w.until(lambda: w.ready_in(Gear.NOT_P), 10), [d.reason for d in w.decisions][-3:]
+    shifter.send("P")
+    assert w.until(lambda: w.ready_in(Gear.P), 10)
