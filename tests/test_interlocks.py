@@ -130,3 +130,15 @@ def test_lost_vehicle_signals_are_no_permission_and_ignition_off_asks_for_p(car)
     car.signals.update(ignition_on=False)                    # auto-P
     assert car.spin_until(lambda: any(x.source.startswith("auto_p") and x.accepted for x in car.decisions), 5)
     assert car.spin_until(lambda: car.ready_in(Gear.P), 10)
+
+
+def test_a_request_for_later_cannot_pass_the_interlocks_unseen(car):
+    car.signals.update(brake_pressed=True, speed_kph=0.0)
+    car.spin_until(lambda: False, 0.05)
+    n = len(car.decisions)
+    msg = GearRequest(gear=int(Gear.NOT_P), source="test")
+    msg.header.stamp.sec = 2_000_000_000                       # far in the future
+    car.pub_r.publish(msg)
+    assert car.spin_until(lambda: len(car.decisions) > n, 5)
+    d = car.decisions[-1]
+    assert not d.accepted and "bypasses the vehicle interlocks" in d.reason

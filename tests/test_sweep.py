@@ -243,3 +243,13 @@ def test_the_supply_range_scenario_over_dds_shifts_at_9_v_and_at_16_v():
     assert len(shifts) == 2 and all(abs(p["final_cable_m"] - 12e-3) < 0.1e-3 for p in shifts)
     assert shifts[1]["peak_current_a"] > 1.15 * shifts[0]["peak_current_a"], shifts
     assert phases[-1]["state"] == "READY" and phases[-1]["final_cable_m"] < 0.1e-3
+
+
+def test_a_cranking_dip_returns_the_supply_it_found():
+    plant = Plant(load_plant_params(overrides={"initial": {"supply_v": 9.0}}))
+    from parkact_plant.plant import Fault
+    plant.inject(Fault.CRANKING_DIP)
+    assert plant.supply_voltage_v == plant.params.fault_levels.crank_dip_v
+    for _ in range(int(plant.params.fault_levels.crank_dip_s / 1e-3) + 2):
+        plant.step(1e-3, 0.0, False)
+    assert plant.supply_voltage_v == 9.0

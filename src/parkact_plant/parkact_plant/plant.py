@@ -342,8 +342,8 @@ class Plant:
         due = [w for t, w in self._timed if t <= now + 1e-12]
         self._timed = [(t, w) for t, w in self._timed if t > now + 1e-12]
         for what in due:
-            if what == "supply_nominal":
-                self.set_supply(self.params.bridge.supply_voltage_v)
+            if what.startswith("supply "):
+                self.set_supply(float(what.split()[1]))
             elif what == "noise_end":
                 self.position_sensor.fault_noise_m = 0.0
 
@@ -402,8 +402,8 @@ class Plant:
         if f == Fault.UNDERVOLTAGE:
             self.set_supply(lv.undervoltage_v)
         elif f == Fault.CRANKING_DIP:
+            self._timed.append((now + lv.crank_dip_s, f"supply {self.supply_voltage_v!r}"))   # back to what it was
             self.set_supply(lv.crank_dip_v)
-            self._timed.append((now + lv.crank_dip_s, "supply_nominal"))
         elif f == Fault.OVERVOLTAGE:
             self.set_supply(lv.overvoltage_v)
         elif f == Fault.MOTOR_OPEN:

@@ -166,6 +166,9 @@ class SelectorNode(Node):
             gear, why = check_requested_gear(msg.gear)
             ok = gear is not None
             why = why if not ok else f"scheduled: {gear.name} at t={stamp_to_s(msg.header.stamp):.3f} s"
+            if ok and (self.vehicle_heard or self.interlocks.require_vehicle):
+                # the interlocks judge the vehicle now; a request for later would pass them unseen
+                ok, why = False, "refused: a request for a later time bypasses the vehicle interlocks (send it unstamped)"
         else:
             self.request(msg.gear, source, msg.header.stamp)
             return
