@@ -178,3 +178,31 @@ def test_a_silent_vehicle_is_no_permission(can_stack):
     assert w.until(lambda: w.ready_in(Gear.NOT_P), 10), [d.reason for d in w.decisions][-3:]
     shifter.send("P")
     assert w.until(lambda: w.ready_in(Gear.P), 10)
+
+
+def test_the_bus_silent_mid_shift_finishes_the_shift_and_refuses_what_follows(can_stack):
+    """CAN faults: the whole bus silent while a shift runs (the actuator carries out what it
+    accepted, the vehicle becomes unknown, nothing new is taken), then a babbling shifter
+    (a frame every millisecond, most of them spoiled): counted, nothing moves."""
+    st, w, shifter = can_stack
+    assert w.until(lambda: w.ready_in(Gear.P), 10)
+    shifter.send("B1")
+    w.until(lambda: False, 0.1)
+    shifter.send("notP")
+    assert w.until(lambda: w.status is not None and w.status.state == State.SHIFTING, 5)
+    shifter.send("silent")                                     # the vehicle gone mid-shift ...
+    shifter.send("mute")                                       # ... and the shifter too
+    assert w.until(lambda: w.ready_in(Gear.NOT_P), 10), w.status
+    assert w.until(lambda: w.diag.get("stale: VEHICLE_STATE") == "True"
+                   and w.diag.get("stale: SHIFTER_REQUEST") == "True", 3), w.diag
+    shifter.send("unmute")
+    shifter.send("resume")
+    shifter.send("B1")
+    w.until(lambda: False, 0.2)
+    before = int(w.diag.get("rejected", "0"))
+    shifter.send("babble 300")                                 # 300 spoiled frames at 1 kHz
+    w.until(lambda: False, 0.6)
+    assert w.until(lambda: int(w.diag.get("rejected", "0")) >= before + 250, 5), w.diag
+    assert w.ready_in(Gear.NOT_P)
+    shifter.send("P")
+    assert w.until(lambda: w.ready_in(Gear.P), 10)

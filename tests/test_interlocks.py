@@ -142,3 +142,31 @@ def test_a_request_for_later_cannot_pass_the_interlocks_unseen(car):
     assert car.spin_until(lambda: len(car.decisions) > n, 5)
     d = car.decisions[-1]
     assert not d.accepted and "bypasses the vehicle interlocks" in d.reason
+
+
+def test_ros2_param_set_on_an_interlock_takes_effect_or_is_refused_with_the_reason(car):
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+
+    from parkact_ros.services import call_service
+
+    def set_(name, value):
+        cli = car.node.create_client(SetParameters, "/selector/set_parameters")
+        resp = call_service(cli, SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()]),
+                            lambda t: rclpy.spin_once(car.node, timeout_sec=t), 10.0)
+        assert resp is not None
+        return resp.results[0]
+
+    bad = set_("interlocks.p_max_speed_kph", 80.0)
+    assert not bad.successful and "interlocks.p_max_speed_kph" in bad.reason
+    if not car.ready_in(Gear.NOT_P):
+        car.signals.update(brake_pressed=True, speed_kph=0.0)
+        assert car.ask(Gear.NOT_P).accepted and car.spin_until(lambda: car.ready_in(Gear.NOT_P), 10)
+    car.signals.update(speed_kph=8.0)
+    assert not car.ask(Gear.P).accepted                          # 8 > 3 km/h
+    assert set_("interlocks.p_max_speed_kph", 10.0).successful
+    d = car.ask(Gear.P)
+    assert d.accepted, d.reason                                  # 8 < 10 km/h: the new limit holds
+    assert car.spin_until(lambda: car.ready_in(Gear.P), 10)
+    assert set_("interlocks.p_max_speed_kph", 3.0).successful
+    car.signals.update(speed_kph=0.0)

@@ -9,7 +9,9 @@ prints each change of the actuator's ``ACTUATOR_STATUS``. Lines on stdin change 
   invalid SIGNAL          speed|brake|ignition flagged invalid (valid SIGNAL: again valid)
   corrupt | repeat | jump | short   the next shifter frame with a bad CRC, a repeated or
                           skipped counter, a wrong length (the bridge must refuse it)
-  silent | resume         stop / resume the vehicle frames      quit
+  silent | resume         stop / resume the vehicle frames
+  mute | unmute           stop / resume the shifter frames
+  babble N                N spoiled shifter frames, one a millisecond (a babbling node)   quit
 """
 from __future__ import annotations
 
@@ -61,7 +63,7 @@ def cmd_can_shifter(args) -> int:
     lines: queue.Queue = queue.Queue()
     threading.Thread(target=lambda: [lines.put(x.strip()) for x in sys.stdin] + [lines.put("quit")],
                      daemon=True).start()
-    spoil, silent, last_status = None, False, None
+    spoil, silent, muted, babble, last_status = None, False, False, 0, None
     t0 = time.monotonic()
     next_req = next_veh = t0
     print(f"can-shifter on {interface} {channel}: lever {args.gear}, brake {'on' if args.brake else 'off'}, "
@@ -92,12 +94,23 @@ def cmd_can_shifter(args) -> int:
                     spoil = word
                 elif word in ("silent", "resume"):
                     silent = word == "silent"
+                elif word in ("mute", "unmute"):
+                    muted = word == "mute"
+                    next_req = time.monotonic()            # no burst of the frames not sent
+                elif word == "babble":
+                    babble = int(arg or 100)
                 else:
                     print(f"can-shifter: unknown command {cmd!r}", flush=True)
                     continue
                 print(f"can-shifter: {cmd}", flush=True)
             now = time.monotonic()
-            if now >= next_req:
+            if babble:
+                babble -= 1
+                junk = bytearray(shifter.encode({"GearRequest": 1}))
+                junk[-1] ^= 0x5A                         # a spoiled CRC: the bridge must refuse it
+                bus.send(can.Message(arbitration_id=shifter.frame_id, data=bytes(junk), is_extended_id=False))
+                time.sleep(0.001)
+            if now >= next_req and not muted:
                 next_req += db.get_message_by_name("SHIFTER_REQUEST").cycle_time * 1e-3
                 if spoil == "repeat":
                     shifter.counter = (shifter.counter - 1) % 16
