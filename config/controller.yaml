@@ -36,9 +36,15 @@ controller:
     # the PI saturates at the measured supply once it reads this far below the nominal (a 9 V
     # cold start): nearer, the sensor's +-20 mV noise would move the saturation every period
     supply_saturation_margin_v: 0.25
+    # the gears offered: [P, notP] (the customer gearbox) | [P, R, N, D] (presets/prnd.yaml)
+    gears: [P, notP]
     positions:
       p_m: 0.0                      # drive runner == cable while latched (model.md section 2)
       not_p_m: 12.0e-3
+      # R, N, D along the extended stroke of presets/prnd.yaml (used when gears names them)
+      r_m: 8.0e-3
+      n_m: 16.0e-3
+      d_m: 24.0e-3
       spring_loaded_m: 0.0          # the latch catches here
       relaxed_m: 15.0e-3            # s_load: where the drive runner rests before loading
     gear_hysteresis:                # gear from the measured position
@@ -46,6 +52,8 @@ controller:
       p_leave_m: 2.0e-3
       not_p_enter_m: 11.0e-3
       not_p_leave_m: 10.0e-3
+      enter_m: 1.0e-3               # R, N, D: within this of the position: in the gear ...
+      leave_m: 2.0e-3               # ... beyond this: left it
     stop:                           # stop condition (6.4)
       tolerance_m: 0.04e-3          # inside the 50 um final-error spec: an 80 um band let overshoot stand
       hold_s: 0.01

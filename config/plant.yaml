@@ -49,6 +49,12 @@ plant:
         increasing_force_n: [15.0, 60.0, 15.0, 15.0]
         decreasing_position_m: [0.0, 6.0e-3, 6.0e-3, 12.0e-3]   # not-P -> P: same detent, assumed
         decreasing_force_n: [15.0, 60.0, 15.0, 15.0]
+      prnd:                        # presets/prnd.yaml: P, R, N, D 8 mm apart on a 24 mm stroke (assumed):
+        type: force_position       # the customer detent (F0 -> Fmax over a segment's first half, then F0) per segment
+        increasing_position_m: [0.0, 4.0e-3, 4.0e-3, 8.0e-3, 12.0e-3, 12.0e-3, 16.0e-3, 20.0e-3, 20.0e-3, 24.0e-3]
+        increasing_force_n: [15.0, 60.0, 15.0, 15.0, 60.0, 15.0, 15.0, 60.0, 15.0, 15.0]
+        decreasing_position_m: [0.0, 4.0e-3, 4.0e-3, 8.0e-3, 12.0e-3, 12.0e-3, 16.0e-3, 20.0e-3, 20.0e-3, 24.0e-3]
+        decreasing_force_n: [15.0, 60.0, 15.0, 15.0, 60.0, 15.0, 15.0, 60.0, 15.0, 15.0]
       test_rn:                     # 3.3.3 test gearbox, torque vs lever angle, R at 0
         type: torque_angle
         lever_arm_m: 0.05

@@ -2,6 +2,7 @@
 selector:
   ros__parameters:
     shift_timeout_s: 10.0     # wall time an action goal may take (lockstep runs faster than real time)
+    gears: [P, notP]          # the gears the actuator offers (as the controller's gears; presets/prnd.yaml: [P, R, N, D])
     # the vehicle interlocks (parkact_selector.interlocks), from /parkact/vehicle (VehicleState)
     interlocks:
       # true: no vehicle signals (never received, or stale) is no permission: leaving P and

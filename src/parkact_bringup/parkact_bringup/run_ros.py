@@ -68,6 +68,8 @@ def _run(sc, timing, extra_params, record, progress, real_time_factor, rig_port=
         timing = "realtime"
         if sc.plant:
             raise RunError(f"scenario {sc.name} sets plant parameters ({', '.join(sc.plant)}): a rig has its own")
+    if sc.params:          # the scenario's own parameter files first, then the command line's
+        extra_params = {n: [*sc.params, *(extra_params or {}).get(n, [])] for n in ("plant", "controller", "selector")}
     stack = Stack(timing=timing, overrides={"plant": sc.plant, "controller": sc.controller},
                   extra_params=extra_params, record=record, real_time_factor=real_time_factor, rig_port=rig_port,
                   foxglove_port=foxglove_port)

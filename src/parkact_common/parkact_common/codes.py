@@ -18,7 +18,8 @@ class Gear(enum.IntEnum):
 #: gears this actuator can be asked for today (R, N, D are reserved, thesis ch. 8)
 SUPPORTED_GEARS = (Gear.P, Gear.NOT_P)
 
-GEAR_NAMES = {"P": Gear.P, "notP": Gear.NOT_P, "NOT_P": Gear.NOT_P, "not-P": Gear.NOT_P}
+GEAR_NAMES = {"P": Gear.P, "notP": Gear.NOT_P, "NOT_P": Gear.NOT_P, "not-P": Gear.NOT_P,
+              "R": Gear.R, "N": Gear.N, "D": Gear.D}
 
 
 class State(enum.IntEnum):
@@ -49,15 +50,31 @@ def fault_names(bits: int) -> str:
     return "|".join(names) if names else "none"
 
 
-def check_requested_gear(code) -> tuple[Gear | None, str]:
-    """The gear a request asks for, or None with the reason it cannot be asked for."""
+def check_requested_gear(code, supported=SUPPORTED_GEARS) -> tuple[Gear | None, str]:
+    """The gear a request asks for, or None with the reason it cannot be asked for;
+    ``supported``: the gears this actuator's configuration offers (``gears`` in the controller's
+    and the selector's files: P/not-P by default, P/R/N/D with ``presets/prnd.yaml``)."""
+    names = ", ".join(g.name for g in supported)
     try:
         gear = Gear(int(code))
     except (ValueError, TypeError, OverflowError):
-        return None, f"refused: unknown gear code {code!r} (P=0, NOT_P=1)"
-    if gear not in SUPPORTED_GEARS:
-        return None, f"refused: gear {gear.name} is reserved, not supported by this actuator (P, NOT_P)"
+        return None, f"refused: unknown gear code {code!r} ({', '.join(f'{g.name}={int(g)}' for g in supported)})"
+    if gear not in supported:
+        return None, f"refused: gear {gear.name} is not one this actuator offers ({names})"
     return gear, ""
+
+
+def parse_gear_list(values) -> tuple[Gear, ...]:
+    """``gears: [P, notP]`` or ``[P, R, N, D]``: names to gears, P among them, not-P and R/N/D
+    not mixed (not-P is "any gear but P" of a two-position gearbox). ValueError otherwise."""
+    if not isinstance(values, (list, tuple)) or not values:
+        raise ValueError("must be a list of gear names")
+    gears = tuple(parse_gear(v) for v in values)
+    if Gear.P not in gears or Gear.UNKNOWN in gears or len(set(gears)) != len(gears):
+        raise ValueError("must name P, each gear once")
+    if Gear.NOT_P in gears and len(gears) > 2:
+        raise ValueError("notP is the other gear of a two-position gearbox: not with R, N, D")
+    return tuple(sorted(gears))
 
 
 def parse_gear(value) -> Gear:
@@ -68,7 +85,7 @@ def parse_gear(value) -> Gear:
         try:
             value = int(value)
         except ValueError:
-            raise ValueError(f"unknown gear {value!r}; use P or notP") from None
+            raise ValueError(f"unknown gear {value!r}; use P, notP, R, N or D") from None
     try:
         return Gear(int(value))
     except (ValueError, TypeError, OverflowError):

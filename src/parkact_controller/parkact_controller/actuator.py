@@ -116,7 +116,7 @@ class ActuatorController:
     # ------------------------------------------------------------------ requests
     def request(self, gear, t_s: float = 0.0) -> tuple[bool, str]:
         """Ask for a gear. Returns (accepted, reason). Never moves anything by itself."""
-        gear, why = check_requested_gear(gear)
+        gear, why = check_requested_gear(gear, self.p.gears)
         if gear is None:
             return False, why
         if self.state == State.EMERGENCY:
@@ -136,11 +136,14 @@ class ActuatorController:
     def _start_shift(self, gear: Gear, t_s: float):
         p = self.p
         self.target_gear = gear
-        self.target_m = p.not_p_m if gear == Gear.NOT_P else p.p_m
+        self.target_m = p.gear_positions_m[gear]
         if p.load_profile == "test_gearbox":
             cond = "test_gearbox"
         else:
-            cond = "p_to_not_p" if gear == Gear.NOT_P else "not_p_to_p"
+            # two move classes: into P (not_p_to_p: it ends on P's stop, the gains are stiff for
+            # it), and to any other gear, either way along the detents (p_to_not_p: damped; the
+            # stiff set overshot a D -> N move by 10 % of the stroke and oscillated)
+            cond = "not_p_to_p" if gear == Gear.P else "p_to_not_p"
         self.pid.set_gains(p.gains[cond])
         if self.state != State.SHIFTING:
             self.pid.reset()
@@ -312,6 +315,9 @@ class ActuatorController:
         if not self.spring_loaded:
             self.gear = Gear.UNKNOWN
             return
+        if len(p.gears) > 2:
+            self._update_gear_of_many(r)
+            return
         if self.gear == Gear.P:
             if r > p.p_leave_m:
                 self.gear = Gear.UNKNOWN
@@ -323,6 +329,22 @@ class ActuatorController:
                 self.gear = Gear.P
             elif r > p.not_p_enter_m:
                 self.gear = Gear.NOT_P
+
+    def _update_gear_of_many(self, r: float):
+        """P, R, N, D: in a gear within ``gear_enter_m`` of its position (P: below p_enter_m),
+        out of it beyond ``gear_leave_m`` (P: above p_leave_m); between: UNKNOWN."""
+        p = self.p
+        if self.gear == Gear.P and r > p.p_leave_m:
+            self.gear = Gear.UNKNOWN
+        elif self.gear not in (Gear.P, Gear.UNKNOWN) and abs(r - p.gear_positions_m[self.gear]) > p.gear_leave_m:
+            self.gear = Gear.UNKNOWN
+        if self.gear == Gear.UNKNOWN:
+            if r < p.p_enter_m:
+                self.gear = Gear.P
+            else:
+                for g in p.gears:
+                    if g != Gear.P and abs(r - p.gear_positions_m[g]) < p.gear_enter_m:
+                        self.gear = g
 
     def _position_control(self, t_s: float, r: float, dt: float) -> Command:
         """PI toward the target; the stop condition turns the motor off (thesis 6.4)."""

@@ -5,6 +5,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable, Mapping
 
+from parkact_common.codes import Gear
 from parkact_common.config import config_path
 from parkact_common.params_io import ParameterError, Reader, load_params
 
@@ -64,6 +65,10 @@ class ControllerParams:
     supply_saturation_margin_v: float
     p_m: float
     not_p_m: float
+    gears: tuple                 # the gears offered: (P, NOT_P) or (P, R, N, D) (presets/prnd.yaml)
+    gear_positions_m: dict       # Gear -> the runner's target there
+    gear_enter_m: float          # R, N, D: the gear is reported within this of its position ...
+    gear_leave_m: float          # ... and left beyond this
     spring_loaded_m: float
     relaxed_m: float
     p_enter_m: float
@@ -99,6 +104,14 @@ class ControllerParams:
     speed_filter_s: float
     supervisor: SupervisorParams
     raw: Mapping = field(repr=False, compare=False, default_factory=dict)
+
+
+def _gears(r: Reader) -> tuple:
+    from parkact_common.codes import parse_gear_list
+    try:
+        return parse_gear_list(r.raw("gears"))
+    except ValueError as exc:
+        raise ParameterError(f"parameter 'gears' {exc}") from None
 
 
 def parse_controller_params(raw: Mapping) -> ControllerParams:
@@ -137,6 +150,10 @@ def parse_controller_params(raw: Mapping) -> ControllerParams:
         supply_voltage_v=r.positive("supply_voltage_v"),
         supply_saturation_margin_v=r.number("supply_saturation_margin_v", 0.0, 5.0),
         p_m=pos.number("p_m"), not_p_m=pos.number("not_p_m"),
+        gears=_gears(r), gear_positions_m={Gear.P: pos.number("p_m"), Gear.NOT_P: pos.number("not_p_m"),
+                                           Gear.R: pos.number("r_m"), Gear.N: pos.number("n_m"),
+                                           Gear.D: pos.number("d_m")},
+        gear_enter_m=hyst.positive("enter_m"), gear_leave_m=hyst.positive("leave_m"),
         spring_loaded_m=pos.number("spring_loaded_m"), relaxed_m=pos.number("relaxed_m"),
         p_enter_m=hyst.number("p_enter_m"), p_leave_m=hyst.number("p_leave_m"),
         not_p_enter_m=hyst.number("not_p_enter_m"), not_p_leave_m=hyst.number("not_p_leave_m"),
@@ -168,6 +185,11 @@ def parse_controller_params(raw: Mapping) -> ControllerParams:
     if not p.p_m < p.p_enter_m < p.p_leave_m < p.not_p_leave_m < p.not_p_enter_m < p.not_p_m:
         raise ParameterError("parameters 'gear_hysteresis.*' must satisfy p_m < p_enter < p_leave < "
                              "not_p_leave < not_p_enter < not_p_m")
+    order = [p.gear_positions_m[g] for g in p.gears]
+    if len(p.gears) > 2 and (order != sorted(order) or min(b - a for a, b in zip(order, order[1:])) <= 2 * p.gear_leave_m
+                             or not p.gear_enter_m < p.gear_leave_m):
+        raise ParameterError("parameters 'positions.*_m' of the gears offered must ascend P < R < N < D, more than "
+                             "2 x gear_hysteresis.leave_m apart, with gear_hysteresis.enter_m < leave_m")
     if p.resume_band_m <= p.stop_tolerance_m:
         raise ParameterError("parameter 'stop.resume_band_m' must exceed 'stop.tolerance_m'")
     return p

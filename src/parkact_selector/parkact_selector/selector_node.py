@@ -46,12 +46,18 @@ NODE_NAME = "selector"
 @dataclass(frozen=True)
 class SelectorParams:
     shift_timeout_s: float
+    gears: tuple
     interlocks: il.InterlockParams
 
 
 def _parse(raw) -> SelectorParams:
+    from parkact_common.codes import parse_gear_list
     r = Reader(raw)
-    return SelectorParams(r.number("shift_timeout_s", 0.01, 3600.0), il.parse_interlocks(r.sub("interlocks")))
+    try:
+        gears = parse_gear_list(r.raw("gears"))
+    except ValueError as exc:
+        raise ParameterError(f"parameter 'gears' {exc}") from None
+    return SelectorParams(r.number("shift_timeout_s", 0.01, 3600.0), gears, il.parse_interlocks(r.sub("interlocks")))
 
 
 class SelectorNode(Node):
@@ -60,7 +66,7 @@ class SelectorNode(Node):
         self.parameters = TypedParameters(self, NODE_NAME, [config_path("selector.yaml")], _parse,
                                           ("shift_timeout_s", "interlocks."), self._retune)
         typed = self.parameters.typed()
-        self.shift_timeout_s, self.interlocks = typed.shift_timeout_s, typed.interlocks
+        self.shift_timeout_s, self.interlocks, self.gears = typed.shift_timeout_s, typed.interlocks, typed.gears
         self.vehicle: il.Vehicle | None = None
         self.vehicle_heard = False
         self.deferred = None            # a P request held for the speed to drop: (gear, source, since)
@@ -108,7 +114,7 @@ class SelectorNode(Node):
     def judge_with_vehicle(self, gear: int) -> tuple[str, str]:
         """The actuator's state first (validate), then the vehicle's interlocks."""
         st = self.status
-        ok, why = validate(gear, State(st.state) if st else None, bool(st and st.spring_loaded))
+        ok, why = validate(gear, State(st.state) if st else None, bool(st and st.spring_loaded), self.gears)
         if not ok:
             return il.REFUSE, why
         current = Gear(st.gear) if st.gear in Gear._value2member_map_ else Gear.UNKNOWN
@@ -163,7 +169,7 @@ class SelectorNode(Node):
         if stamp_to_s(msg.header.stamp) > now_s + 1e-3:
             # scheduled for a later time: only the code can be judged now; the controller
             # judges the state when the request takes effect (and says why if it refuses)
-            gear, why = check_requested_gear(msg.gear)
+            gear, why = check_requested_gear(msg.gear, self.gears)
             ok = gear is not None
             why = why if not ok else f"scheduled: {gear.name} at t={stamp_to_s(msg.header.stamp):.3f} s"
             if ok and (self.vehicle_heard or self.interlocks.require_vehicle):

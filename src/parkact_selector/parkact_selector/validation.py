@@ -6,11 +6,12 @@ controller's last reported state allows it. P is accepted whenever the actuator 
 """
 from __future__ import annotations
 
-from parkact_common.codes import Gear, State, check_requested_gear
+from parkact_common.codes import SUPPORTED_GEARS, Gear, State, check_requested_gear
 
 
-def validate(gear_code: int, state: State | None, spring_loaded: bool) -> tuple[bool, str]:
-    gear, why = check_requested_gear(gear_code)
+def validate(gear_code: int, state: State | None, spring_loaded: bool,
+             supported=SUPPORTED_GEARS) -> tuple[bool, str]:
+    gear, why = check_requested_gear(gear_code, supported)
     if gear is None:
         return False, why
     if state is None:
@@ -19,6 +20,6 @@ def validate(gear_code: int, state: State | None, spring_loaded: bool) -> tuple[
         return False, "refused: the controller is in FAULT; reset it first"
     if state == State.EMERGENCY:
         return False, "refused: EMERGENCY, the spring returns the cable to P; reset first"
-    if gear == Gear.NOT_P and (state in (State.BOOT, State.SPRING_LOADING) or not spring_loaded):
+    if gear != Gear.P and (state in (State.BOOT, State.SPRING_LOADING) or not spring_loaded):
         return False, "refused: spring loading in progress"
     return True, f"accepted: {gear.name}"

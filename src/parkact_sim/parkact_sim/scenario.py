@@ -21,7 +21,7 @@ from pathlib import Path
 import yaml
 
 from parkact_common.codes import Gear, parse_gear
-from parkact_common.config import resolve_config_file
+from parkact_common.config import config_path, resolve_config_file
 from parkact_plant.plant import Fault
 
 from .closed_loop import Event
@@ -42,6 +42,9 @@ class Scenario:
     events: list[Event]
     plant: dict = field(default_factory=dict)
     controller: dict = field(default_factory=dict)
+    #: parameter files for all three nodes (under config/, e.g. presets/prnd.yaml), before
+    #: the overrides above and any --params
+    params: list = field(default_factory=list)
 
 
 def load_scenario(name_or_path: str) -> Scenario:
@@ -63,25 +66,26 @@ def load_scenario(name_or_path: str) -> Scenario:
     return parse_scenario(doc, path)
 
 
-def _check_overrides(where: str, plant: dict, controller: dict) -> None:
-    """The overrides as the nodes will read them: refused here, before any process starts."""
+def _check_overrides(where: str, plant: dict, controller: dict, files=()):
+    """The overrides as the nodes will read them: refused here, before any process starts.
+    Returns the controller's parameters (their gears judge the scenario's requests)."""
     from parkact_common.params_io import ParameterError
     from parkact_controller.params import load_controller_params
     from parkact_plant.params import load_plant_params
+    out = None
     for key, load, over in (("plant", load_plant_params, plant), ("controller", load_controller_params, controller)):
-        if not over:
-            continue
         try:
-            load(overrides=over)
+            out = load(files=list(files), overrides=over or None)
         except ParameterError as exc:
             raise ScenarioError(f"{where}: {key}: {exc}") from None
+    return out
 
 
 def parse_scenario(doc, path: Path = Path("<scenario>")) -> Scenario:
     where = f"scenario {path}"
     if not isinstance(doc, dict):
         raise ScenarioError(f"{where}: expected a mapping")
-    unknown = set(doc) - {"description", "duration_s", "events", "plant", "controller"}
+    unknown = set(doc) - {"description", "duration_s", "events", "plant", "controller", "params"}
     if unknown:
         raise ScenarioError(f"{where}: unknown key(s) {', '.join(sorted(map(str, unknown)))}")
     dur = doc.get("duration_s")
@@ -126,7 +130,18 @@ def parse_scenario(doc, path: Path = Path("<scenario>")) -> Scenario:
     for key in ("plant", "controller"):
         if not isinstance(doc.get(key, {}) or {}, dict):
             raise ScenarioError(f"{where}: {key} must be a mapping of parameter overrides")
-    _check_overrides(where, doc.get("plant") or {}, doc.get("controller") or {})
+    files = doc.get("params") or []
+    if not isinstance(files, list) or not all(isinstance(f, str) for f in files):
+        raise ScenarioError(f"{where}: params must be a list of parameter files under config/")
+    try:
+        files = [config_path(f) for f in files]
+    except FileNotFoundError as exc:
+        raise ScenarioError(f"{where}: params: {exc}") from None
+    ctl = _check_overrides(where, doc.get("plant") or {}, doc.get("controller") or {}, files)
+    for ev in events:
+        if ev.kind == "gear" and Gear(ev.value) not in ctl.gears:
+            raise ScenarioError(f"{where}: gear {Gear(ev.value).name} is not one the actuator offers here "
+                                f"({', '.join(g.name for g in ctl.gears)}; presets/prnd.yaml offers R, N, D)")
     return Scenario(name=path.stem, path=path, description=str(doc.get("description", "")),
                     duration_s=float(dur), events=sorted(events, key=lambda e: e.t_s),
-                    plant=doc.get("plant") or {}, controller=doc.get("controller") or {})
+                    plant=doc.get("plant") or {}, controller=doc.get("controller") or {}, params=files)
