@@ -87,3 +87,14 @@ def test_prnd_cycle_over_dds():
     moves = [p for p in phases if p["phase"] in want]
     assert len(moves) == 6 and all(p["state"] == "READY" and p["faults"] == "none" for p in phases), phases
     assert all(abs(p["final_cable_m"] - want[p["phase"]]) < 0.1e-3 for p in moves), moves
+
+
+def test_bench_control_prnd_reports_every_move_beside_its_bang_bang_time(capsys):
+    from parkact_sim.control_metrics import PRND_MOVES, prnd_report
+    assert prnd_report(True) == 0
+    f = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert f["moves"] == 2 * len(PRND_MOVES) and len(f["rows"]) == f["moves"]
+    assert all(r["reached"] and r["bangbang_s"] > 0 and r["settle_ratio"] == r["settle_s"] / r["bangbang_s"]
+               for r in f["rows"])
+    assert {r["move_class"] for r in f["rows"]} == {"p_to_not_p", "not_p_to_p"}
+    assert f["max_overshoot_stroke_frac"] <= 0.02

@@ -17,6 +17,8 @@ def add_parsers(sub) -> None:
     p.add_argument("--foxglove", action="store_true", help="stack: also the lockstep runs with the Foxglove bridge beside them")
     p.add_argument("--samples", type=int, default=48, help="sweep: samples of the 1- and 2-worker runs")
     p.add_argument("--full", action="store_true", help="sweep: also time a 10 000-sample sweep on all cores")
+    p.add_argument("--prnd", action="store_true",
+                   help="control: every move of presets/prnd.yaml (P, R, N, D) on both motor sets")
     p.add_argument("--corners", action="store_true",
                    help="control: the shipped gains at every corner of supply x temperature x motor set")
     p.set_defaults(func=cmd_bench)
@@ -26,6 +28,9 @@ def cmd_bench(args) -> int:
     if args.what == "plant":
         from parkact_sim.bench_plant import bench_plant
         return bench_plant(args.json)
+    if args.what == "control" and args.prnd:
+        from parkact_sim.control_metrics import prnd_report
+        return prnd_report(args.json)
     if args.what == "control" and args.corners:
         from parkact_sim.control_metrics import corner_summary
         return corner_summary(args.json)

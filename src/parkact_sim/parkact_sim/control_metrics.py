@@ -294,3 +294,56 @@ def corner_summary(as_json: bool) -> int:
           f"(target 1.15); {f['corners_meeting_targets']} of {f['rows_total']} rows meet every target; not reached: "
           f"{', '.join(f['not_reached']) or 'none'}")
     return 0
+
+
+PRND_MOVES = ((Gear.P, Gear.R), (Gear.R, Gear.N), (Gear.N, Gear.D), (Gear.D, Gear.N), (Gear.N, Gear.R),
+              (Gear.R, Gear.P), (Gear.P, Gear.D), (Gear.D, Gear.P))
+
+
+def prnd_report(as_json: bool) -> int:
+    """``parkact bench control --prnd``: every move of presets/prnd.yaml on both motor sets,
+    each against the bang-bang time on the same plant (its yardstick), with its move class."""
+    import json
+
+    from parkact_common.config import config_path
+    prnd = config_path("presets/prnd.yaml")
+    cp = load_controller_params(files=[prnd])
+    stroke_m = max(cp.gear_positions_m[g] for g in cp.gears) - cp.p_m
+    rows = []
+    for name, preset in (("chosen", ""), ("filtered_test", "presets/motor_filtered_test.yaml")):
+        pp = load_plant_params(files=[prnd, *([config_path(preset)] if preset else [])])
+        loop = ClosedLoop(Plant(pp), ActuatorController(cp))
+        loop.run(1.0, until=ready_in(Gear.P))
+        for start, gear in PRND_MOVES:
+            if loop.controller.status.gear != start:
+                loop.controller.request(start, loop.t_s)
+                loop.run(1.0, until=ready_in(start))
+            s_m, t_m = cp.gear_positions_m[start], cp.gear_positions_m[gear]
+            t0, n0 = loop.t_s, len(loop._rows)
+            loop.controller.request(gear, t0)
+            loop.run(1.0, until=ready_in(gear))
+            reached = ready_in(gear)(loop)
+            loop.run(0.05)
+            tr = loop.trajectory()
+            t, c = np.concatenate([[t0], tr["t"][n0:]]), np.concatenate([[s_m], tr["cable"][n0:]])
+            settle = settle_time(t, c, t_m, 0.1e-3) if reached else math.inf
+            bb = bang_bang_time(pp, s_m, t_m, cp.supply_voltage_v)
+            rows.append({"motor_set": name, "move": f"{start.name}->{gear.name}",
+                         "move_class": "not_p_to_p" if gear == Gear.P else "p_to_not_p",
+                         "settle_s": settle, "bangbang_s": bb, "settle_ratio": settle / bb,
+                         "overshoot_stroke_frac": overshoot_fraction(c, s_m, t_m) * abs(t_m - s_m) / stroke_m,
+                         "final_error_m": float(c[-1] - t_m), "reached": reached})
+    f = {"rows": rows, "max_overshoot_stroke_frac": max(r["overshoot_stroke_frac"] for r in rows),
+         "max_abs_final_error_m": max(abs(r["final_error_m"]) for r in rows),
+         "worst_settle_ratio": max(r["settle_ratio"] for r in rows),
+         "moves_within_spec": sum(1 for r in rows if r["reached"] and r["overshoot_stroke_frac"] <= 0.02
+                                  and abs(r["final_error_m"]) <= 50e-6), "moves": len(rows)}
+    if as_json:
+        print(json.dumps(f, default=float))
+        return 0
+    for r in rows:
+        print(f"  {r['motor_set']:13s} {r['move']:6s} ({r['move_class']:10s}) settle {r['settle_s'] * 1e3:6.1f} ms  "
+              f"bang-bang {r['bangbang_s'] * 1e3:6.1f} ms  ratio {r['settle_ratio']:4.2f}  overshoot "
+              f"{r['overshoot_stroke_frac'] * 100:4.2f} % of the stroke  final error {r['final_error_m'] * 1e6:+5.0f} um")
+    print(f"{f['moves_within_spec']} of {f['moves']} moves within 2 % of the stroke and 50 um")
+    return 0
