@@ -127,3 +127,19 @@ def test_the_three_nodes_started_by_hand_with_the_shipped_files_are_the_default_
         outs = [p.communicate(timeout=20)[0] for p in procs]
     assert [p.returncode for p in procs] == [0, 0, 0], outs
     assert "paced at 1x real time" in outs[0], outs[0]
+
+
+def test_the_readme_main_job_parkact_demo_runs_and_writes_its_recording_and_plot(tmp_path):
+    """``.venv/bin/parkact demo``, the README's first command (here unpaced): the phase table,
+    an MCAP and a PNG under runs/. A session once broke it (an option only `sim` has) and no
+    test ran the command itself."""
+    out = subprocess.run([sys.executable, "-m", "parkact_cli.main", "demo", "--rtf", "0"], capture_output=True,
+                         text=True, timeout=180, cwd=tmp_path, env=dict(os.environ))
+    assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]
+    assert "phase" in out.stdout and "power_loss" in out.stdout, out.stdout[-2000:]
+    import re
+    mcap = Path(re.search(r"recorded to (\S+\.mcap)", out.stdout).group(1))
+    png = Path(re.search(r"plot written to (\S+\.png)", out.stdout).group(1))
+    assert mcap.stat().st_size > 100_000 and png.stat().st_size > 10_000
+    mcap.unlink()
+    png.unlink()

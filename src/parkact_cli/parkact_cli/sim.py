@@ -52,14 +52,15 @@ def progress_line(r) -> None:
 def cmd_sim(args) -> int:
     from parkact_bringup.run_ros import RunError, run_scenario
     from parkact_sim.scenario import ScenarioError, load_scenario
+    rig = getattr(args, "rig", None)          # (demo has no --rig: the simulated plant only)
     try:
         sc = load_scenario(args.scenario)
     except ScenarioError as exc:
         return fail(str(exc))
-    timing = "realtime" if args.realtime or getattr(args, "rig", None) else "lockstep"
-    if getattr(args, "rig", None) and any(ev.kind == "fault" for ev in sc.events):
+    timing = "realtime" if args.realtime or rig else "lockstep"
+    if rig and any(ev.kind == "fault" for ev in sc.events):
         return fail(f"scenario {sc.name} injects plant faults: a rig takes none (run it on the simulated plant)")
-    if getattr(args, "rig", None) and any(ev.kind == "supply" for ev in sc.events):
+    if rig and any(ev.kind == "supply" for ev in sc.events):
         return fail(f"scenario {sc.name} sets the supply: a rig's is its bench supply (run it on the simulated plant)")
     stem = run_stem(sc.name)
     record = args.record
@@ -67,12 +68,12 @@ def cmd_sim(args) -> int:
         record = stem + ".mcap"
     if record and Path(record).exists():
         return fail(f"{record} exists: refusing to overwrite a recording")
-    note = f"the rig on {args.rig}, wall clock" if args.rig else timing_note(timing, args.rtf)
+    note = f"the rig on {rig}, wall clock" if rig else timing_note(timing, args.rtf)
     print(f"parkact: scenario {sc.name} ({sc.description}); {note}, {sc.duration_s:.2f} s{foxglove_note(args)}")
     try:
         res = run_scenario(sc, timing, {n: [Path(p) for p in args.params] for n in ("plant", "controller", "selector")},
                            record, None if args.quiet else progress_line, real_time_factor=args.rtf,
-                           rig_port=getattr(args, "rig", None), foxglove_port=foxglove_port(args))
+                           rig_port=rig, foxglove_port=foxglove_port(args))
     except RunError as exc:
         return fail(str(exc), 1)
     if res.interrupted:
