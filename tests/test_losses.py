@@ -33,7 +33,7 @@ def test_gaps_in_the_stamps_are_counted_in_periods_of_the_topic():
 
 def test_a_real_time_recording_counts_what_a_stalled_recorder_lost(tmp_path):
     from parkact_bringup.stack import Stack
-    from ros_util import start_stack
+    from ros_util import spin_until, start_stack
     bag = tmp_path / "rt.mcap"
     rclpy.init()
     node = rclpy.create_node("losses_probe")
@@ -45,7 +45,17 @@ def test_a_real_time_recording_counts_what_a_stalled_recorder_lost(tmp_path):
         os.killpg(rec.pid, signal.SIGSTOP)          # stopped for 2.5 s in real time: the writers cannot wait
         time.sleep(2.5)
         os.killpg(rec.pid, signal.SIGCONT)
-        time.sleep(5.0)                             # (DDS takes a second or two to move past what it lost)
+        resumed = time.time()
+        # DDS takes 1.5-5 s (more on a busy machine) to move past what it lost: the gap shows in
+        # the file only once samples after it are written, so wait for the recorder's progress
+        # (the oldest newest stamp it holds, wall clock in real time) to pass the resumption
+        from parkact_ros.qos import PROGRESS_QOS
+        from rosgraph_msgs.msg import Clock
+        progress = []
+        node.create_subscription(Clock, "/parkact/recorder/progress",
+                                 lambda m: progress.append(m.clock.sec + m.clock.nanosec * 1e-9), PROGRESS_QOS)
+        assert spin_until(node, lambda: progress and progress[-1] > resumed + 0.5, timeout_s=30), progress[-3:]
+        time.sleep(0.5)
     finally:
         node.destroy_node()
         st.stop()
