@@ -43,6 +43,10 @@ SKIP = {"/parameter_events", "/rosout"}
 #: each topic's reader keeps this many samples not yet taken (20 s at 1 kHz): with 1000 a burst
 #: overflowed it while the recorder was busy writing, and the samples were gone
 READER_DEPTH = 20000
+#: a flow topic silent this long (wall) after samples came, its writers still there: the reader is
+#: subscribed again (each second, at most five times a silence). After a real-time recorder was stopped (SIGSTOP) for 2.5 s, Fast DDS
+#: resumed delivery in 1.5-5 s mostly, and once not within 30 s: the recording went on empty
+STALL_RESUBSCRIBE_S = 1.0
 #: what a lockstep plant writes every period: the recorder's progress is the oldest of their newest stamps
 FLOW_TOPICS = ("/parkact/position", "/parkact/current", "/parkact/supply", "/parkact/motor_command", "/clock",
                "/parkact/plant/state", "/parkact/joint_states")
@@ -61,6 +65,11 @@ class Recorder(Node):
         self.wanted = {t for t in self.get_parameter("topics").value if t}
         self.bag = BagWriter(out, self.get_parameter("compression").value, int(self.get_parameter("chunk_size").value))
         self.subs = {}
+        self._sub_args: dict = {}                      # topic -> (type, callback, QoS): to subscribe again
+        self._last_rx: dict[str, float | None] = {}   # flow topic -> when its last sample came (wall)
+        self._lost_before: dict[str, int] = {}
+        self.resubscribed: dict[str, int] = {}
+        self._tries: dict[str, int] = {}
         # the executor (the discovery and progress timers, the status service) only every 10 ms:
         # each run rebuilds a wait set of every entity (~0.3-0.6 ms); every 2 ms it cost a burst
         # a fifth of the recorder's time (bench record: 26-29k msgs/s then, 63-67k now)
@@ -79,6 +88,7 @@ class Recorder(Node):
         self.get_logger().info(f"recording to {out}" + (f" ({', '.join(sorted(self.wanted))})" if self.wanted else ""))
 
     def discover(self):
+        self._resubscribe_stalled()
         for topic, types in self.get_topic_names_and_types():
             if topic in self.subs or topic in SKIP or (self.wanted and topic not in self.wanted):
                 continue
@@ -99,17 +109,45 @@ class Recorder(Node):
                 continue
             write = (lambda data, t=topic: self.write_flow(t, data)) if topic in FLOW_TOPICS else \
                 (lambda data, t=topic: self._write(t, data))
-            events = None
             if topic in FLOW_TOPICS:
                 self.losses[topic] = LossCounter()
-                events = SubscriptionEventCallbacks(message_lost=lambda info, t=topic: self._middleware_lost(t, info))
-            self.subs[topic] = self.create_subscription(msg_cls, topic, write, qos, raw=True, event_callbacks=events)
-            # taken directly by the spin loop: the executor's per-message dispatch would cap the
-            # recorder at a few thousand messages a second
-            self.hot_path.subscriptions.append(self.subs[topic])
+            self._sub_args[topic] = (msg_cls, write, qos)
+            self._subscribe(topic)
 
-    def _middleware_lost(self, topic: str, info) -> None:
-        self.losses[topic].middleware_lost = int(info.total_count)
+    def _subscribe(self, topic: str) -> None:
+        msg_cls, write, qos = self._sub_args[topic]
+        events = None
+        if topic in FLOW_TOPICS:
+            base = self._lost_before.get(topic, 0)
+            events = SubscriptionEventCallbacks(
+                message_lost=lambda info, t=topic, b=base: self._middleware_lost(t, info, b))
+        self.subs[topic] = self.create_subscription(msg_cls, topic, write, qos, raw=True, event_callbacks=events)
+        # taken directly by the spin loop: the executor's per-message dispatch would cap the
+        # recorder at a few thousand messages a second
+        self.hot_path.subscriptions.append(self.subs[topic])
+
+    def _resubscribe_stalled(self) -> None:
+        now = time.monotonic()
+        for topic, last in list(self._last_rx.items()):
+            if last is None or now - last < STALL_RESUBSCRIBE_S or self.failed:
+                continue
+            # again a second later if still silent, up to 5 times a silence (an idle writer is then left alone)
+            self._tries[topic] = self._tries.get(topic, 0) + 1
+            self._last_rx[topic] = now if self._tries[topic] < 5 else None
+            if not self.get_publishers_info_by_topic(topic) or self.subs.get(topic) is None:
+                continue
+            old = self.subs[topic]
+            self.hot_path.subscriptions.remove(old)
+            self.destroy_subscription(old)
+            self._lost_before[topic] = self.losses[topic].middleware_lost
+            self._subscribe(topic)
+            self.resubscribed[topic] = self.resubscribed.get(topic, 0) + 1
+            self.get_logger().warn(f"{topic}: no sample for {now - last:.1f} s with its writers alive: subscribed "
+                                   "again (the gap is counted from the stamps)")
+
+    def _middleware_lost(self, topic: str, info, before: int = 0) -> None:
+        # (a reader subscribed again starts its own count: the earlier reader's is kept)
+        self.losses[topic].middleware_lost = before + int(info.total_count)
 
     def _write(self, topic: str, data: bytes) -> bool:
         if self.failed:
@@ -137,6 +175,8 @@ class Recorder(Node):
         except (struct.error, IndexError):
             return
         self.losses[topic].observe(self.latest[topic])
+        self._last_rx[topic] = time.monotonic()
+        self._tries[topic] = 0
         self._progress_s = min(self.latest.values())
         if self._progress_s - self._published_s >= 0.01:
             self.publish_progress()
