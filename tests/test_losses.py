@@ -61,6 +61,7 @@ def test_a_real_time_recording_counts_what_a_stalled_recorder_lost(tmp_path):
         node.destroy_node()
         st.stop()
         rclpy.try_shutdown()
+    recorder_log = st.logs().get("recorder", "")
     if not resumed_ok:
         # seen in 3 of ~12 runs here: the recorder, subscribed again each second (recorder_node
         # STALL_RESUBSCRIBE_S), still got nothing for 30 s, and the plant's command watchdog fired
@@ -75,6 +76,9 @@ def test_a_real_time_recording_counts_what_a_stalled_recorder_lost(tmp_path):
     # the writers keep 100-1000 samples for a reader that does not acknowledge: of 2.5 s at
     # 1 kHz most is gone: a gap in the stamps, and DDS's own count of lost samples
     assert pos["missing_by_stamp"] >= 400, losses
-    assert sum(c["middleware_lost"] for c in losses.values()) > 0, losses
+    # DDS's own count comes with its reader's sample-lost events; a reader the recorder replaced
+    # after the stall (it logs "subscribed again") never got them: then the stamps alone tell
+    resubscribed = "subscribed again" in recorder_log
+    assert sum(c["middleware_lost"] for c in losses.values()) > 0 or resubscribed, (losses, recorder_log[-1500:])
     assert "samples missing, as the recorder counted them" in out.stdout
     assert "/parkact/position" in out.stdout
