@@ -84,6 +84,7 @@ class Watch:
         self.status = None
         self.decisions = []
         self.diag = {}
+        self.selector = {}
         self.node.create_subscription(ActuatorStatus, "/parkact/status", lambda m: setattr(self, "status", m), STATUS_QOS)
         self.node.create_subscription(SelectorDecision, "/parkact/selector/decision", self.decisions.append, DECISION_QOS)
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._diag, DIAGNOSTICS_QOS)
@@ -92,6 +93,8 @@ class Watch:
         for s in m.status:
             if s.name == "parkact/can_bridge":
                 self.diag = {kv.key: kv.value for kv in s.values}
+            elif s.name == "parkact/selector":
+                self.selector = {kv.key: kv.value for kv in s.values}
 
     def until(self, cond, timeout_s=10.0):
         return spin_until(self.node, cond, timeout_s)
@@ -115,6 +118,8 @@ def can_stack(tmp_path_factory):
                                   stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
         shifter = Shifter()
         assert w.until(lambda: w.diag.get("accepted", "0") != "0", 10), w.diag
+        # the selector has heard the vehicle through the bridge (until then, on this bench, no interlock applies)
+        assert w.until(lambda: w.selector.get("vehicle") == "heard", 10), w.selector
         yield st, w, shifter
     finally:
         if shifter is not None:

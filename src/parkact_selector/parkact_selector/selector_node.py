@@ -256,7 +256,8 @@ class SelectorNode(Node):
         self.pub_diag.publish(diagnostics(
             self, "parkact/selector", OK if self.status is not None else WARN,
             self.last_decision, (("accepted", self.accepted), ("refused", self.refused),
-                                 ("goal_active", self.goal is not None))))
+                                 ("goal_active", self.goal is not None),
+                                 ("vehicle", "heard" if self.vehicle_heard else "never"))))
 
 
 def main(args=None) -> int:
