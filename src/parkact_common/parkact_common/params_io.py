@@ -222,6 +222,14 @@ class Reader:
                 f"parameter '{self._name(key)}' = {value!r} is not one of {', '.join(map(str, options))}")
         return value
 
+    def gears(self, key: str) -> tuple:
+        """A list of gear names (``[P, notP]``, ``[P, R, N, D]``): the gears an actuator offers."""
+        from .codes import parse_gear_list
+        try:
+            return parse_gear_list(self.raw(key))
+        except ValueError as exc:
+            raise ParameterError(f"parameter '{self._name(key)}' {exc}") from None
+
     def numbers(self, key: str, min_len: int = 1) -> list[float]:
         value = self.raw(key)
         if not isinstance(value, (list, tuple)) or len(value) < min_len:

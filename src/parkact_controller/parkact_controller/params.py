@@ -106,14 +106,6 @@ class ControllerParams:
     raw: Mapping = field(repr=False, compare=False, default_factory=dict)
 
 
-def _gears(r: Reader) -> tuple:
-    from parkact_common.codes import parse_gear_list
-    try:
-        return parse_gear_list(r.raw("gears"))
-    except ValueError as exc:
-        raise ParameterError(f"parameter 'gears' {exc}") from None
-
-
 def parse_controller_params(raw: Mapping) -> ControllerParams:
     r = Reader(raw)
     pos = r.sub("positions")
@@ -150,7 +142,7 @@ def parse_controller_params(raw: Mapping) -> ControllerParams:
         supply_voltage_v=r.positive("supply_voltage_v"),
         supply_saturation_margin_v=r.number("supply_saturation_margin_v", 0.0, 5.0),
         p_m=pos.number("p_m"), not_p_m=pos.number("not_p_m"),
-        gears=_gears(r), gear_positions_m={Gear.P: pos.number("p_m"), Gear.NOT_P: pos.number("not_p_m"),
+        gears=r.gears("gears"), gear_positions_m={Gear.P: pos.number("p_m"), Gear.NOT_P: pos.number("not_p_m"),
                                            Gear.R: pos.number("r_m"), Gear.N: pos.number("n_m"),
                                            Gear.D: pos.number("d_m")},
         gear_enter_m=hyst.positive("enter_m"), gear_leave_m=hyst.positive("leave_m"),

@@ -19,7 +19,7 @@ import math
 from dataclasses import dataclass
 
 from parkact_common.codes import Gear
-from parkact_common.params_io import ParameterError, Reader
+from parkact_common.params_io import Reader
 
 
 @dataclass(frozen=True)
@@ -35,16 +35,13 @@ class InterlockParams:
 
 
 def parse_interlocks(r: Reader) -> InterlockParams:
-    try:
-        return InterlockParams(
-            require_vehicle=r.boolean("require_vehicle"), brake_to_leave_p=r.boolean("brake_to_leave_p"),
-            p_max_speed_kph=r.number("p_max_speed_kph", 0.0, 50.0), p_defer=r.boolean("p_defer"),
-            p_defer_timeout_s=r.number("p_defer_timeout_s", 0.0, 600.0),
-            r_max_speed_kph=r.number("r_max_speed_kph", 0.0, 50.0),
-            auto_p_on_ignition_off=r.boolean("auto_p_on_ignition_off"),
-            vehicle_timeout_s=r.number("vehicle_timeout_s", 0.005, 10.0))
-    except ParameterError:
-        raise
+    return InterlockParams(
+        require_vehicle=r.boolean("require_vehicle"), brake_to_leave_p=r.boolean("brake_to_leave_p"),
+        p_max_speed_kph=r.number("p_max_speed_kph", 0.0, 50.0), p_defer=r.boolean("p_defer"),
+        p_defer_timeout_s=r.number("p_defer_timeout_s", 0.0, 600.0),
+        r_max_speed_kph=r.number("r_max_speed_kph", 0.0, 50.0),
+        auto_p_on_ignition_off=r.boolean("auto_p_on_ignition_off"),
+        vehicle_timeout_s=r.number("vehicle_timeout_s", 0.005, 10.0))
 
 
 @dataclass(frozen=True)

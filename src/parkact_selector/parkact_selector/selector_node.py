@@ -51,13 +51,8 @@ class SelectorParams:
 
 
 def _parse(raw) -> SelectorParams:
-    from parkact_common.codes import parse_gear_list
     r = Reader(raw)
-    try:
-        gears = parse_gear_list(r.raw("gears"))
-    except ValueError as exc:
-        raise ParameterError(f"parameter 'gears' {exc}") from None
-    return SelectorParams(r.number("shift_timeout_s", 0.01, 3600.0), gears, il.parse_interlocks(r.sub("interlocks")))
+    return SelectorParams(r.number("shift_timeout_s", 0.01, 3600.0), r.gears("gears"), il.parse_interlocks(r.sub("interlocks")))
 
 
 class SelectorNode(Node):
