@@ -79,6 +79,9 @@ controller:
       spring_loading: {kp: 20000.0, ki: 1000.0, kd: 0.0}   # settling irrelevant: the latch stops it
       p_to_not_p: {kp: 29220.0, ki: 93.48, kd: 168.8, max_speed_m_s: 0.2, max_accel_m_s2: 20.0, max_decel_m_s2: 2.3}
       not_p_to_p: {kp: 178900.0, ki: 12.11, kd: 12.38, max_speed_m_s: 0.1374, max_accel_m_s2: 19.83}
+      # gear_to_gear: between two gears neither of which is P (presets/prnd.yaml tunes its own);
+      # the customer gearbox has none, so it is the out-of-P set
+      gear_to_gear: {kp: 29220.0, ki: 93.48, kd: 168.8, max_speed_m_s: 0.2, max_accel_m_s2: 20.0, max_decel_m_s2: 2.3}
       test_gearbox: {kp: 29220.0, ki: 93.48, kd: 168.8, max_speed_m_s: 0.1132, max_accel_m_s2: 1.634}
     profile:                        # reference generator for shifts (profile.py)
       enabled: true

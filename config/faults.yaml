@@ -19,3 +19,10 @@ selector_request_after_s: 0.3 # selector_killed: a request handed over earlier, 
 stack:                        # the stack rows (lockstep over DDS)
   lockstep_idle_s: 0.05       # a killed controller: the plant steps on every this much wall time
   wall_timeout_s: 60.0        # one row
+can:                          # the CAN rows (the requests as frames through can_bridge, paced at real time)
+  babble_frames: 300          # can_shifter_babbling: spoiled frames (another gear, a bad CRC), one a millisecond
+  lever_after_s: 0.05         # can_bus_silent: the lever moved to the other gear this long into the silence
+  # of the spoiled frames sent, the bridge must count at least this share as refused: python-can's
+  # udp_multicast (no vcan here) drops datagrams while the bridge's reader is descheduled (265 of
+  # 300 arrived once, with two rows side by side); what must not happen is any motion
+  babble_counted_min: 0.8

@@ -211,3 +211,4 @@ def test_the_bus_silent_mid_shift_finishes_the_shift_and_refuses_what_follows(ca
     assert w.ready_in(Gear.NOT_P)
     shifter.send("P")
     assert w.until(lambda: w.ready_in(Gear.P), 10)
+

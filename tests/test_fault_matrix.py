@@ -28,6 +28,9 @@ ROWS = [
     ("motor_open", "shift_not_p_to_p"),
     ("current_sensor_offset", "ready_not_p"),
     ("stuck_sensor_then_power_loss", "shift_p_to_not_p"),
+    # the CAN selector (issue 17): the requests as frames through can_bridge
+    ("can_bus_silent", "shift_p_to_not_p"),
+    ("can_shifter_babbling", "ready_p"),
 ]
 
 
@@ -43,7 +46,8 @@ def test_fault_row_over_dds_as_required(ros, fault, phase):
     row = run_stack_case(fault, phase)
     assert row.source == "stack"
     assert row.passed, row
-    if fault not in ("selector_killed", "cranking_dip"):       # (a dip ridden through detects nothing)
+    if fault not in ("selector_killed", "cranking_dip", "can_bus_silent", "can_shifter_babbling"):
+        # (a dip ridden through detects nothing; nothing is to be detected of the CAN faults but the count)
         assert row.detect_s is not None and row.detect_s > 0.0, row
 
 

@@ -7,6 +7,7 @@ import subprocess
 import sys
 
 import pytest
+import yaml
 
 from parkact_common.codes import Gear, State, check_requested_gear, parse_gear_list
 from parkact_common.config import config_path
@@ -20,7 +21,6 @@ from parkact_sim.closed_loop import ClosedLoop, ready_in
 from parkact_sim.metrics import overshoot_fraction
 
 PRND = config_path("presets/prnd.yaml")
-STROKE_M = 24e-3
 
 
 def _loop(motor=None):
@@ -31,11 +31,9 @@ def _loop(motor=None):
     return loop
 
 
-@pytest.mark.parametrize("motor, max_error_m", [(None, 50e-6),
-                                                # the filtered set ends R -> N 75 um short: the 50 um
-                                                # target is not met there (README)
-                                                ("presets/motor_filtered_test.yaml", 80e-6)])
-def test_every_move_of_the_cycle_and_across_it_arrives_within_spec(motor, max_error_m):
+@pytest.mark.parametrize("motor", [None, "presets/motor_filtered_test.yaml"])
+def test_every_move_of_the_cycle_and_across_it_arrives_within_spec(motor):
+    """Within 2 % of the move's own stroke (stricter than the whole stroke's) and 50 um."""
     loop = _loop(motor)
     ctl = loop.controller
     for gear in (Gear.R, Gear.N, Gear.D, Gear.N, Gear.R, Gear.P, Gear.D, Gear.P, Gear.N, Gear.P):
@@ -47,8 +45,8 @@ def test_every_move_of_the_cycle_and_across_it_arrives_within_spec(motor, max_er
         loop.run(0.05)
         cable = loop.trajectory()["cable"][n0:]
         target = ctl.p.gear_positions_m[gear]
-        assert overshoot_fraction(cable, start, target) * abs(target - start) <= 0.02 * STROKE_M, gear
-        assert abs(cable[-1] - target) <= max_error_m, (gear, cable[-1] - target)
+        assert overshoot_fraction(cable, start, target) <= 0.02, gear
+        assert abs(cable[-1] - target) <= 50e-6, (gear, cable[-1] - target)
 
 
 def test_the_gear_is_reported_only_inside_its_band():
@@ -96,5 +94,45 @@ def test_bench_control_prnd_reports_every_move_beside_its_bang_bang_time(capsys)
     assert f["moves"] == 2 * len(PRND_MOVES) and len(f["rows"]) == f["moves"]
     assert all(r["reached"] and r["bangbang_s"] > 0 and r["settle_ratio"] == r["settle_s"] / r["bangbang_s"]
                for r in f["rows"])
-    assert {r["move_class"] for r in f["rows"]} == {"p_to_not_p", "not_p_to_p"}
-    assert f["max_overshoot_stroke_frac"] <= 0.02
+    assert {r["move_class"] for r in f["rows"]} == {"p_to_not_p", "not_p_to_p", "gear_to_gear"} == set(f["classes"])
+    assert f["moves_within_spec"] == f["moves"] and f["max_overshoot_frac"] <= 0.02
+    assert sum(c["moves"] for c in f["classes"].values()) == f["moves"]
+
+
+def test_the_move_class_follows_the_start_and_the_target():
+    from parkact_controller.actuator import move_class
+    from parkact_sim.control_metrics import move_classes
+    assert move_class(Gear.R, Gear.P) == move_class(Gear.UNKNOWN, Gear.P) == "not_p_to_p"
+    assert move_class(Gear.P, Gear.D) == "p_to_not_p" and move_class(Gear.N, Gear.D) == "gear_to_gear"
+    assert set(move_classes(load_controller_params())) == {"p_to_not_p", "not_p_to_p"}   # no gear-to-gear move
+    m = move_classes(load_controller_params(files=[PRND]))
+    assert len(m["gear_to_gear"]) == 6 and (Gear.D, Gear.R) in m["gear_to_gear"] and len(m["p_to_not_p"]) == 3
+
+
+def test_a_shift_uses_its_move_class_gains(tmp_path):
+    """The between-gears set is the one a N -> D move runs on: a limp one leaves it short."""
+    loop = _loop()
+    ctl = loop.controller
+    ctl.request(Gear.N, loop.t_s)
+    loop.run(0.8, until=ready_in(Gear.N))
+    limp = load_controller_params(files=[PRND], overrides={"gains": {"gear_to_gear": {"kp": 1.0, "ki": 0.0, "kd": 0.0}}})
+    ctl.retune(limp)
+    ctl.request(Gear.D, loop.t_s)
+    assert "gear_to_gear gains" in ctl.status.message
+    loop.run(0.3)
+    assert loop.trajectory()["cable"][-1] < 17e-3                   # 1 V/m: it hardly leaves N
+
+
+def test_tune_tunes_one_move_class_of_the_prnd_preset(tmp_path):
+    out = tmp_path / "g.yaml"
+    r = subprocess.run([sys.executable, "-m", "parkact_cli.main", "tune", "--params", str(PRND), "--move-class",
+                        "gear_to_gear", "--samples", "2", "--iterations", "2", "--out", str(out)],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "gear_to_gear (6 moves x 2 plants)" in r.stdout
+    gains = yaml.safe_load(out.read_text())["controller"]["ros__parameters"]["gains"]
+    assert set(gains) == {"gear_to_gear"}
+    load_controller_params(files=[PRND, out])                        # a preset --params accepts
+    bad = subprocess.run([sys.executable, "-m", "parkact_cli.main", "tune", "--move-class", "gear_to_gear",
+                          "--samples", "1", "--iterations", "1", "--out", str(out)], capture_output=True, text=True)
+    assert bad.returncode == 2 and "no move class gear_to_gear" in bad.stderr

@@ -19,11 +19,12 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 
 from parkact_common.codes import FaultBit, Gear, State, fault_names
-from parkact_controller.params import load_controller_node_params
+from parkact_controller.params import load_controller_node_params, load_controller_params
 from parkact_plant.params import load_plant_node_params
 
 from parkact_sim.closed_loop import Event
-from parkact_sim.fault_judge import PLANT_FAULTS, MatrixSpec, Observation, Row, evaluate, fault_events, load_spec
+from parkact_sim.fault_judge import (CAN_FAULTS, PLANT_FAULTS, MatrixSpec, Observation, Row, evaluate, fault_events,
+                                     load_spec)
 
 
 def observation(runner, period_s: float) -> Observation:
@@ -48,6 +49,8 @@ def run_stack_case(fault: str, phase: str, spec: MatrixSpec | None = None, overr
     from parkact_bringup.scenario_node import ScenarioRunner
     from .stack import Stack
     spec = spec or load_spec()
+    if fault in CAN_FAULTS:
+        return run_can_case(fault, phase, spec, overrides)
     requests, t_f = spec.phases[phase]
     events = [*requests, *fault_events(fault, t_f, spec)]
     if fault == "selector_killed":
@@ -139,6 +142,114 @@ def _judge(fault, phase, runner, spec, t_f, killed, period_s, cmd_timeout_s, sta
     ok = st.state == State.READY and st.gear == want and not st.faults
     observed = f"{State(st.state).name} in {Gear(st.gear).name} {fault_names(st.faults)}, cable {cable_end * 1e3:.2f} mm"
     return Row(fault, phase, required, observed, None, bool(ok), "stack")
+
+
+def _can_bus(domain_id: int) -> tuple[str, int]:
+    """(multicast group, port) of a CAN row's bus: the shipped group, a port per domain id (rows
+    run side by side)."""
+    from parkact_common.config import config_path
+    from parkact_common.params_io import load_params
+    raw = load_params([config_path("can_bridge.yaml")], "can_bridge")
+    return str(raw["channel"]), 43300 + domain_id % 200
+
+
+def run_can_case(fault: str, phase: str, spec: MatrixSpec, overrides: dict | None = None) -> Row:
+    """A CAN row: the phase's requests are a virtual shifter's lever (the brake pressed, at
+    rest) in frames through ``can_bridge``, on a bus of the row's own, paced at real time (the
+    frames' cycles and staleness are wall time). At the fault time the whole bus goes silent
+    (and the lever moves, unheard), or the shifter babbles spoiled frames asking another gear.
+    Required: the actuator carries out what it had accepted and then holds that gear, no fault;
+    the bridge counts what it refused, or reports both frames stale."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from parkact_bringup.scenario_node import ScenarioRunner
+    from parkact_common.params_io import deep_merge
+    from parkact_ros.qos import DIAGNOSTICS_QOS
+    from parkact_selector.can_codec import open_bus
+    from parkact_selector.virtual_ecu import GEARS, EcuThread, VirtualEcu
+    from .stack import Stack, executable
+    requests, t_f = spec.phases[phase]
+    want = Gear(requests[-1].value) if requests else Gear.P
+    key = {v: k for k, v in GEARS.items()}
+    script = [(e.t_s, key[int(e.value)]) for e in requests]
+    if fault == "can_bus_silent":
+        other = key[int(Gear.NOT_P if want == Gear.P else Gear.P)]
+        script += [(t_f, "silent"), (t_f, "mute"), (t_f + spec.can_lever_after_s, other)]
+    else:
+        script += [(t_f, f"babble {spec.can_babble_frames}")]
+    group, port = _can_bus(int(os.environ.get("ROS_DOMAIN_ID", "0") or 0))
+    over = deep_merge({"plant": {"node": {"lockstep_idle_s": spec.lockstep_idle_s}}}, overrides or {})
+    target_m = load_controller_params(overrides=over.get("controller")).gear_positions_m[want]
+    stack = Stack(overrides=over, real_time_factor=1.0)
+    bus = open_bus("udp_multicast", group, port)
+    ecu = EcuThread(VirtualEcu(bus, "P", brake=True)).start()
+    runner = None
+    diag: dict[str, str] = {}
+
+    def on_diag(m):
+        for st in m.status:
+            if st.name == "parkact/can_bridge":
+                diag.update({kv.key: kv.value for kv in st.values})
+    try:
+        stack.start()
+        stack.start_process("can_bridge", [str(executable("parkact_selector", "can_bridge")), "--ros-args",
+                                           "-p", f"channel:={group}", "-p", f"port:={port}",
+                                           "-p", "diagnostics_period_s:=0.1"])
+        runner = ScenarioRunner([], t_f + spec.horizon_s, name="parkact_fault_matrix")
+        runner.create_subscription(DiagnosticArray, "/diagnostics", on_diag, DIAGNOSTICS_QOS)
+        runner.wait_ready(stack)
+        stack.check_alive()
+        rejected_before: list[int] = []
+
+        def tick(r):
+            while script and r.t_s >= script[0][0]:
+                line = script.pop(0)[1]
+                if line.startswith("babble"):
+                    rejected_before.append(int(diag.get("rejected", "0")))
+                ecu.post(line)
+            return False
+        runner.run(wall_timeout_s=spec.wall_timeout_s, tick=tick)
+        # the babble done and counted (the bridge's diagnostics come every 0.1 s), or 3 s
+        settle = time.monotonic() + 3.0
+        while time.monotonic() < settle:
+            runner.spin_once(0.02)
+            if fault != "can_shifter_babbling" or (
+                    ecu.ecu.babble == 0 and rejected_before
+                    and int(diag.get("rejected", "0")) - rejected_before[0] >= ecu.ecu.sent["spoiled"]):
+                # all counted; with frames lost on the bus this waits out the 3 s
+                break
+        runner.spin_once(0.15)
+        st = runner.status
+        tr = runner.trace_array()
+        cable_end = float(tr["cable"][-1]) if len(tr["t"]) else float("nan")
+        held = (st.state == State.READY and st.gear == want and not st.faults
+                and abs(cable_end - target_m) <= spec.at_p_m)
+        if fault == "can_bus_silent":
+            required = (f"the accepted shift carried out, then {want.name} held, no fault; the lever moved in the "
+                        "silence unheard; the bridge reports both frames stale")
+            stale = diag.get("stale: VEHICLE_STATE") == "True" and diag.get("stale: SHIFTER_REQUEST") == "True"
+            ok = held and stale
+            observed = (f"{State(st.state).name} in {Gear(st.gear).name} {fault_names(st.faults)}, cable "
+                        f"{cable_end * 1e3:.2f} mm; stale: vehicle {diag.get('stale: VEHICLE_STATE')}, "
+                        f"shifter {diag.get('stale: SHIFTER_REQUEST')}")
+        else:
+            sent = ecu.ecu.sent["spoiled"]
+            refused = int(diag.get("rejected", "0")) - (rejected_before[0] if rejected_before else 0)
+            required = (f"{spec.can_babble_frames} spoiled frames asking another gear: refused, counted (at least "
+                        f"{spec.can_babble_counted_min:.0%} of them: the UDP bus drops some), {want.name} carried "
+                        "out and held, no fault")
+            ok = held and sent == spec.can_babble_frames and refused >= spec.can_babble_counted_min * sent
+            observed = (f"{State(st.state).name} in {Gear(st.gear).name} {fault_names(st.faults)}, cable "
+                        f"{cable_end * 1e3:.2f} mm; {sent} spoiled frames sent, {refused} refused")
+        return Row(fault, phase, required, observed, None, bool(ok), "stack")
+    except (TimeoutError, RuntimeError) as exc:
+        return Row(fault, phase, "the row runs", f"error: {str(exc).splitlines()[0]}", None, False, "stack")
+    finally:
+        ecu.stop()
+        stack.stop()
+        bus.shutdown()
+        if runner is not None:
+            runner.destroy_node()
 
 
 def run_stack_matrix(cases, spec: MatrixSpec | None = None, jobs: int = 1, progress=None,

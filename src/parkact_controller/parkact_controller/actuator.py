@@ -45,6 +45,21 @@ OFF = Command(0.0, False)
 BRAKE = Command(0.0, True)
 
 
+def move_class(start: Gear, target: Gear) -> str:
+    """The gain set of a shift from ``start`` to ``target``.
+
+    Into P (``not_p_to_p``): it ends on P's stop, so its gains are stiff. Out of P
+    (``p_to_not_p``): it leaves the latch's runner and lands in a detent, damped. Between two
+    gears neither of which is P (``gear_to_gear``, P/R/N/D): a detent at each end, from rest
+    in one (the stiff set overshot D -> N by 10 % of the stroke and oscillated).
+    """
+    if target == Gear.P:
+        return "not_p_to_p"
+    if start in (Gear.P, Gear.UNKNOWN):
+        return "p_to_not_p"
+    return "gear_to_gear"
+
+
 class ActuatorController:
     def __init__(self, params: ControllerParams):
         self.p = params
@@ -140,10 +155,11 @@ class ActuatorController:
         if p.load_profile == "test_gearbox":
             cond = "test_gearbox"
         else:
-            # two move classes: into P (not_p_to_p: it ends on P's stop, the gains are stiff for
-            # it), and to any other gear, either way along the detents (p_to_not_p: damped; the
-            # stiff set overshot a D -> N move by 10 % of the stroke and oscillated)
-            cond = "not_p_to_p" if gear == Gear.P else "p_to_not_p"
+            start = self.gear
+            if start == Gear.UNKNOWN and math.isfinite(self.position_m):
+                # between gears (a shift re-targeted): the move starts from the nearest one
+                start = min(p.gears, key=lambda g: abs(p.gear_positions_m[g] - self.position_m))
+            cond = move_class(start, gear)
         self.pid.set_gains(p.gains[cond])
         if self.state != State.SHIFTING:
             self.pid.reset()

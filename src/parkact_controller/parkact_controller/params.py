@@ -12,7 +12,9 @@ from parkact_common.params_io import ParameterError, Reader, load_params
 from .pid import ANTI_WINDUP_MODES, PidGains
 
 NODE_NAME = "controller"
-CONDITIONS = ("spring_loading", "p_to_not_p", "not_p_to_p", "test_gearbox")
+#: the gain sets: spring loading, and the shift move classes (out of P, into P, between two
+#: gears neither of which is P, the thesis's test gearbox)
+CONDITIONS = ("spring_loading", "p_to_not_p", "not_p_to_p", "gear_to_gear", "test_gearbox")
 
 
 @dataclass(frozen=True)

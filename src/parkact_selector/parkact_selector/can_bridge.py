@@ -27,7 +27,7 @@ from parkact_ros.node_main import run_node
 from parkact_ros.parameters import TypedParameters
 from parkact_ros.qos import DIAGNOSTICS_QOS, REQUEST_QOS, STATUS_QOS
 
-from .can_codec import Receiver, Sender, load_dbc
+from .can_codec import Receiver, Sender, load_dbc, open_bus
 
 NODE_NAME = "can_bridge"
 
@@ -39,12 +39,6 @@ def _parse(raw) -> dict:
             "dbc": str(r.raw("dbc")), "stale_cycles": r.integer("stale_cycles", 1, 100),
             "request_repeat_s": r.number("request_repeat_s", 0.05, 60.0),
             "diagnostics_period_s": r.number("diagnostics_period_s", 0.05, 60.0)}
-
-
-def open_bus(interface: str, channel: str, port: int):
-    import can
-    kwargs = {"port": port} if interface == "udp_multicast" else {}
-    return can.Bus(interface=interface, channel=channel, receive_own_messages=False, **kwargs)
 
 
 class CanBridge(Node):

@@ -21,6 +21,13 @@ from parkact_common.config import config_path
 _CRC8 = Calculator(Crc8.SAEJ1850)
 
 
+def open_bus(interface: str, channel: str, port: int):
+    """A python-can bus (``port`` for ``udp_multicast`` only); frames sent are not received back."""
+    import can
+    kwargs = {"port": port} if interface == "udp_multicast" else {}
+    return can.Bus(interface=interface, channel=channel, receive_own_messages=False, **kwargs)
+
+
 def load_dbc(path: str | Path | None = None):
     return cantools.database.load_file(str(path or config_path("can/parkact.dbc")))
 

@@ -120,6 +120,64 @@ def bang_bang_time(plant_params: PlantParams, start_m: float, target_m: float, s
     return t_hi
 
 
+class MoveRig:
+    """A closed loop brought once to rest in ``start`` (booted, spring loaded, READY), copied for
+    each trial of a move from there: the tuner's trials of one move class differ only in that
+    class's gains and reference, and the way to ``start`` is never a move of the class tuned
+    (out of P it starts in P; into P and between gears it gets there out of P)."""
+
+    def __init__(self, plant_params: PlantParams, controller_params: ControllerParams, start: Gear,
+                 supply_v: float | None = None):
+        cp = controller_params
+        pp = plant_params.with_overrides({"initial": {"spring_loaded": True, "cable_position_m": cp.p_m}})
+        plant = Plant(pp)
+        if supply_v is not None:
+            plant.set_supply(supply_v)
+        loop = ClosedLoop(plant, ActuatorController(cp))
+        loop.run(1.0, until=ready_in(Gear.P))
+        if start != Gear.P:
+            loop.controller.request(start, loop.t_s)
+            loop.run(1.0, until=ready_in(start))
+        if not ready_in(start)(loop):
+            raise RuntimeError(f"the loop does not come to rest in {start.name}: {loop.controller.status.message}")
+        loop._rows = loop._rows[-1:]                 # the copies carry no history
+        self.start, self.plant_params, self.supply_v = start, plant_params, supply_v
+        self._loop = loop
+
+    def run(self, controller_params: ControllerParams, gear: Gear, band_m: float = 0.1e-3,
+            horizon_s: float = 0.6, tail_s: float = 0.05) -> ShiftMetrics:
+        """The move to ``gear`` with ``controller_params`` (see the module doc for the figures)."""
+        import copy
+        loop = copy.deepcopy(self._loop)
+        loop.controller.retune(controller_params)
+        cp = controller_params
+        s_m, t_m = cp.gear_positions_m[self.start], cp.gear_positions_m[gear]
+        t0, n0 = loop.t_s, len(loop._rows)
+        loop.controller.request(gear, t0)
+        loop.run(horizon_s, until=ready_in(gear))
+        reached = ready_in(gear)(loop)
+        loop.run(tail_s)
+        tr = loop.trajectory()
+        t, c = np.concatenate([[t0], tr["t"][n0:]]), np.concatenate([[s_m], tr["cable"][n0:]])
+        return ShiftMetrics(settle_s=settle_time(t, c, t_m, band_m) if reached else math.inf,
+                            overshoot_frac=overshoot_fraction(c, s_m, t_m), final_error_m=float(c[-1] - t_m),
+                            reached=reached, peak_current_a=float(np.abs(tr["current"][n0:]).max()))
+
+
+def move_classes(controller_params: ControllerParams) -> dict[str, list[tuple[Gear, Gear]]]:
+    """The moves of each move class the configured gears have (see
+    :func:`parkact_controller.actuator.move_class`): out of P to every gear, from every gear
+    into P, and between every two gears other than P (none on the P/not-P gearbox)."""
+    from parkact_controller.actuator import move_class
+    gears = controller_params.gears
+    out: dict[str, list[tuple[Gear, Gear]]] = {}
+    for a in gears:
+        for b in gears:
+            if a != b:
+                out.setdefault(move_class(a, b), []).append((a, b))
+    return out
+
+
 # ---------------------------------------------------------------------------- tuner
 MOTOR_SETS = ("", "presets/motor_filtered_test.yaml")
 
@@ -186,31 +244,43 @@ def corner_report(controller_params: ControllerParams | None = None) -> list[dic
 TUNE_BOUNDS = ((1e3, 5e5), (10.0, 2e4), (1.0, 400.0), (0.06, 0.25), (1.0, 40.0), (1.0, 40.0))
 
 
-def tune(condition_gears=(("p_to_not_p", Gear.NOT_P), ("not_p_to_p", Gear.P)), max_iter: int = 120,
-         samples: int = 200, seed: int = 1, overshoot_spec: float = 0.015, error_spec_m: float = 40e-6,
-         log=print, at_corners: bool = False) -> dict:
-    """Nelder-Mead over log (kp, ki, kd, reference speed, acceleration, deceleration) per condition,
-    on both thesis motor sets (the gains must hold for the R/L uncertainty of thesis 5.1), and
-    with ``at_corners`` at every corner of supply x temperature too (:func:`corners`).
+def tune(classes=None, max_iter: int = 120, samples: int = 200, seed: int = 1, overshoot_spec: float = 0.015,
+         error_spec_m: float = 40e-6, log=print, at_corners: bool = False, extra_files=()) -> dict:
+    """Nelder-Mead over log (kp, ki, kd, reference speed, acceleration, deceleration) per move
+    class (:func:`move_classes` of the configuration with ``extra_files``, e.g. the P/R/N/D
+    preset; ``classes`` picks some), each on all of the class's moves, on both thesis motor
+    sets (the gains must hold for the R/L uncertainty of thesis 5.1), and with ``at_corners``
+    at every corner of supply x temperature too (:func:`corners`).
 
-    Cost: the worst plant's settle time over its bang-bang time, plus penalties for
-    overshoot above ``overshoot_spec``, final error above ``error_spec_m`` and not arriving.
+    Cost: the worst move's settle time over its bang-bang time on the same plant, plus
+    penalties for overshoot above ``overshoot_spec`` of the move's own stroke, final error
+    above ``error_spec_m`` and not arriving.
     """
     from scipy.optimize import minimize
-    base = load_controller_params()
+    base = load_controller_params(files=list(extra_files))
     if not base.profile_enabled:
         raise ValueError("the tuner tunes the reference profile too: set profile.enabled true")
     if at_corners:
-        points = [(c.plant, c.supply_v) for c in corners()]
+        points = [(c.plant, c.supply_v) for c in corners(extra_files)]
     else:
-        points = [(p, base.supply_voltage_v) for p in _plant_sets()]
-    plants = [p for p, _ in points]
-    supplies = [v for _, v in points]
+        points = [(p, base.supply_voltage_v) for p in _plant_sets(extra_files)]
+    all_classes = move_classes(base)
+    unknown = set(classes or ()) - set(all_classes)
+    if unknown:
+        raise ValueError(f"no move class {', '.join(sorted(unknown))} in this configuration "
+                         f"(it has {', '.join(all_classes)})")
     out = {}
-    for cond, gear in condition_gears:
-        start = base.not_p_m if gear == Gear.P else base.p_m
-        target = base.not_p_m if gear == Gear.NOT_P else base.p_m
-        bb = [bang_bang_time(p, start, target, v) for p, v in points]
+    for cond, moves in all_classes.items():
+        if classes and cond not in classes:
+            continue
+        # each move from rest in its start gear, once per plant; the trials copy it
+        trials = []
+        for p, v in points:
+            rigs = {}
+            for start, gear in moves:
+                rig = rigs.setdefault(start, MoveRig(p, base, start, v))
+                trials.append((rig, gear, bang_bang_time(p, base.gear_positions_m[start],
+                                                         base.gear_positions_m[gear], v)))
         g0 = base.gains[cond]
 
         def gains_of(x):
@@ -218,10 +288,10 @@ def tune(condition_gears=(("p_to_not_p", Gear.NOT_P), ("not_p_to_p", Gear.P)), m
             return {"kp": kp, "ki": ki, "kd": kd, "max_speed_m_s": v, "max_accel_m_s2": a, "max_decel_m_s2": d}
 
         def cost(x):
-            cp = load_controller_params(overrides={"gains": {cond: gains_of(x)}})
+            cp = load_controller_params(files=list(extra_files), overrides={"gains": {cond: gains_of(x)}})
             costs = []
-            for p, v, t_bb in zip(plants, supplies, bb):
-                m = shift_metrics(p, cp, gear, supply_v=v)
+            for rig, gear, t_bb in trials:
+                m = rig.run(cp, gear)
                 c = (m.settle_s / t_bb if math.isfinite(m.settle_s) else 10.0)
                 c += 50.0 * max(0.0, m.overshoot_frac - overshoot_spec)
                 c += 2e4 * max(0.0, abs(m.final_error_m) - error_spec_m)
@@ -235,6 +305,7 @@ def tune(condition_gears=(("p_to_not_p", Gear.NOT_P), ("not_p_to_p", Gear.P)), m
         lo, hi = np.log(np.array(TUNE_BOUNDS)).T
         best_x = np.log([g0.kp, max(g0.ki, 1.0), max(g0.kd, 1e-3), *base.profiles[cond]])
         best_c = cost(best_x)
+        log(f"tune {cond} ({len(moves)} moves x {len(points)} plants): the present gains cost {best_c:.3f}")
         for _ in range(samples):
             x = rng.uniform(lo, hi)
             c = cost(x)
@@ -248,7 +319,7 @@ def tune(condition_gears=(("p_to_not_p", Gear.NOT_P), ("not_p_to_p", Gear.P)), m
         g = gains_of(res.x)
         out[cond] = {k: float(f"{v:.4g}") for k, v in g.items()}
         log(f"tune {cond}: {out[cond]}  cost {res.fun:.3f} "
-            f"({res.nfev} simulations; bang-bang {', '.join(f'{b * 1e3:.1f}' for b in bb)} ms)")
+            f"({res.nfev} simulations; bang-bang {', '.join(f'{t[2] * 1e3:.1f}' for t in trials)} ms)")
     return out
 
 
@@ -306,44 +377,49 @@ def prnd_report(as_json: bool) -> int:
     import json
 
     from parkact_common.config import config_path
+    from parkact_controller.actuator import move_class
     prnd = config_path("presets/prnd.yaml")
     cp = load_controller_params(files=[prnd])
     stroke_m = max(cp.gear_positions_m[g] for g in cp.gears) - cp.p_m
     rows = []
     for name, preset in (("chosen", ""), ("filtered_test", "presets/motor_filtered_test.yaml")):
         pp = load_plant_params(files=[prnd, *([config_path(preset)] if preset else [])])
-        loop = ClosedLoop(Plant(pp), ActuatorController(cp))
-        loop.run(1.0, until=ready_in(Gear.P))
+        rigs: dict[Gear, MoveRig] = {}
         for start, gear in PRND_MOVES:
-            if loop.controller.status.gear != start:
-                loop.controller.request(start, loop.t_s)
-                loop.run(1.0, until=ready_in(start))
+            rig = rigs.setdefault(start, MoveRig(pp, cp, start))
             s_m, t_m = cp.gear_positions_m[start], cp.gear_positions_m[gear]
-            t0, n0 = loop.t_s, len(loop._rows)
-            loop.controller.request(gear, t0)
-            loop.run(1.0, until=ready_in(gear))
-            reached = ready_in(gear)(loop)
-            loop.run(0.05)
-            tr = loop.trajectory()
-            t, c = np.concatenate([[t0], tr["t"][n0:]]), np.concatenate([[s_m], tr["cable"][n0:]])
-            settle = settle_time(t, c, t_m, 0.1e-3) if reached else math.inf
+            m = rig.run(cp, gear)
             bb = bang_bang_time(pp, s_m, t_m, cp.supply_voltage_v)
-            rows.append({"motor_set": name, "move": f"{start.name}->{gear.name}",
-                         "move_class": "not_p_to_p" if gear == Gear.P else "p_to_not_p",
-                         "settle_s": settle, "bangbang_s": bb, "settle_ratio": settle / bb,
-                         "overshoot_stroke_frac": overshoot_fraction(c, s_m, t_m) * abs(t_m - s_m) / stroke_m,
-                         "final_error_m": float(c[-1] - t_m), "reached": reached})
-    f = {"rows": rows, "max_overshoot_stroke_frac": max(r["overshoot_stroke_frac"] for r in rows),
+            rows.append({"motor_set": name, "move": f"{start.name}->{gear.name}", "move_class": move_class(start, gear),
+                         "settle_s": m.settle_s, "bangbang_s": bb, "settle_ratio": m.settle_s / bb,
+                         "overshoot_frac": m.overshoot_frac,
+                         "overshoot_stroke_frac": m.overshoot_frac * abs(t_m - s_m) / stroke_m,
+                         "final_error_m": m.final_error_m, "reached": m.reached})
+    # "every move within 2 % of its stroke": of the move's own, stricter than the whole stroke's
+    f = {"rows": rows, "max_overshoot_frac": max(r["overshoot_frac"] for r in rows),
+         "max_overshoot_stroke_frac": max(r["overshoot_stroke_frac"] for r in rows),
          "max_abs_final_error_m": max(abs(r["final_error_m"]) for r in rows),
          "worst_settle_ratio": max(r["settle_ratio"] for r in rows),
-         "moves_within_spec": sum(1 for r in rows if r["reached"] and r["overshoot_stroke_frac"] <= 0.02
+         "moves_within_spec": sum(1 for r in rows if r["reached"] and r["overshoot_frac"] <= 0.02
                                   and abs(r["final_error_m"]) <= 50e-6), "moves": len(rows)}
+    f["classes"] = {}
+    for r in rows:
+        c = f["classes"].setdefault(r["move_class"], {"moves": 0, "worst_settle_ratio": 0.0,
+                                                      "max_overshoot_frac": 0.0, "max_abs_final_error_m": 0.0})
+        c["moves"] += 1
+        c["worst_settle_ratio"] = max(c["worst_settle_ratio"], r["settle_ratio"])
+        c["max_overshoot_frac"] = max(c["max_overshoot_frac"], r["overshoot_frac"])
+        c["max_abs_final_error_m"] = max(c["max_abs_final_error_m"], abs(r["final_error_m"]))
     if as_json:
         print(json.dumps(f, default=float))
         return 0
     for r in rows:
         print(f"  {r['motor_set']:13s} {r['move']:6s} ({r['move_class']:10s}) settle {r['settle_s'] * 1e3:6.1f} ms  "
               f"bang-bang {r['bangbang_s'] * 1e3:6.1f} ms  ratio {r['settle_ratio']:4.2f}  overshoot "
-              f"{r['overshoot_stroke_frac'] * 100:4.2f} % of the stroke  final error {r['final_error_m'] * 1e6:+5.0f} um")
-    print(f"{f['moves_within_spec']} of {f['moves']} moves within 2 % of the stroke and 50 um")
+              f"{r['overshoot_frac'] * 100:4.2f} % of the move  final error {r['final_error_m'] * 1e6:+5.0f} um")
+    for name, c in f["classes"].items():
+        print(f"  {name:12s} {c['moves']:2d} moves: worst ratio {c['worst_settle_ratio']:4.2f}, overshoot "
+              f"<= {c['max_overshoot_frac'] * 100:4.2f} % of the move, |final error| <= "
+              f"{c['max_abs_final_error_m'] * 1e6:.0f} um")
+    print(f"{f['moves_within_spec']} of {f['moves']} moves within 2 % of their stroke and 50 um")
     return 0

@@ -40,7 +40,10 @@ RANGE_FAULTS = ("undervoltage", "cranking_dip", "overvoltage", "motor_open", "br
 PLANT_FAULTS = ("power_loss", "power_restore", "position_sensor_open", "position_sensor_stuck",
                 "current_sensor_open", "cable_blocked") + RANGE_FAULTS
 PROCESS_FAULTS = ("controller_killed", "selector_killed", "plant_killed")
-FAULTS = PLANT_FAULTS + PROCESS_FAULTS
+#: the CAN selector's (issue 17): the gear requests come as frames from a virtual shifter
+#: through ``can_bridge``; at the fault the whole bus goes silent, or the shifter babbles
+CAN_FAULTS = ("can_bus_silent", "can_shifter_babbling")
+FAULTS = PLANT_FAULTS + PROCESS_FAULTS + CAN_FAULTS
 #: rows the physics does not let meet the requirement (the runner mid-shift at full speed and
 #: nothing to brake it: an open armature; a bridge shut off by its undervoltage, the back-emf
 #: below the 5 V rail plus its diodes): it coasts ~18 mm on toward not-P. Listed, not hidden:
@@ -64,6 +67,9 @@ class MatrixSpec:
     selector_request_after_s: float
     lockstep_idle_s: float
     wall_timeout_s: float
+    can_babble_frames: int
+    can_lever_after_s: float
+    can_babble_counted_min: float
 
 
 def load_spec(path=None) -> MatrixSpec:
@@ -83,7 +89,10 @@ def load_spec(path=None) -> MatrixSpec:
                       sensor_periods=int(doc["sensor_periods"]), at_p_m=float(doc["at_p_m"]),
                       stopping_distance_m=float(doc["stopping_distance_m"]),
                       selector_request_after_s=float(doc["selector_request_after_s"]),
-                      lockstep_idle_s=float(st["lockstep_idle_s"]), wall_timeout_s=float(st["wall_timeout_s"]))
+                      lockstep_idle_s=float(st["lockstep_idle_s"]), wall_timeout_s=float(st["wall_timeout_s"]),
+                      can_babble_frames=int(doc["can"]["babble_frames"]),
+                      can_lever_after_s=float(doc["can"]["lever_after_s"]),
+                      can_babble_counted_min=float(doc["can"]["babble_counted_min"]))
 
 
 @dataclass

@@ -1,0 +1,63 @@
+"""P/R/N/D from CAN frames only (issue 17): the full stack on presets/prnd.yaml driven by
+``parkact can-shifter --scenario prnd_cycle`` through ``can_bridge`` (a stack of its own, so a
+module of its own: test_can's module stack shares this run's domain)."""
+import os
+import signal
+import subprocess
+import sys
+
+import rclpy
+from parkact_msgs.msg import ActuatorStatus
+
+from parkact_bringup.stack import Stack, executable
+from parkact_common.codes import Gear, State
+from parkact_ros.qos import STATUS_QOS
+from ros_util import start_stack
+from test_can import GROUP, PORT, Watch
+
+
+def test_the_prnd_cycle_from_can_frames_only(tmp_path):
+    """The full stack on presets/prnd.yaml, every request a frame of ``parkact can-shifter
+    --scenario prnd_cycle`` (the brake pressed) through the bridge: P -> R -> N -> D -> N -> R
+    -> P, each gear reached and held, no fault."""
+    from parkact_common.config import config_path
+    prnd = config_path("presets/prnd.yaml")
+    port = PORT + 1                                # not the module stack's bus
+    rclpy.init()
+    st = Stack(log_dir=tmp_path, extra_params={n: [prnd] for n in ("plant", "controller", "selector")})
+    w = Watch()
+    seen: list[int] = []
+
+    def on_status(m):
+        if m.state == State.READY and m.gear == m.target_gear and (not seen or seen[-1] != m.gear):
+            seen.append(m.gear)
+        w.status = m
+    w.node.create_subscription(ActuatorStatus, "/parkact/status", on_status, STATUS_QOS)
+    procs = []
+    try:
+        start_stack(st, w.node)
+        assert w.until(lambda: w.ready_in(Gear.P), 30), st.logs()
+        procs.append(subprocess.Popen([str(executable("parkact_selector", "can_bridge")), "--ros-args",
+                                       "-p", f"channel:={GROUP}", "-p", f"port:={port}"],
+                                      stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                      start_new_session=True))
+        assert w.until(lambda: bool(w.diag), 10), st.logs()          # the bridge is up and matched
+        shifter = subprocess.Popen([sys.executable, "-m", "parkact_cli.main", "can-shifter", "--channel", GROUP,
+                                    "--port", str(port), "--scenario", "prnd_cycle"],
+                                   stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+        procs.append(shifter)
+        # the scenario's 3.2 s, and the last move's time
+        assert w.until(lambda: shifter.poll() is not None and w.ready_in(Gear.P) and len(seen) >= 7, 20), \
+            ([Gear(g).name for g in seen], w.status)
+        assert shifter.returncode == 0, shifter.stdout.read()[-2000:]
+        assert [Gear(g).name for g in seen] == ["P", "R", "N", "D", "N", "R", "P"]
+        assert w.status.faults == 0
+        assert all(d.accepted for d in w.decisions if d.source == "can"), [d.reason for d in w.decisions]
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGTERM)
+                p.wait(timeout=10)
+        w.node.destroy_node()
+        st.stop()
+        rclpy.try_shutdown()
