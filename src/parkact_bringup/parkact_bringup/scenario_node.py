@@ -11,7 +11,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from parkact_msgs.msg import ActuatorStatus, Current, GearRequest, PlantState
+from parkact_msgs.msg import ActuatorStatus, Current, GearRequest, PlantState, SelectorDecision, VehicleState
 from sensor_msgs.msg import JointState
 from parkact_msgs.srv import InjectFault, SetSupply
 from rclpy.executors import SingleThreadedExecutor
@@ -20,7 +20,7 @@ from rclpy.serialization import deserialize_message
 from std_srvs.srv import Trigger
 
 from parkact_common.codes import Gear, State, fault_names
-from parkact_ros.qos import REQUEST_QOS, STATUS_QOS, TRUTH_QOS, s_to_stamp, stamp_to_s
+from parkact_ros.qos import DECISION_QOS, REQUEST_QOS, STATUS_QOS, TRUTH_QOS, s_to_stamp, stamp_to_s
 from parkact_ros.services import call_service
 from parkact_ros.hot_path import drain
 from parkact_ros.wire import decode_current, decode_joint_position, header_stamp_s
@@ -59,6 +59,21 @@ class ScenarioRunner(Node):
         self.status_log: list[tuple[float, int, int, int, str]] = []
         self.log: list[tuple[float, str]] = []
         self.pub_req = self.create_publisher(GearRequest, "/parkact/gear_request", REQUEST_QOS)
+        # vehicle events, and then the gear requests too, go out live at their time (module doc)
+        has_vehicle = any(ev.kind == "vehicle" for ev in self.events)
+        self.live = [ev for ev in self.events if ev.kind == "vehicle" or (has_vehicle and ev.kind == "gear")]
+        self._vehicle: VehicleState | None = None
+        self._vehicle_sent = 0.0
+        if has_vehicle:
+            from parkact_selector.can_codec import load_dbc
+            # the vehicle's signals come at their CAN frame's cycle (config/can/parkact.dbc)
+            self.vehicle_period_s = load_dbc().get_message_by_name("VEHICLE_STATE").cycle_time * 1e-3
+            self.pub_vehicle = self.create_publisher(VehicleState, "/parkact/vehicle", REQUEST_QOS)
+        #: the selector's decisions: (time s of this run when heard, source, gear, accepted, reason)
+        self.decisions: list[tuple[float, str, int, bool, str]] = []
+        self.create_subscription(SelectorDecision, "/parkact/selector/decision",
+                                 lambda m: self.decisions.append((self.t_s, m.source, m.gear, m.accepted, m.reason)),
+                                 DECISION_QOS)
         self.cli_fault = self.create_client(InjectFault, "/parkact/plant/inject_fault")
         self.cli_supply = self.create_client(SetSupply, "/parkact/plant/set_supply")
         self.cli_reset = self.create_client(Trigger, "/parkact/controller/reset")
@@ -194,6 +209,8 @@ class ScenarioRunner(Node):
         # lost, so the gear requests go out with at most a few unconfirmed by the controller
         faults, sent = [], 0
         for ev in self.events:
+            if ev in self.live:
+                continue
             if ev.kind == "gear":
                 while self.status is None or sent - self.status.pending_requests >= 4:
                     if time.monotonic() > deadline:
@@ -215,7 +232,7 @@ class ScenarioRunner(Node):
         if self.wall_clock:
             return
         # gear requests go selector -> controller: start only once the controller holds them all
-        n_gear = sum(1 for ev in self.events if ev.kind == "gear")
+        n_gear = sum(1 for ev in self.events if ev.kind == "gear" and ev not in self.live)
         while self.status is None or self.status.pending_requests < n_gear:
             if time.monotonic() > deadline:
                 held = self.status.pending_requests if self.status else 0
@@ -255,8 +272,10 @@ class ScenarioRunner(Node):
         on the run (kill a process) and returns True to end it early."""
         start = time.monotonic()
         next_progress = 0.0
+        live = list(self.live)
         while self.t_s < self.duration_s:
             self.spin_once(0.01)
+            self._send_live(live)
             if tick is not None and tick(self):
                 return
             if progress and self.t_s >= next_progress:
@@ -272,6 +291,27 @@ class ScenarioRunner(Node):
         for _ in range(20):            # last status updates
             self.spin_once(0.01)
 
+    def _send_live(self, live: list) -> None:
+        """The live events now due, and the vehicle's signals again at their cycle (wall time:
+        the selector's staleness is)."""
+        while live and live[0].t_s <= self.t_s + 1e-9:
+            ev = live.pop(0)
+            if ev.kind == "gear":
+                self.pub_req.publish(GearRequest(gear=ev.value, source="scenario"))
+                self.log.append((ev.t_s, f"request {Gear(ev.value).name}"))
+            else:
+                v = ev.value
+                self._vehicle = VehicleState(speed_kph=v.speed_kph, brake_pressed=v.brake, ignition_on=v.ignition,
+                                             speed_valid="speed" not in v.invalid,
+                                             brake_valid="brake" not in v.invalid,
+                                             ignition_valid="ignition" not in v.invalid, source="scenario")
+                self._vehicle_sent = 0.0
+                self.log.append((ev.t_s, v.describe()))
+        now = time.monotonic()
+        if self._vehicle is not None and now - self._vehicle_sent >= self.vehicle_period_s:
+            self.pub_vehicle.publish(self._vehicle)
+            self._vehicle_sent = now
+
     def trace_array(self) -> dict[str, np.ndarray]:
         rows = sorted(set(self.trace))
         cols = list(zip(*rows)) if rows else [[] for _ in TRACE_FIELDS]
@@ -283,6 +323,8 @@ class ScenarioRunner(Node):
         bounds = [0.0] + [e.t_s for e in self.events] + [self.duration_s]
         names = ["boot + spring loading"] + [text for _, text in sorted(self.log)]
         rows = []
+        # the selector answers this run's requests in their order; its own (auto-P) by time
+        answers = [d[4] for d in self.decisions if d[1] == "scenario"]
         for k in range(len(bounds) - 1):
             a, b = bounds[k], bounds[k + 1]
             m = (tr["t"] > a) & (tr["t"] <= b + 1e-9) if len(tr["t"]) else np.array([], bool)
@@ -297,4 +339,9 @@ class ScenarioRunner(Node):
                 "state": State(last[1]).name if last else "?",
                 "faults": fault_names(last[3]) if last else "?",
             })
+            own = [d[4] for d in self.decisions if d[1] != "scenario" and a - 1e-6 <= d[0] < b]
+            if k > 0 and names[k].startswith("request") and answers:
+                rows[-1]["decision"] = answers.pop(0)
+            elif own:
+                rows[-1]["decision"] = own[0]
         return rows

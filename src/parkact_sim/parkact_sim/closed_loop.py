@@ -24,12 +24,13 @@ FIELDS = ("t", "cable", "runner", "current", "current_meas", "position_meas", "v
 @dataclass(frozen=True)
 class Event:
     """A timed scenario action: ``gear`` (a Gear), ``fault`` (a plant Fault), ``supply`` (the
-    vehicle's supply from then on, V), ``reset``, or ``kill`` (the controller stops: no command
-    from then on)."""
+    vehicle's supply from then on, V), ``reset``, ``kill`` (the controller stops: no command
+    from then on), or ``vehicle`` (the signals the selector's interlocks judge: over the stack
+    only)."""
 
     t_s: float
     kind: str
-    value: float = 0
+    value: object = 0
     ramp_s: float = 0.0          # ``supply``: reach the value over this long (0: a step)
 
 
@@ -71,6 +72,9 @@ class ClosedLoop:
         elif ev.kind == "kill":
             self.controller_alive = False
             self.log.append((self.t_s, "controller killed"))
+        elif ev.kind == "vehicle":
+            raise ValueError("a vehicle event needs the selector's interlocks: run the scenario over the stack "
+                             "(parkact sim), not on the closed-loop core")
         else:
             raise ValueError(f"unknown event kind {ev.kind!r}")
 

@@ -11,6 +11,12 @@ Format::
       - {t: 1.6, fault: power_loss} # power_loss, power_restore, position_sensor_open, ...
       - {t: 1.9, reset: true}       # clear the controller's latched faults
       - {t: 2.0, supply_v: 9.0, ramp_s: 0.5}   # the supply (V) from then on; ramp_s: linearly
+      - {t: 0.3, vehicle: {speed_kph: 0.0, brake: true, ignition: true, invalid: [speed]}}
+
+A ``vehicle`` event sets the signals the selector's interlocks judge (``/parkact/vehicle``,
+sent at the vehicle's CAN cycle from then on; ``invalid`` flags signals as their sender's
+invalid). A scenario with vehicle events sends its gear requests live, at their time: a request
+handed over early for later would pass the interlocks unseen, and the selector refuses it.
 """
 from __future__ import annotations
 
@@ -31,6 +37,36 @@ FAULT_NAMES = {f.name.lower(): f for f in Fault}
 
 class ScenarioError(ValueError):
     pass
+
+
+@dataclass(frozen=True)
+class VehicleSignals:
+    """A ``vehicle`` event's signals (``parkact_msgs/VehicleState``)."""
+
+    speed_kph: float
+    brake: bool
+    ignition: bool
+    invalid: frozenset = frozenset()      # of "speed", "brake", "ignition"
+
+    def describe(self) -> str:
+        bad = f", invalid: {', '.join(sorted(self.invalid))}" if self.invalid else ""
+        return (f"vehicle {self.speed_kph:g} km/h, brake {'on' if self.brake else 'off'}, "
+                f"ignition {'on' if self.ignition else 'off'}{bad}")
+
+
+def _vehicle(where: str, v) -> VehicleSignals:
+    if not isinstance(v, dict) or not set(v) <= {"speed_kph", "brake", "ignition", "invalid"}:
+        raise ScenarioError(f"{where}: vehicle takes speed_kph, brake, ignition and invalid, got {v!r}")
+    speed = v.get("speed_kph", 0.0)
+    if isinstance(speed, bool) or not isinstance(speed, (int, float)) or not math.isfinite(speed) or abs(speed) > 300:
+        raise ScenarioError(f"{where}: vehicle.speed_kph must be a number within +-300, got {speed!r}")
+    for k in ("brake", "ignition"):
+        if not isinstance(v.get(k, k == "ignition"), bool):
+            raise ScenarioError(f"{where}: vehicle.{k} must be true or false, got {v[k]!r}")
+    invalid = v.get("invalid", [])
+    if not isinstance(invalid, list) or not set(invalid) <= {"speed", "brake", "ignition"}:
+        raise ScenarioError(f"{where}: vehicle.invalid lists speed, brake, ignition, got {invalid!r}")
+    return VehicleSignals(float(speed), v.get("brake", False), v.get("ignition", True), frozenset(invalid))
 
 
 @dataclass
@@ -102,8 +138,9 @@ def parse_scenario(doc, path: Path = Path("<scenario>")) -> Scenario:
         if isinstance(t, bool) or not isinstance(t, (int, float)) or not math.isfinite(t) or not 0 <= t <= dur:
             raise ScenarioError(f"{where}: events[{k}].t must be within [0, duration_s], got {t!r}")
         kinds = set(ev) - {"t", "ramp_s"}
-        if len(kinds) != 1 or not kinds <= {"gear", "fault", "reset", "supply_v"} or ("ramp_s" in ev and "supply_v" not in ev):
-            raise ScenarioError(f"{where}: events[{k}] needs exactly one of gear, fault, reset, supply_v "
+        if (len(kinds) != 1 or not kinds <= {"gear", "fault", "reset", "supply_v", "vehicle"}
+                or ("ramp_s" in ev and "supply_v" not in ev)):
+            raise ScenarioError(f"{where}: events[{k}] needs exactly one of gear, fault, reset, supply_v, vehicle "
                                 "(ramp_s only with supply_v)")
         kind = kinds.pop()
         if kind == "gear":
@@ -125,6 +162,8 @@ def parse_scenario(doc, path: Path = Path("<scenario>")) -> Scenario:
                 if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) or not 0 <= x <= hi:
                     raise ScenarioError(f"{where}: events[{k}].{name} must be a number in [0, {hi:g}], got {x!r}")
             events.append(Event(float(t), "supply", float(v), float(ramp)))
+        elif kind == "vehicle":
+            events.append(Event(float(t), "vehicle", _vehicle(f"{where}: events[{k}]", ev["vehicle"])))
         else:
             events.append(Event(float(t), "reset", 0))
     for key in ("plant", "controller"):
