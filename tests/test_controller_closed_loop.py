@@ -276,9 +276,11 @@ def test_every_shipped_scenario_is_valid_and_runs_on_the_core():
                                        "blocked_cable", "test_gearbox_rn"}
     for f in files:
         sc = load_scenario(str(f))
-        pp = load_plant_params(overrides=sc.plant)
-        loop = ClosedLoop(Plant(pp), ActuatorController(load_controller_params(overrides=sc.controller)))
-        loop.run(sc.duration_s, events=sc.events)
+        pp = load_plant_params(files=sc.params, overrides=sc.plant)
+        loop = ClosedLoop(Plant(pp), ActuatorController(load_controller_params(files=sc.params,
+                                                                               overrides=sc.controller)))
+        # (vehicle events need the selector: tests/test_interlocks_scenario.py runs them over DDS)
+        loop.run(sc.duration_s, events=[e for e in sc.events if e.kind != "vehicle"])
         assert loop.controller.status.spring_loaded or loop.controller.status.state in (State.FAULT, State.EMERGENCY)
 
 
