@@ -59,9 +59,9 @@ def test_every_spoiled_frame_is_refused_and_counted_and_a_good_one_decoded():
 
 # ---------------------------------------------------------------------------- on the bus
 class Shifter:
-    def __init__(self):
+    def __init__(self, port=PORT):
         self.p = subprocess.Popen([sys.executable, "-m", "parkact_cli.main", "can-shifter", "--channel", GROUP,
-                                   "--port", str(PORT)], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                   "--port", str(port)], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                   stderr=subprocess.STDOUT, text=True, start_new_session=True)
         assert "can-shifter on" in self.p.stdout.readline()
 

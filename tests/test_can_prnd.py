@@ -13,13 +13,14 @@ from parkact_bringup.stack import Stack, executable
 from parkact_common.codes import Gear, State
 from parkact_ros.qos import STATUS_QOS
 from ros_util import start_stack
-from test_can import GROUP, PORT, Watch
+from test_can import GROUP, PORT, Shifter, Watch
 
 
 def test_the_prnd_cycle_from_can_frames_only(tmp_path):
     """The full stack on presets/prnd.yaml, every request a frame of ``parkact can-shifter
     --scenario prnd_cycle`` (the brake pressed) through the bridge: P -> R -> N -> D -> N -> R
-    -> P, each gear reached and held, no fault."""
+    -> P, each gear reached and held, no fault; then by keys: R refused at 20 km/h forward, and
+    the ignition off asks for P."""
     from parkact_common.config import config_path
     prnd = config_path("presets/prnd.yaml")
     port = PORT + 1                                # not the module stack's bus
@@ -53,6 +54,24 @@ def test_the_prnd_cycle_from_can_frames_only(tmp_path):
         assert [Gear(g).name for g in seen] == ["P", "R", "N", "D", "N", "R", "P"]
         assert w.status.faults == 0
         assert all(d.accepted for d in w.decisions if d.source == "can"), [d.reason for d in w.decisions]
+        # the speed rules of R and D, and auto-P, from frames too
+        keys = Shifter(port)
+        procs.append(keys.p)
+        for line in ("B1", "D"):
+            keys.send(line)
+        assert w.until(lambda: w.ready_in(Gear.D), 10), w.status
+        keys.send("speed 20")
+        w.until(lambda: False, 0.1)
+        keys.send("R")
+        assert w.until(lambda: any(not d.accepted and "forward at 20.0 km/h" in d.reason for d in w.decisions), 5), \
+            [d.reason for d in w.decisions][-3:]
+        keys.send("speed 0")
+        keys.send("B0")
+        w.until(lambda: False, 0.1)
+        keys.send("ign0")                                  # the lever still says R: the ignition wins
+        assert w.until(lambda: any(d.source.startswith("auto_p") and d.accepted for d in w.decisions), 5), \
+            [d.reason for d in w.decisions][-3:]
+        assert w.until(lambda: w.ready_in(Gear.P), 10), w.status
     finally:
         for p in procs:
             if p.poll() is None:
