@@ -16,8 +16,7 @@ controller:
     supervisor: {position_sensor_max_m: 44.0e-3}
     gains:                           # `parkact tune --params config/presets/prnd.yaml` (both motor sets, every move of each class)
       p_to_not_p: {kp: 29660.0, ki: 105.0, kd: 168.7, max_speed_m_s: 0.2285, max_accel_m_s2: 19.92, max_decel_m_s2: 2.291}
-      not_p_to_p: {kp: 691400.0, ki: 3607.0, kd: 114.4, max_speed_m_s: 0.1773, max_accel_m_s2: 9.045, max_decel_m_s2: 29.53}
-      gear_to_gear: {kp: 28670.0, ki: 18.96, kd: 187.2, max_speed_m_s: 0.224, max_accel_m_s2: 6.905, max_decel_m_s2: 1.399}
+      gear_to_gear: {kp: 29310.0, ki: 17.07, kd: 182.1, max_speed_m_s: 0.234, max_accel_m_s2: 6.919, max_decel_m_s2: 2.284}
 selector:
   ros__parameters:
     gears: ["P", "R", "N", "D"]      # quoted: a ROS params file reads a bare N as false
