@@ -20,5 +20,4 @@ supply_median_periods: 21     # the measured supply through a centred median bef
 free: [R, L, kt, J, beta, friction_static, friction_dynamic, cable_friction_static, cable_friction_dynamic,
        F0, gearbox_scale, current_offset]
 shoot_every_periods: 20       # within a drive, the model is set to the measured position, speed and current this often (multiple shooting)
-covariance_cluster_periods: 50  # the covariance is cluster-robust over blocks of this many periods (identify.py)
 speed_half_periods: 3         # the speed for it: a centred difference over twice this many periods

@@ -10,8 +10,9 @@ parameters without inheriting the drift of the ones before.
 
 ``scipy.optimize.least_squares`` (trust-region reflective, bounds) fits the free parameters in
 log space (each a factor on its base value; the current sensor's offset in amperes) from
-several starts. At the optimum, the covariance is the cluster-robust sandwich over blocks of
-periods (:func:`_covariance`); the 95 % interval is ``theta +- 1.96 sigma``. A parameter whose interval spans more than ``unidentified_factor``
+several starts. At the optimum, the covariance is ``s^2 (J^T J)^-1`` with ``s^2`` the residual
+variance (Bard, *Nonlinear Parameter Estimation*, 1974, ch. 7); the 95 % interval is
+``theta +- 1.96 sigma``. A parameter whose interval spans more than ``unidentified_factor``
 either way is one the recording does not excite: reported as unidentified, kept at its base
 value, and the others refitted without it. Pairs correlated beyond ``max_correlation`` are
 named: the data cannot separate them.
@@ -225,32 +226,26 @@ def _theta_to_values(theta, free, base):
     return out
 
 
-def _covariance(fit, n_free: int, clusters: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The parameters' covariance at the optimum and their standard deviations; a parameter the
-    residuals do not move (a zero column: flat under the step) has an infinite one, not zero.
-
-    Cluster-robust ("sandwich"): ``B M B`` with ``B = (J^T J)^-1`` and ``M = sum_c g_c g_c^T``,
-    ``g_c = J_c^T r_c`` over the residual rows of cluster ``c`` (a block of periods, both
-    signals), times ``G / (G - 1)`` for ``G`` clusters (Cameron & Miller, "A Practitioner's
-    Guide to Cluster-Robust Inference", J. Human Resources 50(2), 2015). The residuals here
-    are not white noise: a model or realignment error runs over many samples, and
-    ``s^2 (J^T J)^-1`` (Bard 1974, ch. 7), which assumes white residuals, gave 95 % intervals
-    that missed the true value in most seeded cases (``parkact bench identify --cases``).
-    """
+def _covariance(fit, n_free: int) -> tuple[np.ndarray, np.ndarray]:
+    """``s^2 (J^T J)^-1`` at the optimum and its standard deviations; a parameter the residuals
+    do not move (a zero column: flat under the step) has an infinite one, not a zero one."""
     jac = np.asarray(fit.jac)
-    r = np.asarray(fit.fun)
+    dof = max(1, len(fit.fun) - n_free)
+    # residuals that are not white (a model error runs over many samples) carry fewer
+    # independent samples than they count: widen by (1 + rho) / (1 - rho), rho their lag-1
+    # autocorrelation (an AR(1) residual's effective sample size; Ljung, System Identification, 1999, 16.7)
+    inflation = 1.0
+    for half in np.split(np.asarray(fit.fun), 2):          # position, then current
+        if len(half) > 2 and np.std(half) > 0:
+            rho = float(np.clip(np.corrcoef(half[:-1], half[1:])[0, 1], 0.0, 0.99))
+            inflation = max(inflation, (1.0 + rho) / (1.0 - rho))
     norms = np.linalg.norm(jac, axis=0)
     flat = norms <= 1e-9 * max(float(norms.max()), 1e-300)
     cov = np.zeros((n_free, n_free))
     keep = ~flat
     if keep.any():
         sub = jac[:, keep]
-        bread = np.linalg.pinv(sub.T @ sub)
-        ids, inv = np.unique(clusters, return_inverse=True)
-        g = np.zeros((len(ids), sub.shape[1]))
-        np.add.at(g, inv, sub * r[:, None])
-        meat = g.T @ g * (len(ids) / max(1, len(ids) - 1))
-        cov[np.ix_(keep, keep)] = bread @ meat @ bread
+        cov[np.ix_(keep, keep)] = inflation * 2.0 * fit.cost / dof * np.linalg.pinv(sub.T @ sub)
     sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
     sd[flat] = np.inf
     return cov, sd
@@ -282,14 +277,6 @@ def identify(runs: list[RunData], base_raw: dict | None = None, free: list[str] 
         if why:
             raise RunDataError(f"{run.source}: {why}: nothing to identify")
     models = [Model(run, base_raw, settings) for run in runs]
-    # the covariance's clusters: blocks of periods of each run, over both of its signals
-    block = int(settings["covariance_cluster_periods"])
-    clusters, first = [], 0
-    for m in models:
-        k = first + np.arange(len(m.run)) // block
-        clusters += [k, k]
-        first = int(k[-1]) + 1
-    clusters = np.concatenate(clusters)
     base = {n: float(_get(base_raw, PARAMETERS[n][0])) for n in PARAMETERS}
     for n in free:
         if PARAMETERS[n][1] == "log" and not base[n] > 0:
@@ -324,7 +311,7 @@ def identify(runs: list[RunData], base_raw: dict | None = None, free: list[str] 
                                       diff_step=float(settings["diff_step"]), x_scale=1.0,
                                       max_nfev=int(settings["max_nfev"])))
         best = min(fits, key=lambda r: r.cost)
-        cov, sd = _covariance(best, len(names), clusters)
+        cov, sd = _covariance(best, len(names))
         wide = math.log(float(settings["unidentified_factor"]))
         # a pair the data cannot separate at all: the less determined one goes first
         d_ = np.where((sd > 0) & np.isfinite(sd), sd, 1.0)
@@ -360,7 +347,7 @@ def identify(runs: list[RunData], base_raw: dict | None = None, free: list[str] 
     estimates, corr = [], {}
     sd_by = {}
     if names:
-        cov, sd = _covariance(best, len(names), clusters)
+        cov, sd = _covariance(best, len(names))
         sd_by = dict(zip(names, sd))
         d = np.where((sd > 0) & np.isfinite(sd), sd, 1.0)
         rho = cov / np.outer(d, d)
