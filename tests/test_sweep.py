@@ -100,6 +100,11 @@ def test_a_cranking_dip_keeps_the_latch_and_a_lost_supply_releases_it():
         loop.plant.set_supply(float("nan"))
     with pytest.raises(ValueError, match="supply voltage"):
         loop.plant.set_supply(-1.0)
+    # one check for all three ways in: a ramp, and a schedule (refused when asked, not when due)
+    with pytest.raises(ValueError, match="ramp_s"):
+        loop.plant.ramp_supply(12.0, float("inf"))
+    with pytest.raises(ValueError, match="supply voltage"):
+        loop.driver.schedule_supply(loop.t_s + 1.0, True)
 
 
 # ---------------------------------------------------------------------------- the sweep core

@@ -19,7 +19,7 @@ import bisect
 from dataclasses import dataclass, field
 
 from .params import WatchdogParams
-from .plant import Fault, Plant, StepResult, command_error
+from .plant import Fault, Plant, StepResult, check_supply, command_error
 
 @dataclass
 class DriverEvent:
@@ -71,9 +71,7 @@ class PlantDriver:
     def schedule_supply(self, at_s: float, voltage_v: float, ramp_s: float = 0.0) -> str:
         """The supply to ``voltage_v`` (over ``ramp_s``) at plant time ``at_s`` (now if that has
         passed); idempotent like :meth:`schedule_fault`. ValueError for a bad voltage or ramp."""
-        for name, value in (("voltage_v", voltage_v), ("ramp_s", ramp_s)):
-            if not (isinstance(value, (int, float)) and value == value and abs(value) != float("inf") and value >= 0.0):
-                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        check_supply(voltage_v, ramp_s)             # now: a refusal comes back at once
         if at_s <= self.t_s:
             return self.plant.ramp_supply(voltage_v, ramp_s)
         item = (at_s, float(voltage_v), float(ramp_s))

@@ -48,6 +48,15 @@ class Fault(enum.IntEnum):
 
 
 @dataclass(frozen=True)
+
+def check_supply(voltage_v, ramp_s=0.0) -> None:
+    """A supply setting: ``voltage_v`` (V) and ``ramp_s`` (s) each a finite number >= 0, else
+    ValueError naming which."""
+    for name, value in (("supply voltage_v", voltage_v), ("ramp_s", ramp_s)):
+        if not (isinstance(value, (int, float, np.floating)) and not isinstance(value, bool)
+                and math.isfinite(value) and value >= 0.0):
+            raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+
 class PlantTruth:
     """Ground truth at the end of a step (SI units)."""
 
@@ -359,10 +368,7 @@ class Plant:
         """The supply to ``voltage_v`` linearly over ``ramp_s`` of plant time from now (a slow sag,
         a charging system coming up); ``ramp_s`` 0 is :meth:`set_supply`. ValueError for a
         voltage that is not finite and >= 0 or a ramp that is not finite and >= 0."""
-        if not (isinstance(ramp_s, (int, float, np.floating)) and math.isfinite(ramp_s) and ramp_s >= 0.0):
-            raise ValueError(f"ramp_s must be a finite time >= 0, got {ramp_s!r}")
-        if not (isinstance(voltage_v, (int, float, np.floating)) and math.isfinite(voltage_v) and voltage_v >= 0.0):
-            raise ValueError(f"supply voltage must be a finite number of volts >= 0, got {voltage_v!r}")
+        check_supply(voltage_v, ramp_s)
         if ramp_s == 0.0:
             return self.set_supply(voltage_v)
         now = float(self.state[K.S_T])
@@ -375,8 +381,7 @@ class Plant:
         sag, an over-voltage). The bridge makes its mean voltage from it (below its
         undervoltage it shuts off), the freewheel diodes clamp to it, the magnet holds while it
         stays above ``latch.magnet_dropout_v``. Raises ValueError unless finite and >= 0."""
-        if not (isinstance(voltage_v, (int, float, np.floating)) and math.isfinite(voltage_v) and voltage_v >= 0.0):
-            raise ValueError(f"supply voltage must be a finite number of volts >= 0, got {voltage_v!r}")
+        check_supply(voltage_v)
         if not keep_ramp:
             self._ramp = None
         self.supply_voltage_v = float(voltage_v)
