@@ -48,15 +48,6 @@ class Fault(enum.IntEnum):
 
 
 @dataclass(frozen=True)
-
-def check_supply(voltage_v, ramp_s=0.0) -> None:
-    """A supply setting: ``voltage_v`` (V) and ``ramp_s`` (s) each a finite number >= 0, else
-    ValueError naming which."""
-    for name, value in (("supply voltage_v", voltage_v), ("ramp_s", ramp_s)):
-        if not (isinstance(value, (int, float, np.floating)) and not isinstance(value, bool)
-                and math.isfinite(value) and value >= 0.0):
-            raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
-
 class PlantTruth:
     """Ground truth at the end of a step (SI units)."""
 
@@ -114,6 +105,15 @@ def command_error(voltage_v, enable, supply_voltage_v: float) -> str | None:
     if not isinstance(enable, (bool, np.bool_)):
         return f"motor command enable {enable!r} is not a bool"
     return None
+
+
+def check_supply(voltage_v, ramp_s=0.0) -> None:
+    """A supply setting: ``voltage_v`` (V) and ``ramp_s`` (s) each a finite number >= 0, else
+    ValueError naming which."""
+    for name, value in (("supply voltage_v", voltage_v), ("ramp_s", ramp_s)):
+        if not (isinstance(value, (int, float, np.floating)) and not isinstance(value, bool)
+                and math.isfinite(value) and value >= 0.0):
+            raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
 
 
 class Plant:
