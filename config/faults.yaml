@@ -26,3 +26,6 @@ can:                          # the CAN rows (the requests as frames through can
   # udp_multicast (no vcan here) drops datagrams while the bridge's reader is descheduled (265 of
   # 300 arrived once, with two rows side by side); what must not happen is any motion
   babble_counted_min: 0.8
+  count_wait_s: 3.0           # after the run, at most this long for the bridge's count to come in ...
+  diagnostics_period_s: 0.1   # ... which it publishes this often in these rows
+  port_base: 43300            # each row's udp_multicast port: this + its ROS_DOMAIN_ID % 200

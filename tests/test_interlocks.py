@@ -170,4 +170,3 @@ def test_ros2_param_set_on_an_interlock_takes_effect_or_is_refused_with_the_reas
     assert car.spin_until(lambda: car.ready_in(Gear.P), 10)
     assert set_("interlocks.p_max_speed_kph", 3.0).successful
     car.signals.update(speed_kph=0.0)
-

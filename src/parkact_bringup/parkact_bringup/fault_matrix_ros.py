@@ -144,13 +144,13 @@ def _judge(fault, phase, runner, spec, t_f, killed, period_s, cmd_timeout_s, sta
     return Row(fault, phase, required, observed, None, bool(ok), "stack")
 
 
-def _can_bus(domain_id: int) -> tuple[str, int]:
+def _can_bus(spec: MatrixSpec, domain_id: int) -> tuple[str, int]:
     """(multicast group, port) of a CAN row's bus: the shipped group, a port per domain id (rows
     run side by side)."""
     from parkact_common.config import config_path
     from parkact_common.params_io import load_params
     raw = load_params([config_path("can_bridge.yaml")], "can_bridge")
-    return str(raw["channel"]), 43300 + domain_id % 200
+    return str(raw["channel"]), spec.can_port_base + domain_id % 200
 
 
 def run_can_case(fault: str, phase: str, spec: MatrixSpec, overrides: dict | None = None) -> Row:
@@ -177,7 +177,7 @@ def run_can_case(fault: str, phase: str, spec: MatrixSpec, overrides: dict | Non
         script += [(t_f, "silent"), (t_f, "mute"), (t_f + spec.can_lever_after_s, other)]
     else:
         script += [(t_f, f"babble {spec.can_babble_frames}")]
-    group, port = _can_bus(int(os.environ.get("ROS_DOMAIN_ID", "0") or 0))
+    group, port = _can_bus(spec, int(os.environ.get("ROS_DOMAIN_ID", "0") or 0))
     over = deep_merge({"plant": {"node": {"lockstep_idle_s": spec.lockstep_idle_s}}}, overrides or {})
     target_m = load_controller_params(overrides=over.get("controller")).gear_positions_m[want]
     stack = Stack(overrides=over, real_time_factor=1.0)
@@ -194,7 +194,7 @@ def run_can_case(fault: str, phase: str, spec: MatrixSpec, overrides: dict | Non
         stack.start()
         stack.start_process("can_bridge", [str(executable("parkact_selector", "can_bridge")), "--ros-args",
                                            "-p", f"channel:={group}", "-p", f"port:={port}",
-                                           "-p", "diagnostics_period_s:=0.1"])
+                                           "-p", f"diagnostics_period_s:={spec.can_diagnostics_period_s}"])
         runner = ScenarioRunner([], t_f + spec.horizon_s, name="parkact_fault_matrix")
         runner.create_subscription(DiagnosticArray, "/diagnostics", on_diag, DIAGNOSTICS_QOS)
         runner.wait_ready(stack)
@@ -209,8 +209,8 @@ def run_can_case(fault: str, phase: str, spec: MatrixSpec, overrides: dict | Non
                 ecu.post(line)
             return False
         runner.run(wall_timeout_s=spec.wall_timeout_s, tick=tick)
-        # the babble done and counted (the bridge's diagnostics come every 0.1 s), or 3 s
-        settle = time.monotonic() + 3.0
+        # the babble done and counted (the bridge's diagnostics come every can.diagnostics_period_s)
+        settle = time.monotonic() + spec.can_count_wait_s
         while time.monotonic() < settle:
             runner.spin_once(0.02)
             if fault != "can_shifter_babbling" or (
@@ -218,7 +218,7 @@ def run_can_case(fault: str, phase: str, spec: MatrixSpec, overrides: dict | Non
                     and int(diag.get("rejected", "0")) - rejected_before[0] >= ecu.ecu.sent["spoiled"]):
                 # all counted; with frames lost on the bus this waits out the 3 s
                 break
-        runner.spin_once(0.15)
+        runner.spin_once(1.5 * spec.can_diagnostics_period_s)
         st = runner.status
         tr = runner.trace_array()
         cable_end = float(tr["cable"][-1]) if len(tr["t"]) else float("nan")
