@@ -79,3 +79,10 @@ def shift_past_one_stall(shift, reset):
             return r, stalls
         stalls.append(r.message)
         reset()
+
+
+def exits_report(codes: dict, stack) -> str:
+    """For an assertion on a stack's exit codes: each process that did not exit 0, with its log's
+    end (a -9 is one the stack had to kill after its grace time)."""
+    logs = stack.logs()
+    return "\n".join(f"{n} exited {c}; its log ends:\n{logs.get(n, '')[-2500:]}" for n, c in codes.items() if c != 0)

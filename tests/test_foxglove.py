@@ -16,7 +16,7 @@ import websockets
 from mcap_ros2._dynamic import generate_dynamic, serialize_dynamic
 
 from parkact_bringup.stack import Stack
-from ros_util import start_stack
+from ros_util import exits_report, start_stack
 
 SUBPROTOCOL = "foxglove.sdk.v1"
 OP_MESSAGE_DATA = 0x01          # server -> client: subscription id u32, log time u64, payload
@@ -42,7 +42,7 @@ def served():
         node.destroy_node()
         codes = st.stop()
         rclpy.try_shutdown()
-    assert all(c == 0 for c in codes.values()), (codes, st.logs())
+    assert all(c == 0 for c in codes.values()), exits_report(codes, st)
 
 
 async def _session(port, want_topics, publish_gear=None, until=None, timeout_s=30.0):

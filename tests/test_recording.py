@@ -17,7 +17,7 @@ from parkact_common.codes import State
 from parkact_bag.reader import read_bag
 from parkact_bag.writer import BagWriter
 from parkact_bringup.stack import executable
-from ros_util import spin_until
+from ros_util import exits_report, spin_until
 
 CLI = [sys.executable, "-m", "parkact_cli.main"]
 CONTROL_TOPICS = ("/parkact/position", "/parkact/current", "/parkact/motor_command", "/parkact/plant/state",
@@ -306,7 +306,7 @@ def test_a_shift_through_the_action_is_recorded_goal_feedback_and_result(tmp_pat
         node.destroy_node()
         codes = st.stop()
         rclpy.try_shutdown()
-    assert all(c == 0 for c in codes.values()), (codes, st.logs())
+    assert all(c == 0 for c in codes.values()), exits_report(codes, st)
     with open(bag, "rb") as f:
         summary = make_reader(f).get_summary()
     chans = {c.topic: c for c in summary.channels.values()}

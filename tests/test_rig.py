@@ -21,7 +21,7 @@ from parkact_common.codes import FaultBit, Gear, State
 from parkact_common.config import config_path
 from parkact_controller.params import load_controller_params
 from parkact_ros.qos import STATUS_QOS, TRUTH_QOS
-from ros_util import require_real_time, shift_past_one_stall, spin_until, start_stack
+from ros_util import exits_report, require_real_time, shift_past_one_stall, spin_until, start_stack
 
 CTL = load_controller_params()
 TARGET = {Gear.NOT_P: CTL.not_p_m, Gear.P: CTL.p_m}
@@ -157,7 +157,7 @@ def rig(tmp_path_factory):
         codes = st.stop()
         rclpy.try_shutdown()
         emu.stop()
-    assert all(c == 0 for c in codes.values()), (codes, st.logs())
+    assert all(c == 0 for c in codes.values()), exits_report(codes, st)
 
 
 def _check_shift(probe, gear, st):

@@ -14,7 +14,7 @@ from rclpy.action import ActionClient
 from parkact_common.codes import Gear, State
 from parkact_ros.qos import REQUEST_QOS, STATUS_QOS, TRUTH_QOS, stamp_to_s
 from parkact_bringup.stack import Stack
-from ros_util import spin_until, start_stack
+from ros_util import exits_report, spin_until, start_stack
 
 from parkact_controller.params import load_controller_params
 from parkact_plant.params import load_plant_node_params
@@ -291,7 +291,7 @@ def test_real_time_stack_shifts_to_not_p_and_back_on_the_wall_clock(tmp_path):
         probe.node.destroy_node()
         codes = st.stop()
         rclpy.try_shutdown()
-    assert all(c == 0 for c in codes.values()), (codes, st.logs())
+    assert all(c == 0 for c in codes.values()), exits_report(codes, st)
     loop = json.loads(figures.read_text())
     assert loop["ticks"] > 0 and loop["missed"] == sum(loop["missed_by_cause"].values())
 

@@ -76,6 +76,14 @@ class HotPath:
         self._last_spin = 0.0
         self._last_hot = 0.0
 
+    def close(self) -> None:
+        """Drop the wait set while its context lives: it holds the hot subscriptions' handles,
+        and one left to the interpreter's exit was finalised after ``rclpy.shutdown`` (a
+        real-time controller, whose objects ``gc.freeze`` keeps, aborted at exit in 1 of 10
+        runs with a corrupt heap: "malloc_consolidate(): unaligned fastbin chunk")."""
+        self._ws = None
+        self._n = -1
+
     def set_rest(self, rest_s: float | None) -> None:
         self.rest = Rest(rest_s, self.rest.spin_s)
 

@@ -1,12 +1,15 @@
 """``main`` of a parkact node: signals, bad setup, the managed nodes' autostart, the spin."""
 from __future__ import annotations
 
+import faulthandler
 import signal
 import sys
 import threading
 
 #: the signals that stop a node cleanly (a service manager sends SIGTERM, a closed terminal SIGHUP)
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+#: s: a node's teardown taking longer dumps its threads' tracebacks (launchers wait 5 s)
+SLOW_STOP_S = 2.0
 
 
 def _watch_parent() -> None:
@@ -86,6 +89,11 @@ def run_node(factory, label: str, args=None, executor_factory=None, setup_errors
         if hot is not None:
             drain(hot.subscriptions)                         # what is still queued
     finally:
+        # a node still tearing down after this long says where each of its threads is (on
+        # stderr: the log), before a launcher's SIGKILL leaves nothing to read
+        faulthandler.dump_traceback_later(SLOW_STOP_S, exit=False)
+        if hot is not None:
+            hot.close()                                      # before its subscriptions go
         if managed:
             try:
                 node.trigger_shutdown()                      # deactivate (motor off), release
@@ -96,6 +104,7 @@ def run_node(factory, label: str, args=None, executor_factory=None, setup_errors
         executor.shutdown(timeout_sec=1.0)
         node.destroy_node()
         rclpy.try_shutdown()
+        faulthandler.cancel_dump_traceback_later()
     return 0
 
 
