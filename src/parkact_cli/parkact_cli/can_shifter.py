@@ -13,7 +13,6 @@ import threading
 import time
 
 
-
 def add_parsers(sub) -> None:
     p = sub.add_parser("can-shifter", help="a virtual shifter and vehicle ECU on CAN (keys on stdin)")
     p.add_argument("--interface", default=None, help="python-can interface (default: config/can_bridge.yaml)")
