@@ -10,7 +10,8 @@ def test_the_interlocks_scenario_refuses_each_rule_then_allows():
     import os
     import subprocess
     import sys
-    out = subprocess.run([sys.executable, "-m", "parkact_cli.main", "sim", "--scenario", "interlocks", "--rtf", "0",
+    # paced (the default): its requests go out live, when the runner sees their time
+    out = subprocess.run([sys.executable, "-m", "parkact_cli.main", "sim", "--scenario", "interlocks",
                           "--json", "--quiet"], capture_output=True, text=True, timeout=180, env=dict(os.environ))
     assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]
     phases = json.loads(out.stdout.strip().splitlines()[-1])["phases"]

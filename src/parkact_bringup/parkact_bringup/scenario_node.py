@@ -297,6 +297,11 @@ class ScenarioRunner(Node):
         while live and live[0].t_s <= self.t_s + 1e-9:
             ev = live.pop(0)
             if ev.kind == "gear":
+                if self._vehicle is not None:
+                    # the signals fresh as the request is judged: a runner held up past the
+                    # selector's vehicle_timeout (wall) would otherwise have it judge them missing
+                    self.pub_vehicle.publish(self._vehicle)
+                    self._vehicle_sent = time.monotonic()
                 self.pub_req.publish(GearRequest(gear=ev.value, source="scenario"))
                 self.log.append((ev.t_s, f"request {Gear(ev.value).name}"))
             else:

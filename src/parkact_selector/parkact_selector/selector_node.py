@@ -73,9 +73,12 @@ class SelectorNode(Node):
         self.pub_cmd = self.create_publisher(GearRequest, "/parkact/gear_command", REQUEST_QOS)
         self.pub_decision = self.create_publisher(SelectorDecision, "/parkact/selector/decision", DECISION_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
-        self.create_subscription(GearRequest, "/parkact/gear_request", self.on_request, REQUEST_QOS)
-        self.create_subscription(ActuatorStatus, "/parkact/status", self.on_status, STATUS_QOS)
+        # the executor takes ready subscriptions in the order they were made: the vehicle's signals
+        # and the status first, so a request that waited beside them (a loaded machine) is judged
+        # on the newest, not on ones its wait made stale
         self.create_subscription(VehicleState, "/parkact/vehicle", self.on_vehicle, REQUEST_QOS)
+        self.create_subscription(ActuatorStatus, "/parkact/status", self.on_status, STATUS_QOS)
+        self.create_subscription(GearRequest, "/parkact/gear_request", self.on_request, REQUEST_QOS)
         steady = rclpy.clock.Clock(clock_type=rclpy.clock.ClockType.STEADY_TIME)
         self.create_timer(1.0, self.publish_diagnostics, clock=steady)
         self.create_timer(0.1, self.check_goal, clock=steady)
