@@ -78,9 +78,9 @@ class HotPath:
 
     def close(self) -> None:
         """Drop the wait set while its context lives: it holds the hot subscriptions' handles,
-        and one left to the interpreter's exit was finalised after ``rclpy.shutdown`` (a
-        real-time controller, whose objects ``gc.freeze`` keeps, aborted at exit in 1 of 10
-        runs with a corrupt heap: "malloc_consolidate(): unaligned fastbin chunk")."""
+        and one left to the interpreter's exit is finalised after ``rclpy.shutdown``. (Done while
+        chasing a real-time controller that, beside busy processes, aborted at exit with a corrupt
+        heap, "malloc_consolidate(): unaligned fastbin chunk", or hung; not shown to be its cause.)"""
         self._ws = None
         self._n = -1
 
