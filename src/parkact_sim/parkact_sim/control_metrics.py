@@ -61,18 +61,23 @@ def shift_metrics(plant_params: PlantParams, controller_params: ControllerParams
         loop.run(1.0, until=ready_in(Gear.P))
         loop.controller.request(Gear.NOT_P, loop.t_s)
         loop.run(1.0, until=ready_in(Gear.NOT_P))
-    t0 = loop.t_s
+    t0, n0 = loop.t_s, len(loop._rows)
     loop.controller.request(gear, t0)
     loop.run(horizon_s, until=ready_in(gear))
     reached = loop.controller.status.state == State.READY
     loop.run(tail_s)
+    return _measured(loop, t0, n0, start_m, target, reached, band_m)
+
+
+def _measured(loop: ClosedLoop, t0: float, n0: int, start_m: float, target_m: float, reached: bool,
+              band_m: float) -> ShiftMetrics:
+    """The figures of a move asked for at ``t0`` (the loop's rows from ``n0`` on) from
+    ``start_m`` to ``target_m``; see the module doc."""
     tr = loop.trajectory()
-    m = tr["t"] > t0
-    t, c = np.concatenate([[t0], tr["t"][m]]), np.concatenate([[start_m], tr["cable"][m]])
-    settle = settle_time(t, c, target, band_m) if reached else math.inf
-    return ShiftMetrics(settle_s=settle, overshoot_frac=overshoot_fraction(c, start_m, target),
-                        final_error_m=float(c[-1] - target), reached=reached,
-                        peak_current_a=float(np.abs(tr["current"][m]).max()))
+    t, c = np.concatenate([[t0], tr["t"][n0:]]), np.concatenate([[start_m], tr["cable"][n0:]])
+    return ShiftMetrics(settle_s=settle_time(t, c, target_m, band_m) if reached else math.inf,
+                        overshoot_frac=overshoot_fraction(c, start_m, target_m), final_error_m=float(c[-1] - target_m),
+                        reached=reached, peak_current_a=float(np.abs(tr["current"][n0:]).max()))
 
 
 def _bang_bang_rest(plant_params: PlantParams, start_m: float, target_m: float, t_switch_s: float,
@@ -157,11 +162,7 @@ class MoveRig:
         loop.run(horizon_s, until=ready_in(gear))
         reached = ready_in(gear)(loop)
         loop.run(tail_s)
-        tr = loop.trajectory()
-        t, c = np.concatenate([[t0], tr["t"][n0:]]), np.concatenate([[s_m], tr["cable"][n0:]])
-        return ShiftMetrics(settle_s=settle_time(t, c, t_m, band_m) if reached else math.inf,
-                            overshoot_frac=overshoot_fraction(c, s_m, t_m), final_error_m=float(c[-1] - t_m),
-                            reached=reached, peak_current_a=float(np.abs(tr["current"][n0:]).max()))
+        return _measured(loop, t0, n0, s_m, t_m, reached, band_m)
 
 
 def move_classes(controller_params: ControllerParams) -> dict[str, list[tuple[Gear, Gear]]]:
@@ -276,9 +277,11 @@ def tune(classes=None, max_iter: int = 120, samples: int = 200, seed: int = 1, o
         # each move from rest in its start gear, once per plant; the trials copy it
         trials = []
         for p, v in points:
-            rigs = {}
+            rigs: dict[Gear, MoveRig] = {}
             for start, gear in moves:
-                rig = rigs.setdefault(start, MoveRig(p, base, start, v))
+                if start not in rigs:                 # (one boot per start gear, not per move)
+                    rigs[start] = MoveRig(p, base, start, v)
+                rig = rigs[start]
                 trials.append((rig, gear, bang_bang_time(p, base.gear_positions_m[start],
                                                          base.gear_positions_m[gear], v)))
         g0 = base.gains[cond]
@@ -386,7 +389,9 @@ def prnd_report(as_json: bool) -> int:
         pp = load_plant_params(files=[prnd, *([config_path(preset)] if preset else [])])
         rigs: dict[Gear, MoveRig] = {}
         for start, gear in PRND_MOVES:
-            rig = rigs.setdefault(start, MoveRig(pp, cp, start))
+            if start not in rigs:
+                rigs[start] = MoveRig(pp, cp, start)
+            rig = rigs[start]
             s_m, t_m = cp.gear_positions_m[start], cp.gear_positions_m[gear]
             m = rig.run(cp, gear)
             bb = bang_bang_time(pp, s_m, t_m, cp.supply_voltage_v)
@@ -396,20 +401,14 @@ def prnd_report(as_json: bool) -> int:
                          "overshoot_stroke_frac": m.overshoot_frac * abs(t_m - s_m) / stroke_m,
                          "final_error_m": m.final_error_m, "reached": m.reached})
     # "every move within 2 % of its stroke": of the move's own, stricter than the whole stroke's
-    f = {"rows": rows, "max_overshoot_frac": max(r["overshoot_frac"] for r in rows),
-         "max_overshoot_stroke_frac": max(r["overshoot_stroke_frac"] for r in rows),
-         "max_abs_final_error_m": max(abs(r["final_error_m"]) for r in rows),
-         "worst_settle_ratio": max(r["settle_ratio"] for r in rows),
+    def worst(of):
+        return {"moves": len(of), "worst_settle_ratio": max(r["settle_ratio"] for r in of),
+                "max_overshoot_frac": max(r["overshoot_frac"] for r in of),
+                "max_abs_final_error_m": max(abs(r["final_error_m"]) for r in of)}
+    f = {"rows": rows, **worst(rows), "max_overshoot_stroke_frac": max(r["overshoot_stroke_frac"] for r in rows),
          "moves_within_spec": sum(1 for r in rows if r["reached"] and r["overshoot_frac"] <= 0.02
-                                  and abs(r["final_error_m"]) <= 50e-6), "moves": len(rows)}
-    f["classes"] = {}
-    for r in rows:
-        c = f["classes"].setdefault(r["move_class"], {"moves": 0, "worst_settle_ratio": 0.0,
-                                                      "max_overshoot_frac": 0.0, "max_abs_final_error_m": 0.0})
-        c["moves"] += 1
-        c["worst_settle_ratio"] = max(c["worst_settle_ratio"], r["settle_ratio"])
-        c["max_overshoot_frac"] = max(c["max_overshoot_frac"], r["overshoot_frac"])
-        c["max_abs_final_error_m"] = max(c["max_abs_final_error_m"], abs(r["final_error_m"]))
+                                  and abs(r["final_error_m"]) <= 50e-6),
+         "classes": {c: worst([r for r in rows if r["move_class"] == c]) for c in dict.fromkeys(r["move_class"] for r in rows)}}
     if as_json:
         print(json.dumps(f, default=float))
         return 0
