@@ -170,3 +170,46 @@ def test_a_firmware_of_another_version_is_refused_naming_both(emulator):
 def test_a_missing_port_is_a_clear_error(tmp_path):
     with pytest.raises(RigError, match="cannot open"):
         RigLink(str(tmp_path / "nothing"), 921600).open()
+
+
+def test_a_command_read_late_is_applied_at_a_tick_after_it_not_at_one_caught_up_on(tmp_path):
+    """Descheduled, the emulator catches up on ticks stamped with their own past times; a
+    command that came during the stall must not be applied at one of them (the rig node would
+    see it applied before it was sent: a negative round trip)."""
+    import io
+    from parkact_plant.mcu_emulator import McuEmulator, WireFaults
+    from parkact_plant.params import load_plant_params
+    from parkact_plant.plant import Plant
+
+    emu = McuEmulator(tmp_path / "link", Plant(load_plant_params()), WireFaults(), 1e-3, 921600, out=io.StringIO())
+    emu.plug()
+    rl = RigLink(str(tmp_path / "link"), 921600)
+    rl.open()
+    try:
+        def exchange(kind, deadline_s=None):
+            for _ in range(50):
+                emu.step(1e-3, deadline_s)
+                got = [m for m in rl.read() if isinstance(m, kind)]
+                if got:
+                    return got
+            raise AssertionError(f"no {kind.__name__}")
+
+        rl.send(proto.Hello(proto.PROTOCOL_VERSION))
+        exchange(proto.HelloAck)
+        rl.send(_config())
+        exchange(proto.ConfigAck)
+        sent_s = time.perf_counter()
+        seq = rl.command(True, 0.1, 0)
+        time.sleep(0.01)                                   # the command waits in the pty
+        emu.poll()                                         # and is read now, after the ticks below
+        for k in range(5):                                 # catching up on ticks before it was sent
+            late = exchange(proto.Sample, sent_s - (5 - k) * 1e-3)
+            assert all(s.last_command_seq != seq for s in late), late
+        applied = []
+        for _ in range(5):
+            applied += [s for s in exchange(proto.Sample, time.perf_counter()) if s.last_command_seq == seq]
+        assert applied, "the command was never applied"
+        assert applied[0].mcu_time_us * 1e-6 + emu.t0 >= sent_s
+    finally:
+        rl.close()
+        emu.close()

@@ -90,6 +90,7 @@ class McuEmulator:
         self.master = self.slave = None
         self.unplugged_until: float | None = None
         self._rx_buf = bytearray()
+        self._rx: list[tuple[float, bytes]] = []       # (read time, bytes), for the tick after it
         self._tx: list[tuple[float, bytes]] = []       # (release time, bytes)
         self.bytes_in = self.bytes_out = self.corrupted = self.dropped = 0
         self._now_us = 0
@@ -145,6 +146,7 @@ class McuEmulator:
         os.replace(tmp, self.link)                 # atomically: a host reopening finds the new one
         self.unplugged_until = None
         self._rx_buf.clear()
+        self._rx.clear()
         self._tx.clear()
 
     def unplug(self, for_s: float | None = None) -> None:
@@ -161,6 +163,18 @@ class McuEmulator:
                 self.link.unlink()
         except OSError:
             pass
+
+    def poll(self) -> None:
+        """Bytes that have come, stamped with now: a tick takes only those read before its time.
+
+        (A UART's bytes reach the MCU as they arrive; here they wait in the pty until read. Read
+        while waiting for the next tick, they are stamped within a poll of their arrival. After
+        the emulator was descheduled, the ticks it catches up on carry their own past times, and
+        a command read now must not be applied at one of them: the rig node would see it
+        applied before it was sent.)"""
+        data = self._read()
+        if data:
+            self._rx.append((time.perf_counter(), data))
 
     def _read(self) -> bytes:
         if self.master is None:
@@ -203,14 +217,20 @@ class McuEmulator:
         print(f"t={self.t_s():.4f} s: {text}", file=self.out, flush=True)
 
     def step(self, period_s: float, deadline_s: float | None = None) -> None:
-        """One control period: bytes in, the actuator on with the bridge as set, the MCU's tick
-        (``deadline_s``: its time on ``perf_counter``, now if None)."""
+        """One control period: bytes in (those read before the tick's time), the actuator on with
+        the bridge as set, the MCU's tick (``deadline_s``: its time on ``perf_counter``; None:
+        now, with every byte read so far)."""
         now = time.perf_counter()
         self._now_us = int(((now if deadline_s is None else deadline_s) - self.t0) * 1e6)
         if self.unplugged_until is not None and now >= self.unplugged_until:
             self.plug()
             self.say(f"replugged at {self.link}")
-        data = self._read()
+        self.poll()
+        tick_s = float("inf") if deadline_s is None else deadline_s
+        ready = [d for t, d in self._rx if t <= tick_s]
+        if ready:
+            self._rx = [(t, d) for t, d in self._rx if t > tick_s]
+        data = b"".join(ready)
         if data:
             self.bytes_in += len(data)
             data, n = _corrupt(data, self.faults.corrupt_rate, self.rng)
@@ -315,8 +335,10 @@ class McuEmulator:
             until = deadlines.until_next()
             if until > SPIN_S:
                 time.sleep(until - SPIN_S)
+                self.poll()
                 continue
             if until > 0.0:
+                self.poll()
                 continue                          # the last stretch polled: sleep is good to ~0.1 ms
             late = deadlines.lateness()
             self.step(period, deadlines.next_s)
