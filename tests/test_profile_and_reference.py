@@ -51,3 +51,23 @@ def test_bang_bang_is_the_floor_and_the_pi_meets_overshoot_and_error_specs():
     m = shift_metrics(p, c, Gear.NOT_P)
     assert m.reached and m.settle_s > bb
     assert m.overshoot_frac <= 0.02 and abs(m.final_error_m) <= 50e-6
+
+
+def test_the_current_limited_time_optimal_is_slower_where_the_limit_binds_and_stays_within_it():
+    """Out of P at 16 V on a cold motor the unlimited bang-bang draws far beyond the
+    controller's limit; within it the same move takes longer. At 9 V on a hot motor the
+    limit never binds: the two agree."""
+    from parkact_sim.control_metrics import _bang_bang_rest
+    c = load_controller_params()
+    limit_a = c.current_limit_a
+    cold = load_plant_params(overrides={"thermal": {"ambient_c": -40.0}})
+    hot = load_plant_params(overrides={"thermal": {"ambient_c": 85.0}})
+    free = bang_bang_time(cold, 0.0, 12e-3, 16.0)
+    limited = bang_bang_time(cold, 0.0, 12e-3, 16.0, current_limit_a=limit_a)
+    assert limited > 1.05 * free
+    assert bang_bang_time(hot, 0.0, 12e-3, 9.0, current_limit_a=limit_a) == pytest.approx(
+        bang_bang_time(hot, 0.0, 12e-3, 9.0), rel=0.01)
+    # the armature current of a run switched near where it stops on the target
+    free_peak_a = _bang_bang_rest(cold, 0.0, 12e-3, 0.06, 1e-4, 16.0)[2]
+    limited_peak_a = _bang_bang_rest(cold, 0.0, 12e-3, 0.06, 1e-4, 16.0, limit_a)[2]
+    assert free_peak_a > 1.4 * limit_a and limited_peak_a <= 1.1 * limit_a

@@ -340,6 +340,12 @@ class Plant:
             spring_compression_m=float(delta), faults=self._faults)
 
     @property
+    def armature(self) -> tuple[float, float]:
+        """The armature as it is now: resistance (ohm, at the winding's temperature) and torque
+        constant (N m/A, equal to the back-emf constant in V s/rad; at the ambient)."""
+        return float(self._kc[K.K_R]), float(self._kc[K.K_KT])
+
+    @property
     def energy(self) -> EnergyLedger:
         s = self.state
         return EnergyLedger(electrical_in_j=float(s[K.S_E_IN]), copper_j=float(s[K.S_E_CU]),

@@ -81,34 +81,42 @@ def _measured(loop: ClosedLoop, t0: float, n0: int, start_m: float, target_m: fl
 
 
 def _bang_bang_rest(plant_params: PlantParams, start_m: float, target_m: float, t_switch_s: float,
-                    dt_s: float, supply_v: float) -> tuple[float, float]:
+                    dt_s: float, supply_v: float, current_limit_a: float | None = None) -> tuple[float, float, float]:
     """Full voltage toward the target, full reverse from ``t_switch_s`` until the motor stops:
-    (rest position, time of rest)."""
+    (rest position, time of rest, peak armature current). With ``current_limit_a`` the voltage is held where the
+    armature's quasi-static current ``(V - kt w) / R`` is that limit (the model's own R and kt)."""
     pp = plant_params.with_overrides({"initial": {"spring_loaded": True, "cable_position_m": start_m}})
     plant = Plant(pp)
     plant.set_supply(supply_v)
     sign = 1.0 if target_m > start_m else -1.0
     t = 0.0
     moved = False
+    w = peak_a = 0.0
     while t < 1.0:
         v = sign * supply_v if t < t_switch_s else -sign * supply_v
+        if current_limit_a is not None:
+            r_ohm, kt = plant.armature
+            emf = kt * w
+            v = min(max(v, emf - r_ohm * current_limit_a), emf + r_ohm * current_limit_a)
         tr = plant.step(dt_s, v).truth
         t += dt_s
         w = tr.motor_speed_rad_s
+        peak_a = max(peak_a, abs(tr.motor_current_a))
         if w * sign > 0:
             moved = True
         if moved and t >= t_switch_s and w * sign <= 0.0:
-            return tr.cable_position_m, t
-    return plant.truth.cable_position_m, t
+            return tr.cable_position_m, t, peak_a
+    return plant.truth.cable_position_m, t, peak_a
 
 
 def bang_bang_time(plant_params: PlantParams, start_m: float, target_m: float, supply_v: float,
-                   dt_s: float = 1e-4, tol_m: float = 1e-6) -> float:
+                   dt_s: float = 1e-4, tol_m: float = 1e-6, current_limit_a: float | None = None) -> float:
     """Time-optimal shift on the model: the earliest switching instant from which the cable
     still comes to rest at the target (within ``tol_m``; at P the block may stop it), found by
-    bisection; returns the time of rest for that instant."""
+    bisection; returns the time of rest for that instant. ``current_limit_a``: the same within
+    that armature current (the controller's limit: what the actuator may really do)."""
     def reaches(t_switch):
-        pos, t_rest = _bang_bang_rest(plant_params, start_m, target_m, t_switch, dt_s, supply_v)
+        pos, t_rest, _ = _bang_bang_rest(plant_params, start_m, target_m, t_switch, dt_s, supply_v, current_limit_a)
         gone = pos >= target_m - tol_m if target_m > start_m else pos <= target_m + tol_m
         return gone, t_rest
     lo, hi = 0.0, 0.5
@@ -233,9 +241,11 @@ def corner_report(controller_params: ControllerParams | None = None) -> list[dic
                                           ("not_p_to_p", Gear.P, cp.not_p_m, cp.p_m)):
             m = shift_metrics(c.plant, cp, gear, supply_v=c.supply_v)
             bb = bang_bang_time(c.plant, start, target, c.supply_v)
+            bb_lim = bang_bang_time(c.plant, start, target, c.supply_v, current_limit_a=cp.current_limit_a)
             rows.append({"corner": c.label, "nominal": c.nominal, "motor_set": c.motor_set, "supply_v": c.supply_v,
                          "ambient_c": c.ambient_c, "move": cond, "settle_s": m.settle_s, "bangbang_s": bb,
-                         "settle_ratio": m.settle_s / bb, "overshoot_frac": m.overshoot_frac,
+                         "settle_ratio": m.settle_s / bb, "bangbang_limited_s": bb_lim,
+                         "settle_ratio_limited": m.settle_s / bb_lim, "overshoot_frac": m.overshoot_frac,
                          "final_error_m": m.final_error_m, "reached": m.reached})
     return rows
 
@@ -344,13 +354,17 @@ def corner_summary(as_json: bool) -> int:
     """``parkact bench control --corners``: :func:`corner_report` against the issue's targets
     (settle <= 1.25 x bang-bang at every corner, <= 1.15 x at nominal; overshoot <= 2 %, final
     error <= 50 um everywhere). The bang-bang time on the same plant and supply is each row's
-    yardstick."""
+    yardstick; beside it the same within the controller's current limit (``bangbang_limited_s``:
+    the fastest the actuator may really be, which at 16 V draws far beyond the limit unlimited)."""
     import json
+    cp_limit = load_controller_params().current_limit_a
     rows = corner_report()
     finite = [r["settle_ratio"] for r in rows if math.isfinite(r["settle_ratio"])]
     f = {"rows": rows,
          "worst_corner_ratio": max((r["settle_ratio"] for r in rows), default=math.nan),
          "worst_nominal_ratio": max((r["settle_ratio"] for r in rows if r["nominal"]), default=math.nan),
+         "worst_corner_ratio_limited": max((r["settle_ratio_limited"] for r in rows), default=math.nan),
+         "worst_bangbang_limited_ratio": max((r["bangbang_limited_s"] / r["bangbang_s"] for r in rows), default=math.nan),
          "max_overshoot_frac": max(r["overshoot_frac"] for r in rows),
          "max_abs_final_error_m": max(abs(r["final_error_m"]) for r in rows),
          "not_reached": [f"{r['corner']} {r['move']}" for r in rows if not r["reached"] or not math.isfinite(r["settle_s"])],
@@ -362,11 +376,14 @@ def corner_summary(as_json: bool) -> int:
         return 0
     for r in rows:
         print(f"  {r['corner']:30s} {r['move']:11s} settle {r['settle_s'] * 1e3:6.1f} ms  bang-bang "
-              f"{r['bangbang_s'] * 1e3:6.1f} ms  ratio {r['settle_ratio']:5.2f}  overshoot {r['overshoot_frac'] * 100:5.2f} %  "
-              f"final error {r['final_error_m'] * 1e6:+7.0f} um")
+              f"{r['bangbang_s'] * 1e3:6.1f} ms  ratio {r['settle_ratio']:5.2f}  (within {cp_limit:g} A "
+              f"{r['bangbang_limited_s'] * 1e3:6.1f} ms: {r['settle_ratio_limited']:5.2f})  overshoot "
+              f"{r['overshoot_frac'] * 100:5.2f} %  final error {r['final_error_m'] * 1e6:+7.0f} um")
     print(f"worst ratio {f['worst_corner_ratio']:.2f} at the corners (target 1.25), {f['worst_nominal_ratio']:.2f} at nominal "
           f"(target 1.15); {f['corners_meeting_targets']} of {f['rows_total']} rows meet every target; not reached: "
           f"{', '.join(f['not_reached']) or 'none'}")
+    print(f"the time-optimal within the {cp_limit:g} A current limit is up to {f['worst_bangbang_limited_ratio']:.2f} x "
+          f"the unlimited one; against it the worst ratio is {f['worst_corner_ratio_limited']:.2f}")
     return 0
 
 
