@@ -83,6 +83,41 @@ controller:
       # the customer gearbox has none, so it is the out-of-P set
       gear_to_gear: {kp: 29220.0, ki: 93.48, kd: 168.8, max_speed_m_s: 0.2, max_accel_m_s2: 20.0, max_decel_m_s2: 2.3}
       test_gearbox: {kp: 29220.0, ki: 93.48, kd: 168.8, max_speed_m_s: 0.1132, max_accel_m_s2: 1.634}
+      # law: pid (the gains above on the reference below) | braking_curve (out of P: the speed
+      # command from the distance left and the motor's braking as estimated now, braking_curve
+      # below; a fixed reference braked where the weakest motor must: 1.2-1.6 x bang-bang
+      # across 9-16 V x -40...85 degC, its hot filtered-set corner not arriving)
+    laws: {p_to_not_p: braking_curve}
+    braking_curve:                  # laws: braking_curve (braking_curve.py)
+      margin: 0.85                  # of the braking the motor can give that the curve counts on
+      # J_motor (gear ratio / screw lead)^2 = 7.4e-6 kg m^2 x (3.75 / 8.08e-4 m/rad)^2 (table 5.1, 2.2)
+      effective_mass_kg: 159.0
+      speed_gain_v_s_per_m: 400.0   # the speed loop: volts per m/s short of or beyond the command
+      end_gain_per_s: 100.0         # the last stretch: speed command = this x the distance left
+      # before the braking current is there, beyond the winding's L/R: the speed filter's lag
+      # (1 ms: the 5.2 mH set at 16 V / -40 degC overshot its curve and took 1.65 x bang-bang)
+      delay_s: 2.0e-3
+      # the stop condition's hold starts in its band only this slow: the curve's end-game on the
+      # 5.2 mH set crossed the band backwards at 8 mm/s and rolled on 0.2 mm with the motor cut
+      stop_max_speed_m_s: 5.0e-3
+      # the armature as it is now (armature_estimate.py), from u = R i + L di/dt + k_e v each driven
+      # period; the prior is current_limit's resistance_ohm and back_emf_v_s_per_m
+      estimator:
+        inductance_h: 1.84e-4       # prior (chosen set, thesis 5.1)
+        resistance_sigma_ohm: 0.5   # the prior's spread: the thesis's sets (0.32 ... 1.1 ohm) and copper at -40 ... 85 degC
+        inductance_sigma_h: 3.0e-3
+        back_emf_sigma_v_s_per_m: 15.0
+        forgetting: 0.999           # per period with current: a memory of ~1000 such periods
+        min_current_a: 1.0          # a period with less says too little (the sensor's noise)
+        # a period's prediction error counts at most this much: the runner striking the latch at
+        # the end of spring loading pulled k_e to its bound
+        max_error_v: 1.0
+        resistance_min_ohm: 0.3
+        resistance_max_ohm: 2.0
+        inductance_min_h: 0.0
+        inductance_max_h: 0.01
+        back_emf_min_v_s_per_m: 40.0
+        back_emf_max_v_s_per_m: 75.0
     profile:                        # reference generator for shifts (profile.py)
       enabled: true
       max_speed_m_s: 0.15           # default limits where a gain set names none

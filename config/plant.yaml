@@ -70,6 +70,10 @@ plant:
       averaged_substep_s: 100.0e-6    # exact ZOH: 1.7 um from solve_ivp over the bench cycle (parkact bench plant)
       diode_drop_v: 0.7            # freewheel body diode, assumed
       undervoltage_v: 5.5          # BTS7960 undervoltage shutdown
+      # a command up to this fraction beyond the supply is the full duty, not refused: a
+      # controller saturating at its measured supply reads it a sensor's error high (16.03 V of 16 V;
+      # the divider's 1 % resistors)
+      command_tolerance_frac: 0.02
     position_sensor:               # 4.2.1 Bourns linear pot on the drive runner
       stroke_m: 30.0e-3
       zero_offset_m: -1.0e-3       # drive-runner position at the pot's 0 count, assumed

@@ -149,12 +149,18 @@ def test_refused_request_causes_no_motion():
     assert loop.controller.status.state == State.READY
 
 
-def test_anti_windup_after_long_saturation_overshoot_within_spec():
-    loop = loaded(make_loop())
+@pytest.mark.parametrize("law", ["pid", "braking_curve"])
+def test_anti_windup_after_long_saturation_overshoot_within_spec(law):
+    loop = loaded(make_loop(ctl_over={"laws": {"p_to_not_p": law}}))
     loop.plant.inject(Fault.CABLE_BLOCKED)       # held: the PI saturates ...
     loop.controller.request(Gear.NOT_P, loop.t_s)
     loop.run(0.1)
-    assert loop.controller.pid.saturated and loop.controller.status.state == State.SHIFTING
+    assert loop.controller.status.state == State.SHIFTING
+    if law == "pid":
+        assert loop.controller.pid.saturated
+    else:                                         # (the curve has no integral: it drives flat out, the limiter caps the current)
+        assert abs(loop.controller.command.voltage_v) > 0.5 * loop.controller.p.supply_voltage_v or \
+            abs(loop.plant.truth.motor_current_a) > 0.8 * loop.controller.p.current_limit_a
     loop.plant.inject(Fault.CLEAR)                # ... then let go
     t0 = loop.t_s
     tr = loop.run(0.6, until=ready_in(Gear.NOT_P))
@@ -311,17 +317,30 @@ def shift_times(loop, n):
     return {g: np.array(v) for g, v in times.items()}
 
 
+PID_OUT_OF_P = {"laws": {"p_to_not_p": "pid"}}
+
+
 def test_stop_band_exit_margin_keeps_shift_times_repeatable():
-    # the overshoot rests at the band's edge; with the exit margin the hold is not restarted
-    # by each ADC count of noise: shift times within a few periods
-    times = shift_times(loaded(make_loop()), 40)
+    # the PID's overshoot rests at the band's edge; with the exit margin the hold is not
+    # restarted by each ADC count of noise: shift times within a few periods
+    times = shift_times(loaded(make_loop(ctl_over=PID_OUT_OF_P)), 40)
     assert max(float(v.max() - v.min()) for v in times.values()) <= 3.5e-3, times
 
 
 def test_without_the_exit_margin_the_shift_times_spread():
     # the edge effect the margin is there for (shift times over ~11 ms)
-    times = shift_times(loaded(make_loop(ctl_over={"stop": {"exit_margin_m": 0.0}})), 40)
+    times = shift_times(loaded(make_loop(ctl_over={**PID_OUT_OF_P, "stop": {"exit_margin_m": 0.0}})), 40)
     assert max(float(v.max() - v.min()) for v in times.values()) > 3.5e-3, times
+
+
+def test_shift_times_on_the_braking_curve_are_repeatable():
+    # out of P the curve approaches from below and stops still; the first shift runs on the
+    # prior's armature, the rest on the estimate (and a winding warming by a few kelvin). (It
+    # brakes at the current limit: 24 such shifts a quarter second apart trip the I2t guard).
+    # Its hold starts only once the runner is still, which the speed estimate's ADC-count noise
+    # delays by a period or two now and then: within 7 periods of 140 ms
+    times = shift_times(loaded(make_loop()), 20)
+    assert max(float(v.max() - v.min()) for v in times.values()) <= 7e-3, times
 
 def test_a_gap_in_the_measurements_is_a_measurement_timeout_not_current_across_it():
     """A real-time controller descheduled for 335 ms once counted the current over the whole gap

@@ -187,7 +187,9 @@ def test_the_supervisor_estimates_the_winding_and_stops_it_before_its_limit():
     follows the plant's winding and trips OVERTEMPERATURE before the insulation's limit."""
     thermal = {"winding_time_constant_s": 20.0}
     plant = Plant(load_plant_params(overrides={"thermal": thermal | {"ambient_c": 85.0}}))
-    ctl = ActuatorController(load_controller_params(overrides={"supervisor": {"thermal_time_constant_s": 20.0}}))
+    # (the I2t guard, which trips such back-to-back shifts first at full current, out of the way)
+    ctl = ActuatorController(load_controller_params(overrides={"supervisor": {"thermal_time_constant_s": 20.0,
+                                                                              "i2t_limit_a2s": 1e6}}))
     loop = ClosedLoop(plant, ctl)
     loop.run(1.0, until=ready_in(Gear.P))
     limit_c = plant.params.thermal.winding_limit_c
@@ -238,7 +240,8 @@ def test_scenario_supply_events_are_parsed_and_refused_with_the_reason():
 def test_the_supply_range_scenario_over_dds_shifts_at_9_v_and_at_16_v():
     """``parkact sim --scenario supply_range``: the three nodes in lockstep, the supply set over
     /parkact/plant/set_supply (a 9 V start, a ramp to 16 V) and the faults 9 and 10: every
-    shift arrives, nothing latches, and the 16 V shift draws more than the 9 V one."""
+    shift arrives, nothing latches, and the current limiter holds the 16 V shift (whose full
+    voltage would drive 30 A into the stalled motor) as it holds the 9 V one."""
     out = _cli("sim", "--scenario", "supply_range", "--rtf", "0", "--json", "--quiet", timeout=180)
     assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]
     s = json.loads(out.stdout.strip().splitlines()[-1])
@@ -246,7 +249,9 @@ def test_the_supply_range_scenario_over_dds_shifts_at_9_v_and_at_16_v():
     assert all(p["faults"] == "none" for p in phases), phases
     shifts = [p for p in phases if p["phase"] == "request NOT_P"]
     assert len(shifts) == 2 and all(abs(p["final_cable_m"] - 12e-3) < 0.1e-3 for p in shifts)
-    assert shifts[1]["peak_current_a"] > 1.15 * shifts[0]["peak_current_a"], shifts
+    limit_a = load_controller_params().current_limit_a
+    assert all(p["peak_current_a"] <= 1.1 * limit_a for p in shifts), shifts
+    assert shifts[1]["peak_current_a"] >= shifts[0]["peak_current_a"], shifts
     assert phases[-1]["state"] == "READY" and phases[-1]["final_cable_m"] < 0.1e-3
 
 

@@ -17,6 +17,9 @@ controller:
     gains:                           # `parkact tune --params config/presets/prnd.yaml` (both motor sets, every move of each class)
       p_to_not_p: {kp: 29660.0, ki: 105.0, kd: 168.7, max_speed_m_s: 0.2285, max_accel_m_s2: 19.92, max_decel_m_s2: 2.291}
       gear_to_gear: {kp: 29310.0, ki: 17.07, kd: 182.1, max_speed_m_s: 0.234, max_accel_m_s2: 6.919, max_decel_m_s2: 2.284}
+    # out of P the braking curve (config/controller.yaml laws; its p_to_not_p gains above serve
+    # `laws: {p_to_not_p: pid}`). gear_to_gear on the curve took 1.20 x bang-bang at worst against
+    # its PID's 1.27 x; it stays on the tuned PID
 selector:
   ros__parameters:
     gears: ["P", "R", "N", "D"]      # quoted: a ROS params file reads a bare N as false

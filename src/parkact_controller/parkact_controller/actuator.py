@@ -15,6 +15,8 @@ from dataclasses import dataclass
 
 from parkact_common.codes import FaultBit, Gear, State, check_requested_gear, fault_names
 
+from .armature_estimate import ArmatureEstimator
+from .braking_curve import BrakingCurve
 from .params import ControllerParams
 from .pid import Pid
 from .profile import TrapezoidalProfile
@@ -66,6 +68,9 @@ class ActuatorController:
         self.supervisor = Supervisor(params.supervisor)
         self.pid = Pid(params.gains["spring_loading"], params.supply_voltage_v, params.anti_windup,
                        params.tracking_gain_per_s, params.integral_limit_v, params.derivative_filter_s)
+        #: the armature as it is now (R, L, k_e), learnt while the motor is driven
+        self.armature = ArmatureEstimator(params.estimator)
+        self.braking = BrakingCurve(params.braking_curve)
         #: gear requests waiting for their time: (at_s, gear, source), sorted
         self.pending: list[tuple[float, int, str]] = []
         #: what the requests applied in the last :meth:`update` got: (accepted, text)
@@ -81,6 +86,9 @@ class ActuatorController:
         self.supervisor.p = params.supervisor
         self.pid.set_limits(params.supply_voltage_v, params.anti_windup, params.tracking_gain_per_s,
                             params.integral_limit_v, params.derivative_filter_s)
+        self.braking = BrakingCurve(params.braking_curve)
+        if params.estimator != self.armature.p:
+            self.armature = ArmatureEstimator(params.estimator)      # a new prior: learnt afresh
 
     # ------------------------------------------------------------------ request queue
     def schedule(self, gear: int, at_s: float, source: str = "") -> None:
@@ -124,6 +132,7 @@ class ActuatorController:
         self._attempt = 0
         self._correcting = False
         self._profile: TrapezoidalProfile | None = None
+        self._law = "pid"
         self._speed_m_s = 0.0
         self._last_r: float | None = None
         self.events: list[tuple[float, str]] = []
@@ -164,13 +173,15 @@ class ActuatorController:
         if self.state != State.SHIFTING:
             self.pid.reset()
         self._profile = None
-        if p.profile_enabled and math.isfinite(self.position_m):
+        self._law = p.laws[cond]
+        if self._law == "pid" and p.profile_enabled and math.isfinite(self.position_m):
             self._profile = TrapezoidalProfile(self.position_m, self.target_m, t_s, *p.profiles[cond])
         self.state = State.SHIFTING
         self._phase_start = t_s
         self._in_band_since = None
         self._correcting = False
-        self.message = f"shifting to {gear.name} ({cond} gains)"
+        self.message = f"shifting to {gear.name} ({cond} gains)" if self._law == "pid" else \
+            f"shifting to {gear.name} ({cond}: {self._law.replace('_', ' ')})"
         self._event(t_s, f"shift to {gear.name}")
 
     def reset(self, t_s: float = 0.0) -> tuple[bool, str]:
@@ -207,6 +218,7 @@ class ActuatorController:
         self._apply_due(t_s)
         dt = 0.0 if self._t_last is None else max(0.0, t_s - self._t_last)
         self._t_last = t_s
+        self._observe_armature(t_s, position_m, current_a, supply_v)
         if position_m is not None and math.isfinite(position_m):
             self.position_m = position_m
         self._current_a = current_a if current_a is not None and math.isfinite(current_a) else None
@@ -238,10 +250,11 @@ class ActuatorController:
         self._update_gear(position_m)
         self._estimate_speed(position_m, dt)
         # the bridge makes its mean voltage from the supply it has: at 9 V the PI saturates at
-        # 9 V, so its anti-windup acts where the output really stops (not at the nominal 12 V)
+        # 9 V, so its anti-windup acts where the output really stops (not at the nominal 12 V);
+        # at 16 V it may use 16 V
         if supply_v is not None and math.isfinite(supply_v) and supply_v > 0.0:
-            low = supply_v < p.supply_voltage_v - p.supply_saturation_margin_v
-            self.pid.set_output_limit(supply_v if low else p.supply_voltage_v)
+            off = abs(supply_v - p.supply_voltage_v) > p.supply_saturation_margin_v
+            self.pid.set_output_limit(supply_v if off else p.supply_voltage_v)
 
         if (supply_v is not None and math.isfinite(supply_v) and supply_v < p.supervisor.supply_min_drive_v
                 and (self.state in (State.SPRING_LOADING, State.SHIFTING) or self._correcting)):
@@ -301,6 +314,16 @@ class ActuatorController:
                 self.command = OFF
         return self.command
 
+    def _observe_armature(self, t_s: float, position_m, current_a, supply_v) -> None:
+        """The estimator gets the period the last command was applied over (an open bridge's
+        terminal voltage is not known: nothing to learn from it)."""
+        applied_v = None
+        if self.command.enable:
+            bound = supply_v if supply_v is not None and math.isfinite(supply_v) and supply_v > 0.0 \
+                else self.p.supply_voltage_v
+            applied_v = max(-bound, min(bound, self.command.voltage_v))
+        self.armature.observe(t_s, position_m, current_a, applied_v)
+
     def _estimate_speed(self, r: float, dt: float):
         if self._last_r is not None and dt > 0.0:
             alpha = dt / (self.p.speed_filter_s + dt)
@@ -310,20 +333,23 @@ class ActuatorController:
     def _limit_current(self, u: float, dt_s: float) -> float:
         """Clamp the voltage so that |V - E| <= R_lim I_lim, E the estimated back-emf.
 
-        R_lim starts as the chosen motor set's resistance. A motor of lower resistance (the
-        datasheet's 0.32 ohm lets twice the current through) shows a measured current above
-        the limit: R_lim is then scaled down by I_lim / |i| (never below the lowest resistance
-        of thesis 5.1) and recovers at ``recovery_per_s`` while the current stays below.
+        R_lim and E's constant are the armature as estimated now (:attr:`armature`; before it
+        learnt anything, the chosen motor set's). A measured current above the limit still
+        scales R_lim down by I_lim / |i| at once (never below ``min_resistance_ohm``, the
+        datasheet's 0.32 ohm of thesis 5.1), recovering at ``recovery_per_s`` while the
+        current stays below: the estimate follows in tens of periods, an inrush in one.
         """
         p = self.p
-        floor = p.limiter_min_resistance_ohm / p.limiter_resistance_ohm
+        a = self.armature
+        r_ohm = a.resistance_ohm if a.updates else p.limiter_resistance_ohm
+        floor = p.limiter_min_resistance_ohm / r_ohm
         i = self._current_a
         if i is not None and abs(i) > p.current_limit_a:
             self._limit_scale = max(floor, self._limit_scale * p.current_limit_a / abs(i))
         else:
             self._limit_scale = min(1.0, self._limit_scale + p.limiter_recovery_per_s * dt_s)
-        emf = p.back_emf_v_s_per_m * self._speed_m_s
-        span = self._limit_scale * p.limiter_resistance_ohm * p.current_limit_a
+        emf = (a.back_emf_v_s_per_m if a.updates else p.back_emf_v_s_per_m) * self._speed_m_s
+        span = self._limit_scale * r_ohm * p.current_limit_a
         return min(max(u, emf - span), emf + span)
 
     def _update_gear(self, r: float):
@@ -368,7 +394,12 @@ class ActuatorController:
         # in the band at tolerance_m; out of it again only beyond tolerance_m + exit_margin_m: a
         # runner resting near the edge must not restart the hold on every ADC count of noise
         band_m = p.stop_tolerance_m + (p.stop_exit_margin_m if self._in_band_since is not None else 0.0)
-        if abs(r - self.target_m) <= band_m:
+        # on the braking curve, entered at rest: a runner crossing the band backwards (a 5 mH
+        # winding's current still braking it) went on 0.2 mm after the motor was cut. (Only to
+        # start the hold: the speed estimate's ADC-count noise must not restart it.)
+        still = (self._law != "braking_curve" or self.state != State.SHIFTING or self._in_band_since is not None
+                 or abs(self._speed_m_s) <= p.braking_curve.stop_max_speed_m_s)
+        if abs(r - self.target_m) <= band_m and still:
             if self._in_band_since is None:
                 self._in_band_since = t_s
             if t_s - self._in_band_since >= p.stop_hold_s:
@@ -382,6 +413,12 @@ class ActuatorController:
                 return OFF
         else:
             self._in_band_since = None
+        if self.state == State.SHIFTING and self._law == "braking_curve":
+            a = self.armature
+            limit_v = self.pid.output_limit
+            u = self.braking.voltage(self.target_m - r, self._speed_m_s, limit_v, a.resistance_ohm, a.inductance_h,
+                                     p.current_limit_a, a.back_emf_v_s_per_m)
+            return Command(self._limit_current(max(-limit_v, min(limit_v, u)), dt), True)
         setpoint = (self._profile.advance(dt, r, p.profile_max_lag_m) if self._profile is not None
                     else self.target_m)
         u = self._limit_current(self.pid.update(setpoint, r, dt), dt)

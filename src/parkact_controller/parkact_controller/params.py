@@ -9,12 +9,16 @@ from parkact_common.codes import Gear
 from parkact_common.config import config_path
 from parkact_common.params_io import ParameterError, Reader, load_params
 
+from .armature_estimate import EstimatorParams
+from .braking_curve import BrakingCurveParams
 from .pid import ANTI_WINDUP_MODES, PidGains
 
 NODE_NAME = "controller"
 #: the gain sets: spring loading, and the shift move classes (out of P, into P, between two
 #: gears neither of which is P, the thesis's test gearbox)
 CONDITIONS = ("spring_loading", "p_to_not_p", "not_p_to_p", "gear_to_gear", "test_gearbox")
+#: how a move class is controlled: its PID on its reference, or the braking curve (braking_curve.py)
+LAWS = ("pid", "braking_curve")
 
 
 @dataclass(frozen=True)
@@ -87,6 +91,9 @@ class ControllerParams:
     load_profile: str
     gains: Mapping[str, PidGains]
     profiles: Mapping[str, tuple[float, float, float]]  # condition -> (max speed m/s, accel, decel m/s^2)
+    laws: Mapping[str, str]      # condition -> "pid" | "braking_curve"
+    braking_curve: BrakingCurveParams
+    estimator: EstimatorParams
     anti_windup: str
     tracking_gain_per_s: float
     integral_limit_v: float
@@ -128,6 +135,37 @@ def parse_controller_params(raw: Mapping) -> ControllerParams:
                                    gc.number("kd", 0.0) if gc.has("kd") else 0.0)
         except ValueError as exc:
             raise ParameterError(f"parameter 'gains.{cond}': {exc}") from None
+    laws_raw = r.sub("laws")
+    laws = {}
+    for cond in CONDITIONS:
+        laws[cond] = laws_raw.choice(cond, LAWS) if laws_raw.has(cond) else "pid"
+    unknown = set(laws_raw.keys()) - set(CONDITIONS)
+    if unknown:
+        raise ParameterError(f"parameter 'laws': no move class {', '.join(sorted(unknown))} "
+                             f"(there are {', '.join(CONDITIONS)})")
+    if laws["spring_loading"] != "pid":
+        raise ParameterError("parameter 'laws.spring_loading' must be pid (the latch, not a target, ends it)")
+    bc = r.sub("braking_curve")
+    braking = BrakingCurveParams(margin=bc.number("margin", 0.1, 1.0), effective_mass_kg=bc.positive("effective_mass_kg"),
+                                 speed_gain_v_s_per_m=bc.positive("speed_gain_v_s_per_m"),
+                                 end_gain_per_s=bc.positive("end_gain_per_s"), delay_s=bc.number("delay_s", 0.0, 0.05),
+                                 stop_max_speed_m_s=bc.positive("stop_max_speed_m_s"))
+    es = bc.sub("estimator")
+    cl = r.sub("current_limit")
+    estimator = EstimatorParams(
+        resistance_ohm=cl.positive("resistance_ohm"), inductance_h=es.number("inductance_h", 0.0, 1.0),
+        back_emf_v_s_per_m=cl.positive("back_emf_v_s_per_m"),
+        resistance_sigma_ohm=es.positive("resistance_sigma_ohm"), inductance_sigma_h=es.positive("inductance_sigma_h"),
+        back_emf_sigma_v_s_per_m=es.positive("back_emf_sigma_v_s_per_m"),
+        forgetting=es.number("forgetting", 0.9, 1.0), min_current_a=es.number("min_current_a", 0.0, 100.0),
+        max_error_v=es.positive("max_error_v"),
+        resistance_range_ohm=(es.positive("resistance_min_ohm"), es.positive("resistance_max_ohm")),
+        inductance_range_h=(es.number("inductance_min_h", 0.0, 1.0), es.number("inductance_max_h", 0.0, 1.0)),
+        back_emf_range_v_s_per_m=(es.positive("back_emf_min_v_s_per_m"), es.positive("back_emf_max_v_s_per_m")))
+    for name, (lo, hi) in (("resistance", estimator.resistance_range_ohm), ("inductance", estimator.inductance_range_h),
+                           ("back_emf", estimator.back_emf_range_v_s_per_m)):
+        if not lo < hi:
+            raise ParameterError(f"parameters 'braking_curve.estimator.{name}_min/max' must satisfy min < max")
     pid = r.sub("pid")
     sl = r.sub("spring_loading")
     sv = r.sub("supervisor")
@@ -160,6 +198,7 @@ def parse_controller_params(raw: Mapping) -> ControllerParams:
         load_profile=r.choice("load_profile", ("customer", "test_gearbox")),
         gains=gains,
         profiles=profiles,
+        laws=laws, braking_curve=braking, estimator=estimator,
         anti_windup=pid.choice("anti_windup", ANTI_WINDUP_MODES),
         tracking_gain_per_s=pid.positive("tracking_gain_per_s"),
         integral_limit_v=pid.positive("integral_limit_v"),

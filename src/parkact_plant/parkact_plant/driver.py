@@ -49,7 +49,12 @@ class PlantDriver:
 
     def command(self, voltage_v: float, enable: bool) -> str | None:
         """Take a command at the current plant time; None, or why it was refused (bridge off)."""
-        error = command_error(voltage_v, enable, self.plant.params.bridge.supply_voltage_v)
+        # within the supply the bridge has now (16 V from a charging system), never refused
+        # within the nominal (a 9 V cold start: the bridge gives what it has); a command a
+        # little beyond is the full duty (the controller's measured supply reads high)
+        b = self.plant.params.bridge
+        error = command_error(voltage_v, enable, max(b.supply_voltage_v, self.plant.supply_voltage_v),
+                              b.command_tolerance_frac)
         if error:
             self.bad_commands += 1
             voltage_v, enable = 0.0, False

@@ -124,6 +124,7 @@ class BridgeParams:
     averaged_substep_s: float
     diode_drop_v: float
     undervoltage_v: float
+    command_tolerance_frac: float
 
 
 @dataclass(frozen=True)
@@ -242,6 +243,7 @@ def parse_plant_params(raw: Mapping) -> PlantParams:
         averaged_substep_s=b.number("averaged_substep_s", 1e-7, 1e-3),
         diode_drop_v=b.number("diode_drop_v", 0.0, 5.0),
         undervoltage_v=b.number("undervoltage_v", 0.0, 100.0),
+        command_tolerance_frac=b.number("command_tolerance_frac", 0.0, 0.5),
     )
 
     ps = r.sub("position_sensor")

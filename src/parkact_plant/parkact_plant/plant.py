@@ -89,18 +89,19 @@ class EnergyLedger:
     stored_j: float
 
 
-def command_error(voltage_v, enable, supply_voltage_v: float) -> str | None:
+def command_error(voltage_v, enable, supply_voltage_v: float, tolerance_frac: float = 0.0) -> str | None:
     """Why a motor command cannot be carried out, or None when it can.
 
     The contract asks for a mean armature voltage within +-supply (``MotorCommand``); a
-    bridge given anything else (NaN, +-inf, beyond the nominal supply) must not guess: the
-    caller turns the bridge off and says why.
+    bridge given anything else (NaN, +-inf, beyond ``supply_voltage_v``: the caller's
+    bound, the supply now or the nominal one, whichever is higher, and ``tolerance_frac`` of
+    it) must not guess: the caller turns the bridge off and says why.
     """
     if isinstance(voltage_v, bool) or not isinstance(voltage_v, (int, float, np.floating)):
         return f"motor command voltage {voltage_v!r} is not a number"
     if not math.isfinite(voltage_v):
         return f"motor command {voltage_v!r} V is not finite"
-    if abs(voltage_v) > supply_voltage_v * (1.0 + 1e-9):
+    if abs(voltage_v) > supply_voltage_v * (1.0 + tolerance_frac + 1e-9):
         return f"motor command {voltage_v:.6g} V beyond the +-{supply_voltage_v:g} V supply"
     if not isinstance(enable, (bool, np.bool_)):
         return f"motor command enable {enable!r} is not a bool"

@@ -280,9 +280,16 @@ def tune(classes=None, max_iter: int = 120, samples: int = 200, seed: int = 1, o
     if unknown:
         raise ValueError(f"no move class {', '.join(sorted(unknown))} in this configuration "
                          f"(it has {', '.join(all_classes)})")
+    curve = {c for c in all_classes if base.laws[c] != "pid"}
+    if classes and set(classes) & curve:
+        raise ValueError(f"move class {', '.join(sorted(set(classes) & curve))} runs the braking curve (laws), "
+                         f"which has no PID gains or reference to tune: set laws.<class> to pid to tune one")
     out = {}
     for cond, moves in all_classes.items():
         if classes and cond not in classes:
+            continue
+        if cond in curve:
+            log(f"tune {cond}: skipped, it runs the braking curve (laws.{cond}: {base.laws[cond]})")
             continue
         # each move from rest in its start gear, once per plant; the trials copy it
         trials = []
