@@ -106,12 +106,16 @@ controller:
         inductance_h: 1.84e-4       # prior (chosen set, thesis 5.1)
         resistance_sigma_ohm: 0.5   # the prior's spread: the thesis's sets (0.32 ... 1.1 ohm) and copper at -40 ... 85 degC
         inductance_sigma_h: 3.0e-3
-        back_emf_sigma_v_s_per_m: 15.0
-        forgetting: 0.999           # per period with current: a memory of ~1000 such periods
+        back_emf_sigma_v_s_per_m: 5.0   # kt over -40 ... 85 degC (-0.2 %/K: +-13 %) and its spread; R takes the rest
+        # the parameters' random walk per counted period: R may move 5 % in 1000 such periods
+        # (a winding warming by 13 K), k_e 2 %, L 0.2 mH
+        resistance_walk_ohm: 1.1e-3
+        inductance_walk_h: 6.0e-6
+        back_emf_walk_v_s_per_m: 0.037
+        # the equation's residual: the pot's 7.3 um count over a period is 0.4 V of back-emf
+        noise_v: 0.5
+        gate_sigma: 3.0             # beyond: clipped (the runner striking the latch pulled k_e to its bound)
         min_current_a: 1.0          # a period with less says too little (the sensor's noise)
-        # a period's prediction error counts at most this much: the runner striking the latch at
-        # the end of spring loading pulled k_e to its bound
-        max_error_v: 1.0
         resistance_min_ohm: 0.3
         resistance_max_ohm: 2.0
         inductance_min_h: 0.0

@@ -65,13 +65,20 @@ def test_the_estimator_finds_the_armature_from_the_chosen_sets_prior(r_ohm, l_h,
 
 
 def test_a_period_the_equation_does_not_describe_moves_a_settled_estimate_little():
-    est = ArmatureEstimator(load_controller_params().estimator)
-    _drive(est, 0.7, 1.84e-4, 58.5)
-    before = (est.resistance_ohm, est.back_emf_v_s_per_m)
-    est.observe(0.401, 0.0, 8.0, 12.0)            # the runner struck a stop: 20 V unexplained
-    est.observe(0.402, 0.0, 8.0, 12.0)
-    assert est.resistance_ohm == pytest.approx(before[0], rel=0.02)
-    assert est.back_emf_v_s_per_m == pytest.approx(before[1], rel=0.02)
+    """The runner struck a stop: it stands and the current jumps (9 V the equation does not
+    explain, twice). Gated at 3 sigma the settled estimate moves a fraction of what an ungated
+    filter does, and stays within 5 %."""
+    moved = {}
+    for gate in (3.0, 1e9):
+        p = load_controller_params(overrides={"braking_curve": {"estimator": {"gate_sigma": gate}}}).estimator
+        est = ArmatureEstimator(p)
+        _drive(est, 0.7, 1.84e-4, 58.5)
+        before = est.resistance_ohm
+        x_m = est._last[1]
+        est.observe(0.401, x_m, 30.0, 12.0)
+        est.observe(0.402, x_m, 30.0, 12.0)
+        moved[gate] = abs(est.resistance_ohm / before - 1.0)
+    assert moved[3.0] < 0.05 and moved[3.0] < moved[1e9] / 3, moved
 
 
 def test_an_open_bridge_or_no_current_teaches_nothing():
@@ -139,5 +146,5 @@ def test_a_new_prior_restarts_the_estimate_and_other_changes_keep_it():
     learnt = ctl.armature.resistance_ohm
     ctl.retune(load_controller_params(overrides={"braking_curve": {"margin": 0.8}}))
     assert ctl.armature.resistance_ohm == learnt
-    ctl.retune(load_controller_params(overrides={"braking_curve": {"estimator": {"forgetting": 0.998}}}))
+    ctl.retune(load_controller_params(overrides={"braking_curve": {"estimator": {"noise_v": 0.4}}}))
     assert ctl.armature.updates == 0 and ctl.armature.resistance_ohm == cp.estimator.resistance_ohm

@@ -394,15 +394,15 @@ class ActuatorController:
         # in the band at tolerance_m; out of it again only beyond tolerance_m + exit_margin_m: a
         # runner resting near the edge must not restart the hold on every ADC count of noise
         band_m = p.stop_tolerance_m + (p.stop_exit_margin_m if self._in_band_since is not None else 0.0)
-        # on the braking curve, entered at rest: a runner crossing the band backwards (a 5 mH
-        # winding's current still braking it) went on 0.2 mm after the motor was cut. (Only to
-        # start the hold: the speed estimate's ADC-count noise must not restart it.)
-        still = (self._law != "braking_curve" or self.state != State.SHIFTING or self._in_band_since is not None
+        # on the braking curve, entered and left at rest: a runner crossing the band backwards
+        # (a 5 mH winding's current still braking it) went on 0.2 mm after the motor was cut.
+        # (Moving in between does not restart the hold: the speed estimate's ADC-count noise.)
+        still = (self._law != "braking_curve" or self.state != State.SHIFTING
                  or abs(self._speed_m_s) <= p.braking_curve.stop_max_speed_m_s)
-        if abs(r - self.target_m) <= band_m and still:
+        if abs(r - self.target_m) <= band_m and (still or self._in_band_since is not None):
             if self._in_band_since is None:
                 self._in_band_since = t_s
-            if t_s - self._in_band_since >= p.stop_hold_s:
+            if t_s - self._in_band_since >= p.stop_hold_s and still:
                 if self.state == State.SHIFTING:
                     self._event(t_s, f"reached {self.target_gear.name}")
                 self.state = State.READY

@@ -11,10 +11,15 @@ holds for the voltage the bridge applied ``u`` (V: the last command, within the 
 measured current ``i`` (A: the mean of the period's two samples), its change ``di/dt`` (A/s),
 and the drive runner's mean speed ``v`` (m/s: the position's change over the period), with
 ``k_e`` the back-emf constant at the runner (V s/m, equal to the force constant in N/A).
-Recursive least squares with exponential forgetting (Ljung, *System Identification*, 2nd
-ed., 11.2) tracks ``(R, L, k_e)``; a prediction error beyond ``max_error_v`` times its
-expected spread is clipped to it (a robust update: a period the equation does not describe
-moves the estimate little). During a shift out of rest the current falls from the
+A Kalman filter on ``(R, L, k_e)`` as a slow random walk (Ljung, *System Identification*,
+2nd ed., 11.2 and 16.4) tracks them: each counted period the parameters' covariance grows by
+the walk's variance (the winding warms, R follows), and the measurement ``u`` carries
+``noise_v`` (the pot's quantisation seen through ``k_e``). Unlike exponential forgetting, a
+stretch of steady running (the spring loading: slow, at a steady current, one direction of
+the regressor only) does not inflate the covariance in the directions it does not excite,
+and so does not let noise drag them (with forgetting, it taught the cold filtered set ``k_e``
+48 V s/m for 66). A prediction error beyond ``gate_sigma`` standard deviations is clipped (a
+period the equation does not describe, the runner striking the latch, moves it little). During a shift out of rest the current falls from the
 stall value to the running one as the speed rises: the three regressors are far from
 collinear, and the estimate settles within the shift's acceleration phase.
 
@@ -38,9 +43,12 @@ class EstimatorParams:
     resistance_sigma_ohm: float
     inductance_sigma_h: float
     back_emf_sigma_v_s_per_m: float
-    forgetting: float
+    resistance_walk_ohm: float        # the random walk's standard deviation per counted period
+    inductance_walk_h: float
+    back_emf_walk_v_s_per_m: float
+    noise_v: float                    # the voltage equation's residual per period (V, 1 sigma)
+    gate_sigma: float                 # a prediction error beyond this many sigma is clipped
     min_current_a: float
-    max_error_v: float
     resistance_range_ohm: tuple[float, float]
     inductance_range_h: tuple[float, float]
     back_emf_range_v_s_per_m: tuple[float, float]
@@ -85,19 +93,20 @@ class ArmatureEstimator:
         self._update((i_mean, (current_a - last[2]) / dt, (position_m - last[1]) / dt), applied_v)
 
     def _update(self, phi: tuple[float, float, float], y: float) -> None:
-        lam = self.p.forgetting
+        p = self.p
         cov = self._cov
+        for r, walk in enumerate((p.resistance_walk_ohm, p.inductance_walk_h, p.back_emf_walk_v_s_per_m)):
+            cov[r][r] += walk * walk
         pphi = [sum(cov[r][c] * phi[c] for c in range(3)) for r in range(3)]
-        denom = lam + sum(phi[r] * pphi[r] for r in range(3))
+        denom = p.noise_v * p.noise_v + sum(phi[r] * pphi[r] for r in range(3))
         gain = [x / denom for x in pphi]
-        # a period the equation does not describe (the runner striking a stop) moves the estimate
-        # by at most max_error_v of prediction error, in units of its expected spread (large
-        # while the estimate is still uncertain: learning from the prior is not slowed)
+        # the innovation's spread is sqrt(denom): wide while the estimate is uncertain (learning
+        # from the prior is not slowed), a few noise_v once it has settled
         err = y - sum(self._theta[r] * phi[r] for r in range(3))
-        bound = self.p.max_error_v * math.sqrt(denom)
+        bound = p.gate_sigma * math.sqrt(denom)
         err = max(-bound, min(bound, err))
         self._theta = [self._theta[r] + gain[r] * err for r in range(3)]
-        self._cov = [[(cov[r][c] - gain[r] * pphi[c]) / lam for c in range(3)] for r in range(3)]
+        self._cov = [[cov[r][c] - gain[r] * pphi[c] for c in range(3)] for r in range(3)]
         self.updates += 1
 
     @property

@@ -157,8 +157,10 @@ def parse_controller_params(raw: Mapping) -> ControllerParams:
         back_emf_v_s_per_m=cl.positive("back_emf_v_s_per_m"),
         resistance_sigma_ohm=es.positive("resistance_sigma_ohm"), inductance_sigma_h=es.positive("inductance_sigma_h"),
         back_emf_sigma_v_s_per_m=es.positive("back_emf_sigma_v_s_per_m"),
-        forgetting=es.number("forgetting", 0.9, 1.0), min_current_a=es.number("min_current_a", 0.0, 100.0),
-        max_error_v=es.positive("max_error_v"),
+        resistance_walk_ohm=es.number("resistance_walk_ohm", 0.0, 1.0), inductance_walk_h=es.number("inductance_walk_h", 0.0, 1.0),
+        back_emf_walk_v_s_per_m=es.number("back_emf_walk_v_s_per_m", 0.0, 100.0),
+        noise_v=es.positive("noise_v"), gate_sigma=es.positive("gate_sigma"),
+        min_current_a=es.number("min_current_a", 0.0, 100.0),
         resistance_range_ohm=(es.positive("resistance_min_ohm"), es.positive("resistance_max_ohm")),
         inductance_range_h=(es.number("inductance_min_h", 0.0, 1.0), es.number("inductance_max_h", 0.0, 1.0)),
         back_emf_range_v_s_per_m=(es.positive("back_emf_min_v_s_per_m"), es.positive("back_emf_max_v_s_per_m")))
