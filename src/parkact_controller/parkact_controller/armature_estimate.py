@@ -5,23 +5,23 @@ Across the automotive range the winding's resistance moves by a factor 1.6 (copp
 braking a shift can count on moves with both. Every driven period the armature's voltage
 equation, averaged over the period,
 
-``u = R i + L di/dt + k_e v``                                  (thesis 3.1, eq. 3.1 with 3.4)
+``u = R i + L di/dt + k_e v``                                  (thesis 3.1, eq. 3.1 with E = k_v omega)
 
 holds for the voltage the bridge applied ``u`` (V: the last command, within the supply), the
 measured current ``i`` (A: the mean of the period's two samples), its change ``di/dt`` (A/s),
 and the drive runner's mean speed ``v`` (m/s: the position's change over the period), with
 ``k_e`` the back-emf constant at the runner (V s/m, equal to the force constant in N/A).
-A Kalman filter on ``(R, L, k_e)`` as a slow random walk (Ljung, *System Identification*,
-2nd ed., 11.2 and 16.4) tracks them: each counted period the parameters' covariance grows by
-the walk's variance (the winding warms, R follows), and the measurement ``u`` carries
-``noise_v`` (the pot's quantisation seen through ``k_e``). Unlike exponential forgetting, a
-stretch of steady running (the spring loading: slow, at a steady current, one direction of
-the regressor only) does not inflate the covariance in the directions it does not excite,
-and so does not let noise drag them (with forgetting, it taught the cold filtered set ``k_e``
-48 V s/m for 66). A prediction error beyond ``gate_sigma`` standard deviations is clipped (a
-period the equation does not describe, the runner striking the latch, moves it little). During a shift out of rest the current falls from the
-stall value to the running one as the speed rises: the three regressors are far from
-collinear, and the estimate settles within the shift's acceleration phase.
+A Kalman filter on ``(R, L, k_e)`` as a slow random walk (recursive least squares with
+process noise; Ljung, *System Identification*, 2nd ed., ch. 11) tracks them: each counted
+period the parameters' covariance grows by the walk's variance (the winding warms, R follows),
+and the measurement ``u`` carries ``noise_v`` (the pot's quantisation seen through ``k_e``).
+Unlike exponential forgetting, a stretch of steady running does not inflate the covariance
+exponentially in the directions it does not excite. (The spring loading is such a stretch:
+slow, at a steady current, it shows ``R i + k_e v`` and little else, and teaches ``k_e``
+poorly; a shift's acceleration, the current falling from the stall value as the speed rises,
+separates the three within a few tens of periods.) A prediction error beyond ``gate_sigma``
+standard deviations is clipped: a period the equation does not describe (the runner
+striking the latch) moves the estimate little.
 
 No ROS here.
 """
@@ -34,8 +34,8 @@ from dataclasses import dataclass
 @dataclass(frozen=True)
 class EstimatorParams:
     """``braking_curve.estimator`` of ``config/controller.yaml``: the prior (the chosen set at
-    20 degC) and its standard deviations, the forgetting factor, the least current a period
-    must carry to count, and the bounds an estimate is held within."""
+    20 degC) and its standard deviations, the random walk, the equation's noise and the gate,
+    the least current a period must carry to count, and the bounds an estimate is held within."""
 
     resistance_ohm: float
     inductance_h: float
@@ -55,7 +55,7 @@ class EstimatorParams:
 
 
 class ArmatureEstimator:
-    """Recursive least squares on ``u = R i + L di/dt + k_e v``.
+    """A Kalman filter (a random-walk recursive least squares) on ``u = R i + L di/dt + k_e v``.
 
     Parameters
     ----------

@@ -7,8 +7,8 @@ the winding's temperature and the motor set, and a reference that brakes where t
 motor must is 1.2-1.6 x slower than bang-bang everywhere else. Here the speed command is a
 function of the distance ``e`` still to go: the speed from which the motor, braking within
 the current limit, stops just there (a proximate time-optimal servo: Workman, *Adaptive
-proximate time-optimal servomechanisms*, Stanford 1987; Franklin, Powell and Workman, *Digital
-Control of Dynamic Systems*, 3rd ed., 14.5). Braking plugs the motor with the supply reversed:
+proximate time-optimal servomechanisms*, PhD thesis, Stanford 1987; Franklin, Powell and
+Workman, *Digital Control of Dynamic Systems*, 3rd ed.). Braking plugs the motor with the supply reversed:
 its current ``(V_s + k_e v) / R`` is capped at ``I_lim``, and the runner decelerates at
 
 ``a(v) = c min(I_lim, (V_s + k_e v) / R),   c = margin k_e / m_eff``
