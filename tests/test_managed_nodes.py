@@ -107,6 +107,15 @@ def test_param_set_on_a_tunable_parameter_takes_effect_and_a_bad_value_is_refuse
     bad = _set(node, "controller", "stop.resume_band_m", tol / 2)
     assert not bad.successful and "resume_band_m" in bad.reason
     assert _set(node, "controller", "gains.p_to_not_p.kp", kp).successful
+    # the move class's law: the PID back out of P, a law that does not exist refused, and the
+    # braking curve's own parameters checked
+    assert _set(node, "controller", "laws.p_to_not_p", "pid").successful
+    assert _get(node, "controller", "laws.p_to_not_p") == "pid"
+    bad = _set(node, "controller", "laws.p_to_not_p", "bang_bang")
+    assert not bad.successful and "laws.p_to_not_p" in bad.reason
+    bad = _set(node, "controller", "braking_curve.margin", 2.0)
+    assert not bad.successful and "braking_curve.margin" in bad.reason
+    assert _set(node, "controller", "laws.p_to_not_p", "braking_curve").successful
 
 
 def test_param_set_on_a_read_only_parameter_and_on_use_sim_time_is_refused(running):

@@ -41,8 +41,8 @@ from .params import NODE_NAME, parse_controller_node_params, parse_controller_pa
 
 #: what ``ros2 param set`` may change while the controller runs (the core validates each set);
 #: the period, the supply, the positions and the node's own settings need a restart
-TUNABLE = ("gains.", "profile.", "stop.", "pid.", "current_limit.", "spring_loading.", "supervisor.",
-           "gear_hysteresis.", "load_profile")
+TUNABLE = ("gains.", "laws.", "braking_curve.", "profile.", "stop.", "pid.", "current_limit.", "spring_loading.",
+           "supervisor.", "gear_hysteresis.", "load_profile")
 
 #: measurement stamps within this of the wall clock: the plant runs on the wall clock
 WALL_CLOCK_PLANT_S = 60.0
