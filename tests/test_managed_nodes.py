@@ -162,6 +162,9 @@ def test_diagnostics_carry_each_nodes_state(running):
     assert plant["timing"] == "lockstep" and plant["active"] == "True" and int(plant["steps"]) > 0
     ctl = {kv.key: kv.value for kv in seen["diag"]["parkact/controller"].values}
     assert ctl["state"] == "READY" and ctl["plant_clock"] == "lockstep"
+    # the spring loading has taught the estimate the armature's resistance (0.7 ohm at 20 degC)
+    assert int(ctl["armature_periods_learnt"]) > 50
+    assert abs(float(ctl["armature_resistance_ohm"]) - 0.7) < 0.07, ctl
 
 
 def _sim_per_wall(node, wall_s):

@@ -279,7 +279,12 @@ class ControllerNode(ManagedNode):
             self, "parkact/controller", ERROR if st.faults else OK, st.message,
             (("state", st.state.name), ("gear", st.gear.name), ("faults", fault_names(st.faults)),
              ("active", self.active), ("i2t_a2s", f"{self.ctl.supervisor.i2t_a2s:.2f}"),
-             ("winding_estimate_c", f"{self.ctl.supervisor.winding_c:.1f}"), ("time_s", self.last_t),
+             ("winding_estimate_c", f"{self.ctl.supervisor.winding_c:.1f}"),
+             # the armature as the controller has learnt it (the braking curve and the current limiter run on it)
+             ("armature_resistance_ohm", f"{self.ctl.armature.resistance_ohm:.4f}"),
+             ("armature_inductance_h", f"{self.ctl.armature.inductance_h:.3g}"),
+             ("armature_back_emf_v_s_per_m", f"{self.ctl.armature.back_emf_v_s_per_m:.2f}"),
+             ("armature_periods_learnt", self.ctl.armature.updates), ("time_s", self.last_t),
              ("plant_clock", {None: "unknown", True: "wall", False: "lockstep"}[self.wall_clock_plant]),
              ("bad_measurements", self.bad_measurements))))
 
