@@ -136,3 +136,6 @@ def test_tune_tunes_one_move_class_of_the_prnd_preset(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "parkact_cli.main", "tune", "--move-class", "gear_to_gear",
                           "--samples", "1", "--iterations", "1", "--out", str(out)], capture_output=True, text=True)
     assert bad.returncode == 2 and "no move class gear_to_gear" in bad.stderr
+    curve = subprocess.run([sys.executable, "-m", "parkact_cli.main", "tune", "--move-class", "p_to_not_p",
+                            "--samples", "1", "--iterations", "1", "--out", str(out)], capture_output=True, text=True)
+    assert curve.returncode == 2 and "runs the braking curve" in curve.stderr and "laws" in curve.stderr
