@@ -137,6 +137,8 @@ def test_the_laws_are_checked():
         load_controller_params(overrides={"laws": {"not_p_to_p": "bang_bang"}})
     with pytest.raises(ParameterError, match="min < max"):
         load_controller_params(overrides={"braking_curve": {"estimator": {"resistance_min_ohm": 3.0}}})
+    with pytest.raises(ParameterError, match="current_limit.resistance_ohm.*estimator's range"):
+        load_controller_params(overrides={"current_limit": {"resistance_ohm": 2.5}})
 
 
 def test_a_new_prior_restarts_the_estimate_and_other_changes_keep_it():

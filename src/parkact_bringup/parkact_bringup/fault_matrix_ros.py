@@ -216,7 +216,7 @@ def run_can_case(fault: str, phase: str, spec: MatrixSpec, overrides: dict | Non
             if fault != "can_shifter_babbling" or (
                     ecu.ecu.babble == 0 and rejected_before
                     and int(diag.get("rejected", "0")) - rejected_before[0] >= ecu.ecu.sent["spoiled"]):
-                # all counted; with frames lost on the bus this waits out the 3 s
+                # all counted; with frames lost on the bus this waits out can.count_wait_s
                 break
         runner.spin_once(1.5 * spec.can_diagnostics_period_s)
         st = runner.status

@@ -334,21 +334,21 @@ class ActuatorController:
         """Clamp the voltage so that |V - E| <= R_lim I_lim, E the estimated back-emf.
 
         R_lim and E's constant are the armature as estimated now (:attr:`armature`; before it
-        learnt anything, the chosen motor set's). A measured current above the limit still
+        learnt anything, its prior: ``current_limit``'s values). A measured current above the limit still
         scales R_lim down by I_lim / |i| at once (never below ``min_resistance_ohm``, the
         datasheet's 0.32 ohm of thesis 5.1), recovering at ``recovery_per_s`` while the
         current stays below: the estimate follows in tens of periods, an inrush in one.
         """
         p = self.p
         a = self.armature
-        r_ohm = a.resistance_ohm if a.updates else p.limiter_resistance_ohm
+        r_ohm = a.resistance_ohm
         floor = p.limiter_min_resistance_ohm / r_ohm
         i = self._current_a
         if i is not None and abs(i) > p.current_limit_a:
             self._limit_scale = max(floor, self._limit_scale * p.current_limit_a / abs(i))
         else:
             self._limit_scale = min(1.0, self._limit_scale + p.limiter_recovery_per_s * dt_s)
-        emf = (a.back_emf_v_s_per_m if a.updates else p.back_emf_v_s_per_m) * self._speed_m_s
+        emf = a.back_emf_v_s_per_m * self._speed_m_s
         span = self._limit_scale * r_ohm * p.current_limit_a
         return min(max(u, emf - span), emf + span)
 

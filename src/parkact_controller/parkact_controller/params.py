@@ -106,10 +106,8 @@ class ControllerParams:
     profile_enabled: bool
     profile_max_lag_m: float
     current_limit_a: float
-    limiter_resistance_ohm: float
     limiter_min_resistance_ohm: float
     limiter_recovery_per_s: float
-    back_emf_v_s_per_m: float
     speed_filter_s: float
     supervisor: SupervisorParams
     raw: Mapping = field(repr=False, compare=False, default_factory=dict)
@@ -168,6 +166,14 @@ def parse_controller_params(raw: Mapping) -> ControllerParams:
                            ("back_emf", estimator.back_emf_range_v_s_per_m)):
         if not lo < hi:
             raise ParameterError(f"parameters 'braking_curve.estimator.{name}_min/max' must satisfy min < max")
+    # the prior is what the current limiter runs on before the estimate learnt anything
+    for name, prior, (lo, hi) in (("current_limit.resistance_ohm", estimator.resistance_ohm, estimator.resistance_range_ohm),
+                                  ("current_limit.back_emf_v_s_per_m", estimator.back_emf_v_s_per_m,
+                                   estimator.back_emf_range_v_s_per_m),
+                                  ("braking_curve.estimator.inductance_h", estimator.inductance_h,
+                                   estimator.inductance_range_h)):
+        if not lo <= prior <= hi:
+            raise ParameterError(f"parameter '{name}' = {prior:g} must lie within the estimator's range [{lo:g}, {hi:g}]")
     pid = r.sub("pid")
     sl = r.sub("spring_loading")
     sv = r.sub("supervisor")
@@ -211,10 +217,8 @@ def parse_controller_params(raw: Mapping) -> ControllerParams:
         profile_enabled=prof.boolean("enabled"),
         profile_max_lag_m=prof.positive("max_lag_m"),
         current_limit_a=r.sub("current_limit").positive("limit_a"),
-        limiter_resistance_ohm=r.sub("current_limit").positive("resistance_ohm"),
         limiter_min_resistance_ohm=r.sub("current_limit").positive("min_resistance_ohm"),
         limiter_recovery_per_s=r.sub("current_limit").positive("recovery_per_s"),
-        back_emf_v_s_per_m=r.sub("current_limit").number("back_emf_v_s_per_m", 0.0),
         speed_filter_s=r.sub("current_limit").positive("speed_filter_s"),
         supervisor=sup, raw=dict(raw))
     if not p.p_m < p.p_enter_m < p.p_leave_m < p.not_p_leave_m < p.not_p_enter_m < p.not_p_m:

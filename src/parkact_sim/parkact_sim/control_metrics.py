@@ -364,8 +364,9 @@ def corner_summary(as_json: bool) -> int:
     yardstick; beside it the same within the controller's current limit (``bangbang_limited_s``:
     the fastest the actuator may really be, which at 16 V draws far beyond the limit unlimited)."""
     import json
-    cp_limit = load_controller_params().current_limit_a
-    rows = corner_report()
+    cp = load_controller_params()
+    cp_limit = cp.current_limit_a
+    rows = corner_report(cp)
     finite = [r["settle_ratio"] for r in rows if math.isfinite(r["settle_ratio"])]
     f = {"rows": rows,
          "worst_corner_ratio": max((r["settle_ratio"] for r in rows), default=math.nan),
