@@ -145,13 +145,21 @@ controller:
       latch_tolerance_m: 0.1e-3     # measured position this close to 0: latch expected
       latch_confirm_s: 0.03         # motor off this long, the position must stay
       release_rise_m: 0.5e-3        # rising more than this with the motor off: not latched
+      # the drive runner slower than this short of the latch: full voltage, whatever the PI says.
+      # The PI gives 3 V at the last 0.16 mm, and a motor with little to spare (9 V, warm: a stall
+      # current 1.0-1.2x the latch's need) stalled there against the spring until the loading
+      # timed out (parkact sweep); a fast runner still has the PI's taper into the latch (full
+      # voltage all the way struck it at up to 28 A)
+      full_drive_below_m_s: 0.02
       max_attempts: 2
     supervisor:
       rated_current_a: 8.0          # table 2.1
       overcurrent_time_s: 0.15      # above rating longer than this: FAULT_OVERCURRENT (6.4)
       # ... while spring loading, which draws about the rating for its whole stroke (6.4) and
-      # more with a hot motor (kt falls): 0.15 s failed it above 25 degC (parkact sweep)
-      spring_loading_overcurrent_time_s: 0.4
+      # more with a hot motor (kt falls): 0.15 s failed it above 25 degC, 0.4 s 14 of 410 sweep
+      # samples that latch in 0.4-0.9 s at 9-10 A (a stall current 1.0-1.2x the latch's). The heat
+      # stays bounded by the I2t below: 0.9 s at 10 A is 32 of its 40 A2s
+      spring_loading_overcurrent_time_s: 0.9
       continuous_current_a: 8.0     # I2t: heating above this
       i2t_limit_a2s: 40.0           # (i^2 - i_cont^2) integrated, A^2 s
       i2t_cooling_per_s: 0.5        # the estimate relaxes with this rate when below i_cont

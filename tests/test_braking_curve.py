@@ -65,9 +65,10 @@ def test_the_estimator_finds_the_armature_from_the_chosen_sets_prior(r_ohm, l_h,
 
 
 def test_a_period_the_equation_does_not_describe_moves_a_settled_estimate_little():
-    """The runner struck a stop: it stands and the current jumps (9 V the equation does not
-    explain, twice). Gated at 3 sigma the settled estimate moves a fraction of what an ungated
-    filter does, and stays within 5 %."""
+    """The runner struck a stop: it all but stands (a count a period) and the current jumps
+    (9 V the equation does not explain, twice). Gated at 3 sigma the settled estimate moves a
+    fraction of what an ungated filter does, and stays within 5 %. (A reading that does not
+    change at all teaches nothing: the next test.)"""
     moved = {}
     for gate in (3.0, 1e9):
         p = load_controller_params(overrides={"braking_curve": {"estimator": {"gate_sigma": gate}}}).estimator
@@ -75,8 +76,8 @@ def test_a_period_the_equation_does_not_describe_moves_a_settled_estimate_little
         _drive(est, 0.7, 1.84e-4, 58.5)
         before = est.resistance_ohm
         x_m = est._last[1]
-        est.observe(0.401, x_m, 30.0, 12.0)
-        est.observe(0.402, x_m, 30.0, 12.0)
+        est.observe(0.401, x_m + 7.3e-6, 30.0, 12.0)
+        est.observe(0.402, x_m + 14.6e-6, 30.0, 12.0)
         moved[gate] = abs(est.resistance_ohm / before - 1.0)
     assert moved[3.0] < 0.05 and moved[3.0] < moved[1e9] / 3, moved
 
@@ -89,6 +90,34 @@ def test_an_open_bridge_or_no_current_teaches_nothing():
     for k in range(100, 200):                     # 0.2 A: below what a period must carry to count
         est.observe(k * 1e-3, 0.0, 0.2, 3.0)
     assert est.updates == 0 and est.resistance_ohm == load_controller_params().estimator.resistance_ohm
+
+
+def test_a_reading_that_does_not_change_teaches_nothing():
+    # a stalled motor, or a stuck pot under a turning one: u/i would pass for R and hide the
+    # stuck pot from the supervisor's rule, which reads this estimate
+    est = ArmatureEstimator(load_controller_params().estimator)
+    for k in range(200):
+        est.observe(k * 1e-3, 5.0e-3, 6.0, 12.0)      # 12 V, 6 A, the reading frozen: "R = 2 ohm"
+    assert est.updates == 0 and est.resistance_ohm == load_controller_params().estimator.resistance_ohm
+
+
+def test_the_stuck_sensor_rule_reads_a_stall_by_the_resistance_it_is_given():
+    # the warm filtered set stalled against the spring: 12 V, 7.5 A (R = 1.6 ohm): below 0.6 V/R
+    # for the chosen set's 0.7 ohm (at the supervisor's assumed 85 degC winding: 0.88 ohm), so
+    # read as a turning motor over a frozen pot, unless the supervisor knows the armature's R
+    from parkact_controller.supervisor import Supervisor
+    from parkact_common.codes import FaultBit
+    sp = load_controller_params().supervisor
+
+    def run(resistance_ohm):
+        sup = Supervisor(sp)
+        for k in range(20):
+            t = k * 1e-3
+            sup.check(t, 5.0e-3, t, 7.5, t, 12.0, True, False, 1e-3, 12.0, resistance_ohm=resistance_ohm)
+        return sup.faults
+    assert run(1.6) == FaultBit.NONE
+    assert run(0.7) & FaultBit.POSITION_SENSOR
+    assert run(None) & FaultBit.POSITION_SENSOR      # no estimate: the configured R at the winding
 
 
 @pytest.mark.parametrize("preset, supply_v, ambient_c", [("", 12.0, 20.0), ("presets/motor_filtered_test.yaml", 9.0, 85.0),

@@ -80,8 +80,9 @@ def test_a_supply_below_the_nominal_limits_the_command_and_the_shift_still_compl
     loop.controller.request(Gear.NOT_P, loop.t_s)
     tr = loop.run(0.6, until=ready_in(Gear.NOT_P))
     assert loop.controller.status.state == State.READY and loop.controller.status.gear == Gear.NOT_P
-    # the PI saturates at the 9 V it measures, not at the nominal 12 V
-    assert np.abs(tr["voltage_cmd"]).max() <= 9.0 + 0.1
+    # the PI saturates at the 9 V it measures, not at the nominal 12 V (from the second period:
+    # the first answers the 12 V sample the loop took before the supply was set)
+    assert np.abs(tr["voltage_cmd"][1:]).max() <= 9.0 + 0.1
 
 
 def test_a_cranking_dip_keeps_the_latch_and_a_lost_supply_releases_it():
@@ -130,12 +131,50 @@ def test_the_nominal_actuator_passes_and_an_impossible_one_fails_with_its_reason
     assert 0.1 < row["spring_loading_s"] < 0.4 and 0.08 < row["p_to_not_p_s"] < 0.3 and 0.05 < row["not_p_to_p_s"] < 0.3
     assert 0.0 < row["emergency_return_s"] < spec.emergency_return_s
     assert abs(row["p_to_not_p_error_m"]) <= spec.final_error_m
-    weak = dict(nominal, supply_v=6.5, sample=99)
+    weak = dict(nominal, supply_v=5.8, sample=99)        # 8.3 A at a stall: the latch needs 8.4 A
     bad = sweep.evaluate(weak, spec)
-    assert bad["failures"].startswith("spring loading"), bad
+    assert bad["failures"].startswith("spring loading") and "beyond the motor" in bad["failures"], bad
     s = sweep.summarize([row, bad], spec)
     assert s["samples"] == 2 and s["failed"] == 1 and s["failures"][0]["sample"] == 99
     assert s["metrics"]["p_to_not_p_s"]["n"] == 1
+
+
+@pytest.mark.parametrize("frac, latched", [(0.97, False), (1.03, True)])
+def test_the_latch_current_is_what_loads_the_spring_and_a_little_less_stalls_short(frac, latched):
+    plant = Plant(load_plant_params())
+    r_ohm, _ = plant.armature
+    volts = -frac * plant.latch_current_a * r_ohm           # toward the latch; stalled, i = V/R
+    for _ in range(3000):
+        plant.step(1e-3, volts)
+    t = plant.truth
+    assert t.latched == latched
+    if not latched:
+        assert t.drive_runner_position_m > 1e-3             # stalled short against the spring
+
+
+@pytest.mark.parametrize("motor_set, supply_v, ambient_c", [("filtered_test", 12.0, 50.0), ("filtered_test", 10.5, 20.0),
+                                                            ("chosen", 9.0, 85.0)])
+def test_a_motor_with_little_to_spare_loads_the_spring_without_a_fault(motor_set, supply_v, ambient_c):
+    # before: the PI's 3 V at the last 0.16 mm stalled these short of the latch (not latched in
+    # 1 s, or 400 ms above the rating), and the warm filtered set's stall against the spring
+    # was read as a frozen pot (POSITION_SENSOR)
+    spec = sweep.load_spec()
+    base = next(s for s in sweep.corners(spec) if s["motor_set"] == motor_set)
+    row = sweep.evaluate(dict(base, supply_v=supply_v, ambient_c=ambient_c), spec)
+    assert 1.0 < row["spring_loading_margin"] < 1.2
+    assert row["failures"] == "", row["failures"]
+    assert row["spring_loading_s"] < spec.spring_loading_horizon_s
+
+
+def test_a_motor_that_cannot_hold_the_latch_is_reported_beyond_the_motor():
+    spec = sweep.load_spec()
+    base = next(s for s in sweep.corners(spec) if s["motor_set"] == "filtered_test")
+    row = sweep.evaluate(dict(base, supply_v=9.6, ambient_c=39.0), spec)
+    assert row["spring_loading_margin"] < 1.0
+    assert row["failures"].startswith("spring loading") and "beyond the motor" in row["failures"]
+    assert "POSITION_SENSOR" not in row["failures"]
+    s = sweep.summarize([row], spec)
+    assert s["failed"] == 1 and s["failed_beyond_motor"] == 1
 
 
 def test_a_bad_tolerances_file_is_refused_by_name(tmp_path):

@@ -226,7 +226,8 @@ class ActuatorController:
         faults = self.supervisor.check(t_s, position_m, position_stamp_s, current_a, current_stamp_s,
                                        self.command.voltage_v, self.command.enable, holding,
                                        dt if dt > 0 else p.control_period_s, supply_v,
-                                       spring_loading=self.state == State.SPRING_LOADING)
+                                       spring_loading=self.state == State.SPRING_LOADING,
+                                       resistance_ohm=self.armature.resistance_ohm)
         if faults:
             if faults & FaultBit.POWER_LOSS:
                 new_state = State.EMERGENCY
@@ -424,6 +425,16 @@ class ActuatorController:
         u = self._limit_current(self.pid.update(setpoint, r, dt), dt)
         return Command(u, True)
 
+    def _toward_latch(self, r: float, dt: float) -> Command:
+        """The PI toward the latch, and full voltage while the runner is slower than
+        ``spring_full_drive_below_m_s``: the spring's force grows to the end of the stroke, and a
+        runner stalled against it short of the latch needs all the motor has, not the PI's few
+        volts for the last tenths of a millimetre (its integral takes seconds)."""
+        u = self.pid.update(self.target_m, r, dt)
+        if abs(self._speed_m_s) < self.p.spring_full_drive_below_m_s:
+            u = math.copysign(self.pid.output_limit, self.target_m - r)
+        return Command(self._limit_current(u, dt), True)
+
     def _spring_loading(self, t_s: float, r: float, dt: float) -> Command:
         p = self.p
         if t_s - self._phase_start > p.spring_timeout_s:
@@ -435,7 +446,7 @@ class ActuatorController:
                 self._confirm_since = t_s
                 self._confirm_ref = r
                 return OFF
-            return Command(self._limit_current(self.pid.update(self.target_m, r, dt), dt), True)
+            return self._toward_latch(r, dt)
         if r - self._confirm_ref > p.release_rise_m:
             self._confirm_since = None
             self._attempt += 1
@@ -444,7 +455,7 @@ class ActuatorController:
                 self.trip(FaultBit.SPRING_LOAD_TIMEOUT, f"latch did not hold after {p.max_attempts} attempts", t_s)
                 return OFF
             self.pid.reset()
-            return Command(self._limit_current(self.pid.update(self.target_m, r, dt), dt), True)
+            return self._toward_latch(r, dt)
         if t_s - self._confirm_since >= p.latch_confirm_s:
             self.spring_loaded = True
             self.state = State.READY

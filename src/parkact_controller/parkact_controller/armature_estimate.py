@@ -90,6 +90,11 @@ class ArmatureEstimator:
         i_mean = 0.5 * (current_a + last[2])
         if abs(i_mean) < self.p.min_current_a:
             return                     # at rest the equation says nothing (and would wind up the covariance)
+        if position_m == last[1]:
+            # a reading that did not change: a stalled motor, or a stuck pot under a turning one,
+            # whose period would teach R = u/i and hide the fault from the supervisor's
+            # stuck-sensor rule, which reads this estimate
+            return
         self._update((i_mean, (current_a - last[2]) / dt, (position_m - last[1]) / dt), applied_v)
 
     def _update(self, phi: tuple[float, float, float], y: float) -> None:

@@ -102,6 +102,7 @@ class ControllerParams:
     latch_tolerance_m: float
     latch_confirm_s: float
     release_rise_m: float
+    spring_full_drive_below_m_s: float
     max_attempts: int
     profile_enabled: bool
     profile_max_lag_m: float
@@ -213,6 +214,7 @@ def parse_controller_params(raw: Mapping) -> ControllerParams:
         derivative_filter_s=pid.positive("derivative_filter_s"),
         spring_timeout_s=sl.positive("timeout_s"), latch_tolerance_m=sl.positive("latch_tolerance_m"),
         latch_confirm_s=sl.positive("latch_confirm_s"), release_rise_m=sl.positive("release_rise_m"),
+        spring_full_drive_below_m_s=sl.positive("full_drive_below_m_s"),
         max_attempts=sl.integer("max_attempts", 1, 10),
         profile_enabled=prof.boolean("enabled"),
         profile_max_lag_m=prof.positive("max_lag_m"),

@@ -70,11 +70,13 @@ class Supervisor:
     def check(self, t_s: float, position_m: float | None, position_stamp_s: float | None,
               current_a: float | None, current_stamp_s: float | None, command_v: float,
               motor_on: bool, holding: bool, dt_s: float, supply_v: float | None = None,
-              spring_loading: bool = False) -> FaultBit:
+              spring_loading: bool = False, resistance_ohm: float | None = None) -> FaultBit:
         """Evaluate one control period; returns the latched fault bits. ``dt_s`` is the measured
         interval since the last period. Nothing is integrated over more than the measurement
         timeout of it (what flowed while no sample came is unknown, not the last sample's current),
-        and a gap longer than ``max_sample_gap_s`` is a measurement timeout."""
+        and a gap longer than ``max_sample_gap_s`` is a measurement timeout. ``resistance_ohm``: the
+        armature's resistance as estimated now (the stuck-sensor rule's stall current |V|/R);
+        None: ``stall_model_resistance_ohm`` at the estimated winding temperature."""
         p = self.p
         if dt_s > p.max_sample_gap_s + 1e-9:
             self.trip(FaultBit.MEASUREMENT_TIMEOUT, f"measurements {dt_s * 1e3:.0f} ms apart, more than the "
@@ -169,8 +171,13 @@ class Supervisor:
                           and abs(current_a) > abs(self._last_current) + p.stuck_current_rise_a)
                 # ... and some current: a turning motor draws its friction current at least; none
                 # at all is a bridge that is not driving (power lost, a watchdog), not a sensor
+                # (R moves 1.6x over the range and the motor sets: the chosen set's 0.7 ohm read the
+                # warm filtered set, stalled at 6-7 A against the spring, as a frozen pot)
+                if resistance_ohm is None:
+                    resistance_ohm = p.stall_model_resistance_ohm * (
+                        1.0 + p.thermal_copper_alpha_per_k * (self.winding_c - 20.0))
                 turning = (current_a is not None and not rising and p.power_loss_current_a < abs(current_a) <
-                           p.stuck_current_fraction * abs(command_v) / p.stall_model_resistance_ohm)
+                           p.stuck_current_fraction * abs(command_v) / resistance_ohm)
                 if self._timer("_stuck_since", driven and frozen and turning, t_s, p.stuck_time_s):
                     self.trip(FaultBit.POSITION_SENSOR, "position reading frozen while the motor turns")
                 if not frozen:

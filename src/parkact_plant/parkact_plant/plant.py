@@ -347,6 +347,23 @@ class Plant:
         return float(self._kc[K.K_R]), float(self._kc[K.K_KT])
 
     @property
+    def latch_current_a(self) -> float:
+        """The armature current that holds the drive runner at the latch against the fully
+        compressed spring (A): the spring loading's last and largest need,
+
+        ``i = (k (x0 + s_load) tr / eta + T_f) / kt + i0``
+
+        with the spring rate ``k`` and preload ``x0`` (thesis 5.2), the loading stroke ``s_load``,
+        the transmission ratio ``tr`` (m/rad) and efficiency ``eta`` (the motor compresses the
+        spring: model.md section 3), the runners' dynamic friction at the motor ``T_f`` (at the
+        ambient's grease), the torque constant ``kt`` and the no-load current ``i0`` now. A motor
+        whose stall current ``V/R`` is below it cannot load the spring at that supply."""
+        kc = self._kc
+        force_n = kc[K.K_K_SPRING] * (kc[K.K_X0] + kc[K.K_S_LOAD])
+        torque_nm = force_n * kc[K.K_TR] / kc[K.K_ETA] + kc[K.K_T_DYNAMIC]
+        return float(torque_nm / kc[K.K_KT] + kc[K.K_I0])
+
+    @property
     def energy(self) -> EnergyLedger:
         s = self.state
         return EnergyLedger(electrical_in_j=float(s[K.S_E_IN]), copper_j=float(s[K.S_E_CU]),

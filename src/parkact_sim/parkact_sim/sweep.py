@@ -4,7 +4,9 @@ Each sample is one actuator (its parts drawn from ``config/tolerances.yaml``) at
 operating point (supply, ambient temperature, motor set). It runs, on the closed loop of
 the plant core and the controller core (:mod:`parkact_sim.closed_loop`):
 
-1. spring loading from power-up (time until the latch holds, peak current);
+1. spring loading from power-up (time until the latch holds, peak current, and the motor's
+   margin: its stall current at the supply and winding temperature over the current the latch
+   needs, :attr:`parkact_plant.plant.Plant.latch_current_a`; below 1 no control loads the spring);
 2. P -> not-P and 3. not-P -> P (settle time, overshoot as a fraction of the stroke, final
    error, peak current);
 4. from not-P, the supply lost: the emergency return on the spring alone (time from the loss
@@ -28,7 +30,7 @@ from parkact_common.config import config_path
 from parkact_common.params_io import ParameterError, Reader, unflatten
 
 #: a row's metric columns, in order (times s, currents A, errors m, overshoot fraction)
-METRICS = ("spring_loading_s", "spring_loading_peak_a",
+METRICS = ("spring_loading_s", "spring_loading_peak_a", "spring_loading_margin",
            "p_to_not_p_s", "p_to_not_p_overshoot", "p_to_not_p_error_m", "p_to_not_p_peak_a",
            "not_p_to_p_s", "not_p_to_p_overshoot", "not_p_to_p_error_m", "not_p_to_p_peak_a",
            "emergency_return_s", "winding_c")
@@ -185,14 +187,22 @@ def evaluate(sample: dict, spec: SweepSpec) -> dict:
             return True
         return False
 
-    # 1. spring loading
+    # 1. spring loading; what the motor can give at the latch against what it needs there, so
+    # a failure the physics makes is told from one the controller makes
+    stall_a = sample["supply_v"] / plant.armature[0]
+    row["spring_loading_margin"] = stall_a / plant.latch_current_a
+    beyond = (f" (beyond the motor: its stall current {stall_a:.1f} A is below the "
+              f"{plant.latch_current_a:.1f} A the latch needs)" if row["spring_loading_margin"] < 1.0 else "")
     tr = loop.run(spec.spring_loading_horizon_s, until=ready_in(Gear.P))
     row["spring_loading_peak_a"] = float(np.abs(tr["current"]).max()) if len(tr) else math.nan
+    n_failures = len(failures)
     if not faulted("spring loading"):
         if ready_in(Gear.P)(loop):
             row["spring_loading_s"] = loop.t_s
         else:
             failures.append(f"spring loading: not latched in {spec.spring_loading_horizon_s:g} s")
+    if len(failures) > n_failures:
+        failures[-1] += beyond
     # 2., 3. the two shifts
     moves = (("p_to_not_p", Gear.NOT_P, cp.p_m, cp.not_p_m), ("not_p_to_p", Gear.P, cp.not_p_m, cp.p_m))
     stroke_m = abs(cp.not_p_m - cp.p_m)
@@ -290,7 +300,7 @@ def summarize(rows: list[dict], spec: SweepSpec) -> dict:
         v = v[np.isfinite(v)]
         if not len(v):
             continue
-        key = np.abs(v) if m.endswith("_error_m") else v
+        key = np.abs(v) if m.endswith("_error_m") else -v if m.endswith("_margin") else v
         out["metrics"][m] = {"p5": float(np.percentile(v, 5)), "p50": float(np.percentile(v, 50)),
                              "p95": float(np.percentile(v, 95)), "p99": float(np.percentile(v, 99)),
                              "max": float(v[np.argmax(key)]), "n": int(len(v))}
@@ -302,4 +312,5 @@ def summarize(rows: list[dict], spec: SweepSpec) -> dict:
                 "parts": {k: w[k] for k in sorted(spec.tolerances) if k in w}}
     out["failures"] = [{k: r[k] for k in ("sample", "kind", "motor_set", "supply_v", "ambient_c", "failures")}
                        for r in rows if r["failures"]]
+    out["failed_beyond_motor"] = sum(1 for r in rows if r["failures"] and r["spring_loading_margin"] < 1.0)
     return out

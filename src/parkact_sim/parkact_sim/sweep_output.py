@@ -27,10 +27,12 @@ def write_table(rows: list[dict], path: str | Path) -> Path:
 
 def text(summary: dict, elapsed_s: float, workers: int) -> str:
     lines = [f"{summary['samples']} samples on {workers} worker(s) in {elapsed_s:.1f} s; "
-             f"{summary['failed']} failed"]
+             f"{summary['failed']} failed, {summary['failed_beyond_motor']} of them beyond the motor "
+             f"(a stall current below the spring's need at the latch)"]
     for m, s in summary["metrics"].items():
         unit, k = ("ms", 1e3) if m.endswith("_s") else ("um", 1e6) if m.endswith("_m") else \
-            ("%", 100.0) if m.endswith("overshoot") else ("A", 1.0) if m.endswith("_a") else ("degC", 1.0)
+            ("%", 100.0) if m.endswith("overshoot") else ("A", 1.0) if m.endswith("_a") else \
+            ("x", 1.0) if m.endswith("_margin") else ("degC", 1.0)
         lines.append(f"  {m:24s} p50 {s['p50'] * k:8.2f}  p95 {s['p95'] * k:8.2f}  p99 {s['p99'] * k:8.2f}  "
                      f"worst {s['max'] * k:8.2f} {unit}  (n {s['n']})")
     for m, w in summary["worst"].items():
