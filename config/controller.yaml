@@ -100,6 +100,11 @@ controller:
       # the stop condition's hold starts in its band only this slow: the curve's end-game on the
       # 5.2 mH set crossed the band backwards at 8 mm/s and rolled on 0.2 mm with the motor cut
       stop_max_speed_m_s: 5.0e-3
+      # ... and moving away from the target only this slow: the 5 mH set's current, lagging the
+      # curve's end game by its 4.7 ms L/R, drove the runner back through the band at 4-6 mm/s,
+      # and cut there it coasted on 20-30 um against the loads' friction (parkact sweep: 50-67 um
+      # short)
+      stop_max_speed_away_m_s: 2.0e-3
       # the armature as it is now (armature_estimate.py), from u = R i + L di/dt + k_e v each driven
       # period; the prior is current_limit's resistance_ohm and back_emf_v_s_per_m
       estimator:
@@ -158,10 +163,15 @@ controller:
       # ... while spring loading, which draws about the rating for its whole stroke (6.4) and
       # more with a hot motor (kt falls): 0.15 s failed it above 25 degC, 0.4 s 14 of 410 sweep
       # samples that latch in 0.4-0.9 s at 9-10 A (a stall current 1.0-1.2x the latch's). The heat
-      # stays bounded by the I2t below: 0.9 s at 10 A is 32 of its 40 A2s
+      # stays bounded by the I2t below: 0.9 s at 10 A is 32 of its 50 A2s
       spring_loading_overcurrent_time_s: 0.9
       continuous_current_a: 8.0     # I2t: heating above this
-      i2t_limit_a2s: 40.0           # (i^2 - i_cont^2) integrated, A^2 s
+      # (i^2 - i_cont^2) integrated, A^2 s (assumed: the copper alone, ~30 g at 385 J/(kg K),
+      # takes 50 A2s at 0.7 ohm as a ~3 K hot spot before the iron shares it; the winding model
+      # below bounds the heat beyond). 40 tripped a spring loading and three shifts at 15-16 V,
+      # which reach 40.1-40.2 (parkact sweep). At 12 V back-to-back shifts settle at 30; at 16 V
+      # they climb: 5 a quarter second apart trip it (4 at 40)
+      i2t_limit_a2s: 50.0
       i2t_cooling_per_s: 0.5        # the estimate relaxes with this rate when below i_cont
       # the winding's temperature, estimated from the measured current with the motor's lumped
       # thermal model (config/plant.yaml thermal: the controller's copy) from the hottest ambient

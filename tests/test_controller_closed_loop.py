@@ -336,7 +336,8 @@ def test_without_the_exit_margin_the_shift_times_spread():
 def test_shift_times_on_the_braking_curve_are_repeatable():
     # out of P the curve approaches from below and stops still; the first shift runs on the
     # prior's armature, the rest on the estimate (and a winding warming by a few kelvin). (It
-    # brakes at the current limit: 24 such shifts a quarter second apart trip the I2t guard).
+    # brakes at the current limit: at 12 V the I2t estimate of such back-to-back shifts settles
+    # at 30 of its 50 A2s; at 16 V five a quarter second apart trip it).
     # Its hold starts only once the runner is still, which the speed estimate's ADC-count noise
     # delays by a period or two now and then: within 7 periods of 140 ms
     times = shift_times(loaded(make_loop()), 20)

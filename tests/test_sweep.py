@@ -177,6 +177,36 @@ def test_a_motor_that_cannot_hold_the_latch_is_reported_beyond_the_motor():
     assert s["failed"] == 1 and s["failed_beyond_motor"] == 1
 
 
+#: sweep samples (seed 1) that failed before this wave's end-game and I2t changes, their parts rounded
+FILTERED_SHORT = {"current_sensor.gain_error": 0.0176, "current_sensor.offset_a": 0.03623, "load.gearbox_scale": 1.112,
+                  "motor.inductance_h": 0.004696, "motor.inertia_kg_m2": 7.167e-06, "motor.resistance_ohm": 1.093,
+                  "motor.torque_constant_nm_per_a": 0.01224, "position_sensor.zero_offset_m": -0.0009496,
+                  "runners.cable_friction_dynamic_n": 4.624, "runners.cable_friction_static_n": 14.97,
+                  "runners.friction_dynamic_nm": 0.002414, "runners.friction_static_nm": 0.006083,
+                  "spring.preload_m": 0.05055, "spring.stiffness_n_per_m": 3945.0, "supply_sensor.divider_ratio": 0.2486}
+CHOSEN_16V = {"current_sensor.gain_error": 0.01885, "current_sensor.offset_a": 0.0587, "load.gearbox_scale": 0.8452,
+              "motor.inductance_h": 0.0001859, "motor.inertia_kg_m2": 7.462e-06, "motor.resistance_ohm": 0.6829,
+              "motor.torque_constant_nm_per_a": 0.01179, "position_sensor.zero_offset_m": -0.001012,
+              "runners.cable_friction_dynamic_n": 3.736, "runners.cable_friction_static_n": 11.43,
+              "runners.friction_dynamic_nm": 0.001545, "runners.friction_static_nm": 0.007193,
+              "spring.preload_m": 0.05074, "spring.stiffness_n_per_m": 4016.0, "supply_sensor.divider_ratio": 0.2486}
+
+
+@pytest.mark.parametrize("motor_set, supply_v, ambient_c, parts", [
+    # the 5 mH winding's current, lagging the end game, carried the runner back through the
+    # band at 4-6 mm/s; cut there, it coasted on: 63 um short out of P
+    ("filtered_test", 13.27, -15.8, FILTERED_SHORT),
+    # a spring loading and three moves at 15.4 V reached 40.1 A2s of the I2t's 40
+    ("chosen", 15.4, 52.6, CHOSEN_16V)])
+def test_sweep_samples_that_failed_inside_the_range_now_pass(motor_set, supply_v, ambient_c, parts):
+    spec = sweep.load_spec()
+    sample = {"sample": 0, "kind": "monte_carlo", "motor_set": motor_set, "supply_v": supply_v,
+              "ambient_c": ambient_c, "parts": parts}
+    row = sweep.evaluate(sample, spec)
+    assert row["failures"] == "", row["failures"]
+    assert abs(row["p_to_not_p_error_m"]) <= spec.final_error_m and abs(row["not_p_to_p_error_m"]) <= spec.final_error_m
+
+
 def test_a_bad_tolerances_file_is_refused_by_name(tmp_path):
     f = tmp_path / "tol.yaml"
     f.write_text("operating_range: {supply_v: [9, 16], ambient_c: [-40, 85], nominal_supply_v: 12, "

@@ -392,14 +392,20 @@ class ActuatorController:
     def _position_control(self, t_s: float, r: float, dt: float) -> Command:
         """PI toward the target; the stop condition turns the motor off (thesis 6.4)."""
         p = self.p
-        # in the band at tolerance_m; out of it again only beyond tolerance_m + exit_margin_m: a
-        # runner resting near the edge must not restart the hold on every ADC count of noise
-        band_m = p.stop_tolerance_m + (p.stop_exit_margin_m if self._in_band_since is not None else 0.0)
         # on the braking curve, entered and left at rest: a runner crossing the band backwards
         # (a 5 mH winding's current still braking it) went on 0.2 mm after the motor was cut.
         # (Moving in between does not restart the hold: the speed estimate's ADC-count noise.)
+        # ... and moving away from the target hardly at all: cut while it creeps away (the 5 mH
+        # set's current lagging the end game), it coasted on. (Not for the PID: the speed
+        # estimate's ADC-count noise at the band's edge then spread its shift times over 7 ms.)
+        toward_m_s = math.copysign(self._speed_m_s, self._speed_m_s * (self.target_m - r))
         still = (self._law != "braking_curve" or self.state != State.SHIFTING
-                 or abs(self._speed_m_s) <= p.braking_curve.stop_max_speed_m_s)
+                 or -p.braking_curve.stop_max_speed_away_m_s <= toward_m_s <= p.braking_curve.stop_max_speed_m_s)
+        # in the band at tolerance_m; out of it again only beyond tolerance_m + exit_margin_m: a
+        # runner resting near the edge must not restart the hold on every ADC count of noise. One
+        # that moves on out of the band is not resting: on the curve, the 5 mH set's lagging current
+        # carried it through the band and on 50-67 um, where the hold completed (parkact sweep)
+        band_m = p.stop_tolerance_m + (p.stop_exit_margin_m if self._in_band_since is not None and still else 0.0)
         if abs(r - self.target_m) <= band_m and (still or self._in_band_since is not None):
             if self._in_band_since is None:
                 self._in_band_since = t_s

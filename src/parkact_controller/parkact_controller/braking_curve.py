@@ -41,7 +41,8 @@ class BrakingCurveParams:
     speed_gain_v_s_per_m: float       # k_v: volts per m/s of speed error
     end_gain_per_s: float             # k_1: the linear end-game, speed per distance to go
     delay_s: float                    # t_d beyond L / R: the speed estimate's lag
-    stop_max_speed_m_s: float         # the stop's hold starts in the band only this slow
+    stop_max_speed_m_s: float         # the stop's hold starts in the band only this slow ...
+    stop_max_speed_away_m_s: float    # ... and, moving away from the target, only this slow
 
 
 def stopping_distance_m(v_m_s: float, supply_v: float, r_ohm: float, limit_a: float, ke_v_s_per_m: float,

@@ -148,7 +148,8 @@ def parse_controller_params(raw: Mapping) -> ControllerParams:
     braking = BrakingCurveParams(margin=bc.number("margin", 0.1, 1.0), effective_mass_kg=bc.positive("effective_mass_kg"),
                                  speed_gain_v_s_per_m=bc.positive("speed_gain_v_s_per_m"),
                                  end_gain_per_s=bc.positive("end_gain_per_s"), delay_s=bc.number("delay_s", 0.0, 0.05),
-                                 stop_max_speed_m_s=bc.positive("stop_max_speed_m_s"))
+                                 stop_max_speed_m_s=bc.positive("stop_max_speed_m_s"),
+                                 stop_max_speed_away_m_s=bc.positive("stop_max_speed_away_m_s"))
     es = bc.sub("estimator")
     cl = r.sub("current_limit")
     estimator = EstimatorParams(
