@@ -73,12 +73,15 @@ controller:
       # p_to_not_p: PID from `parkact tune` (both thesis motor sets, conditional anti-windup);
       # its reference accelerates at 20 m/s^2 (as hard as the motor can: the reference waits
       # while the actuator lags) and brakes at 2.3 m/s^2 (the filtered-test set overshoots
-      # 2.8 % from 2.8 m/s^2 on). not_p_to_p: from `parkact tune`.
+      # 2.8 % from 2.8 m/s^2 on). not_p_to_p: from `parkact tune --corners --move-class
+      # not_p_to_p` (the 10 corner plants; 1.25x bang-bang at 16 V / -40 degC before, 1.02x now, and
+      # the 5 mH set no longer rebounds off the P block: parkact sweep); it strikes the block
+      # harder: a 20 A current peak at p99, 23 A at most, shorter than the sensor's 3 ms range rule.
       # test_gearbox keeps the symmetric 1.6 m/s^2 reference (its lever load differs).
       # A pure PI on a step overshoots >= 11 %: the D term acts on the measurement.
       spring_loading: {kp: 20000.0, ki: 1000.0, kd: 0.0}   # settling irrelevant: the latch stops it
       p_to_not_p: {kp: 29220.0, ki: 93.48, kd: 168.8, max_speed_m_s: 0.2, max_accel_m_s2: 20.0, max_decel_m_s2: 2.3}
-      not_p_to_p: {kp: 178900.0, ki: 12.11, kd: 12.38, max_speed_m_s: 0.1374, max_accel_m_s2: 19.83}
+      not_p_to_p: {kp: 796800.0, ki: 1540.0, kd: 99.91, max_speed_m_s: 0.2066, max_accel_m_s2: 13.3, max_decel_m_s2: 22.12}
       # gear_to_gear: between two gears neither of which is P (presets/prnd.yaml tunes its own);
       # the customer gearbox has none, so it is the out-of-P set
       gear_to_gear: {kp: 29220.0, ki: 93.48, kd: 168.8, max_speed_m_s: 0.2, max_accel_m_s2: 20.0, max_decel_m_s2: 2.3}
@@ -89,7 +92,13 @@ controller:
       # across 9-16 V x -40...85 degC, its hot filtered-set corner not arriving)
     laws: {p_to_not_p: braking_curve}
     braking_curve:                  # laws: braking_curve (braking_curve.py)
-      margin: 0.85                  # of the braking the motor can give that the curve counts on
+      # of the braking the motor can give that the curve counts on, for a winding of no inductance,
+      # less margin_drop_per_ms_l_over_r per ms of its L/R as estimated: the chosen set (0.26 ms)
+      # 0.92, the 5.2 mH set (4.7 ms at 20 degC) 0.86. One margin of 0.85 for both took the chosen set
+      # at 16 V / -40 degC 1.37x bang-bang; 0.9 took the 5.2 mH set there 1.65x (its slow current
+      # overshot the curve: parkact bench control --corners)
+      margin: 0.92
+      margin_drop_per_ms_l_over_r: 0.012
       # J_motor (gear ratio / screw lead)^2 = 7.4e-6 kg m^2 x (3.75 / 8.08e-4 m/rad)^2 (table 5.1, 2.2)
       effective_mass_kg: 159.0
       speed_gain_v_s_per_m: 400.0   # the speed loop: volts per m/s short of or beyond the command

@@ -157,6 +157,15 @@ def test_the_estimate_after_spring_loading_and_a_shift_matches_the_plant(preset,
     assert est.back_emf_v_s_per_m == pytest.approx(kt / pp.transmission.ratio_m_per_rad, rel=0.05)
 
 
+def test_the_margin_falls_with_the_windings_time_constant_and_never_below_a_tenth():
+    bc = load_controller_params().braking_curve
+    chosen, filtered = bc.margin_at(1.84e-4 / 0.7), bc.margin_at(5.2e-3 / 1.1)
+    assert 0.85 < filtered < chosen <= bc.margin
+    # the estimator allows L up to 10 mH and R down to 0.3 ohm: 33 ms
+    with pytest.raises(ParameterError, match="slowest winding"):
+        load_controller_params(overrides={"braking_curve": {"margin_drop_per_ms_l_over_r": 0.03}})
+
+
 def test_the_laws_are_checked():
     with pytest.raises(ParameterError, match="no move class p_to_q"):
         load_controller_params(overrides={"laws": {"p_to_q": "pid"}})

@@ -14,7 +14,9 @@ its current ``(V_s + k_e v) / R`` is capped at ``I_lim``, and the runner deceler
 ``a(v) = c min(I_lim, (V_s + k_e v) / R),   c = margin k_e / m_eff``
 
 (``m_eff``: the motor's inertia seen at the runner; ``margin`` < 1 keeps the curve inside
-what the motor can do with the load's and the estimate's spread). The stopping distance from
+what the motor can do with the load's and the estimate's spread, and the speed loop some
+authority; it is smaller for a slower winding, ``margin = m_0 - s L/R``: a current that follows
+the voltage in L/R overshoots a curve the winding of no inductance would hold). The stopping distance from
 ``v`` is ``d(v) = integral_0^v u / a(u) du``; below ``v* = (R I_lim - V_s) / k_e`` the
 current is voltage-bound and ``a`` is linear in ``v``, above it constant, so ``d`` has a closed
 form in both and the command ``v_cmd(e) = d^-1(e - v t_d)`` (``t_d``: the delay before the
@@ -36,13 +38,18 @@ from dataclasses import dataclass
 class BrakingCurveParams:
     """``braking_curve`` of ``config/controller.yaml``."""
 
-    margin: float                     # of the motor's braking acceleration the curve counts on
+    margin: float                     # of the motor's braking acceleration the curve counts on ...
+    margin_drop_per_ms_l_over_r: float  # ... less this per ms of the winding's L/R
     effective_mass_kg: float          # J_motor / (screw lead / gear ratio)^2: the motor's inertia at the runner
     speed_gain_v_s_per_m: float       # k_v: volts per m/s of speed error
     end_gain_per_s: float             # k_1: the linear end-game, speed per distance to go
     delay_s: float                    # t_d beyond L / R: the speed estimate's lag
     stop_max_speed_m_s: float         # the stop's hold starts in the band only this slow ...
     stop_max_speed_away_m_s: float    # ... and, moving away from the target, only this slow
+
+    def margin_at(self, l_over_r_s: float) -> float:
+        """The margin for a winding of electrical time constant ``l_over_r_s`` (s)."""
+        return self.margin - self.margin_drop_per_ms_l_over_r * l_over_r_s * 1e3
 
 
 def stopping_distance_m(v_m_s: float, supply_v: float, r_ohm: float, limit_a: float, ke_v_s_per_m: float,
@@ -96,7 +103,7 @@ class BrakingCurve:
         delay_s = p.delay_s + l_h / r_ohm
         ahead = max(0.0, abs(error_m) - abs(speed_m_s) * delay_s)
         curve = braking_speed_m_s(ahead, supply_v, r_ohm, limit_a, ke_v_s_per_m,
-                                  p.margin * ke_v_s_per_m / p.effective_mass_kg)
+                                  p.margin_at(l_h / r_ohm) * ke_v_s_per_m / p.effective_mass_kg)
         return math.copysign(min(curve, p.end_gain_per_s * abs(error_m)), error_m)
 
     def voltage(self, error_m: float, speed_m_s: float, supply_v: float, r_ohm: float, l_h: float,

@@ -145,7 +145,9 @@ def parse_controller_params(raw: Mapping) -> ControllerParams:
     if laws["spring_loading"] != "pid":
         raise ParameterError("parameter 'laws.spring_loading' must be pid (the latch, not a target, ends it)")
     bc = r.sub("braking_curve")
-    braking = BrakingCurveParams(margin=bc.number("margin", 0.1, 1.0), effective_mass_kg=bc.positive("effective_mass_kg"),
+    braking = BrakingCurveParams(margin=bc.number("margin", 0.1, 1.0),
+                                 margin_drop_per_ms_l_over_r=bc.number("margin_drop_per_ms_l_over_r", 0.0, 1.0),
+                                 effective_mass_kg=bc.positive("effective_mass_kg"),
                                  speed_gain_v_s_per_m=bc.positive("speed_gain_v_s_per_m"),
                                  end_gain_per_s=bc.positive("end_gain_per_s"), delay_s=bc.number("delay_s", 0.0, 0.05),
                                  stop_max_speed_m_s=bc.positive("stop_max_speed_m_s"),
@@ -164,6 +166,11 @@ def parse_controller_params(raw: Mapping) -> ControllerParams:
         resistance_range_ohm=(es.positive("resistance_min_ohm"), es.positive("resistance_max_ohm")),
         inductance_range_h=(es.number("inductance_min_h", 0.0, 1.0), es.number("inductance_max_h", 0.0, 1.0)),
         back_emf_range_v_s_per_m=(es.positive("back_emf_min_v_s_per_m"), es.positive("back_emf_max_v_s_per_m")))
+    slowest_s = estimator.inductance_range_h[1] / estimator.resistance_range_ohm[0]
+    if braking.margin_at(slowest_s) < 0.1:
+        raise ParameterError(f"parameters 'braking_curve.margin' and 'margin_drop_per_ms_l_over_r' leave a margin of "
+                             f"{braking.margin_at(slowest_s):.2f} for the slowest winding the estimator allows "
+                             f"(L/R {slowest_s * 1e3:.1f} ms); it must stay >= 0.1")
     for name, (lo, hi) in (("resistance", estimator.resistance_range_ohm), ("inductance", estimator.inductance_range_h),
                            ("back_emf", estimator.back_emf_range_v_s_per_m)):
         if not lo < hi:
