@@ -106,6 +106,11 @@ controller:
       # before the braking current is there, beyond the winding's L/R: the speed filter's lag
       # (1 ms: the 5.2 mH set at 16 V / -40 degC overshot its curve and took 1.65 x bang-bang)
       delay_s: 2.0e-3
+      # a current loop on the estimated L: the 5.2 mH set's current, following the voltage in its
+      # L/R (4.7 ms warm, 6 ms cold), braked the runner 0.28 mm short at 16 V / -40 degC (1.27x
+      # bang-bang). 6 and 8 ms: every corner row within target; 4, 5 and 7 ms: that row 1.31-1.36x
+      # (its end game lands in the band or needs a second approach: parkact bench control --corners)
+      current_loop_time_constant_s: 6.0e-3
       # the stop condition's hold starts in its band only this slow: the curve's end-game on the
       # 5.2 mH set crossed the band backwards at 8 mm/s and rolled on 0.2 mm with the motor cut
       stop_max_speed_m_s: 5.0e-3

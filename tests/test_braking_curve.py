@@ -121,7 +121,9 @@ def test_the_stuck_sensor_rule_reads_a_stall_by_the_resistance_it_is_given():
 
 
 @pytest.mark.parametrize("preset, supply_v, ambient_c", [("", 12.0, 20.0), ("presets/motor_filtered_test.yaml", 9.0, 85.0),
-                                                         ("", 16.0, 85.0), ("presets/motor_filtered_test.yaml", 12.0, 20.0)])
+                                                         ("", 16.0, 85.0), ("presets/motor_filtered_test.yaml", 12.0, 20.0),
+                                                         # the corners that missed: the margin (chosen), the current loop (filtered)
+                                                         ("", 16.0, -40.0), ("presets/motor_filtered_test.yaml", 16.0, -40.0)])
 def test_out_of_p_on_the_braking_curve_across_the_range(preset, supply_v, ambient_c):
     """Out of P the controller learns the motor on its way and brakes on its curve: within
     1.25 x the time-optimal move on the same plant and supply (1.15 x at the nominal point),
@@ -155,6 +157,24 @@ def test_the_estimate_after_spring_loading_and_a_shift_matches_the_plant(preset,
     est = loop.controller.armature
     assert est.resistance_ohm == pytest.approx(r_ohm, rel=0.05)
     assert est.back_emf_v_s_per_m == pytest.approx(kt / pp.transmission.ratio_m_per_rad, rel=0.05)
+
+
+def test_the_current_loop_acts_on_the_current_error_in_proportion_to_the_inductance():
+    from parkact_controller.braking_curve import BrakingCurve
+    bc = load_controller_params().braking_curve
+    curve = BrakingCurve(bc)
+    args = (3e-3, 0.1, 12.0, 1.1)                    # 3 mm to go at 0.1 m/s, 12 V, 1.1 ohm
+    for l_h in (1.84e-4, 5.2e-3):
+        speed_only = curve.voltage(*args, l_h, 16.0, 58.3)
+        v_cmd = curve.speed_command_m_s(*args, l_h, 16.0, 58.3)
+        i_cmd = (58.3 + bc.speed_gain_v_s_per_m) * (v_cmd - 0.1) / 1.1
+        for i in (i_cmd, i_cmd - 2.0, i_cmd + 2.0):
+            expected = speed_only + l_h / bc.current_loop_time_constant_s * (i_cmd - i)
+            assert curve.voltage(*args, l_h, 16.0, 58.3, current_a=i) == pytest.approx(expected)
+    # 2 A short of its command: 0.06 V more for the chosen set, 1.7 V for the 5.2 mH set
+    assert 5.2e-3 / bc.current_loop_time_constant_s * 2.0 > 1.5 > 20 * 1.84e-4 / bc.current_loop_time_constant_s * 2.0
+    with pytest.raises(ParameterError, match="current_loop_time_constant_s"):
+        load_controller_params(overrides={"braking_curve": {"current_loop_time_constant_s": 1e-3}})
 
 
 def test_the_margin_falls_with_the_windings_time_constant_and_never_below_a_tenth():

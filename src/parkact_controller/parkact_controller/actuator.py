@@ -424,7 +424,7 @@ class ActuatorController:
             a = self.armature
             limit_v = self.pid.output_limit
             u = self.braking.voltage(self.target_m - r, self._speed_m_s, limit_v, a.resistance_ohm, a.inductance_h,
-                                     p.current_limit_a, a.back_emf_v_s_per_m)
+                                     p.current_limit_a, a.back_emf_v_s_per_m, self._current_a)
             return Command(self._limit_current(max(-limit_v, min(limit_v, u)), dt), True)
         setpoint = (self._profile.advance(dt, r, p.profile_max_lag_m) if self._profile is not None
                     else self.target_m)

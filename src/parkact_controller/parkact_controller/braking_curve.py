@@ -44,6 +44,7 @@ class BrakingCurveParams:
     speed_gain_v_s_per_m: float       # k_v: volts per m/s of speed error
     end_gain_per_s: float             # k_1: the linear end-game, speed per distance to go
     delay_s: float                    # t_d beyond L / R: the speed estimate's lag
+    current_loop_time_constant_s: float   # T_c: the current follows its command in about this
     stop_max_speed_m_s: float         # the stop's hold starts in the band only this slow ...
     stop_max_speed_away_m_s: float    # ... and, moving away from the target, only this slow
 
@@ -107,6 +108,19 @@ class BrakingCurve:
         return math.copysign(min(curve, p.end_gain_per_s * abs(error_m)), error_m)
 
     def voltage(self, error_m: float, speed_m_s: float, supply_v: float, r_ohm: float, l_h: float,
-                limit_a: float, ke_v_s_per_m: float) -> float:
+                limit_a: float, ke_v_s_per_m: float, current_a: float | None = None) -> float:
+        """``u = k_e v_cmd + k_v (v_cmd - v) + (L / T_c) (i_cmd - i)`` (V).
+
+        The first two terms are the speed loop; in steady state they ask the current
+        ``i_cmd = (k_e + k_v) (v_cmd - v) / R`` (A). A winding follows a voltage in ``L / R``
+        (up to 6 ms for the 5.2 mH set cold): the last term drives the measured current ``i`` to
+        ``i_cmd`` in about ``T_c`` instead, a proportional current loop of gain ``L / T_c``
+        (ohm) on the estimated ``L`` (next to nothing for the chosen set's 0.18 mH). None for
+        ``current_a``: the speed loop alone."""
+        p = self.p
         v_cmd = self.speed_command_m_s(error_m, speed_m_s, supply_v, r_ohm, l_h, limit_a, ke_v_s_per_m)
-        return ke_v_s_per_m * v_cmd + self.p.speed_gain_v_s_per_m * (v_cmd - speed_m_s)
+        u = ke_v_s_per_m * v_cmd + p.speed_gain_v_s_per_m * (v_cmd - speed_m_s)
+        if current_a is not None:
+            i_cmd = (ke_v_s_per_m + p.speed_gain_v_s_per_m) * (v_cmd - speed_m_s) / r_ohm
+            u += l_h / p.current_loop_time_constant_s * (i_cmd - current_a)
+        return u

@@ -150,6 +150,9 @@ def parse_controller_params(raw: Mapping) -> ControllerParams:
                                  effective_mass_kg=bc.positive("effective_mass_kg"),
                                  speed_gain_v_s_per_m=bc.positive("speed_gain_v_s_per_m"),
                                  end_gain_per_s=bc.positive("end_gain_per_s"), delay_s=bc.number("delay_s", 0.0, 0.05),
+                                 # (a proportional current loop faster than two periods rings)
+                                 current_loop_time_constant_s=bc.number("current_loop_time_constant_s",
+                                                                        2.0 * r.positive("control_period_s"), 1.0),
                                  stop_max_speed_m_s=bc.positive("stop_max_speed_m_s"),
                                  stop_max_speed_away_m_s=bc.positive("stop_max_speed_away_m_s"))
     es = bc.sub("estimator")
