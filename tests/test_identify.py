@@ -37,7 +37,7 @@ def record(factors: dict, seed: int, events=None, duration_s=None, extra=None):
     sc = load_scenario("identify")
     # (the recording's controller tolerates the longer spring loading of a slower motor: it is
     # the plant that is being measured here, not the supervisor)
-    ctl = ActuatorController(load_controller_params(overrides={"supervisor": {"overcurrent_time_s": 0.4}}))
+    ctl = ActuatorController(load_controller_params(overrides=deep_merge(sc.controller, {"supervisor": {"overcurrent_time_s": 0.4}})))
     tr = ClosedLoop(Plant(parse_plant_params(raw)), ctl).run(duration_s or sc.duration_s, events or sc.events)
     return from_trajectory(tr, ctl.p.control_period_s, f"simulated, seed {seed}"), raw
 

@@ -34,7 +34,8 @@ def recording(seed: int = 21):
     raw = deep_merge(base, over)
     raw["seed"] = seed
     sc = load_scenario("identify")
-    ctl = ActuatorController(load_controller_params(overrides={"supervisor": {"overcurrent_time_s": 0.4}}))
+    # (the scenario's own controller settings, as parkact sim applies them)
+    ctl = ActuatorController(load_controller_params(overrides=deep_merge(sc.controller, {"supervisor": {"overcurrent_time_s": 0.4}})))
     tr = ClosedLoop(Plant(parse_plant_params(raw)), ctl).run(sc.duration_s, sc.events)
     return from_trajectory(tr, ctl.p.control_period_s, "simulated identify scenario"), raw
 
