@@ -178,18 +178,14 @@ def test_a_motor_that_cannot_hold_the_latch_is_reported_beyond_the_motor():
 
 
 #: sweep samples (seed 1) that failed before this wave's end-game and I2t changes, their parts rounded
-FILTERED_SHORT = {"current_sensor.gain_error": 0.0176, "current_sensor.offset_a": 0.03623, "load.gearbox_scale": 1.112,
-                  "motor.inductance_h": 0.004696, "motor.inertia_kg_m2": 7.167e-06, "motor.resistance_ohm": 1.093,
-                  "motor.torque_constant_nm_per_a": 0.01224, "position_sensor.zero_offset_m": -0.0009496,
-                  "runners.cable_friction_dynamic_n": 4.624, "runners.cable_friction_static_n": 14.97,
-                  "runners.friction_dynamic_nm": 0.002414, "runners.friction_static_nm": 0.006083,
-                  "spring.preload_m": 0.05055, "spring.stiffness_n_per_m": 3945.0, "supply_sensor.divider_ratio": 0.2486}
-CHOSEN_16V = {"current_sensor.gain_error": 0.01885, "current_sensor.offset_a": 0.0587, "load.gearbox_scale": 0.8452,
-              "motor.inductance_h": 0.0001859, "motor.inertia_kg_m2": 7.462e-06, "motor.resistance_ohm": 0.6829,
-              "motor.torque_constant_nm_per_a": 0.01179, "position_sensor.zero_offset_m": -0.001012,
-              "runners.cable_friction_dynamic_n": 3.736, "runners.cable_friction_static_n": 11.43,
-              "runners.friction_dynamic_nm": 0.001545, "runners.friction_static_nm": 0.007193,
-              "spring.preload_m": 0.05074, "spring.stiffness_n_per_m": 4016.0, "supply_sensor.divider_ratio": 0.2486}
+PARTS = ("current_sensor.gain_error", "current_sensor.offset_a", "load.gearbox_scale", "motor.inductance_h",
+         "motor.inertia_kg_m2", "motor.resistance_ohm", "motor.torque_constant_nm_per_a", "position_sensor.zero_offset_m",
+         "runners.cable_friction_dynamic_n", "runners.cable_friction_static_n", "runners.friction_dynamic_nm",
+         "runners.friction_static_nm", "spring.preload_m", "spring.stiffness_n_per_m", "supply_sensor.divider_ratio")
+FILTERED_SHORT = dict(zip(PARTS, (0.0176, 0.03623, 1.112, 0.004696, 7.167e-06, 1.093, 0.01224, -0.0009496, 4.624, 14.97,
+                                  0.002414, 0.006083, 0.05055, 3945.0, 0.2486)))
+CHOSEN_16V = dict(zip(PARTS, (0.01885, 0.0587, 0.8452, 0.0001859, 7.462e-06, 0.6829, 0.01179, -0.001012, 3.736, 11.43,
+                              0.001545, 0.007193, 0.05074, 4016.0, 0.2486)))
 
 
 @pytest.mark.parametrize("motor_set, supply_v, ambient_c, parts", [
