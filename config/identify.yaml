@@ -21,3 +21,10 @@ free: [R, L, kt, J, beta, friction_static, friction_dynamic, cable_friction_stat
        F0, gearbox_scale, current_offset]
 shoot_every_periods: 20       # within a drive, the model is set to the measured position, speed and current this often (multiple shooting)
 speed_half_periods: 3         # the speed for it: a centred difference over twice this many periods
+# `parkact bench identify --cases N`: N hidden plants drawn at random (seeded), as issue 15's
+# validation says: each factor uniform in [lo, hi] times the base value; and the tolerance each
+# estimate is judged by (relative)
+study:
+  factors: {R: [0.7, 1.3], L: [0.3, 3.0], J: [0.8, 1.2], F0: [0.8, 1.2], friction_static: [0.5, 1.5],
+            friction_dynamic: [0.5, 1.5], cable_friction_static: [0.5, 1.5], cable_friction_dynamic: [0.5, 1.5]}
+  tolerance: {R: 0.05, kt: 0.05, F0: 0.05, friction_dynamic: 0.05, J: 0.15, L: 0.15, beta: 0.15, friction_static: 0.15}

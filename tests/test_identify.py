@@ -142,3 +142,16 @@ def test_unknown_free_parameter_is_refused_with_the_known_ones():
     run, _ = record({}, seed=1, events=[Event(0.4, "gear", 1)], duration_s=0.7)
     with pytest.raises(RunDataError, match="known: R, L"):
         idf.identify([run], idf.base_params(), free=["R", "bogus"], settings=QUICK)
+
+
+def test_bench_identify_runs_the_hidden_plant_study_and_judges_each_estimate_against_its_truth():
+    out = subprocess.run(CLI + ["bench", "identify", "--cases", "1", "--json"], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    figures = json.loads(out.stdout)
+    assert figures["max_rel_error"] is not None and figures["identify_s"] > 0
+    st = figures["study"]
+    assert st["cases"] == 1 and set(st["counts"]) == set(idf.load_settings()["study"]["tolerance"])
+    # R is excited by every move: identified and within its 5 % in a random hidden plant
+    assert st["counts"]["R"][:2] == [1, 1] and abs(st["errors"][0]["R"]) <= 0.05
+    bad = subprocess.run(CLI + ["bench", "identify", "--cases", "-1"], capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and "--cases -1" in bad.stderr

@@ -16,6 +16,8 @@ def add_parsers(sub) -> None:
                    help="record: also the demo beside N busy processes (the first under SCHED_FIFO where permitted)")
     p.add_argument("--foxglove", action="store_true", help="stack: also the lockstep runs with the Foxglove bridge beside them")
     p.add_argument("--samples", type=int, default=48, help="sweep: samples of the 1- and 2-worker runs")
+    p.add_argument("--cases", type=int, default=0, metavar="N",
+                   help="identify: also N hidden plants drawn at random, identified, judged against their truth")
     p.add_argument("--full", action="store_true", help="sweep: also time a 10 000-sample sweep on all cores")
     p.add_argument("--prnd", action="store_true",
                    help="control: every move of presets/prnd.yaml (P, R, N, D) on both motor sets")
@@ -55,7 +57,10 @@ def cmd_bench(args) -> int:
         return bench_sweep(args.json, args.samples, args.full)
     if args.what == "identify":
         from parkact_sim.bench_identify import bench_identify
-        return bench_identify(args.json)
+        if not 0 <= args.cases <= 1000:
+            print(f"parkact bench: --cases {args.cases} outside [0, 1000]", file=sys.stderr)
+            return 2
+        return bench_identify(args.json, args.cases)
     if args.what == "rig":
         from parkact_bringup.bench_rig import bench_rig
         if not 0.0 < args.duration <= 3600.0:
