@@ -8,12 +8,11 @@
 # inductance shows only in the first period of each (tau = L / R = 0.26 ms, 1 ms samples), so
 # L comes out unidentified with the chosen motor set and identified with the 5.2 mH one.
 description: "identification excitation: spring loading, three P <-> not-P cycles, power loss"
-# The moves into P keep the gentler gains they had before the shipped ones were tuned against
-# the corners (parkact tune --corners). Those strike the P block at 0.18-0.23 m/s, not
-# 0.12-0.15 m/s, and the fit has to realign the model at that impact: on
-# tests/test_identify.py's hidden plant they left R 5.7 % high, F0 8 % low and J 8 % low. With
-# these gains, R, kt, F0 and J come back within 0.5 %. An excitation is part of the experiment,
-# and it should not change when the production gains are retuned.
+# The moves into P have gains of their own (today the shipped ones): an excitation is part of the
+# experiment and must not change when the production gains are retuned. A set tuned against the
+# corners (parkact tune --corners) strikes the P block at 0.18-0.23 m/s, not 0.12-0.15 m/s, and
+# the fit has to realign the model at that impact: on tests/test_identify.py's hidden plant it
+# left R 5.7 % high, F0 8 % low and J 8 % low. With these, R, kt, F0 and J come back within 0.5 %.
 controller:
   gains:
     not_p_to_p: {kp: 178900.0, ki: 12.11, kd: 12.38, max_speed_m_s: 0.1374, max_accel_m_s2: 19.83, max_decel_m_s2: 19.83}
