@@ -160,8 +160,10 @@ def parse_controller_params(raw: Mapping) -> ControllerParams:
     estimator = EstimatorParams(
         resistance_ohm=cl.positive("resistance_ohm"), inductance_h=es.number("inductance_h", 0.0, 1.0),
         back_emf_v_s_per_m=cl.positive("back_emf_v_s_per_m"),
-        resistance_sigma_ohm=es.positive("resistance_sigma_ohm"), inductance_sigma_h=es.positive("inductance_sigma_h"),
-        back_emf_sigma_v_s_per_m=es.positive("back_emf_sigma_v_s_per_m"),
+        # (the prior's spreads are squared into its covariance: bounded, a fuzzed 1e154 overflowed)
+        resistance_sigma_ohm=es.number("resistance_sigma_ohm", 1e-9, 10.0),
+        inductance_sigma_h=es.number("inductance_sigma_h", 1e-12, 1.0),
+        back_emf_sigma_v_s_per_m=es.number("back_emf_sigma_v_s_per_m", 1e-9, 1000.0),
         resistance_walk_ohm=es.number("resistance_walk_ohm", 0.0, 1.0), inductance_walk_h=es.number("inductance_walk_h", 0.0, 1.0),
         back_emf_walk_v_s_per_m=es.number("back_emf_walk_v_s_per_m", 0.0, 100.0),
         noise_v=es.positive("noise_v"), gate_sigma=es.positive("gate_sigma"),
