@@ -398,7 +398,7 @@ class ActuatorController:
         # ... and moving away from the target hardly at all: cut while it creeps away (the 5 mH
         # set's current lagging the end game), it coasted on. (Not for the PID: the speed
         # estimate's ADC-count noise at the band's edge then spread its shift times over 7 ms.)
-        toward_m_s = math.copysign(self._speed_m_s, self._speed_m_s * (self.target_m - r))
+        toward_m_s = math.copysign(1.0, self.target_m - r) * self._speed_m_s
         still = (self._law != "braking_curve" or self.state != State.SHIFTING
                  or -p.braking_curve.stop_max_speed_away_m_s <= toward_m_s <= p.braking_curve.stop_max_speed_m_s)
         # in the band at tolerance_m; out of it again only beyond tolerance_m + exit_margin_m: a

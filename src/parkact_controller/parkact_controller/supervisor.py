@@ -67,6 +67,11 @@ class Supervisor:
             since = t
         return t - since >= limit - 1e-9
 
+    def _model_resistance_ohm(self) -> float:
+        """``stall_model_resistance_ohm`` at the estimated winding temperature (copper)."""
+        p = self.p
+        return p.stall_model_resistance_ohm * (1.0 + p.thermal_copper_alpha_per_k * (self.winding_c - 20.0))
+
     def check(self, t_s: float, position_m: float | None, position_stamp_s: float | None,
               current_a: float | None, current_stamp_s: float | None, command_v: float,
               motor_on: bool, holding: bool, dt_s: float, supply_v: float | None = None,
@@ -122,7 +127,7 @@ class Supervisor:
                 # the winding's own heat, the plant's lumped model (parkact_plant.thermal) run on the
                 # measured current from an assumed worst ambient: the I2t alone tripped after 20
                 # back-to-back shifts with the winding 2 K warm, and never at 85 degC with it at 121 degC
-                r_ohm = p.stall_model_resistance_ohm * (1.0 + p.thermal_copper_alpha_per_k * (self.winding_c - 20.0))
+                r_ohm = self._model_resistance_ohm()
                 steady_c = p.thermal_ambient_c + current_a * current_a * r_ohm * p.thermal_resistance_k_per_w
                 self.winding_c = steady_c + (self.winding_c - steady_c) * math.exp(-seen_s / p.thermal_time_constant_s)
                 if self.winding_c > p.winding_trip_c:
@@ -174,8 +179,7 @@ class Supervisor:
                 # (R moves 1.6x over the range and the motor sets: the chosen set's 0.7 ohm read the
                 # warm filtered set, stalled at 6-7 A against the spring, as a frozen pot)
                 if resistance_ohm is None:
-                    resistance_ohm = p.stall_model_resistance_ohm * (
-                        1.0 + p.thermal_copper_alpha_per_k * (self.winding_c - 20.0))
+                    resistance_ohm = self._model_resistance_ohm()
                 turning = (current_a is not None and not rising and p.power_loss_current_a < abs(current_a) <
                            p.stuck_current_fraction * abs(command_v) / resistance_ohm)
                 if self._timer("_stuck_since", driven and frozen and turning, t_s, p.stuck_time_s):

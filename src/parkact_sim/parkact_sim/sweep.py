@@ -155,6 +155,11 @@ def corners(spec: SweepSpec, start: int = 0) -> list[dict]:
 
 
 # ---------------------------------------------------------------------------- one sample
+def beyond_the_motor(row: dict) -> bool:
+    """A row whose motor cannot hold the latch: its stall current below the latch's need."""
+    return row["spring_loading_margin"] < 1.0
+
+
 def evaluate(sample: dict, spec: SweepSpec) -> dict:
     """Run one sample (see the module doc); a row of :data:`METRICS` plus ``failures``."""
     from parkact_controller.actuator import ActuatorController
@@ -189,10 +194,10 @@ def evaluate(sample: dict, spec: SweepSpec) -> dict:
 
     # 1. spring loading; what the motor can give at the latch against what it needs there, so
     # a failure the physics makes is told from one the controller makes
-    stall_a = sample["supply_v"] / plant.armature[0]
-    row["spring_loading_margin"] = stall_a / plant.latch_current_a
-    beyond = (f" (beyond the motor: its stall current {stall_a:.1f} A is below the "
-              f"{plant.latch_current_a:.1f} A the latch needs)" if row["spring_loading_margin"] < 1.0 else "")
+    stall_a, need_a = sample["supply_v"] / plant.armature[0], plant.latch_current_a
+    row["spring_loading_margin"] = stall_a / need_a
+    beyond = (f" (beyond the motor: its stall current {stall_a:.1f} A is below the {need_a:.1f} A the latch needs)"
+              if beyond_the_motor(row) else "")
     tr = loop.run(spec.spring_loading_horizon_s, until=ready_in(Gear.P))
     row["spring_loading_peak_a"] = float(np.abs(tr["current"]).max()) if len(tr) else math.nan
     n_failures = len(failures)
@@ -312,5 +317,5 @@ def summarize(rows: list[dict], spec: SweepSpec) -> dict:
                 "parts": {k: w[k] for k in sorted(spec.tolerances) if k in w}}
     out["failures"] = [{k: r[k] for k in ("sample", "kind", "motor_set", "supply_v", "ambient_c", "failures")}
                        for r in rows if r["failures"]]
-    out["failed_beyond_motor"] = sum(1 for r in rows if r["failures"] and r["spring_loading_margin"] < 1.0)
+    out["failed_beyond_motor"] = sum(1 for r in rows if r["failures"] and beyond_the_motor(r))
     return out
