@@ -124,3 +124,21 @@ def test_missed_periods_are_counted_under_what_held_the_loop_up():
     assert d.summary().endswith("missed by cause: tick 8, preempted 3, wake-up 2")
     d.reset_stats()
     assert d.missed_by == {} and "cause" not in d.summary()
+
+
+def test_a_node_process_runs_blas_on_one_thread():
+    """A BLAS worker spinning after a call, raised to SCHED_FIFO with a real-time plant's other
+    threads, took the controller's core for 100 ms a shift: every node limits BLAS to one thread
+    before it starts (``parkact_ros.node_main``), numpy's and scipy's copies both."""
+    code = ("import numpy, scipy.linalg\n"
+            "from threadpoolctl import threadpool_info\n"
+            "before = [i['num_threads'] for i in threadpool_info() if i['user_api'] == 'blas']\n"
+            "from parkact_ros.node_main import _single_threaded_blas\n"
+            "_single_threaded_blas()\n"
+            "after = [i['num_threads'] for i in threadpool_info() if i['user_api'] == 'blas']\n"
+            "print(json.dumps([before, after]))\n")
+    out = subprocess.run([sys.executable, "-c", "import json\n" + code], capture_output=True, text=True, timeout=60,
+                         env={k: v for k, v in __import__("os").environ.items() if not k.endswith("NUM_THREADS")})
+    assert out.returncode == 0, out.stderr
+    before, after = json.loads(out.stdout)
+    assert after and all(n == 1 for n in after), (before, after)

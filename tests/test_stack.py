@@ -276,13 +276,23 @@ def test_real_time_stack_shifts_to_not_p_and_back_on_the_wall_clock(tmp_path):
             rclpy.spin_until_future_complete(probe.node, reset.call_async(Trigger.Request()), timeout_sec=10)
             assert spin_until(probe.node, lambda: probe.status is not None and probe.status.state == State.READY, 10)
 
+        watchdog = load_plant_node_params().watchdog
         for gear, target_m in ((Gear.NOT_P, NOT_P_M), (Gear.P, P_M)):
+            first = len(probe.states)
             r, stalls = shift_past_one_stall(lambda: shift(gear), reset_fault)
             assert r.success, (r.message, stalls, st.logs())
             assert r.gear == gear and abs(r.position - target_m) < 0.5e-3, r
-            # lockstep: 141-143 ms to not-P, 107-110 ms back (parkact soak); real time steps the
-            # same plant a period a tick, catching up late ticks (a retry starts where the stall left it)
-            assert r.duration < 0.3 and (stalls or r.duration > 0.08), (r.duration, stalls)
+            # lockstep: 136-143 ms to not-P, 107-110 ms back (parkact soak); real time 130-140 ms and
+            # 110-120 ms (parkact sim --scenario demo --realtime); real time steps the
+            # same plant a period a tick, catching up late ticks (a retry starts where the stall left it).
+            # A controller descheduled for more than the command timeout but less than the measurement
+            # timeout is no fault: the plant's watchdog brakes the runner for watchdog_brake_s and the
+            # shift goes on from rest. The truth's command_age shows each such trip; each may cost its
+            # brake time and a fresh start (the whole lockstep shift), and nothing else may.
+            spin_until(probe.node, lambda: False, timeout_s=0.2)
+            trips = watchdog_trips([m.command_age for m in probe.states[first:]], watchdog.command_timeout_s)
+            bound_s = 0.3 + trips * (watchdog.brake_s + 0.15)
+            assert r.duration < bound_s and (stalls or r.duration > 0.08), (r.duration, bound_s, trips, stalls)
         assert spin_until(probe.node, lambda: abs(stamp_to_s(probe.latest.header.stamp) - time.time()) < 0.5,
                           timeout_s=5)                        # ROS time is the wall clock
         stamps = np.array([stamp_to_s(s.header.stamp) for s in probe.states])
@@ -294,6 +304,18 @@ def test_real_time_stack_shifts_to_not_p_and_back_on_the_wall_clock(tmp_path):
     assert all(c == 0 for c in codes.values()), exits_report(codes, st)
     loop = json.loads(figures.read_text())
     assert loop["ticks"] > 0 and loop["missed"] == sum(loop["missed_by_cause"].values())
+
+
+def watchdog_trips(command_ages_s, timeout_s: float) -> int:
+    """Times the plant's command watchdog took the bridge: rising edges of the truth's
+    command age through the timeout."""
+    over = np.asarray(command_ages_s) >= timeout_s
+    return int(np.count_nonzero(over[1:] & ~over[:-1]) + (over[:1].sum() if over.size else 0))
+
+
+def test_watchdog_trips_counts_each_rising_edge():
+    assert watchdog_trips([0.0, 0.001, 0.021, 0.022, 0.0, 0.03, 0.0], 0.02) == 2
+    assert watchdog_trips([0.03, 0.0], 0.02) == 1 and watchdog_trips([], 0.02) == 0
 
 
 def test_bench_stack_prints_its_figures_beside_their_floor():

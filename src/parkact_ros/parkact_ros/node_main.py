@@ -34,6 +34,18 @@ def _watch_parent() -> None:
         os.kill(os.getpid(), signal.SIGKILL)
 
 
+def _single_threaded_blas() -> None:
+    """One BLAS thread per node. numpy's and scipy's OpenBLAS start two workers each, and a
+    worker spins for up to ~0.1 s after each call before it sleeps. The plant calls LAPACK (scipy's
+    ``expm``) mid-shift, re-discretising the motor as the winding warms; raised to SCHED_FIFO
+    with the rest of a real-time plant's threads, the spinning worker took the other core from the
+    controller for 100 ms at the end of every shift out of P (commands 3-16 ms late, the runner
+    hunting about not-P, the shift 0.22 s instead of 0.14 s). Matrices of 3 x 3 gain nothing from
+    threads."""
+    from threadpoolctl import threadpool_limits
+    threadpool_limits(limits=1)
+
+
 def run_node(factory, label: str, args=None, executor_factory=None, setup_errors=()) -> int:
     """Create the node, spin it until a stop signal, tear it down; returns the exit code.
 
@@ -58,6 +70,7 @@ def run_node(factory, label: str, args=None, executor_factory=None, setup_errors
     from .hot_path import HotPath, drain
     from .managed_node import ManagedNode
     _watch_parent()
+    _single_threaded_blas()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
     for sig in STOP_SIGNALS:

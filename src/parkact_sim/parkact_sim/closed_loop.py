@@ -48,8 +48,16 @@ class Trajectory:
 
 class ClosedLoop:
     def __init__(self, plant: Plant, controller: ActuatorController, period_s: float | None = None,
-                 watchdog: WatchdogParams | None = None):
+                 watchdog: WatchdogParams | None = None, command_delay_periods: int = 0):
+        if command_delay_periods not in (0, 1):
+            raise ValueError(f"command_delay_periods must be 0 (lockstep) or 1 (real time), "
+                             f"not {command_delay_periods!r}")
         self.plant = plant
+        # 0: lockstep (the plant steps on the command answering its sample). 1: a free-running
+        # plant (real time, the rig's MCU) ticks on its own clock with the command it has, the one
+        # answering the previous sample
+        self.command_delay_periods = command_delay_periods
+        self._held: tuple[float, bool] | None = None
         self.controller = controller
         self.period_s = period_s or controller.p.control_period_s
         self.driver = PlantDriver(plant, watchdog or load_plant_node_params().watchdog)
@@ -85,7 +93,12 @@ class ClosedLoop:
         d.t_s = self.t_s
         if self.controller_alive:
             cmd = self.controller.update(self.t_s, m.position_m, self.t_s, m.current_a, self.t_s, m.supply_v)
-            d.command(cmd.voltage_v, cmd.enable)
+            if self.command_delay_periods:
+                if self._held is not None:
+                    d.command(*self._held)
+                self._held = (cmd.voltage_v, cmd.enable)
+            else:
+                d.command(cmd.voltage_v, cmd.enable)
         voltage_v, enable, _ = d.bridge_input()
         self._meas, _ = d.advance(self.period_s)
         self.t_s += self.period_s
