@@ -18,10 +18,11 @@ MOTOR_SETS = [
 ]
 
 
-def make_loop(plant_files=(), plant_over=None, ctl_over=None):
+def make_loop(plant_files=(), plant_over=None, ctl_over=None, command_delay_periods=0):
     from parkact_common.config import config_path
     pp = load_plant_params(files=[config_path(f) for f in plant_files], overrides=plant_over)
-    return ClosedLoop(Plant(pp), ActuatorController(load_controller_params(overrides=ctl_over)))
+    return ClosedLoop(Plant(pp), ActuatorController(load_controller_params(overrides=ctl_over)),
+                      command_delay_periods=command_delay_periods)
 
 
 def loaded(loop):
@@ -39,9 +40,12 @@ def test_spring_loading_completes_and_latches():
     assert np.abs(tr["cable"]).max() < 1e-6     # the block holds the cable at P meanwhile
 
 
+@pytest.mark.parametrize("delay", [0, 1], ids=["lockstep", "free_running"])
 @pytest.mark.parametrize("files", MOTOR_SETS)
-def test_shifts_reach_targets_within_spec_on_both_motor_sets(files):
-    loop = loaded(make_loop(files))
+def test_shifts_reach_targets_within_spec_on_both_motor_sets(files, delay):
+    """In lockstep, and as a free-running plant (real time, the rig's MCU) applies a command:
+    at its next tick, a period after the sample it answers."""
+    loop = loaded(make_loop(files, command_delay_periods=delay))
     cp = loop.controller.p
     stroke = cp.not_p_m - cp.p_m
     for gear, target in ((Gear.NOT_P, cp.not_p_m), (Gear.P, cp.p_m)):
@@ -382,3 +386,18 @@ def test_after_the_supply_is_lost_the_motor_is_never_driven_again():
     assert len(em) and tr["t"][em[0]] - t_loss <= 2 * period + 1e-9
     assert not driven(tr)[after].any()
     assert abs(tr["cable"][-1]) <= 0.1e-3
+
+
+def test_a_free_running_plant_applies_each_command_a_period_late():
+    runs = {}
+    for delay in (0, 1):
+        loop = loaded(make_loop(command_delay_periods=delay))
+        loop.controller.request(Gear.NOT_P, loop.t_s)
+        tr = loop.run(0.02)
+        runs[delay] = tr
+    first = {d: int(np.argmax(driven(tr))) for d, tr in runs.items()}
+    assert driven(runs[0]).any() and first[1] == first[0] + 1, first
+    # the same first command, one period later
+    assert runs[1]["voltage_cmd"][first[1]] == runs[0]["voltage_cmd"][first[0]]
+    with pytest.raises(ValueError, match="command_delay_periods"):
+        make_loop(command_delay_periods=2)
