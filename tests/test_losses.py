@@ -62,11 +62,9 @@ def test_a_real_time_recording_counts_what_a_stalled_recorder_lost(tmp_path):
         st.stop()
         rclpy.try_shutdown()
     recorder_log = st.logs().get("recorder", "")
-    if not resumed_ok:
-        # seen in 3 of ~12 runs here: the recorder, subscribed again each second (recorder_node
-        # STALL_RESUBSCRIBE_S), still got nothing for 30 s, and the plant's command watchdog fired
-        # as the stall ended (its reliable writers held up too). A known gap of issue 16, not hidden:
-        pytest.xfail("DDS did not resume delivery to the stalled recorder within 30 s (issue 16)")
+    # the recorder reads over UDP (recorder_node.main): over Fast DDS's shared memory a reader
+    # stopped this long held up the loop's writers and, in 1 of 6 runs, got nothing for 30 s after
+    assert resumed_ok, ("no delivery to the recorder within 30 s after its stall", recorder_log[-1500:])
     out = subprocess.run([sys.executable, "-m", "parkact_cli.main", "report", str(bag), "--json"],
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stdout + out.stderr
