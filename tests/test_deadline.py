@@ -142,3 +142,18 @@ def test_a_node_process_runs_blas_on_one_thread():
     assert out.returncode == 0, out.stderr
     before, after = json.loads(out.stdout)
     assert after and all(n == 1 for n in after), (before, after)
+
+
+@pytest.mark.parametrize("given, expected", [(None, "UDPv4"), ("DEFAULT", "DEFAULT")])
+def test_a_node_process_speaks_udp_unless_told_otherwise(given, expected):
+    """Fast DDS's shared memory let reader processes coming, going or stopped hold the real-time
+    plant's publish up (``parkact_ros.node_main.use_udp_transport``): the nodes and the CLI take
+    UDP; an explicit ``FASTDDS_BUILTIN_TRANSPORTS`` wins."""
+    import os
+    env = {k: v for k, v in os.environ.items() if k != "FASTDDS_BUILTIN_TRANSPORTS"}
+    if given:
+        env["FASTDDS_BUILTIN_TRANSPORTS"] = given
+    code = ("import os\nfrom parkact_ros.node_main import use_udp_transport\nuse_udp_transport()\n"
+            "print(os.environ['FASTDDS_BUILTIN_TRANSPORTS'])\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, env=env)
+    assert out.returncode == 0 and out.stdout.strip() == expected, out.stderr

@@ -213,15 +213,6 @@ class Recorder(Node):
 
 
 def main(args=None) -> int:
-    # UDP, not Fast DDS's shared memory (read when the participant is made, so before rclpy.init).
-    # A reader stopped for 2.5 s in real time (SIGSTOP, a descheduled process) filled its
-    # shared-memory port: the plant's and the controller's writers were held up (the plant's
-    # command watchdog fired, the controller latched a measurement timeout in 5 of 6 runs), and in 1
-    # of 6 the writers never sent to that reader again (30 s, each resubscription too). Over UDP:
-    # delivery back at once (0.5 s, the least the test can see), no trip, no fault, 6 of 6. The cost:
-    # a burst taken ~25 % slower (parkact bench record). A real-time recording is the rig's.
-    import os
-    os.environ.setdefault("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4")
     return run_node(Recorder, "recorder", args, setup_errors=(BagError,))
 
 

@@ -9,6 +9,7 @@ them coming: ``python -m parkact_bringup.churn --every 1.0`` starts one per peri
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import subprocess
 import sys
@@ -92,7 +93,10 @@ def churn(every_s: float, max_running: int = 2, visit_timeout_s: float = 20.0) -
             next_s = time.monotonic()
             continue
         kind = KINDS[k % len(KINDS)]
-        running.append((kind, subprocess.Popen([sys.executable, "-m", "parkact_bringup.churn", "--once", kind]),
+        # with Fast DDS's default transports, as the upstream ros2 tools come (the parkact
+        # processes, whose environment this inherits, run UDP alone: parkact_ros.node_main)
+        running.append((kind, subprocess.Popen([sys.executable, "-m", "parkact_bringup.churn", "--once", kind],
+                                               env=os.environ | {"FASTDDS_BUILTIN_TRANSPORTS": "DEFAULT"}),
                         time.monotonic()))
         counts["started"] += 1
         k += 1

@@ -29,6 +29,10 @@ def main(argv=None) -> int:
         from parkact_plant.mcu_emulator import main as emulator_main
         return emulator_main(argv[1:], prog="parkact mcu-emulator")
     args = build_parser().parse_args(argv)
+    # the CLI's own participants (scenario runner, probes, benches' floors) and every process it
+    # starts speak over UDP as the nodes do (parkact_ros.node_main.use_udp_transport)
+    from parkact_ros.node_main import use_udp_transport
+    use_udp_transport()
     try:
         return args.func(args)
     except KeyboardInterrupt:

@@ -46,6 +46,26 @@ def _single_threaded_blas() -> None:
     threadpool_limits(limits=1)
 
 
+#: Fast DDS's transports for every parkact process (an explicit setting in the environment wins)
+TRANSPORTS = "UDPv4"
+
+
+def use_udp_transport() -> None:
+    """Fast DDS over UDP (loopback on one host), not its shared-memory transport. Read when the
+    participant is made: call before ``rclpy.init``.
+
+    Over shared memory a writer is held up by its readers' ports: a reader process starting, ending
+    or stopped (the CLI tools a user runs beside the stack; a recorder descheduled) stalled the
+    real-time plant's publish for up to 345 ms, and a recorder stopped for 2.5 s was, in 1 of 6
+    runs, never sent to again. ``parkact soak --interactive --realtime --minutes 1 --load 0``, three
+    runs each: shared memory 1 latched fault, 1-8 watchdog trips, 24-1908 periods missed by the
+    plant's tick; UDP 0 faults, 0 trips, 11 missed. The cost, lockstep ``parkact bench stack``:
+    2.69x against 2.87x real time (its floor moves alike). The nodes announce UDP locators only,
+    so every reader, the upstream ``ros2`` tools included, reaches them over UDP."""
+    import os
+    os.environ.setdefault("FASTDDS_BUILTIN_TRANSPORTS", TRANSPORTS)
+
+
 def run_node(factory, label: str, args=None, executor_factory=None, setup_errors=()) -> int:
     """Create the node, spin it until a stop signal, tear it down; returns the exit code.
 
@@ -71,6 +91,7 @@ def run_node(factory, label: str, args=None, executor_factory=None, setup_errors
     from .managed_node import ManagedNode
     _watch_parent()
     _single_threaded_blas()
+    use_udp_transport()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
     for sig in STOP_SIGNALS:
