@@ -73,16 +73,20 @@ controller:
       # p_to_not_p: PID from `parkact tune` (both thesis motor sets, conditional anti-windup);
       # its reference accelerates at 20 m/s^2 (as hard as the motor can: the reference waits
       # while the actuator lags) and brakes at 2.3 m/s^2 (the filtered-test set overshoots
-      # 2.8 % from 2.8 m/s^2 on). not_p_to_p: from `parkact tune`. (`parkact tune --corners` gave
+      # 2.8 % from 2.8 m/s^2 on). not_p_to_p: from `parkact tune`, its reference speed then raised
+      # from 0.1374 to 0.14 m/s: the chosen set at 16 V / -40 degC, bound by the reference there,
+      # took 1.253x bang-bang, now 1.240x (every corner within 1.25x: parkact bench control
+      # --corners); parkact sweep --samples 400 --corners --seed 1: 39 failures, not 40, one
+      # rebound off the P block fewer; 0.143 m/s: a corner out again. (`parkact tune --corners` gave
       # kp 796800, ki 1540, kd 99.9 on a 0.21 m/s, 13.3 / 22.1 m/s^2 reference: 1.02x bang-bang at
-      # 16 V / -40 degC, where these take 1.25x, and no rebound of the 5 mH set off the P block;
+      # 16 V / -40 degC, where these took 1.25x, and no rebound of the 5 mH set off the P block;
       # not shipped: it strikes the block at 0.18-0.23 m/s, not 0.12-0.15, and over the rig's MCU,
       # which applies a command a tick late, a runner once rested 66 um from P after a shift.)
       # test_gearbox keeps the symmetric 1.6 m/s^2 reference (its lever load differs).
       # A pure PI on a step overshoots >= 11 %: the D term acts on the measurement.
       spring_loading: {kp: 20000.0, ki: 1000.0, kd: 0.0}   # settling irrelevant: the latch stops it
       p_to_not_p: {kp: 29220.0, ki: 93.48, kd: 168.8, max_speed_m_s: 0.2, max_accel_m_s2: 20.0, max_decel_m_s2: 2.3}
-      not_p_to_p: {kp: 178900.0, ki: 12.11, kd: 12.38, max_speed_m_s: 0.1374, max_accel_m_s2: 19.83}
+      not_p_to_p: {kp: 178900.0, ki: 12.11, kd: 12.38, max_speed_m_s: 0.14, max_accel_m_s2: 19.83}
       # gear_to_gear: between two gears neither of which is P (presets/prnd.yaml tunes its own);
       # the customer gearbox has none, so it is the out-of-P set
       gear_to_gear: {kp: 29220.0, ki: 93.48, kd: 168.8, max_speed_m_s: 0.2, max_accel_m_s2: 20.0, max_decel_m_s2: 2.3}

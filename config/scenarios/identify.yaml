@@ -8,7 +8,8 @@
 # inductance shows only in the first period of each (tau = L / R = 0.26 ms, 1 ms samples), so
 # L comes out unidentified with the chosen motor set and identified with the 5.2 mH one.
 description: "identification excitation: spring loading, three P <-> not-P cycles, power loss"
-# The moves into P have gains of their own (today the shipped ones): an excitation is part of the
+# The moves into P have gains of their own (the shipped ones before their reference went from
+# 0.1374 to 0.14 m/s): an excitation is part of the
 # experiment and must not change when the production gains are retuned. A set tuned against the
 # corners (parkact tune --corners) strikes the P block at 0.18-0.23 m/s, not 0.12-0.15 m/s, and
 # the fit has to realign the model at that impact: on tests/test_identify.py's hidden plant it
