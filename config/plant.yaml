@@ -140,7 +140,12 @@ plant:
       # the MCU itself stops): the motor coasts, in real time up to the 28 mm screw stop
       watchdog_reaction: brake
       watchdog_brake_s: 0.1
-      lockstep_idle_s: 0.2         # wall time without a command before lockstep free-runs (bridge off)
+      # wall time without a command before lockstep free-runs (a dead controller: the watchdog
+      # then acts on plant time). Long enough for a live controller descheduled on a busy
+      # machine: at 0.2 s, a suite beside a real-time stack once free-ran a lockstep shift
+      # (0.71 s instead of 0.14) and two lockstep runs differed. The fault matrix, the two-host
+      # cut and the kill tests set their own (config/faults.yaml, config/twohost.yaml)
+      lockstep_idle_s: 1.0
       # lockstep beside a recorder (/parkact/recorder/progress): never more than this ahead of
       # what it has written, so a recorder descheduled on a busy machine holds the simulation
       # rather than losing samples (the loop's writers keep 100); one silent for recorder_give_up_s

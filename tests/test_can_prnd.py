@@ -42,7 +42,8 @@ def test_the_prnd_cycle_from_can_frames_only(tmp_path):
                                        "-p", f"channel:={GROUP}", "-p", f"port:={port}"],
                                       stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                                       start_new_session=True))
-        assert w.until(lambda: bool(w.diag), 10), st.logs()          # the bridge is up and matched
+        # the bridge is up and matched (a process start and discovery: 10 s was short beside a real-time stack)
+        assert w.until(lambda: bool(w.diag), 30), st.logs()
         shifter = subprocess.Popen([sys.executable, "-m", "parkact_cli.main", "can-shifter", "--channel", GROUP,
                                     "--port", str(port), "--scenario", "prnd_cycle"],
                                    stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
