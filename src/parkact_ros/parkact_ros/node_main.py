@@ -58,8 +58,8 @@ def use_udp_transport() -> None:
     or stopped (the CLI tools a user runs beside the stack; a recorder descheduled) stalled the
     real-time plant's publish for up to 345 ms, and a recorder stopped for 2.5 s was, in 1 of 6
     runs, never sent to again. ``parkact soak --interactive --realtime --minutes 1 --load 0``, three
-    runs each: shared memory 1 latched fault, 1-8 watchdog trips, 24-1908 periods missed by the
-    plant's tick; UDP 0 faults, 0 trips, 11 missed. The cost, lockstep ``parkact bench stack``:
+    runs each: shared memory 1 latched fault in each, 1-8 watchdog trips, 30-1927 periods
+    missed; UDP 0 faults, 0 trips, 11 missed. The cost, lockstep ``parkact bench stack``:
     2.69x against 2.87x real time (its floor moves alike). The nodes announce UDP locators only,
     so every reader, the upstream ``ros2`` tools included, reaches them over UDP."""
     import os

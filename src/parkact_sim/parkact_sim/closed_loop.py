@@ -1,7 +1,8 @@
 """Closed loop of the plant core and the controller core, without ROS.
 
 The same loop the ROS nodes run in lockstep (sample at the end of period k, compute, apply
-over period k+1), at Python speed: for tests, tuning and benchmarks. The plant is behind the
+over period k+1; or, ``command_delay_periods=1``, over period k+2, as a free-running plant in
+real time or the rig's MCU applies it), at Python speed: for tests, tuning and benchmarks. The plant is behind the
 same MCU behaviour as the plant node's (:class:`parkact_plant.driver.PlantDriver`: the command
 watchdog), so a ``kill`` event (the controller stops answering) meets the same watchdog.
 """
