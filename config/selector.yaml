@@ -14,4 +14,8 @@ selector:
       p_defer_timeout_s: 5.0        # ... for at most this long
       r_max_speed_kph: 5.0          # R refused above this forward, D above it backward
       auto_p_on_ignition_off: true  # a valid ignition off asks for P (subject to the speed rule)
+      # with the ignition validly off, any gear but P is refused (an unknown ignition is no
+      # reason): a lever held in R, asked again by the CAN bridge while the auto-P was on its
+      # way, took the car back out of P on a loaded machine (tests/test_can_prnd.py)
+      only_p_with_ignition_off: true
       vehicle_timeout_s: 0.05       # signals older than this are missing (five 10 ms CAN cycles)

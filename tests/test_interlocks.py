@@ -34,6 +34,12 @@ def _v(speed=0.0, brake=True, ign=True, valid=(True, True, True), at=0.0):
     (Gear.R, Gear.NOT_P, _v(speed=-10.0), 0.01, il.ACCEPT, "met"),
     (Gear.D, Gear.NOT_P, _v(speed=-10.0), 0.01, il.REFUSE, "backward"),
     (Gear.D, Gear.NOT_P, _v(speed=30.0), 0.01, il.ACCEPT, "met"),
+    # the ignition off: nothing but P, whatever gear the actuator is in or on its way from
+    (Gear.R, Gear.UNKNOWN, _v(ign=False), 0.01, il.REFUSE, "ignition is off"),
+    (Gear.D, Gear.P, _v(ign=False), 0.01, il.REFUSE, "ignition is off"),
+    (Gear.P, Gear.R, _v(ign=False), 0.01, il.ACCEPT, "met"),
+    # ... an ignition flagged invalid is no reason either way
+    (Gear.R, Gear.D, _v(ign=False, valid=(True, True, False)), 0.01, il.ACCEPT, "met"),
 ])
 def test_each_rule_and_no_unknown_signal_is_permission(gear, current, vehicle, now, verdict, words):
     v, why = il.check(gear, current, vehicle, True, now, P_DEFAULT)
@@ -49,6 +55,8 @@ def test_p_above_the_speed_is_held_when_deferred_and_a_bench_without_signals_is_
     assert il.check(Gear.NOT_P, Gear.P, None, False, 0.0, strict)[0] == il.REFUSE
     assert il.ignition_went_off(_v(ign=True), _v(ign=False))
     assert not il.ignition_went_off(_v(ign=True), _v(ign=False, valid=(True, True, False)))
+    lenient = il.InterlockParams(**{**P_DEFAULT.__dict__, "only_p_with_ignition_off": False})
+    assert il.check(Gear.R, Gear.UNKNOWN, _v(ign=False), True, 0.01, lenient)[0] == il.ACCEPT
 
 
 # ---------------------------------------------------------------------------- the node
@@ -76,7 +84,10 @@ class Car:
         return spin_until(self.node, cond, timeout_s)
 
     def ask(self, gear):
-        self.spin_until(lambda: False, 0.05)          # the latest signals reach the selector first
+        # the latest signals reach the selector first (0.05 s was short on a loaded machine: a
+        # request once met the brake of two cycles before)
+        self._send()
+        self.spin_until(lambda: False, 0.2)
         n = len(self.decisions)
         self.pub_r.publish(GearRequest(gear=int(gear), source="test"))
         assert self.spin_until(lambda: len(self.decisions) > n, 5.0)
@@ -130,6 +141,10 @@ def test_lost_vehicle_signals_are_no_permission_and_ignition_off_asks_for_p(car)
     car.signals.update(ignition_on=False)                    # auto-P
     assert car.spin_until(lambda: any(x.source.startswith("auto_p") and x.accepted for x in car.decisions), 5)
     assert car.spin_until(lambda: car.ready_in(Gear.P), 10)
+    d = car.ask(Gear.NOT_P)                                   # the brake pressed, but parked
+    assert not d.accepted and "ignition is off" in d.reason, d.reason
+    car.signals.update(ignition_on=True)
+    car.spin_until(lambda: False, 0.1)
 
 
 def test_a_request_for_later_cannot_pass_the_interlocks_unseen(car):

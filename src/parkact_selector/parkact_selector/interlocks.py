@@ -6,7 +6,8 @@ The rules real systems apply, each a parameter in ``config/selector.yaml`` ``int
 - P only below ``p_max_speed_kph`` (above it refused, or held until the speed drops when
   ``p_defer`` is set, for at most ``p_defer_timeout_s``);
 - R refused above ``r_max_speed_kph`` forward, D above it backward;
-- auto-P when the ignition goes off (``auto_p_on_ignition_off``).
+- auto-P when the ignition goes off (``auto_p_on_ignition_off``);
+- with the ignition validly off, nothing but P (``only_p_with_ignition_off``).
 
 A signal that is missing (never received, or older than ``vehicle_timeout_s``) or flagged
 invalid by its sender is **never taken as permission**: a rule that needs it refuses. With
@@ -31,6 +32,7 @@ class InterlockParams:
     p_defer_timeout_s: float
     r_max_speed_kph: float
     auto_p_on_ignition_off: bool
+    only_p_with_ignition_off: bool
     vehicle_timeout_s: float
 
 
@@ -41,6 +43,7 @@ def parse_interlocks(r: Reader) -> InterlockParams:
         p_defer_timeout_s=r.number("p_defer_timeout_s", 0.0, 600.0),
         r_max_speed_kph=r.number("r_max_speed_kph", 0.0, 50.0),
         auto_p_on_ignition_off=r.boolean("auto_p_on_ignition_off"),
+        only_p_with_ignition_off=r.boolean("only_p_with_ignition_off"),
         vehicle_timeout_s=r.number("vehicle_timeout_s", 0.005, 10.0))
 
 
@@ -87,6 +90,10 @@ def check(gear: Gear, current: Gear, vehicle: Vehicle | None, ever_heard: bool, 
             verdict = DEFER if p.p_defer else REFUSE
             return verdict, (f"P {'held' if p.p_defer else 'refused'}: {abs(speed):.1f} km/h is above "
                              f"{p.p_max_speed_kph:g} km/h")
+    if gear != Gear.P and p.only_p_with_ignition_off and v is not None and v.ignition_valid and not v.ignition_on:
+        # a lever still held in R or D as the ignition goes off asks again (the CAN bridge repeats
+        # a held lever): taken while the auto-P was still on its way, it drove the car out of P
+        return REFUSE, f"{gear.name} refused: the ignition is off (only P)"
     if current == Gear.P and gear != Gear.P and p.brake_to_leave_p:
         if v is None or not v.brake_valid:
             return REFUSE, f"leaving P needs the brake pressed: brake signal {'missing (' + age + ')' if v is None else 'flagged invalid'}"
