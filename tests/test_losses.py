@@ -34,7 +34,11 @@ def test_gaps_in_the_stamps_are_counted_in_periods_of_the_topic():
 
 def test_a_real_time_recording_counts_what_a_stalled_recorder_lost(tmp_path):
     from parkact_bringup.stack import Stack
-    from ros_util import spin_until, start_stack
+    from ros_util import require_real_time, spin_until, start_stack
+    # beside another real-time stack (its plant polling a core under SCHED_FIFO) this one's plant
+    # takes the other core, and the recorder, at normal priority, got too little CPU to catch up
+    # within 30 s: what is tested here needs a machine that holds a 1 kHz loop
+    require_real_time()
     bag = tmp_path / "rt.mcap"
     rclpy.init()
     node = rclpy.create_node("losses_probe")
