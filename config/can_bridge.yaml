@@ -10,4 +10,7 @@ can_bridge:
     dbc: ""                        # "": config/can/parkact.dbc
     stale_cycles: 3                # a frame older than this many of its cycles is stale
     request_repeat_s: 0.5          # a held lever's request asked again while the actuator is elsewhere
+    # the bus socket's receive buffer (SO_RCVBUF; the kernel caps it at net.core.rmem_max, 4 MiB
+    # here): the default 208 KiB held ~270 frames, and a descheduled reader lost the rest of a burst
+    receive_buffer_bytes: 4194304
     diagnostics_period_s: 1.0

@@ -132,6 +132,30 @@ def can_stack(tmp_path_factory):
         rclpy.try_shutdown()
 
 
+def test_the_bus_socket_gets_the_receive_buffer_asked_within_the_kernels_cap():
+    """A burst of frames met a reader that was not scheduled: the default receive buffer held
+    ~270 of 300 (can_codec.open_bus). The bridge's bus asks for more; the kernel grants up to
+    net.core.rmem_max (and reports twice a size set)."""
+    from pathlib import Path
+
+    from parkact_selector.can_codec import open_bus, receive_buffer_bytes
+    cap = int(Path("/proc/sys/net/core/rmem_max").read_text())
+    default = int(Path("/proc/sys/net/core/rmem_default").read_text())
+    asked = 4 << 20
+    plain, big = open_bus("udp_multicast", GROUP, PORT + 7), open_bus("udp_multicast", GROUP, PORT + 7, asked)
+    try:
+        assert receive_buffer_bytes(plain) == default
+        assert receive_buffer_bytes(big) == 2 * min(asked, cap)
+    finally:
+        plain.shutdown()
+        big.shutdown()
+    virtual = open_bus("virtual", "parkact-test", 0, asked)        # no socket: nothing to set
+    try:
+        assert receive_buffer_bytes(virtual) is None
+    finally:
+        virtual.shutdown()
+
+
 def test_shifts_from_can_frames_only_with_the_brake_and_refusals_say_why(can_stack):
     st, w, shifter = can_stack
     shifter.send("notP")                                       # brake released: refused
@@ -212,3 +236,24 @@ def test_the_bus_silent_mid_shift_finishes_the_shift_and_refuses_what_follows(ca
     shifter.send("P")
     assert w.until(lambda: w.ready_in(Gear.P), 10)
 
+
+
+def test_the_virtual_driver_moves_the_lever_once_the_display_shows_the_gear():
+    """``parkact can-shifter --scenario ... --wait-for-gear S``: a scripted move waits for the
+    status frame to show the gear asked before it (READY), at most S s past its time; the rest
+    of the script shifts by the wait."""
+    from parkact_cli.can_shifter import _DisplayWatch
+    from parkact_selector.virtual_ecu import GEARS, StatusFrame
+    w = _DisplayWatch(5.0)
+    assert not w.may_move(0.9, 1.0, None) and w.may_move(1.0, 1.0, None)      # the first: at its time
+    w.asked("R", 1.0)
+    moving = StatusFrame(GEARS["R"], int(State.SHIFTING), 0, 3.0)
+    shown = StatusFrame(GEARS["R"], int(State.READY), 0, 6.0)
+    assert not w.may_move(2.5, 2.0, moving)                                   # due, not shown yet
+    assert w.may_move(3.0, 2.0, shown) and w.delay_s == pytest.approx(1.0)     # shown 1 s late
+    assert not w.may_move(3.5, 3.0, None)                                     # the next is due at 4.0 now
+    w.asked("D", 4.0)
+    assert not w.may_move(8.9, 4.0, shown) and w.may_move(10.0, 4.0, shown)   # never shown: 5 s past its time
+    plain = _DisplayWatch(0.0)
+    plain.asked("R", 0.0)
+    assert plain.may_move(2.0, 2.0, None) and plain.delay_s == 0.0

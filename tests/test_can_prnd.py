@@ -45,11 +45,14 @@ def test_the_prnd_cycle_from_can_frames_only(tmp_path):
         # the bridge is up and matched (a process start and discovery: 10 s was short beside a real-time stack)
         assert w.until(lambda: bool(w.diag), 30), st.logs()
         shifter = subprocess.Popen([sys.executable, "-m", "parkact_cli.main", "can-shifter", "--channel", GROUP,
-                                    "--port", str(port), "--scenario", "prnd_cycle"],
+                                    "--port", str(port), "--scenario", "prnd_cycle",
+                                    # a driver who watches the display: on a loaded machine the paced stack
+                                    # fell behind the lever's own clock and D and the second N were passed over
+                                    "--wait-for-gear", "10"],
                                    stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
         procs.append(shifter)
-        # the scenario's 3.2 s, and the last move's time
-        assert w.until(lambda: shifter.poll() is not None and w.ready_in(Gear.P) and len(seen) >= 7, 20), \
+        # the scenario's 3.2 s and the last move's time, more where the shifter waited for the display
+        assert w.until(lambda: shifter.poll() is not None and w.ready_in(Gear.P) and len(seen) >= 7, 60), \
             ([Gear(g).name for g in seen], w.status)
         assert shifter.returncode == 0, shifter.stdout.read()[-2000:]
         assert [Gear(g).name for g in seen] == ["P", "R", "N", "D", "N", "R", "P"]

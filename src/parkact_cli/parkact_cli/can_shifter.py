@@ -25,6 +25,10 @@ def add_parsers(sub) -> None:
     p.add_argument("--scenario", metavar="NAME|FILE",
                    help="move the lever as the scenario's gear requests, at their times from the start, the brake "
                         "pressed; stop at its duration (unless --duration); stdin still works")
+    p.add_argument("--wait-for-gear", type=float, default=0.0, metavar="S",
+                   help="--scenario: as a driver who watches the gear display, move the lever again only once "
+                        "ACTUATOR_STATUS shows the gear last asked for (READY), or S seconds after its time; "
+                        "the rest of the scenario shifts by the wait (0: the scenario's times alone)")
     p.set_defaults(func=cmd_can_shifter)
 
 
@@ -35,6 +39,38 @@ def _script(name: str) -> tuple[list[tuple[float, str]], float]:
     sc = load_scenario(name)
     key = {v: k for k, v in GEARS.items()}
     return [(e.t_s, key[int(e.value)]) for e in sc.events if e.kind == "gear"], sc.duration_s
+
+
+class _DisplayWatch:
+    """When the next scripted lever move may go: at its time (shifted by the waits before it)
+    and, with ``wait_s`` > 0, once the status frame shows the gear last asked for READY, or
+    ``wait_s`` after its time (then it says so and moves on)."""
+
+    def __init__(self, wait_s: float):
+        self.wait_s = wait_s
+        self.delay_s = 0.0
+        self._gear: int | None = None
+
+    def asked(self, key: str, now_s: float) -> None:
+        from parkact_selector.virtual_ecu import GEARS
+        self._gear = GEARS.get(key) if self.wait_s > 0 else None
+
+    def may_move(self, now_s: float, due_s: float, status) -> bool:
+        from parkact_common.codes import State
+        due_s += self.delay_s
+        if now_s < due_s:
+            return False
+        if self._gear is None:
+            return True
+        shown = status is not None and status.state == int(State.READY) and status.gear == self._gear
+        if not shown and now_s - due_s < self.wait_s:
+            return False
+        if not shown:
+            print(f"can-shifter: the display did not show gear {self._gear} within {self.wait_s:g} s: moving on",
+                  flush=True)
+        self.delay_s += now_s - due_s
+        self._gear = None
+        return True
 
 
 def _defaults(args):
@@ -71,12 +107,16 @@ def cmd_can_shifter(args) -> int:
     t0 = time.monotonic()
     print(f"can-shifter on {interface} {channel}: lever {args.gear}, brake {'on' if ecu.signals['BrakePressed'] else 'off'}, "
           f"{args.speed:g} km/h", flush=True)
+    pacer = _DisplayWatch(args.wait_for_gear)
     try:
-        while duration_s <= 0 or time.monotonic() - t0 < duration_s:
+        while duration_s <= 0 or time.monotonic() - t0 < duration_s + pacer.delay_s:
             try:
                 cmd = lines.get_nowait()
             except queue.Empty:
-                cmd = script.pop(0)[1] if script and time.monotonic() - t0 >= script[0][0] else None
+                cmd = None
+                if script and pacer.may_move(time.monotonic(), t0 + script[0][0], ecu.status):
+                    cmd = script.pop(0)[1]
+                    pacer.asked(cmd, time.monotonic())
             if cmd:
                 if cmd == "quit":
                     break

@@ -27,7 +27,7 @@ from parkact_ros.node_main import run_node
 from parkact_ros.parameters import TypedParameters
 from parkact_ros.qos import DIAGNOSTICS_QOS, REQUEST_QOS, STATUS_QOS
 
-from .can_codec import Receiver, Sender, load_dbc, open_bus
+from .can_codec import Receiver, Sender, load_dbc, open_bus, receive_buffer_bytes
 
 NODE_NAME = "can_bridge"
 
@@ -38,6 +38,7 @@ def _parse(raw) -> dict:
     return {"interface": iface, "channel": str(r.raw("channel")), "port": r.integer("port", 1, 65535),
             "dbc": str(r.raw("dbc")), "stale_cycles": r.integer("stale_cycles", 1, 100),
             "request_repeat_s": r.number("request_repeat_s", 0.05, 60.0),
+            "receive_buffer_bytes": r.integer("receive_buffer_bytes", 0, 1 << 30),
             "diagnostics_period_s": r.number("diagnostics_period_s", 0.05, 60.0)}
 
 
@@ -50,9 +51,13 @@ class CanBridge(Node):
         self.rx = Receiver(self.db, ("SHIFTER_REQUEST", "VEHICLE_STATE"), p["stale_cycles"])
         self.tx_status = Sender(self.db, "ACTUATOR_STATUS")
         try:
-            self.bus = open_bus(p["interface"], p["channel"], p["port"])
+            self.bus = open_bus(p["interface"], p["channel"], p["port"], p["receive_buffer_bytes"])
         except Exception as exc:                # python-can raises its own kinds and OSError
             raise ParameterError(f"parameter 'interface'/'channel': cannot open {p['interface']} {p['channel']}: {exc}")
+        granted = receive_buffer_bytes(self.bus)
+        if granted is not None:
+            self.get_logger().info(f"{p['interface']} {p['channel']}: receive buffer {granted} bytes as the "
+                                   f"kernel reports it (asked {p['receive_buffer_bytes']})")
         self.pub_req = self.create_publisher(GearRequest, "/parkact/gear_request", REQUEST_QOS)
         self.pub_vehicle = self.create_publisher(VehicleState, "/parkact/vehicle", REQUEST_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)

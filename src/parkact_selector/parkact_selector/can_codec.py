@@ -13,6 +13,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import os
+
 import cantools
 from crc import Calculator, Crc8
 
@@ -21,11 +23,44 @@ from parkact_common.config import config_path
 _CRC8 = Calculator(Crc8.SAEJ1850)
 
 
-def open_bus(interface: str, channel: str, port: int):
-    """A python-can bus (``port`` for ``udp_multicast`` only); frames sent are not received back."""
+def open_bus(interface: str, channel: str, port: int, receive_buffer_bytes: int = 0):
+    """A python-can bus (``port`` for ``udp_multicast`` only); frames sent are not received back.
+
+    ``receive_buffer_bytes`` > 0: the bus socket's receive buffer (``SO_RCVBUF``, which the kernel
+    caps at ``net.core.rmem_max``), for a bus with a socket (socketcan, udp_multicast). The
+    default 208 KiB holds ~270 small datagrams: a 300-frame babble at 1 kHz, met while the bridge's
+    reader was descheduled beside a real-time stack, arrived as 178 frames."""
     import can
     kwargs = {"port": port} if interface == "udp_multicast" else {}
-    return can.Bus(interface=interface, channel=channel, receive_own_messages=False, **kwargs)
+    bus = can.Bus(interface=interface, channel=channel, receive_own_messages=False, **kwargs)
+    if receive_buffer_bytes > 0 and interface in ("socketcan", "udp_multicast"):
+        import socket
+        # a second handle on the bus's own socket (python-can has no option for it): the option
+        # is the socket's, and closing the duplicate leaves the bus's open
+        dup = socket.socket(fileno=os.dup(bus.fileno()))
+        try:
+            dup.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, int(receive_buffer_bytes))
+        finally:
+            dup.close()
+    return bus
+
+
+def receive_buffer_bytes(bus) -> int | None:
+    """The bus socket's receive buffer as the kernel reports it (bytes: its default, or twice a
+    size set, the half it keeps for its own bookkeeping included), or None for a bus without a
+    socket."""
+    import socket
+    try:
+        fd = bus.fileno()
+    except (NotImplementedError, AttributeError):
+        return None
+    if fd is None or fd < 0:
+        return None
+    dup = socket.socket(fileno=os.dup(fd))
+    try:
+        return int(dup.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF))
+    finally:
+        dup.close()
 
 
 def load_dbc(path: str | Path | None = None):
