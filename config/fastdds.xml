@@ -14,6 +14,12 @@
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <participant profile_name="parkact_participant" is_default_profile="true">
     <rtps>
+      <!-- The parkact processes speak UDP (parkact_ros.node_main.use_udp_transport). A reader's
+           socket keeps 208 KiB by default, ~270 datagrams, 40 ms of the loop's seven 1 kHz topics:
+           a recorder descheduled longer lost samples in DDS (242 in 20 s of real time once).
+           4 MiB (the kernel caps it at net.core.rmem_max) holds about half a second. -->
+      <listenSocketBufferSize>4194304</listenSocketBufferSize>
+      <sendSocketBufferSize>4194304</sendSocketBufferSize>
       <builtin>
         <discovery_config>
           <initialAnnouncements>

@@ -147,13 +147,18 @@ def test_a_node_process_runs_blas_on_one_thread():
 @pytest.mark.parametrize("given, expected", [(None, "UDPv4"), ("DEFAULT", "DEFAULT")])
 def test_a_node_process_speaks_udp_unless_told_otherwise(given, expected):
     """Fast DDS's shared memory let reader processes coming, going or stopped hold the real-time
-    plant's publish up (``parkact_ros.node_main.use_udp_transport``): the nodes and the CLI take
-    UDP; an explicit ``FASTDDS_BUILTIN_TRANSPORTS`` wins."""
+    plant's publish up (``parkact_ros.node_main.use_parkact_middleware``): the nodes and the CLI
+    take UDP and the project's Fast DDS profile however they were started; explicit values win."""
     import os
-    env = {k: v for k, v in os.environ.items() if k != "FASTDDS_BUILTIN_TRANSPORTS"}
+    from parkact_common.config import config_path
+    env = {k: v for k, v in os.environ.items() if k not in ("FASTDDS_BUILTIN_TRANSPORTS", "FASTRTPS_DEFAULT_PROFILES_FILE")}
     if given:
         env["FASTDDS_BUILTIN_TRANSPORTS"] = given
-    code = ("import os\nfrom parkact_ros.node_main import use_udp_transport\nuse_udp_transport()\n"
-            "print(os.environ['FASTDDS_BUILTIN_TRANSPORTS'])\n")
+        env["FASTRTPS_DEFAULT_PROFILES_FILE"] = "/elsewhere.xml"
+    code = ("import os\nfrom parkact_ros.node_main import use_parkact_middleware\nuse_parkact_middleware()\n"
+            "print(os.environ['FASTDDS_BUILTIN_TRANSPORTS'], os.environ['FASTRTPS_DEFAULT_PROFILES_FILE'])\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, env=env)
-    assert out.returncode == 0 and out.stdout.strip() == expected, out.stderr
+    assert out.returncode == 0, out.stderr
+    transports, profiles = out.stdout.split()
+    assert transports == expected
+    assert profiles == ("/elsewhere.xml" if given else str(config_path("fastdds.xml")))

@@ -177,8 +177,8 @@ def main(argv=None) -> int:
     ap.add_argument("--echo", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--truth-reader", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
-    from parkact_ros.node_main import use_udp_transport
-    use_udp_transport()                                  # the loop's transport, as the nodes'
+    from parkact_ros.node_main import use_parkact_middleware
+    use_parkact_middleware()                                  # the loop's transport, as the nodes'
     if args.truth_reader:
         return truth_reader()
     if args.echo:

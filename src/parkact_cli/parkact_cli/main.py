@@ -30,9 +30,9 @@ def main(argv=None) -> int:
         return emulator_main(argv[1:], prog="parkact mcu-emulator")
     args = build_parser().parse_args(argv)
     # the CLI's own participants (scenario runner, probes, benches' floors) and every process it
-    # starts speak over UDP as the nodes do (parkact_ros.node_main.use_udp_transport)
-    from parkact_ros.node_main import use_udp_transport
-    use_udp_transport()
+    # starts run Fast DDS as the nodes do (parkact_ros.node_main.use_parkact_middleware)
+    from parkact_ros.node_main import use_parkact_middleware
+    use_parkact_middleware()
     try:
         return args.func(args)
     except KeyboardInterrupt:

@@ -50,20 +50,27 @@ def _single_threaded_blas() -> None:
 TRANSPORTS = "UDPv4"
 
 
-def use_udp_transport() -> None:
-    """Fast DDS over UDP (loopback on one host), not its shared-memory transport. Read when the
-    participant is made: call before ``rclpy.init``.
+def use_parkact_middleware() -> None:
+    """Fast DDS as every parkact process runs it, however it was started; read when the
+    participant is made, so call before ``rclpy.init``. A value already in the environment wins.
 
-    Over shared memory a writer is held up by its readers' ports: a reader process starting, ending
-    or stopped (the CLI tools a user runs beside the stack; a recorder descheduled) stalled the
-    real-time plant's publish for up to 345 ms, and a recorder stopped for 2.5 s was, in 1 of 6
-    runs, never sent to again. ``parkact soak --interactive --realtime --minutes 1 --load 0``, three
-    runs each: shared memory 1 latched fault in each, 1-8 watchdog trips, 30-1927 periods
-    missed; UDP 0 faults, 0 trips, 11 missed. The cost, lockstep ``parkact bench stack``:
-    2.69x against 2.87x real time (its floor moves alike). The nodes announce UDP locators only,
-    so every reader, the upstream ``ros2`` tools included, reaches them over UDP."""
+    - ``FASTDDS_BUILTIN_TRANSPORTS=UDPv4`` (loopback on one host), not shared memory. Over shared
+      memory a writer is held up by its readers' ports: a reader process starting, ending or
+      stopped (the CLI tools a user runs beside the stack; a recorder descheduled) stalled the
+      real-time plant's publish for up to 345 ms, and a recorder stopped for 2.5 s was, in 1 of 6
+      runs, never sent to again. ``parkact soak --interactive --realtime --minutes 1 --load 0``,
+      three runs each: shared memory 1 latched fault in each, 1-8 watchdog trips, 30-1927 periods
+      missed; UDP 0 faults, 0 trips, 11 missed. The nodes announce UDP locators only, so every
+      reader, the upstream ``ros2`` tools included, reaches them over UDP.
+    - ``FASTRTPS_DEFAULT_PROFILES_FILE`` = ``config/fastdds.xml`` (heartbeats, announcements, and
+      4 MiB socket buffers: with the default 208 KiB a descheduled recorder lost samples in DDS,
+      and took a burst at 25-31k msgs/s; with 4 MiB, 42k, all the publisher sent, and nothing lost
+      in 20 s of real time, twice: ``parkact bench record --duration 20``)."""
     import os
+
+    from parkact_common.config import config_path
     os.environ.setdefault("FASTDDS_BUILTIN_TRANSPORTS", TRANSPORTS)
+    os.environ.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", str(config_path("fastdds.xml")))
 
 
 def run_node(factory, label: str, args=None, executor_factory=None, setup_errors=()) -> int:
@@ -91,7 +98,7 @@ def run_node(factory, label: str, args=None, executor_factory=None, setup_errors
     from .managed_node import ManagedNode
     _watch_parent()
     _single_threaded_blas()
-    use_udp_transport()
+    use_parkact_middleware()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
     for sig in STOP_SIGNALS:
