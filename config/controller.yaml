@@ -212,10 +212,13 @@ controller:
                                     # counts a period: two equal readings are already a verdict; 3 ms
                                     # took 7 periods to cut the motor; no false trip in 2 x 2000
                                     # core shifts on both motor sets) ...
-      stuck_settle_s: 0.004         # ... once driven the same way this long (a rig's MCU applies a
+      stuck_settle_s: 0.006         # ... once driven the same way this long (a rig's MCU applies a
                                     # command at its next tick and samples before it: the current
                                     # a moment after a reversal is still the last move's, and
-                                    # the runner has not left its count yet)
+                                    # the runner has not left its count yet. 4 ms: over the MCU
+                                    # emulator a shift into P once tripped 8 ms in, a command late
+                                    # by a further period or two; the stuck-pot rows of parkact
+                                    # faults --core still cut the motor in 1-3 ms, 83 of 85 as before)
       stuck_current_fraction: 0.6   # ... and the current below this fraction of |V|/R (the motor
                                     # turns: back-emf), not stalled against a block: stuck sensor
       stall_model_resistance_ohm: 0.7   # R of that |V|/R (chosen set, thesis 5.1)
