@@ -246,14 +246,14 @@ def test_the_virtual_driver_moves_the_lever_once_the_display_shows_the_gear():
     from parkact_selector.virtual_ecu import GEARS, StatusFrame
     w = _DisplayWatch(5.0)
     assert not w.may_move(0.9, 1.0, None) and w.may_move(1.0, 1.0, None)      # the first: at its time
-    w.asked("R", 1.0)
+    w.asked("R")
     moving = StatusFrame(GEARS["R"], int(State.SHIFTING), 0, 3.0)
     shown = StatusFrame(GEARS["R"], int(State.READY), 0, 6.0)
     assert not w.may_move(2.5, 2.0, moving)                                   # due, not shown yet
     assert w.may_move(3.0, 2.0, shown) and w.delay_s == pytest.approx(1.0)     # shown 1 s late
     assert not w.may_move(3.5, 3.0, None)                                     # the next is due at 4.0 now
-    w.asked("D", 4.0)
+    w.asked("D")
     assert not w.may_move(8.9, 4.0, shown) and w.may_move(10.0, 4.0, shown)   # never shown: 5 s past its time
     plain = _DisplayWatch(0.0)
-    plain.asked("R", 0.0)
+    plain.asked("R")
     assert plain.may_move(2.0, 2.0, None) and plain.delay_s == 0.0

@@ -47,22 +47,23 @@ class _DisplayWatch:
     ``wait_s`` after its time (then it says so and moves on)."""
 
     def __init__(self, wait_s: float):
+        from parkact_common.codes import State
+        from parkact_selector.virtual_ecu import GEARS
         self.wait_s = wait_s
         self.delay_s = 0.0
         self._gear: int | None = None
+        self._gears, self._ready = GEARS, int(State.READY)
 
-    def asked(self, key: str, now_s: float) -> None:
-        from parkact_selector.virtual_ecu import GEARS
-        self._gear = GEARS.get(key) if self.wait_s > 0 else None
+    def asked(self, key: str) -> None:
+        self._gear = self._gears.get(key) if self.wait_s > 0 else None
 
     def may_move(self, now_s: float, due_s: float, status) -> bool:
-        from parkact_common.codes import State
         due_s += self.delay_s
         if now_s < due_s:
             return False
         if self._gear is None:
             return True
-        shown = status is not None and status.state == int(State.READY) and status.gear == self._gear
+        shown = status is not None and status.state == self._ready and status.gear == self._gear
         if not shown and now_s - due_s < self.wait_s:
             return False
         if not shown:
@@ -116,7 +117,7 @@ def cmd_can_shifter(args) -> int:
                 cmd = None
                 if script and pacer.may_move(time.monotonic(), t0 + script[0][0], ecu.status):
                     cmd = script.pop(0)[1]
-                    pacer.asked(cmd, time.monotonic())
+                    pacer.asked(cmd)
             if cmd:
                 if cmd == "quit":
                     break

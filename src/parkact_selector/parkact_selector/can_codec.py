@@ -10,10 +10,11 @@ refused, and a jump resynchronises on the next frame), and the age of the last g
 """
 from __future__ import annotations
 
+import contextlib
+import os
+import socket
 from dataclasses import dataclass, field
 from pathlib import Path
-
-import os
 
 import cantools
 from crc import Calculator, Crc8
@@ -33,15 +34,10 @@ def open_bus(interface: str, channel: str, port: int, receive_buffer_bytes: int 
     import can
     kwargs = {"port": port} if interface == "udp_multicast" else {}
     bus = can.Bus(interface=interface, channel=channel, receive_own_messages=False, **kwargs)
-    if receive_buffer_bytes > 0 and interface in ("socketcan", "udp_multicast"):
-        import socket
-        # a second handle on the bus's own socket (python-can has no option for it): the option
-        # is the socket's, and closing the duplicate leaves the bus's open
-        dup = socket.socket(fileno=os.dup(bus.fileno()))
-        try:
-            dup.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, int(receive_buffer_bytes))
-        finally:
-            dup.close()
+    if receive_buffer_bytes > 0:
+        with _bus_socket(bus) as sock:
+            if sock is not None:
+                sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, int(receive_buffer_bytes))
     return bus
 
 
@@ -49,16 +45,25 @@ def receive_buffer_bytes(bus) -> int | None:
     """The bus socket's receive buffer as the kernel reports it (bytes: its default, or twice a
     size set, the half it keeps for its own bookkeeping included), or None for a bus without a
     socket."""
-    import socket
+    with _bus_socket(bus) as sock:
+        return None if sock is None else int(sock.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF))
+
+
+@contextlib.contextmanager
+def _bus_socket(bus):
+    """A second handle on the bus's own socket, or None for a bus without one (python-can has
+    no option for the socket's buffers; an option set through the duplicate is the socket's,
+    and closing the duplicate leaves the bus's open)."""
     try:
         fd = bus.fileno()
     except (NotImplementedError, AttributeError):
-        return None
+        fd = None
     if fd is None or fd < 0:
-        return None
+        yield None
+        return
     dup = socket.socket(fileno=os.dup(fd))
     try:
-        return int(dup.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF))
+        yield dup
     finally:
         dup.close()
 
