@@ -6,6 +6,11 @@ topic's own, learnt from its first samples (the median spacing: the ground truth
 n periods). The recorder adds the middleware's own count of samples it lost (the DDS
 sample-lost event) and writes both into the file's metadata (``parkact_losses``), which
 ``parkact report`` shows per topic.
+
+A stream can also end in silence while its writer is still on the graph: a reader that DDS
+never served again after a stall, or a writer paused. Nothing tells those apart from the
+recorder's side, so the silence is reported as it is, ``silent_at_end_s`` (wall seconds between
+the last sample and the end of the recording), never folded into the samples counted missing.
 """
 from __future__ import annotations
 
@@ -25,6 +30,7 @@ class LossCounter:
         self.missing = 0
         self.out_of_order = 0
         self.middleware_lost = 0
+        self.silent_at_end_s = 0.0
         self._last: float | None = None
         self._diffs: list[float] = []
 
@@ -49,7 +55,8 @@ class LossCounter:
 
     def figures(self) -> dict:
         return {"samples": self.samples, "period_s": self.period_s, "missing_by_stamp": self.missing,
-                "middleware_lost": self.middleware_lost, "out_of_order": self.out_of_order}
+                "middleware_lost": self.middleware_lost, "out_of_order": self.out_of_order,
+                "silent_at_end_s": self.silent_at_end_s}
 
 
 def to_metadata(counters: dict[str, LossCounter]) -> dict[str, str]:

@@ -47,6 +47,9 @@ READER_DEPTH = 20000
 #: subscribed again (each second, at most five times a silence). After a real-time recorder was stopped (SIGSTOP) for 2.5 s, Fast DDS
 #: resumed delivery in 1.5-5 s mostly, and once not within 30 s: the recording went on empty
 STALL_RESUBSCRIBE_S = 1.0
+#: a real-time flow topic silent this long (wall) at the end with its writer on the graph is
+#: reported (``silent_at_end_s``); a plant's own stop (deactivate, then leave the graph) is shorter
+SILENT_AT_END_S = 5.0
 #: what a lockstep plant writes every period: the recorder's progress is the oldest of their newest stamps
 FLOW_TOPICS = ("/parkact/position", "/parkact/current", "/parkact/supply", "/parkact/motor_command", "/clock",
                "/parkact/plant/state", "/parkact/joint_states")
@@ -66,7 +69,10 @@ class Recorder(Node):
         self.bag = BagWriter(out, self.get_parameter("compression").value, int(self.get_parameter("chunk_size").value))
         self.subs = {}
         self._sub_args: dict = {}                      # topic -> (type, callback, QoS): to subscribe again
-        self._last_rx: dict[str, float | None] = {}   # flow topic -> when its last sample came (wall)
+        self._last_rx: dict[str, float | None] = {}   # flow topic -> when its last sample came (wall), or None: left alone
+        self._last_sample: dict[str, float] = {}      # flow topic -> when its last sample came (monotonic)
+        self._wall_stamped: dict[str, bool] = {}      # flow topic -> stamped on the wall clock (real time)
+        self._silent_seen: dict[str, float] = {}      # flow topic -> last seen silent with a writer (monotonic)
         self._lost_before: dict[str, int] = {}
         self.resubscribed: dict[str, int] = {}
         self._tries: dict[str, int] = {}
@@ -88,6 +94,7 @@ class Recorder(Node):
         self.get_logger().info(f"recording to {out}" + (f" ({', '.join(sorted(self.wanted))})" if self.wanted else ""))
 
     def discover(self):
+        self._watch_silence()
         self._resubscribe_stalled()
         for topic, types in self.get_topic_names_and_types():
             if topic in self.subs or topic in SKIP or (self.wanted and topic not in self.wanted):
@@ -175,7 +182,9 @@ class Recorder(Node):
         except (struct.error, IndexError):
             return
         self.losses[topic].observe(self.latest[topic])
-        self._last_rx[topic] = time.monotonic()
+        self._last_rx[topic] = self._last_sample[topic] = time.monotonic()
+        if topic not in self._wall_stamped:
+            self._wall_stamped[topic] = abs(self.latest[topic] - time.time()) < 1.0
         self._tries[topic] = 0
         self._progress_s = min(self.latest.values())
         if self._progress_s - self._published_s >= 0.01:
@@ -187,6 +196,27 @@ class Recorder(Node):
             msg = Clock()
             msg.clock.sec, msg.clock.nanosec = divmod(int(round(self._progress_s * 1e9)), 1_000_000_000)
             self.pub_progress.publish(msg)
+
+    def _watch_silence(self) -> None:
+        """When each real-time flow topic was last seen silent with its writer still on the graph.
+        (A lockstep writer waits for the recorder: its stamps are simulation time, and it is left out.)"""
+        now = time.monotonic()
+        for topic, last in self._last_sample.items():
+            if self._wall_stamped.get(topic) and now - last > STALL_RESUBSCRIBE_S and self.count_publishers(topic):
+                self._silent_seen[topic] = now
+
+    def _note_silence_at_end(self) -> None:
+        """A real-time flow topic that ended in silence while its writer was there: DDS lost the
+        tail, or the writer paused; the recorder cannot tell which, so the silence is reported as
+        it is (:mod:`parkact_bag.losses`)."""
+        self._watch_silence()
+        for topic, counter in self.losses.items():
+            last, seen = self._last_sample.get(topic), self._silent_seen.get(topic)
+            if last is None or seen is None or seen - last < SILENT_AT_END_S:
+                continue
+            counter.silent_at_end_s = seen - last
+            self.get_logger().warn(f"{topic}: nothing received for {seen - last:.1f} s at the end with its writer "
+                                   "still there (lost in DDS, or the writer paused): reported as silent_at_end_s")
 
     def on_status(self, req, resp):
         recorded = sorted(t for t, s in self.subs.items() if s is not None)
@@ -204,6 +234,7 @@ class Recorder(Node):
                   f"{self.bag.path}", flush=True)
             return
         if self.losses:
+            self._note_silence_at_end()
             self.bag.add_metadata(METADATA_NAME, to_metadata(self.losses))
             lost = {t: c.missing + c.middleware_lost for t, c in self.losses.items() if c.missing or c.middleware_lost}
             print(f"recorder: samples missing on the flow topics: {lost or 'none'}", flush=True)

@@ -189,6 +189,15 @@ def bench_stack(as_json: bool, realtime_s: float = 60.0, rounds: int = 3, foxglo
     return 0
 
 
+def _cpu_by_thread(pid: int) -> dict[int, float]:
+    """CPU seconds (user + system) of each thread of process ``pid``."""
+    import psutil
+    try:
+        return {t.id: t.user_time + t.system_time for t in psutil.Process(pid).threads()}
+    except psutil.Error:
+        return {}
+
+
 def _recorded_demo(path, load: int = 0, fifo_priority: int = 1) -> tuple[int, float, list]:
     """The demo recorded in lockstep, unpaced, with ``load`` busy processes beside it (the first
     under SCHED_FIFO where permitted): periods missing on its 1 kHz topics, its real-time
@@ -292,6 +301,7 @@ def bench_record(as_json: bool, n_messages: int = 20000, load: int = 0, realtime
         from parkact_ros import wire
         burst = [wire.encode_plant_state(k // 1000, (k % 1000) * 1_000_000, *(0.0,) * 8, False, False, False, 0.0,
                                          0, 0.0) for k in range(n_messages)]
+        cpu_before = _cpu_by_thread(rec.pid), _cpu_by_thread(os.getpid())
         t_pub = time.perf_counter()
         for k, data in enumerate(burst):
             pub.publish(data)
@@ -299,6 +309,7 @@ def bench_record(as_json: bool, n_messages: int = 20000, load: int = 0, realtime
                 time.sleep(0.001)                 # let reliable acknowledgements flow
         pub_rate = n_messages / (time.perf_counter() - t_pub)
         time.sleep(2.0)
+        cpu_after = _cpu_by_thread(rec.pid), _cpu_by_thread(os.getpid())
     finally:
         os.killpg(rec.pid, signal.SIGINT)
         rec.wait(20)
@@ -308,6 +319,17 @@ def bench_record(as_json: bool, n_messages: int = 20000, load: int = 0, realtime
     span_s = (got[-1].log_time_ns - got[0].log_time_ns) * 1e-9 if len(got) > 1 else float("inf")
     rec_rate = len(got) / span_s
     lost_bench = n_messages - len(got)
+
+    # what the burst cost in CPU: the recorder's own thread (taking and writing; DDS receives on
+    # its own threads), and everything both processes spent. On a machine of few cores the
+    # transfer itself is the ceiling: cores / CPU per message, whatever the recorder does
+    rec_cpu = {tid: cpu_after[0][tid] - cpu_before[0].get(tid, 0.0) for tid in cpu_after[0]}
+    pub_cpu = {tid: cpu_after[1][tid] - cpu_before[1].get(tid, 0.0) for tid in cpu_after[1]}
+    rec_main_s = rec_cpu.get(rec.pid, 0.0)
+    total_cpu_s = sum(rec_cpu.values()) + sum(pub_cpu.values())
+    n_got = max(1, len(got))
+    capacity = n_got / rec_main_s if rec_main_s > 0 else float("inf")
+    ceiling = (os.cpu_count() or 1) * n_got / total_cpu_s if total_cpu_s > 0 else float("inf")
 
     rt_losses, rt_plant = _recorded_realtime(tmp / "realtime.mcap", realtime_s) if realtime_s > 0 else ({}, {})
     # what the recording lacks of what the plant sent: its missing samples less the periods the
@@ -325,6 +347,12 @@ def bench_record(as_json: bool, n_messages: int = 20000, load: int = 0, realtime
                "recorder_lost_in_burst": lost_bench, "recorder_vs_raw": rec_rate / raw_rate, "demo_rtf": demo_rtf,
                # the yardstick of the recorder's rate: how fast the burst went out (it cannot take faster)
                "publisher_msgs_per_s": pub_rate,
+               # the recorder's thread's CPU per message, and the rate that allows it with a core
+               # of its own; the machine's ceiling for the transfer (cores / both processes' CPU
+               # per message: publishing, DDS on both sides, recording)
+               "recorder_cpu_us_per_msg": 1e6 * rec_main_s / n_got, "recorder_capacity_msgs_per_s": capacity,
+               "raw_writer_us_per_msg": 1e6 / raw_rate, "recorder_capacity_vs_raw": capacity / raw_rate,
+               "transfer_cpu_us_per_msg": 1e6 * total_cpu_s / n_got, "transfer_ceiling_msgs_per_s": ceiling,
                # the real-time stack recorded, as the recorder counted its losses
                "realtime_recorded_s": realtime_s,
                "realtime_missing_by_stamp": sum(c["missing_by_stamp"] for c in rt_losses.values()),
@@ -348,6 +376,10 @@ def bench_record(as_json: bool, n_messages: int = 20000, load: int = 0, realtime
           f"{figures['realtime_recorder_lost']} of what the plant sent")
     print(f"  (the burst went out at {pub_rate:.0f} msgs/s: the recorder cannot take faster than that)")
     print(f"recorder / raw writer: {rec_rate / raw_rate:.2f}")
+    print(f"  CPU: the recorder's thread {figures['recorder_cpu_us_per_msg']:.1f} us a message (with a core of its "
+          f"own: {capacity:.0f} msgs/s, {capacity / raw_rate:.2f} of the raw writer's {1e6 / raw_rate:.1f} us); "
+          f"the transfer, both processes: {figures['transfer_cpu_us_per_msg']:.1f} us a message, a ceiling of "
+          f"{ceiling:.0f} msgs/s on {os.cpu_count()} cores")
     print(f"recorded lockstep demo at 1 kHz, unpaced: {drops} periods missing on the six 1 kHz topics, "
           f"{demo_rtf:.2f}x real time")
     if loaded:

@@ -127,7 +127,9 @@ def cmd_report(args) -> int:
         print("samples missing, as the recorder counted them (from the stamps; lost in the middleware):")
         for topic, c in losses.items():
             print(f"  {topic:28s} {c['missing_by_stamp']:6d} of {c['samples'] + c['missing_by_stamp']:7d}; "
-                  f"{c['middleware_lost']} lost in DDS")
+                  f"{c['middleware_lost']} lost in DDS"
+                  + (f"; silent for the last {c['silent_at_end_s']:.1f} s with its writer there (lost in DDS, "
+                     "or the writer paused)" if c.get("silent_at_end_s") else ""))
     elif not bag.recovered:
         print("(no loss counts in this file: recorded by another tool, or nothing at 1 kHz was recorded)")
     if other is not None:
