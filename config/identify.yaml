@@ -28,3 +28,7 @@ study:
   factors: {R: [0.7, 1.3], L: [0.3, 3.0], J: [0.8, 1.2], F0: [0.8, 1.2], friction_static: [0.5, 1.5],
             friction_dynamic: [0.5, 1.5], cable_friction_static: [0.5, 1.5], cable_friction_dynamic: [0.5, 1.5]}
   tolerance: {R: 0.05, kt: 0.05, F0: 0.05, friction_dynamic: 0.05, J: 0.15, L: 0.15, beta: 0.15, friction_static: 0.15}
+# the intervals: "ar1" (s^2 (J^T J)^-1 widened for the residuals' lag-1 correlation) or "segments"
+# (also the cluster-robust estimate over the moves, and the larger of the two)
+covariance: segments
+bootstrap: 4                  # synthetic recordings at the estimate refitted for its intervals (0: none; see identify._bootstrap_rms)

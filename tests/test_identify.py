@@ -155,3 +155,39 @@ def test_bench_identify_runs_the_hidden_plant_study_and_judges_each_estimate_aga
     assert st["counts"]["R"][:2] == [1, 1] and abs(st["errors"][0]["R"]) <= 0.05
     bad = subprocess.run(CLI + ["bench", "identify", "--cases", "-1"], capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "--cases -1" in bad.stderr
+
+
+def test_the_cluster_robust_spread_sees_errors_that_run_over_a_cluster():
+    """``_cluster_sd`` on a straight-line fit: with independent residuals it is about the
+    classic ``s^2 (J^T J)^-1``; with residuals shared by each cluster (what a realignment error
+    over a whole move does) it is several times wider, as the spread of the fitted mean is."""
+    from types import SimpleNamespace
+    rng = np.random.default_rng(3)
+    n, g = 4000, 20
+    clusters = np.repeat(np.arange(g), n // g)
+    jac = np.ones((n, 1))                           # fitting a mean: J = 1
+    keep = np.array([True])
+    white = rng.normal(0.0, 1.0, n)
+    classic = float(np.std(white) / np.sqrt(n))
+    sd_white = idf._cluster_sd(SimpleNamespace(jac=jac, fun=white - white.mean()), keep, clusters)[0]
+    assert 0.6 * classic < sd_white < 1.6 * classic
+    shared = rng.normal(0.0, 1.0, g)[clusters] + 0.1 * rng.normal(0.0, 1.0, n)
+    sd_shared = idf._cluster_sd(SimpleNamespace(jac=jac, fun=shared - shared.mean()), keep, clusters)[0]
+    assert sd_shared > 10 * float(np.std(shared) / np.sqrt(n))
+    # one cluster tells nothing of the spread between clusters
+    assert np.isinf(idf._cluster_sd(SimpleNamespace(jac=jac, fun=white), keep, np.zeros(n))[0])
+
+
+def test_the_bootstrap_widens_the_intervals_and_the_hidden_values_lie_inside():
+    """The intervals with and without the bootstrap on one recording: never narrower with it,
+    and with it the hidden plant's R, kt and F0 inside theirs (2 of 10 seeded cases covered
+    before it, in the study of `parkact bench identify --cases 10`)."""
+    factors = dict(R=1.25, kt=0.93, J=0.85, F0=1.12, friction_dynamic=1.3)
+    run, raw = record(factors, seed=11)
+    plain = {e.name: e for e in idf.identify([run], idf.base_params(), settings=dict(QUICK, bootstrap=0)).estimates}
+    boot = {e.name: e for e in idf.identify([run], idf.base_params(), settings=QUICK).estimates}
+    for name in ("R", "kt", "F0"):
+        p, b = plain[name], boot[name]
+        assert p.identified and b.identified, (p, b)
+        assert b.ci95[1] / b.ci95[0] >= p.ci95[1] / p.ci95[0] * (1 - 1e-9), (p, b)
+        assert b.ci95[0] <= true_value(raw, name) <= b.ci95[1], (name, b, true_value(raw, name))

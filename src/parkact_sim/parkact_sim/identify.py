@@ -12,9 +12,13 @@ parameters without inheriting the drift of the ones before.
 log space (each a factor on its base value; the current sensor's offset in amperes) from
 several starts. At the optimum, the covariance is ``s^2 (J^T J)^-1`` with ``s^2`` the residual
 variance (Bard, *Nonlinear Parameter Estimation*, 1974, ch. 7); the 95 % interval is
-``theta +- 1.96 sigma``. A parameter whose interval spans more than ``unidentified_factor``
-either way is one the recording does not excite: reported as unidentified, kept at its base
-value, and the others refitted without it. Pairs correlated beyond ``max_correlation`` are
+``theta +- 1.96 sigma``. That alone was 3-10x too narrow (the true value inside it in 2 of 10
+seeded cases): the realignment to noisy readings makes errors that run over a whole move. So
+(``covariance: segments``) each standard deviation is at least the cluster-robust one over the
+moves, and (``bootstrap: N``) the fit is repeated on N noisy copies of the recording made by
+the model at the estimate, whose RMS departure joins the variance. A parameter whose interval
+spans more than ``unidentified_factor`` either way is one the recording does not excite:
+reported as unidentified, kept at its base value, and the others refitted without it. Pairs correlated beyond ``max_correlation`` are
 named: the data cannot separate them.
 
 Sources: the thesis identified R, L and the frictions by hand (chapter 5) and compared curves by
@@ -25,7 +29,7 @@ from __future__ import annotations
 import copy
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import yaml
@@ -134,11 +138,16 @@ class Model:
         loaded = r0 < 0.5 * s_load
         cable0 = min(max(r0 if loaded else r0 - s_load, 0.0), p.not_p_position_m)
         self.initial = {"spring_loaded": bool(loaded), "cable_position_m": cable0}
+        # each move from rest (where the model is set from the sensor) opens a segment that runs
+        # to the next one: the clusters of the covariance's robust estimate
+        starts = np.isfinite(self.inputs[:, 3]) & ~np.isfinite(self.inputs[:, 4])
+        self.segments = np.cumsum(starts)
         ps, cs = p.position_sensor, p.current_sensor
         q_pos = ps.stroke_m / (2 ** ps.adc_bits - 1)
         q_cur = cs.adc_reference_v / (2 ** cs.adc_bits - 1) / cs.sensitivity_v_per_a
         self.sigma_pos = math.sqrt(ps.noise_std_m ** 2 + q_pos ** 2 / 12.0)
         self.sigma_cur = math.sqrt(cs.noise_std_a ** 2 + q_cur ** 2 / 12.0)
+        self._sensors = ((ps.noise_std_m, q_pos), (cs.noise_std_a, q_cur))
 
     def raw_for(self, values: dict[str, float]) -> dict:
         raw = copy.deepcopy(self.base_raw)
@@ -159,6 +168,17 @@ class Model:
         out = plant.replay(self.run.period_s, self.inputs)
         cs = p.current_sensor
         return out[:, 0], out[:, 1] * (1.0 + cs.gain_error) + cs.offset_a
+
+    def synthetic(self, values: dict[str, float], rng: np.random.Generator) -> RunData:
+        """This run's commands with the readings the model gives for ``values`` (set where the
+        recording set it), the sensors' noise and quantisation added: a recording whose truth
+        is ``values``, for the bootstrap."""
+        pos, cur = self.simulate(values)
+        (n_pos, q_pos), (n_cur, q_cur) = self._sensors
+        noisy = [np.round((x + rng.normal(0.0, n, len(x))) / q) * q for x, (n, q) in ((pos, (n_pos, q_pos)),
+                                                                                       (cur, (n_cur, q_cur)))]
+        return replace(self.run, position_m=noisy[0], current_a=noisy[1],
+                                   source=f"{self.run.source} (bootstrap)")
 
     def residuals(self, values: dict[str, float]) -> np.ndarray:
         pos, cur = self.simulate(values)
@@ -226,7 +246,25 @@ def _theta_to_values(theta, free, base):
     return out
 
 
-def _covariance(fit, n_free: int) -> tuple[np.ndarray, np.ndarray]:
+def _cluster_sd(fit, keep: np.ndarray, clusters: np.ndarray) -> np.ndarray:
+    """Standard deviations from the cluster-robust (sandwich) covariance
+    ``B^-1 (G/(G-1) sum_g s_g s_g^T) B^-1``, ``B = J^T J``, ``s_g = J_g^T r_g`` over the
+    residuals' clusters ``g`` (Cameron & Miller, *A Practitioner's Guide to Cluster-Robust
+    Inference*, 2015): errors correlated within a cluster however they are, independent between."""
+    jac = np.asarray(fit.jac)[:, keep]
+    r = np.asarray(fit.fun)
+    labels, inv = np.unique(clusters, return_inverse=True)
+    g = len(labels)
+    if g < 2:
+        return np.full(int(keep.sum()), np.inf)
+    scores = np.zeros((g, jac.shape[1]))
+    np.add.at(scores, inv, jac * r[:, None])
+    b_inv = np.linalg.pinv(jac.T @ jac)
+    meat = g / (g - 1) * scores.T @ scores
+    return np.sqrt(np.maximum(np.diag(b_inv @ meat @ b_inv), 0.0))
+
+
+def _covariance(fit, n_free: int, clusters: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``s^2 (J^T J)^-1`` at the optimum and its standard deviations; a parameter the residuals
     do not move (a zero column: flat under the step) has an infinite one, not a zero one."""
     jac = np.asarray(fit.jac)
@@ -247,8 +285,54 @@ def _covariance(fit, n_free: int) -> tuple[np.ndarray, np.ndarray]:
         sub = jac[:, keep]
         cov[np.ix_(keep, keep)] = inflation * 2.0 * fit.cost / dof * np.linalg.pinv(sub.T @ sub)
     sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    if clusters is not None and keep.any():
+        # the larger of the two: the model-based one, and the robust one over the segments
+        # (the realignment's errors run over a whole move; see the module's docstring)
+        robust = _cluster_sd(fit, keep, clusters)
+        widen = np.ones(n_free)
+        widen[keep] = np.maximum(1.0, np.where(sd[keep] > 0, robust / np.where(sd[keep] > 0, sd[keep], 1.0), 1.0))
+        cov = cov * np.outer(widen, widen)
+        sd = sd * widen
     sd[flat] = np.inf
     return cov, sd
+
+
+def _too_wide(names, sd, settings) -> list[str]:
+    """The parameters whose 95 % interval marks them unidentified (see the module's docstring)."""
+    wide = math.log(float(settings["unidentified_factor"]))
+    drop = []
+    for k, n in enumerate(names):
+        half = 1.96 * sd[k] * (1.0 if PARAMETERS[n][1] == "log" else PARAMETERS[n][2])
+        limit = wide if PARAMETERS[n][1] == "log" else float(settings["unidentified_offset_a"])
+        if not half < limit:
+            drop.append(n)
+    return drop
+
+
+def _bootstrap_rms(models, base_raw, settings, best, names, base, bounds, rng, evaluations) -> np.ndarray | None:
+    """RMS over ``settings["bootstrap"]`` synthetic recordings (:meth:`Model.synthetic` at the
+    estimate) of the refitted estimate's departure from it, per free parameter (log space, or
+    the linear scale): the parametric bootstrap of the whole estimator (Efron & Tibshirani,
+    *An Introduction to the Bootstrap*, 1993, ch. 6). It measures what the noise does to the fit
+    through the realignment to noisy readings, which the Jacobian's covariance does not see."""
+    from scipy.optimize import least_squares
+    n_boot = int(settings.get("bootstrap", 0))
+    if n_boot <= 0:
+        return None
+    values = _theta_to_values(best.x, names, base)
+    lo, hi = bounds
+    dev = []
+    for _ in range(n_boot):
+        synth = [Model(m.synthetic(values, rng), base_raw, settings) for m in models]
+
+        def f(theta, synth=synth):
+            evaluations[0] += 1
+            v = _theta_to_values(theta, names, base)
+            return np.concatenate([m.residuals(v) for m in synth])
+        fit = least_squares(f, np.clip(best.x, lo, hi), bounds=(lo, hi), method="trf",
+                            diff_step=float(settings["diff_step"]), x_scale=1.0, max_nfev=int(settings["max_nfev"]))
+        dev.append(fit.x - best.x)
+    return np.sqrt(np.mean(np.square(dev), axis=0))
 
 
 def _signal_nrmse(models, values) -> dict[str, float]:
@@ -277,6 +361,13 @@ def identify(runs: list[RunData], base_raw: dict | None = None, free: list[str] 
         if why:
             raise RunDataError(f"{run.source}: {why}: nothing to identify")
     models = [Model(run, base_raw, settings) for run in runs]
+    clusters = None
+    if settings.get("covariance", "ar1") == "segments":
+        offset, parts = 0, []
+        for m in models:
+            parts.append(np.concatenate([m.segments, m.segments]) + offset)
+            offset += int(m.segments.max()) + 1
+        clusters = np.concatenate(parts)
     base = {n: float(_get(base_raw, PARAMETERS[n][0])) for n in PARAMETERS}
     for n in free:
         if PARAMETERS[n][1] == "log" and not base[n] > 0:
@@ -297,9 +388,11 @@ def identify(runs: list[RunData], base_raw: dict | None = None, free: list[str] 
     warnings: list[str] = []
     best = None
     warm = None
-    for _round in range(len(free)):
+    def bounds_for(names):
         lo = np.array([-math.log(factors[n]) if PARAMETERS[n][1] == "log" else -off_a for n in names])
-        hi = -lo
+        return lo, -lo
+    for _round in range(len(free)):
+        lo, hi = bounds_for(names)
         fits = []
         if warm is None:        # several starts once; after a parameter is dropped, on from the optimum
             starts = [np.zeros(len(names))] + [rng.uniform(0.5 * lo, 0.5 * hi)
@@ -311,8 +404,7 @@ def identify(runs: list[RunData], base_raw: dict | None = None, free: list[str] 
                                       diff_step=float(settings["diff_step"]), x_scale=1.0,
                                       max_nfev=int(settings["max_nfev"])))
         best = min(fits, key=lambda r: r.cost)
-        cov, sd = _covariance(best, len(names))
-        wide = math.log(float(settings["unidentified_factor"]))
+        cov, sd = _covariance(best, len(names), clusters)
         # a pair the data cannot separate at all: the less determined one goes first
         d_ = np.where((sd > 0) & np.isfinite(sd), sd, 1.0)
         rho = cov / np.outer(d_, d_)
@@ -326,12 +418,7 @@ def identify(runs: list[RunData], base_raw: dict | None = None, free: list[str] 
             warm = np.delete(best.x, names.index(worst))
             names.remove(worst)
             continue
-        drop = []
-        for k, n in enumerate(names):
-            half = 1.96 * sd[k] * (1.0 if PARAMETERS[n][1] == "log" else PARAMETERS[n][2])
-            limit = wide if PARAMETERS[n][1] == "log" else float(settings["unidentified_offset_a"])
-            if not half < limit:
-                drop.append(n)
+        drop = _too_wide(names, sd, settings)
         if not drop:
             break
         # drop the least determined first: its freedom may be what blurs the others
@@ -343,11 +430,35 @@ def identify(runs: list[RunData], base_raw: dict | None = None, free: list[str] 
         names.remove(worst)
         if not names:
             break
+    while names:
+        cov, sd = _covariance(best, len(names), clusters)
+        boot = _bootstrap_rms(models, base_raw, settings, best, names, base, bounds_for(names), rng, evaluations)
+        if boot is None:
+            break
+        # the method's own error at the estimate (bias and spread, the realignment's
+        # included) beside the noise's: the interval covers both
+        widen = np.sqrt(sd ** 2 + boot ** 2) / np.where(sd > 0, sd, 1.0)
+        widen = np.where(np.isfinite(widen) & (sd > 0), widen, 1.0)
+        cov, sd = cov * np.outer(widen, widen), sd * widen
+        drop = _too_wide(names, sd, settings)
+        if not drop:
+            break
+        # a parameter only the bootstrap shows undetermined (the viscous term against the Coulomb
+        # friction, from full-voltage moves): kept at its base, the others refitted without it
+        worst = max(drop, key=lambda n: sd[names.index(n)])
+        unidentified[worst] = ("the recording does not determine it (refitted from noisy copies of itself, "
+                               f"its 95 % interval spans more than x{float(settings['unidentified_factor']):g})")
+        x0 = np.delete(best.x, names.index(worst))
+        names.remove(worst)
+        if not names:
+            break
+        lo, hi = bounds_for(names)
+        best = least_squares(fun, np.clip(x0, lo, hi), bounds=(lo, hi), args=(names,), method="trf",
+                             diff_step=float(settings["diff_step"]), x_scale=1.0, max_nfev=int(settings["max_nfev"]))
     values = _theta_to_values(best.x, names, base) if names else {}
     estimates, corr = [], {}
     sd_by = {}
     if names:
-        cov, sd = _covariance(best, len(names))
         sd_by = dict(zip(names, sd))
         d = np.where((sd > 0) & np.isfinite(sd), sd, 1.0)
         rho = cov / np.outer(d, d)
