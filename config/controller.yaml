@@ -61,6 +61,12 @@ controller:
       # rests at the band's edge, where each ADC count (7.3 um) of noise restarted the hold and
       # spread the shift times over 11 ms (7 %); two counts: 2 ms, final error still <= 43 um
       exit_margin_m: 15.0e-6
+      # the hold ends only with the reading at most creep_m further back the way it came than
+      # anywhere in the last creep_window_s (two ADC counts: a count of noise passes): a runner
+      # rebounding off P's block below the speed estimate's noise, cut at the hold's end,
+      # coasted on to 56-60 um (parkact sweep)
+      creep_m: 10.0e-6
+      creep_window_s: 0.005
       resume_band_m: 0.5e-3
       # at rest the reading left its band more than resume_limit times within resume_window_s:
       # a drifting pot (held to its target, the runner follows the drift away from P), not a

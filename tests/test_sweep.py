@@ -328,3 +328,21 @@ def test_a_cranking_dip_returns_the_supply_it_found():
     for _ in range(int(plant.params.fault_levels.crank_dip_s / 1e-3) + 2):
         plant.step(1e-3, 0.0, False)
     assert plant.supply_voltage_v == 9.0
+
+
+def test_a_runner_rebounding_off_p_is_not_cut_until_it_stops_moving_back(monkeypatch):
+    """Sample 249 of ``parkact sweep --samples 400 --seed 1``: the 5.2 mH set at 13.7 V and
+    -24 degC meets P's block at full speed and rebounds slower than the speed estimate's ADC
+    noise. Cut at the stop's hold it coasted on to 60 um out of P (the spec: 50 um); the hold
+    now ends only once the reading stops moving back (``stop.creep_m``), and it rests in P."""
+    import dataclasses
+    spec = sweep.load_spec()
+    sample = sweep.monte_carlo(spec, 400, seed=1)[249]
+    assert sample["motor_set"] == "filtered_test"
+    row = sweep.evaluate(sample, spec)
+    assert row["failures"] == "", row
+    assert abs(row["not_p_to_p_error_m"]) <= spec.final_error_m, row
+    shipped = sweep._controller_params()
+    monkeypatch.setattr(sweep, "_controller_params", lambda: dataclasses.replace(shipped, stop_creep_m=1.0))
+    without = sweep.evaluate(sample, spec)
+    assert without["not_p_to_p_error_m"] > spec.final_error_m, without

@@ -11,6 +11,7 @@ motor command. :meth:`request` takes the driver's gear requests.
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
 from parkact_common.codes import FaultBit, Gear, State, check_requested_gear, fault_names
@@ -127,6 +128,8 @@ class ActuatorController:
         self._t_last: float | None = None
         self._phase_start = 0.0
         self._in_band_since: float | None = None
+        self._recent: deque = deque()       # (t, distance on the approach side) in the band, the last creep_window_s
+        self._approach_sign = 1.0           # the side of the target the move came from
         self._confirm_since: float | None = None
         self._confirm_ref = 0.0
         self._attempt = 0
@@ -179,6 +182,8 @@ class ActuatorController:
         self.state = State.SHIFTING
         self._phase_start = t_s
         self._in_band_since = None
+        self._approach_sign = math.copysign(1.0, self.position_m - self.target_m) \
+            if math.isfinite(self.position_m) else 1.0
         self._correcting = False
         self.message = f"shifting to {gear.name} ({cond} gains)" if self._law == "pid" else \
             f"shifting to {gear.name} ({cond}: {self._law.replace('_', ' ')})"
@@ -407,9 +412,20 @@ class ActuatorController:
         # carried it through the band and on 50-67 um, where the hold completed (parkact sweep)
         band_m = p.stop_tolerance_m + (p.stop_exit_margin_m if self._in_band_since is not None and still else 0.0)
         if abs(r - self.target_m) <= band_m and (still or self._in_band_since is not None):
+            # the hold ends only with the reading no further back the way it came than creep_m
+            # from where it was in the last creep_window_s: one moving back is a runner rebounding
+            # (off P's block, below the speed estimate's ADC-count noise), and cut then it coasted
+            # on out of the final-error spec (parkact sweep: the 5.2 mH set rested 56-60 um out of
+            # P). (An overshoot on the far side does not count; nor a rebound already coming back.)
+            back_m = self._approach_sign * (r - self.target_m)
             if self._in_band_since is None:
                 self._in_band_since = t_s
-            if t_s - self._in_band_since >= p.stop_hold_s and still:
+                self._recent.clear()
+            self._recent.append((t_s, back_m))
+            while self._recent[0][0] < t_s - p.stop_creep_window_s - 1e-9:
+                self._recent.popleft()
+            creeping = back_m - min(b for _, b in self._recent) > p.stop_creep_m
+            if t_s - self._in_band_since >= p.stop_hold_s and still and not creeping:
                 if self.state == State.SHIFTING:
                     self._event(t_s, f"reached {self.target_gear.name}")
                 self.state = State.READY

@@ -84,6 +84,8 @@ class ControllerParams:
     stop_tolerance_m: float
     stop_hold_s: float
     stop_exit_margin_m: float
+    stop_creep_m: float
+    stop_creep_window_s: float
     resume_band_m: float
     resume_limit: int
     resume_window_s: float
@@ -213,6 +215,7 @@ def parse_controller_params(raw: Mapping) -> ControllerParams:
         not_p_enter_m=hyst.number("not_p_enter_m"), not_p_leave_m=hyst.number("not_p_leave_m"),
         stop_tolerance_m=stop.positive("tolerance_m"), stop_hold_s=stop.number("hold_s", 0.0),
         stop_exit_margin_m=stop.number("exit_margin_m", 0.0),
+        stop_creep_m=stop.positive("creep_m"), stop_creep_window_s=stop.number("creep_window_s", 0.0, 1.0),
         resume_band_m=stop.positive("resume_band_m"),
         resume_limit=stop.integer("resume_limit", 1, 1000),
         resume_window_s=stop.number("resume_window_s", 0.01, 3600.0),
