@@ -247,9 +247,18 @@ def _recorded_realtime(path, duration_s: float) -> dict:
     return from_metadata(read_bag(path).metadata.get(METADATA_NAME, {})), plant
 
 
+#: the best-effort bursts' offered rates, msgs/s: the highest the recorder takes whole is its throughput
+#: free of the reliable transfer's cost (which bounds the reliable burst on a machine of few cores)
+BEST_EFFORT_RATES = (40000, 60000, 80000, 100000)
+
+
 def bench_record(as_json: bool, n_messages: int = 20000, load: int = 0, realtime_s: float = 60.0) -> int:
     """Recorder throughput against the raw mcap writer, and drops while recording the demo
     (and, with ``load``, the same beside that many busy processes: ``demo_drops_loaded``).
+
+    Best effort: the same burst offered at each of :data:`BEST_EFFORT_RATES` on its own topic
+    (no acknowledgements, nothing re-sent): what the recorder took of each, and the highest
+    rate it took whole (``recorder_best_effort_msgs_per_s``).
 
     Raw: ``n_messages`` serialized PlantState through :class:`BagWriter` alone. Recorder: the
     same count published as fast as rclpy can from this process to the recorder node (another
@@ -283,8 +292,10 @@ def bench_record(as_json: bool, n_messages: int = 20000, load: int = 0, realtime
     raw_rate = n_messages / (time.perf_counter() - t0)
 
     out = tmp / "rec.mcap"
+    be_topics = [f"/bench/best_effort_{rate // 1000}k" for rate in BEST_EFFORT_RATES]
     rec = subprocess.Popen([str(executable("parkact_bag", "recorder")), "--ros-args", "-p", f"output:={out}",
-                            "-p", "topics:=[/bench]"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            "-p", f"topics:=[/bench,{','.join(be_topics)}]"],
+                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                            start_new_session=True)
     rclpy.init()
     node = rclpy.create_node("bench_publisher")
@@ -292,9 +303,12 @@ def bench_record(as_json: bool, n_messages: int = 20000, load: int = 0, realtime
     pub = node.create_publisher(PlantState, "/bench",
                                 QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=n_messages,
                                            reliability=ReliabilityPolicy.RELIABLE))
+    be_pubs = [node.create_publisher(PlantState, topic, QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=n_messages,
+                                                                   reliability=ReliabilityPolicy.BEST_EFFORT))
+               for topic in be_topics]
     try:
         deadline = time.monotonic() + 20
-        while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+        while any(p.get_subscription_count() == 0 for p in (pub, *be_pubs)) and time.monotonic() < deadline:
             rclpy.spin_once(node, timeout_sec=0.05)
         # serialized beforehand (parkact_ros.wire) and published as bytes: building a message
         # object per publish held this side to ~28k msgs/s, below what the recorder takes
@@ -310,6 +324,15 @@ def bench_record(as_json: bool, n_messages: int = 20000, load: int = 0, realtime
         pub_rate = n_messages / (time.perf_counter() - t_pub)
         time.sleep(2.0)
         cpu_after = _cpu_by_thread(rec.pid), _cpu_by_thread(os.getpid())
+        for rate, be in zip(BEST_EFFORT_RATES, be_pubs):
+            t_be = time.perf_counter()
+            for k, data in enumerate(burst):
+                be.publish(data)
+                if k % 100 == 99:                 # paced: the rate offered
+                    ahead = t_be + (k + 1) / rate - time.perf_counter()
+                    if ahead > 0:
+                        time.sleep(ahead)
+            time.sleep(1.0)
     finally:
         os.killpg(rec.pid, signal.SIGINT)
         rec.wait(20)
@@ -320,6 +343,13 @@ def bench_record(as_json: bool, n_messages: int = 20000, load: int = 0, realtime
     rec_rate = len(got) / span_s
     lost_bench = n_messages - len(got)
 
+    be_rows = {}
+    for rate, topic in zip(BEST_EFFORT_RATES, be_topics):
+        msgs = read_bag(out).of(topic)
+        span = (msgs[-1].log_time_ns - msgs[0].log_time_ns) * 1e-9 if len(msgs) > 1 else float("inf")
+        be_rows[str(rate)] = {"taken": len(msgs), "lost": n_messages - len(msgs), "msgs_per_s": len(msgs) / span}
+    whole = [r["msgs_per_s"] for r in be_rows.values() if r["lost"] == 0]
+    be_rate = max(whole) if whole else 0.0
     # what the burst cost in CPU: the recorder's own thread (taking and writing; DDS receives on
     # its own threads), and everything both processes spent. On a machine of few cores the
     # transfer itself is the ceiling: cores / CPU per message, whatever the recorder does
@@ -353,6 +383,9 @@ def bench_record(as_json: bool, n_messages: int = 20000, load: int = 0, realtime
                "recorder_cpu_us_per_msg": 1e6 * rec_main_s / n_got, "recorder_capacity_msgs_per_s": capacity,
                "raw_writer_us_per_msg": 1e6 / raw_rate, "recorder_capacity_vs_raw": capacity / raw_rate,
                "transfer_cpu_us_per_msg": 1e6 * total_cpu_s / n_got, "transfer_ceiling_msgs_per_s": ceiling,
+               # best effort, offered at each rate: what was taken; the highest taken whole
+               "recorder_best_effort_by_rate": be_rows, "recorder_best_effort_msgs_per_s": be_rate,
+               "recorder_best_effort_vs_raw": be_rate / raw_rate,
                # the real-time stack recorded, as the recorder counted its losses
                "realtime_recorded_s": realtime_s,
                "realtime_missing_by_stamp": sum(c["missing_by_stamp"] for c in rt_losses.values()),
@@ -376,6 +409,9 @@ def bench_record(as_json: bool, n_messages: int = 20000, load: int = 0, realtime
           f"{figures['realtime_recorder_lost']} of what the plant sent")
     print(f"  (the burst went out at {pub_rate:.0f} msgs/s: the recorder cannot take faster than that)")
     print(f"recorder / raw writer: {rec_rate / raw_rate:.2f}")
+    print(f"best effort, the burst offered at " + ", ".join(f"{int(r) // 1000}k" for r in be_rows) + " msgs/s: taken "
+          + ", ".join(f"{v['taken']} ({v['msgs_per_s']:.0f}/s)" for v in be_rows.values())
+          + f"; the highest taken whole {be_rate:.0f} msgs/s, {be_rate / raw_rate:.2f} of the raw writer")
     print(f"  CPU: the recorder's thread {figures['recorder_cpu_us_per_msg']:.1f} us a message (with a core of its "
           f"own: {capacity:.0f} msgs/s, {capacity / raw_rate:.2f} of the raw writer's {1e6 / raw_rate:.1f} us); "
           f"the transfer, both processes: {figures['transfer_cpu_us_per_msg']:.1f} us a message, a ceiling of "
