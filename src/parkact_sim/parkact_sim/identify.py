@@ -18,8 +18,8 @@ seeded cases): the realignment to noisy readings makes errors that run over a wh
 moves, and (``bootstrap: N``) the fit is repeated on N noisy copies of the recording made by
 the model at the estimate, whose RMS departure joins the variance. A parameter whose interval
 spans more than ``unidentified_factor`` either way is one the recording does not excite:
-reported as unidentified, kept at its base value, and the others refitted without it. Pairs correlated beyond ``max_correlation`` are
-named: the data cannot separate them.
+reported as unidentified, kept at its base value, and the others refitted without it. Pairs
+correlated beyond ``max_correlation`` are named: the data cannot separate them.
 
 Sources: the thesis identified R, L and the frictions by hand (chapter 5) and compared curves by
 eye (chapter 7); this is the quantitative version of both.
