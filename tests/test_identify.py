@@ -174,8 +174,8 @@ def test_the_cluster_robust_spread_sees_errors_that_run_over_a_cluster():
     shared = rng.normal(0.0, 1.0, g)[clusters] + 0.1 * rng.normal(0.0, 1.0, n)
     sd_shared = idf._cluster_sd(SimpleNamespace(jac=jac, fun=shared - shared.mean()), keep, clusters)[0]
     assert sd_shared > 10 * float(np.std(shared) / np.sqrt(n))
-    # one cluster tells nothing of the spread between clusters
-    assert np.isinf(idf._cluster_sd(SimpleNamespace(jac=jac, fun=white), keep, np.zeros(n))[0])
+    # one cluster tells nothing of the spread between clusters: the model-based one stands
+    assert idf._cluster_sd(SimpleNamespace(jac=jac, fun=white), keep, np.zeros(n)) is None
 
 
 def test_the_bootstrap_widens_the_intervals_and_the_hidden_values_lie_inside():

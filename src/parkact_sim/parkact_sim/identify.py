@@ -177,8 +177,7 @@ class Model:
         (n_pos, q_pos), (n_cur, q_cur) = self._sensors
         noisy = [np.round((x + rng.normal(0.0, n, len(x))) / q) * q for x, (n, q) in ((pos, (n_pos, q_pos)),
                                                                                        (cur, (n_cur, q_cur)))]
-        return replace(self.run, position_m=noisy[0], current_a=noisy[1],
-                                   source=f"{self.run.source} (bootstrap)")
+        return replace(self.run, position_m=noisy[0], current_a=noisy[1], source=f"{self.run.source} (bootstrap)")
 
     def residuals(self, values: dict[str, float]) -> np.ndarray:
         pos, cur = self.simulate(values)
@@ -246,17 +245,18 @@ def _theta_to_values(theta, free, base):
     return out
 
 
-def _cluster_sd(fit, keep: np.ndarray, clusters: np.ndarray) -> np.ndarray:
+def _cluster_sd(fit, keep: np.ndarray, clusters: np.ndarray) -> np.ndarray | None:
     """Standard deviations from the cluster-robust (sandwich) covariance
     ``B^-1 (G/(G-1) sum_g s_g s_g^T) B^-1``, ``B = J^T J``, ``s_g = J_g^T r_g`` over the
     residuals' clusters ``g`` (Cameron & Miller, *A Practitioner's Guide to Cluster-Robust
-    Inference*, 2015): errors correlated within a cluster however they are, independent between."""
+    Inference*, 2015): errors correlated within a cluster however they are, independent between.
+    None for a single cluster: it tells nothing of the spread between them."""
     jac = np.asarray(fit.jac)[:, keep]
     r = np.asarray(fit.fun)
     labels, inv = np.unique(clusters, return_inverse=True)
     g = len(labels)
     if g < 2:
-        return np.full(int(keep.sum()), np.inf)
+        return None
     scores = np.zeros((g, jac.shape[1]))
     np.add.at(scores, inv, jac * r[:, None])
     b_inv = np.linalg.pinv(jac.T @ jac)
@@ -289,10 +289,11 @@ def _covariance(fit, n_free: int, clusters: np.ndarray | None = None) -> tuple[n
         # the larger of the two: the model-based one, and the robust one over the segments
         # (the realignment's errors run over a whole move; see the module's docstring)
         robust = _cluster_sd(fit, keep, clusters)
-        widen = np.ones(n_free)
-        widen[keep] = np.maximum(1.0, np.where(sd[keep] > 0, robust / np.where(sd[keep] > 0, sd[keep], 1.0), 1.0))
-        cov = cov * np.outer(widen, widen)
-        sd = sd * widen
+        if robust is not None:
+            widen = np.ones(n_free)
+            widen[keep] = np.maximum(1.0, np.divide(robust, sd[keep], out=np.ones_like(robust), where=sd[keep] > 0))
+            cov = cov * np.outer(widen, widen)
+            sd = sd * widen
     sd[flat] = np.inf
     return cov, sd
 
@@ -388,9 +389,11 @@ def identify(runs: list[RunData], base_raw: dict | None = None, free: list[str] 
     warnings: list[str] = []
     best = None
     warm = None
+
     def bounds_for(names):
         lo = np.array([-math.log(factors[n]) if PARAMETERS[n][1] == "log" else -off_a for n in names])
         return lo, -lo
+
     for _round in range(len(free)):
         lo, hi = bounds_for(names)
         fits = []
