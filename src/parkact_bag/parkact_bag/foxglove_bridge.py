@@ -23,12 +23,14 @@ import time
 import rclpy
 from parkact_msgs.msg import GearRequest
 from rclpy.node import Node
+from rclpy.qos import ReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
 
 from parkact_ros.hot_path import HotPath
 from parkact_ros.node_main import run_node
 from parkact_ros.qos import REQUEST_QOS, matching_qos
 
+from .recorder_node import FLOW_TOPICS
 from .schema import BagError, import_type, message_definition
 
 SKIP = {"/parameter_events", "/rosout"}
@@ -88,7 +90,15 @@ class FoxgloveBridge(Node):
                 self.channels[topic] = None
                 continue
             self.channels[topic] = foxglove.Channel(topic, schema=schema, message_encoding="cdr")
-            self._known[topic] = (msg_cls, matching_qos([p.qos_profile for p in pubs], depth=100))
+            qos = matching_qos([p.qos_profile for p in pubs], depth=100)
+            if topic in FLOW_TOPICS:
+                # the 1 kHz streams best effort: a viewer wants the newest, not re-sends; and a
+                # reliable volatile reader subscribing late to a writer thousands of samples in
+                # once received nothing for 30 s (the suite, a client watching /parkact/position
+                # beside /parkact/plant/state, which only has samples once watched; Fast DDS's
+                # late-joiner GAP handling, eProsima/Fast-DDS#6456, is one such cause)
+                qos.reliability = ReliabilityPolicy.BEST_EFFORT
+            self._known[topic] = (msg_cls, qos)
             self.subs.setdefault(topic, None)
 
     def watch(self, client_id: int, topic: str, on: bool) -> None:

@@ -27,6 +27,7 @@ import time
 import rclpy
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
@@ -121,8 +122,11 @@ class Recorder(Node):
             self._sub_args[topic] = (msg_cls, write, qos)
             self._subscribe(topic)
 
-    def _subscribe(self, topic: str) -> None:
+    def _subscribe(self, topic: str, best_effort: bool = False) -> None:
         msg_cls, write, qos = self._sub_args[topic]
+        if best_effort:
+            qos = QoSProfile(history=qos.history, depth=qos.depth, durability=qos.durability,
+                             reliability=ReliabilityPolicy.BEST_EFFORT)
         events = None
         if topic in FLOW_TOPICS:
             base = self._lost_before.get(topic, 0)
@@ -147,10 +151,15 @@ class Recorder(Node):
             self.hot_path.subscriptions.remove(old)
             self.destroy_subscription(old)
             self._lost_before[topic] = self.losses[topic].middleware_lost
-            self._subscribe(topic)
+            # a real-time stream again best effort: its writers cannot re-send what the stall cost
+            # anyway, and a reliable reader joining a writer thousands of samples in has no
+            # re-send state to get stuck in (after a 2.5 s stall, 2 of 4 fresh-clone suites saw
+            # 30 s of nothing through five new reliable readers; eProsima/Fast-DDS#6456)
+            real_time = bool(self._wall_stamped.get(topic))
+            self._subscribe(topic, best_effort=real_time)
             self.resubscribed[topic] = self.resubscribed.get(topic, 0) + 1
             self.get_logger().warn(f"{topic}: no sample for {now - last:.1f} s with its writers alive: subscribed "
-                                   "again (the gap is counted from the stamps)")
+                                   f"again{' best effort' if real_time else ''} (the gap is counted from the stamps)")
 
     def _middleware_lost(self, topic: str, info, before: int = 0) -> None:
         # (a reader subscribed again starts its own count: the earlier reader's is kept)
