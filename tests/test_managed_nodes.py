@@ -217,7 +217,11 @@ def test_parkact_shift_and_fault_against_the_running_stack(running):
     st, node, seen = running
     env = dict(os.environ)
     out = subprocess.run(CLI + ["shift", "notP"], capture_output=True, text=True, timeout=60, env=env)
-    assert out.returncode == 0 and out.stdout.startswith("ok: in NOT_P"), out.stdout + out.stderr
+    # (a controller found in FAULT here, 1 fresh-clone suite in 3: its status says which and why)
+    status = seen["status"]
+    assert out.returncode == 0 and out.stdout.startswith("ok: in NOT_P"), \
+        (out.stdout + out.stderr, status and (State(status.state).name, status.faults, status.message),
+         st.logs().get("controller", "")[-2000:])
     out = subprocess.run(CLI + ["fault", "power_loss"], capture_output=True, text=True, timeout=60, env=env)
     assert out.returncode == 0 and "power" in out.stdout.lower(), out.stdout + out.stderr
     assert spin_until(node, lambda: seen["status"].state == State.EMERGENCY, timeout_s=10)
