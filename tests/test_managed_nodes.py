@@ -161,7 +161,9 @@ def test_diagnostics_carry_each_nodes_state(running):
     plant = {kv.key: kv.value for kv in seen["diag"]["parkact/plant"].values}
     assert plant["timing"] == "lockstep" and plant["active"] == "True" and int(plant["steps"]) > 0
     ctl = {kv.key: kv.value for kv in seen["diag"]["parkact/controller"].values}
-    assert ctl["state"] == "READY" and ctl["plant_clock"] == "lockstep"
+    status = seen["status"]
+    assert ctl["state"] == "READY" and ctl["plant_clock"] == "lockstep", \
+        (ctl, status and (status.faults, status.message), st.logs().get("controller", "")[-2000:])
     # the spring loading has taught the estimate the armature's resistance (0.7 ohm at 20 degC)
     assert int(ctl["armature_periods_learnt"]) > 50
     assert abs(float(ctl["armature_resistance_ohm"]) - 0.7) < 0.07, ctl
