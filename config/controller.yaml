@@ -5,11 +5,15 @@ controller:
     control_period_s: 1.0e-3        # 1 kHz (the thesis ran the PI at 1/f_pwm)
     node:
       # wall-clock watchdog on the measurements (plant gone, link down). In lockstep the plant
-      # paces the run, and a loaded machine may pause it: 1 s. Against a plant on the wall
+      # paces the run and may rightly send nothing for a while: it re-sends every
+      # node.lockstep_idle_s (1 s) while its controller is silent, and a recorder that lags holds
+      # it up to node.recorder_give_up_s (5 s). At 1 s (= the idle re-send) a controller just
+      # reactivated latched MEASUREMENT_TIMEOUT in 1 of 3 fresh-clone suites and beside a
+      # real-time stack: 6 s, beyond both. Against a plant on the wall
       # clock (real time, a rig: told by the measurements' stamps, whoever started the nodes)
       # realtime_measurement_stale_wall_s: 50 sensor periods (rclpy processes on a busy 2-core
       # machine see 20 ms scheduling gaps now and then)
-      measurement_stale_wall_s: 1.0
+      measurement_stale_wall_s: 6.0
       realtime_measurement_stale_wall_s: 0.05
       # against a wall-clock plant, spring loading (above the current rating for ~0.15 s) starts
       # only once the measurements have come this long with no gap over 3 periods: a process
