@@ -338,14 +338,15 @@ def bench_record(as_json: bool, n_messages: int = 20000, load: int = 0, realtime
         rec.wait(20)
         node.destroy_node()
         rclpy.try_shutdown()
-    got = read_bag(out).of("/bench")
+    recorded = read_bag(out)
+    got = recorded.of("/bench")
     span_s = (got[-1].log_time_ns - got[0].log_time_ns) * 1e-9 if len(got) > 1 else float("inf")
     rec_rate = len(got) / span_s
     lost_bench = n_messages - len(got)
 
     be_rows = {}
     for rate, topic in zip(BEST_EFFORT_RATES, be_topics):
-        msgs = read_bag(out).of(topic)
+        msgs = recorded.of(topic)
         span = (msgs[-1].log_time_ns - msgs[0].log_time_ns) * 1e-9 if len(msgs) > 1 else float("inf")
         be_rows[str(rate)] = {"taken": len(msgs), "lost": n_messages - len(msgs), "msgs_per_s": len(msgs) / span}
     whole = [r["msgs_per_s"] for r in be_rows.values() if r["lost"] == 0]
