@@ -77,9 +77,11 @@ def test_a_real_time_recording_counts_what_a_stalled_recorder_lost(tmp_path):
         # over UDP (parkact_ros.node_main.use_parkact_middleware) 0 of 10 alone, but 2 of 4
         # fresh-clone suites saw nothing for 30 s, subscribing again included. Then the file must
         # say so: the stream went silent with its writer still there, as long as the wait
+        # (the progress is the oldest of the flow topics' newest stamps: the silent one may be any)
+        silent = max(losses, key=lambda t: losses[t]["silent_at_end_s"])
         warnings.warn("DDS did not resume delivery to the stalled recorder within 30 s (issue 16): "
-                      f"the recording reports {pos['silent_at_end_s']:.1f} s of silence")
-        assert pos["silent_at_end_s"] >= 25.0, (losses, recorder_log[-1500:])
+                      f"the recording reports {losses[silent]['silent_at_end_s']:.1f} s of silence on {silent}")
+        assert losses[silent]["silent_at_end_s"] >= 25.0, (losses, recorder_log[-1500:])
         assert "silent for the last" in out.stdout, out.stdout
         return
     assert pos["silent_at_end_s"] == 0.0, losses
