@@ -22,14 +22,14 @@ def stamp(m):
 
 
 @settings(max_examples=300, deadline=None)
-@given(secs, nanos, floats, st.booleans(), frame_ids)
-def test_motor_command_both_ways(sec, nanosec, v, en, frame):
-    m = deserialize_message(cdr.encode_motor_command(sec, nanosec, v, en, frame.encode()), MotorCommand)
-    assert (m.header.stamp.sec, m.header.stamp.nanosec, m.header.frame_id, m.voltage, m.enable) == (
-        sec, nanosec, frame, v, en)
-    ref = MotorCommand(voltage=v, enable=en)
+@given(secs, nanos, floats, st.booleans(), st.booleans(), frame_ids)
+def test_motor_command_both_ways(sec, nanosec, v, en, release, frame):
+    m = deserialize_message(cdr.encode_motor_command(sec, nanosec, v, en, release, frame.encode()), MotorCommand)
+    assert (m.header.stamp.sec, m.header.stamp.nanosec, m.header.frame_id, m.voltage, m.enable,
+            m.release_latch) == (sec, nanosec, frame, v, en, release)
+    ref = MotorCommand(voltage=v, enable=en, release_latch=release)
     ref.header.stamp.sec, ref.header.stamp.nanosec, ref.header.frame_id = sec, nanosec, frame
-    assert cdr.decode_motor_command(serialize_message(ref)) == (stamp(ref), v, en)
+    assert cdr.decode_motor_command(serialize_message(ref)) == (stamp(ref), v, en, release)
 
 
 @settings(max_examples=300, deadline=None)
@@ -68,7 +68,7 @@ def test_truncated_data_is_an_error_not_a_value():
 
 def test_nan_and_inf_survive_the_round_trip():
     for v in (math.nan, math.inf, -math.inf):
-        t, got, en = cdr.decode_motor_command(cdr.encode_motor_command(0, 0, v, True))
+        t, got, en, _ = cdr.decode_motor_command(cdr.encode_motor_command(0, 0, v, True))
         assert (math.isnan(got) and math.isnan(v)) or got == v
 
 

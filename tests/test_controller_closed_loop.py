@@ -243,6 +243,37 @@ def test_fault_matrix_on_the_core_every_plant_fault_in_every_phase_as_required()
         assert not row.passed and "motor off" in row.observed and "further from P after the cut" in row.observed, row
 
 
+@pytest.mark.parametrize("fault", ["motor_open", "undervoltage"])
+def test_a_move_out_of_p_that_loses_its_drive_is_undone_by_the_spring(fault):
+    """Mid-way out of P at full speed, the drive lost (the armature open: nothing brakes; the
+    supply below the bridge's undervoltage: the bridge is off): the controller releases the latch
+    and the spring takes the cable back to P, instead of the runner coasting on ~18 mm toward the
+    screw's stop. Moving toward P, the same fault releases nothing (the block at P stops it)."""
+    from parkact_sim.closed_loop import Event
+    from parkact_sim.fault_judge import load_spec
+
+    def run(requests, t_f):
+        loop = ClosedLoop(Plant(load_plant_params()), ActuatorController(load_controller_params()))
+        tr = loop.run(t_f + 0.4, events=[*requests, Event(t_f, "fault", int(Fault[fault.upper()]))])
+        return loop, tr
+
+    spec = load_spec()
+    loop, tr = run([Event(0.40, "gear", int(Gear.NOT_P))], 0.45)
+    st = loop.controller.status
+    bit = FaultBit.DRIVE_CIRCUIT if fault == "motor_open" else FaultBit.UNDERVOLTAGE
+    assert st.state == State.EMERGENCY and st.faults & bit and not st.spring_loaded, st
+    truth = loop.plant.truth
+    assert not truth.latched and not truth.magnet_powered and truth.cable_position_m <= spec.at_p_m
+    k = np.searchsorted(tr["t"], 0.45)
+    # it was on its way out; from the fault on it went no further than a braked runner may
+    assert 2e-3 < tr["cable"][k] and tr["cable"][k:].max() - tr["cable"][k] < spec.stopping_distance_m
+    assert loop.controller.command.release_latch and not loop.controller.command.enable
+    # the other way: toward P the block ends the coast; the magnet holds
+    loop, tr = run([Event(0.40, "gear", int(Gear.NOT_P)), Event(0.80, "gear", int(Gear.P))], 0.83)
+    assert loop.plant.truth.latched and loop.plant.truth.magnet_powered
+    assert not loop.controller.command.release_latch and loop.controller.status.state != State.EMERGENCY
+
+
 @pytest.mark.parametrize("files", [(), ("presets/motor_datasheet.yaml",), ("presets/motor_filtered_test.yaml",)])
 def test_braking_distance_bounds_the_matrix_allowance(files):
     """config/faults.yaml's stopping distance is the physics, not a wish: the runner driven at

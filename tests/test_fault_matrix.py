@@ -26,6 +26,8 @@ ROWS = [
     ("cranking_dip", "shift_p_to_not_p"),
     ("undervoltage", "shift_not_p_to_p"),
     ("motor_open", "shift_not_p_to_p"),
+    # a move out of P that loses its drive: MotorCommand.release_latch through the plant node
+    ("undervoltage", "shift_p_to_not_p"),
     ("current_sensor_offset", "ready_not_p"),
     ("stuck_sensor_then_power_loss", "shift_p_to_not_p"),
     # the CAN selector (issue 17): the requests as frames through can_bridge

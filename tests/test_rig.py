@@ -11,6 +11,7 @@ import time
 
 import pytest
 import rclpy
+from parkact_plant import rig_protocol as proto
 from parkact_msgs.action import Shift
 from parkact_msgs.msg import ActuatorStatus, RigState
 from rclpy.action import ActionClient
@@ -136,7 +137,7 @@ def test_a_version_mismatch_fails_configure_naming_both(tmp_path):
     finally:
         emu.stop()
     assert out.returncode == 2, out.stdout + out.stderr
-    assert "version 7, this host version 1" in out.stderr, out.stderr
+    assert f"version 7, this host version {proto.PROTOCOL_VERSION}" in out.stderr, out.stderr
 
 
 @pytest.fixture(scope="module")

@@ -33,7 +33,7 @@ def test_the_firmware_unit_tests_pass():
     exe = library_path().parent / "test_fw"
     out = subprocess.run([str(exe), str(VECTORS)], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stdout + out.stderr
-    assert "vectors: 11 checked" in out.stdout
+    assert f"vectors: {len(proto.vector_messages())} checked" in out.stdout
 
 
 def test_python_writes_and_reads_the_shared_vectors():
@@ -159,10 +159,11 @@ def test_handshake_and_samples_from_the_emulator(emulator):
 
 
 def test_a_firmware_of_another_version_is_refused_naming_both(emulator):
-    p, link = emulator("--report-version", "2")
+    other = proto.PROTOCOL_VERSION + 1
+    p, link = emulator("--report-version", str(other))
     rl = RigLink(str(link), 921600)
     rl.open()
-    with pytest.raises(RigError, match="version 2, this host version 1"):
+    with pytest.raises(RigError, match=f"version {other}, this host version {proto.PROTOCOL_VERSION}"):
         rl.handshake(_config(), 2.0)
     rl.close()
 
@@ -213,3 +214,27 @@ def test_a_command_read_late_is_applied_at_a_tick_after_it_not_at_one_caught_up_
     finally:
         rl.close()
         emu.close()
+
+
+def test_a_release_command_cuts_the_magnet_and_the_samples_say_so(emulator):
+    """COMMAND.enable bit 1 (``MotorCommand.release_latch`` through the rig node): the MCU's
+    firmware opens the magnet's switch, the bridge stays open, and every SAMPLE flags it until a
+    command without the bit."""
+    p, link = emulator()
+    rl = RigLink(str(link), 921600)
+    rl.open()
+    rl.handshake(_config(), 2.0)
+
+    def samples_after(seq, n=20):
+        got, deadline = [], time.monotonic() + 5.0
+        while len(got) < n and time.monotonic() < deadline:
+            got += [m for m in rl.read() if isinstance(m, proto.Sample) and m.last_command_seq == seq]
+        assert len(got) >= n, got
+        return got
+
+    seq = rl.command(False, 0.0, 0, release_latch=True)
+    released = samples_after(seq)
+    assert all(s.latch_released and s.bridge_state == proto.BRIDGE_OPEN for s in released)
+    seq = rl.command(True, 0.0, 0)
+    assert not any(s.latch_released for s in samples_after(seq))
+    rl.close()

@@ -16,7 +16,7 @@
 extern "C" {
 #endif
 
-#define PA_PROTOCOL_VERSION 1u
+#define PA_PROTOCOL_VERSION 2u   /* 2: COMMAND.enable bit 1 releases the latch */
 
 /* message types: host -> MCU below 0x80, MCU -> host from 0x80 */
 enum {
@@ -58,7 +58,11 @@ enum {
 };
 
 /* SAMPLE.flags */
-enum { PA_FLAG_WATCHDOG_TRIPPED = 1u << 0 };
+enum { PA_FLAG_WATCHDOG_TRIPPED = 1u << 0, PA_FLAG_LATCH_RELEASED = 1u << 1 };
+
+/* COMMAND.enable bits: the bridge drives; the holding magnet's supply is cut (the latch lets go,
+ * the emergency spring returns the cable to P) */
+enum { PA_CMD_ENABLE = 1u << 0, PA_CMD_RELEASE_LATCH = 1u << 1 };
 
 /* FAULT.code: what just happened */
 enum { PA_CODE_VERSION_MISMATCH = 1, PA_CODE_BAD_CONFIG = 2, PA_CODE_WATCHDOG = 3 };
@@ -106,6 +110,7 @@ typedef struct {
     uint16_t (*adc_read)(void *ctx, uint8_t channel); /* PA_ADC_*, raw counts */
     uint32_t (*time_us)(void *ctx);                   /* free-running microseconds */
     void (*uart_write)(void *ctx, const uint8_t *data, size_t n);
+    void (*magnet_set)(void *ctx, uint8_t powered);   /* the holding magnet's supply switch */
     void *ctx;
 } pa_hal;
 
@@ -142,6 +147,7 @@ typedef struct {
     uint32_t last_command_us;
     int16_t duty_q15;
     uint8_t bridge;
+    int latch_released;
     int watchdog_tripped;
     uint32_t watchdog_since_us;
     uint8_t rx[PA_MAX_FRAME * 2];
@@ -164,6 +170,7 @@ uint32_t pa_mcu_period_us(const pa_mcu *m);
 uint8_t pa_mcu_bridge(const pa_mcu *m);
 int16_t pa_mcu_duty(const pa_mcu *m);
 int pa_mcu_watchdog_tripped(const pa_mcu *m);
+int pa_mcu_latch_released(const pa_mcu *m);
 uint16_t pa_mcu_faults(const pa_mcu *m);
 uint32_t pa_mcu_frames_bad(const pa_mcu *m);
 

@@ -1,6 +1,8 @@
 /* The MCU's rules (docs/rig-protocol.md, "The MCU"): the same command watchdog as the simulated
  * plant's (parkact_plant.driver): no valid command for watchdog_ms -> short the armature for
- * brake_ms, then open the bridge; a command coming back drives again. */
+ * brake_ms, then open the bridge; a command coming back drives again. A command's release bit
+ * cuts the holding magnet's supply; it stays cut through the watchdog (a spring let go cannot be
+ * caught again by the magnet) until a command without it, or a new session. */
 #include "parkact_fw.h"
 
 #include <string.h>
@@ -35,6 +37,12 @@ static void set_bridge(pa_mcu *m, uint8_t state, int16_t duty)
     m->hal.bridge_set(m->hal.ctx, state);
 }
 
+static void set_latch_released(pa_mcu *m, int released)
+{
+    m->latch_released = released;
+    m->hal.magnet_set(m->hal.ctx, (uint8_t)!released);
+}
+
 static void announce(pa_mcu *m)
 {
     pa_hello_ack h = {PA_PROTOCOL_VERSION, m->board_id, m->adc_bits, m->firmware_build};
@@ -50,6 +58,7 @@ void pa_mcu_init(pa_mcu *m, const pa_hal *hal, uint32_t board_id, uint32_t firmw
     m->firmware_build = firmware_build;
     m->adc_bits = adc_bits;
     set_bridge(m, PA_BRIDGE_OPEN, 0);
+    set_latch_released(m, 0);
     announce(m);
 }
 
@@ -71,7 +80,8 @@ static void on_command(pa_mcu *m, const pa_command *c)
     m->have_command = 1;
     m->last_command_us = m->hal.time_us(m->hal.ctx);
     m->watchdog_tripped = 0;
-    if (!c->enable) {
+    set_latch_released(m, (c->enable & PA_CMD_RELEASE_LATCH) != 0);
+    if (!(c->enable & PA_CMD_ENABLE)) {
         set_bridge(m, PA_BRIDGE_OPEN, 0);
         return;
     }
@@ -95,6 +105,7 @@ static void on_payload(pa_mcu *m, const uint8_t *p, size_t n)
         m->have_command = 0;
         m->watchdog_tripped = 0;
         set_bridge(m, PA_BRIDGE_OPEN, 0);
+        set_latch_released(m, 0);
         announce(m);
         if (version != PA_PROTOCOL_VERSION) {
             m->faults |= PA_FAULT_VERSION_MISMATCH;
@@ -192,7 +203,8 @@ void pa_mcu_tick(pa_mcu *m)
     s.current_counts = m->hal.adc_read(m->hal.ctx, PA_ADC_CURRENT);
     s.supply_counts = m->hal.adc_read(m->hal.ctx, PA_ADC_SUPPLY);
     s.bridge_state = m->bridge;
-    s.flags = (uint8_t)(m->watchdog_tripped ? PA_FLAG_WATCHDOG_TRIPPED : 0);
+    s.flags = (uint8_t)((m->watchdog_tripped ? PA_FLAG_WATCHDOG_TRIPPED : 0)
+                        | (m->latch_released ? PA_FLAG_LATCH_RELEASED : 0));
     s.faults = m->faults;
     s.last_command_seq = m->last_command_seq;
     s.duty_q15 = m->duty_q15;
@@ -206,5 +218,6 @@ uint32_t pa_mcu_period_us(const pa_mcu *m) { return m->config.control_period_us;
 uint8_t pa_mcu_bridge(const pa_mcu *m) { return m->bridge; }
 int16_t pa_mcu_duty(const pa_mcu *m) { return m->duty_q15; }
 int pa_mcu_watchdog_tripped(const pa_mcu *m) { return m->watchdog_tripped; }
+int pa_mcu_latch_released(const pa_mcu *m) { return m->latch_released; }
 uint16_t pa_mcu_faults(const pa_mcu *m) { return m->faults; }
 uint32_t pa_mcu_frames_bad(const pa_mcu *m) { return m->frames_bad; }

@@ -31,7 +31,7 @@ static size_t unhex(const char *s, uint8_t *out)
 static size_t pack_named(const char *name, uint8_t *out)
 {
     if (!strcmp(name, "hello")) return pa_pack_hello(PA_PROTOCOL_VERSION, out);
-    if (!strcmp(name, "hello_v2")) return pa_pack_hello(2, out);
+    if (!strcmp(name, "hello_other")) return pa_pack_hello(PA_PROTOCOL_VERSION + 1, out);
     if (!strcmp(name, "hello_ack")) {
         pa_hello_ack h = {PA_PROTOCOL_VERSION, 0x5041524Bu, 12, 20261216u};
         return pa_pack_hello_ack(&h, out);
@@ -46,6 +46,10 @@ static size_t pack_named(const char *name, uint8_t *out)
     }
     if (!strcmp(name, "command_off")) {
         pa_command c = {0, 0, 0, 0};
+        return pa_pack_command(&c, out);
+    }
+    if (!strcmp(name, "command_release")) {
+        pa_command c = {7, PA_CMD_RELEASE_LATCH, 0, 6};
         return pa_pack_command(&c, out);
     }
     if (!strcmp(name, "reset_fault")) { out[0] = PA_MSG_RESET_FAULT; return 1; }
@@ -111,6 +115,7 @@ typedef struct {
     uint32_t now_us;
     int16_t duty;
     uint8_t bridge;
+    uint8_t magnet;
     uint16_t adc[3];
     uint8_t tx[4096];
     size_t tx_len;
@@ -118,6 +123,7 @@ typedef struct {
 
 static void f_pwm(void *c, int16_t d) { ((fake *)c)->duty = d; }
 static void f_bridge(void *c, uint8_t s) { ((fake *)c)->bridge = s; }
+static void f_magnet(void *c, uint8_t powered) { ((fake *)c)->magnet = powered; }
 static uint16_t f_adc(void *c, uint8_t ch) { return ((fake *)c)->adc[ch]; }
 static uint32_t f_time(void *c) { return ((fake *)c)->now_us; }
 static void f_write(void *c, const uint8_t *d, size_t n)
@@ -169,7 +175,7 @@ static void command(pa_mcu *m, uint16_t seq, uint8_t enable, int16_t duty)
 static void setup(pa_mcu *m, fake *f)
 {
     memset(f, 0, sizeof *f);
-    pa_hal hal = {f_pwm, f_bridge, f_adc, f_time, f_write, f};
+    pa_hal hal = {f_pwm, f_bridge, f_adc, f_time, f_write, f_magnet, f};
     pa_mcu_init(m, &hal, 7, 1, 12);
     CHECK(take_frames(f, PA_MSG_HELLO_ACK, NULL, NULL) == 1);      /* announced at power-on */
     uint8_t p[PA_LEN_CONFIG];
@@ -232,19 +238,43 @@ static void test_duty_clamp_and_disable(void)
     CHECK(f.bridge == PA_BRIDGE_OPEN && f.duty == 0);
 }
 
+static void test_latch_release_survives_the_watchdog(void)
+{
+    pa_mcu m;
+    fake f;
+    setup(&m, &f);
+    CHECK(f.magnet == 1 && !pa_mcu_latch_released(&m));        /* powered from the start */
+    command(&m, 1, PA_CMD_ENABLE, 10000);
+    CHECK(f.magnet == 1 && f.bridge == PA_BRIDGE_DRIVE);
+    command(&m, 2, PA_CMD_RELEASE_LATCH, 10000);                /* let go, the bridge open */
+    CHECK(f.magnet == 0 && f.bridge == PA_BRIDGE_OPEN && pa_mcu_latch_released(&m));
+    tick_ms(&m, &f, 100);                                       /* the watchdog keeps it let go */
+    uint8_t p[64];
+    size_t n = 0;
+    pa_sample s;
+    CHECK(take_frames(&f, PA_MSG_SAMPLE, p, &n) == 100 && pa_unpack_sample(p, n, &s)
+          && (s.flags & PA_FLAG_LATCH_RELEASED) && (s.flags & PA_FLAG_WATCHDOG_TRIPPED) && f.magnet == 0);
+    command(&m, 3, PA_CMD_ENABLE, 0);                           /* a command without the bit: powered */
+    CHECK(f.magnet == 1 && !pa_mcu_latch_released(&m));
+    command(&m, 4, PA_CMD_RELEASE_LATCH, 0);
+    uint8_t hello[PA_LEN_HELLO];
+    send_to(&m, hello, pa_pack_hello(PA_PROTOCOL_VERSION, hello));
+    CHECK(f.magnet == 1);                                       /* a new session starts powered */
+}
+
 static void test_unconfigured_and_version(void)
 {
     pa_mcu m;
     fake f;
     memset(&f, 0, sizeof f);
-    pa_hal hal = {f_pwm, f_bridge, f_adc, f_time, f_write, &f};
+    pa_hal hal = {f_pwm, f_bridge, f_adc, f_time, f_write, f_magnet, &f};
     pa_mcu_init(&m, &hal, 7, 1, 12);
     command(&m, 1, 1, 10000);                 /* before CONFIG: ignored, flagged */
     CHECK(f.bridge == PA_BRIDGE_OPEN && (m.faults & PA_FAULT_UNCONFIGURED));
     tick_ms(&m, &f, 5);
     CHECK(take_frames(&f, PA_MSG_SAMPLE, NULL, NULL) == 0);  /* no samples unconfigured */
     uint8_t p[16];
-    send_to(&m, p, pa_pack_hello(2, p));
+    send_to(&m, p, pa_pack_hello(PA_PROTOCOL_VERSION + 1, p));
     uint8_t ack[64];
     size_t n = 0;
     CHECK(f.tx_len > 0);
@@ -298,6 +328,7 @@ int main(int argc, char **argv)
     test_crc_and_cobs();
     test_watchdog_brakes_then_opens();
     test_duty_clamp_and_disable();
+    test_latch_release_survives_the_watchdog();
     test_unconfigured_and_version();
     test_garbage_is_no_command();
     if (failures) {

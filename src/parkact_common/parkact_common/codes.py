@@ -43,6 +43,7 @@ class FaultBit(enum.IntFlag):
     OVERTEMPERATURE = 128
     SPRING_LOAD_TIMEOUT = 256
     DRIVE_CIRCUIT = 512          # no armature current under a full command, the supply present
+    UNDERVOLTAGE = 1024          # the bridge shut off by a low supply while a move out of P ran: latch released
 
 
 def fault_names(bits: int) -> str:

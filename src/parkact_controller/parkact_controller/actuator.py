@@ -2,7 +2,9 @@
 
 States (``ActuatorStatus``): BOOT -> SPRING_LOADING (drive the runner to 0 until the latch
 holds) -> READY in P -> SHIFTING -> READY in not-P -> ... ; FAULT and EMERGENCY latch until
-:meth:`ActuatorController.reset`. Thesis 2.2 (operating sequence), 6.4 (tuning per
+:meth:`ActuatorController.reset`. EMERGENCY is the spring's return to P: on a supply loss, and
+when a move out of P loses its drive (an open drive circuit, a bridge shut off by undervoltage)
+and nothing could stop the runner coasting on; the command then releases the latch. Thesis 2.2 (operating sequence), 6.4 (tuning per
 condition, stop condition, overcurrent).
 
 Call :meth:`update` once per control period with the latest measurements; it returns the
@@ -28,6 +30,7 @@ from .supervisor import Supervisor
 class Command:
     voltage_v: float
     enable: bool
+    release_latch: bool = False         # the magnet's supply cut: the spring returns the cable to P
 
 
 @dataclass(frozen=True)
@@ -46,6 +49,8 @@ class Status:
 OFF = Command(0.0, False)
 #: the bridge's low sides on: the armature shorted, back-emf brakes the motor (no supply drawn)
 BRAKE = Command(0.0, True)
+#: the bridge open and the latch let go (EMERGENCY)
+RELEASE = Command(0.0, False, True)
 
 
 def move_class(start: Gear, target: Gear) -> str:
@@ -133,6 +138,8 @@ class ActuatorController:
         self._confirm_since: float | None = None
         self._confirm_ref = 0.0
         self._attempt = 0
+        self._leaving_p = False             # the running shift started in P (its undoing is the spring's)
+        self._release = False               # EMERGENCY by a lost drive: the latch is let go
         self._correcting = False
         self._profile: TrapezoidalProfile | None = None
         self._law = "pid"
@@ -147,7 +154,8 @@ class ActuatorController:
         if gear is None:
             return False, why
         if self.state == State.EMERGENCY:
-            return False, "refused: EMERGENCY (power lost, the spring returns the cable to P); reset first"
+            return False, (f"refused: EMERGENCY ({fault_names(self.supervisor.faults)}: the latch let go, the "
+                           "spring returns the cable to P); reset first")
         if self.state == State.FAULT:
             return False, f"refused: FAULT {fault_names(self.supervisor.faults)}; reset first"
         if self.state in (State.BOOT, State.SPRING_LOADING):
@@ -172,6 +180,8 @@ class ActuatorController:
                 # between gears (a shift re-targeted): the move starts from the nearest one
                 start = min(p.gears, key=lambda g: abs(p.gear_positions_m[g] - self.position_m))
             cond = move_class(start, gear)
+        self._leaving_p = self.spring_loaded and gear != Gear.P and (
+            self.gear == Gear.P or (self.state == State.SHIFTING and self._leaving_p))
         self.pid.set_gains(p.gains[cond])
         if self.state != State.SHIFTING:
             self.pid.reset()
@@ -234,22 +244,7 @@ class ActuatorController:
                                        spring_loading=self.state == State.SPRING_LOADING,
                                        resistance_ohm=self.armature.resistance_ohm)
         if faults:
-            if faults & FaultBit.POWER_LOSS:
-                new_state = State.EMERGENCY
-                self.spring_loaded = False
-            else:
-                new_state = State.FAULT
-            if self.state != new_state:
-                self.state = new_state
-                self.message = f"{new_state.name}: {self.supervisor.reason}; motor off"
-                self._event(t_s, self.message)
-            self.gear = Gear.UNKNOWN if not self.spring_loaded else self.gear
-            if self._fault_t is None:
-                self._fault_t = t_s
-            # a fault stops the runner where it is (brake), an emergency lets the spring turn it back
-            braking = new_state == State.FAULT and t_s - self._fault_t < p.supervisor.fault_brake_s - 1e-9
-            self.command = BRAKE if braking else OFF
-            return self.command
+            return self._latched(t_s, faults)
         if position_m is None or not math.isfinite(position_m):
             self.command = OFF
             return OFF
@@ -265,7 +260,14 @@ class ActuatorController:
         if (supply_v is not None and math.isfinite(supply_v) and supply_v < p.supervisor.supply_min_drive_v
                 and (self.state in (State.SPRING_LOADING, State.SHIFTING) or self._correcting)):
             # the bridge cannot drive (it shuts off at its undervoltage): wait, motor off, the
-            # phase's timeout running; the magnet still holds (the loss is below supply_lost_v)
+            # phase's timeout running; the magnet still holds (the loss is below supply_lost_v).
+            # A move out of P cannot wait: the runner coasts on, unbraked (the bridge is off),
+            # past not-P; the spring takes it back to P
+            if self._drive_lost_leaving_p():
+                self.supervisor.trip(FaultBit.UNDERVOLTAGE, (
+                    f"supply {supply_v:.1f} V below the {p.supervisor.supply_min_drive_v:.1f} V the bridge drives at "
+                    f"while leaving P at {self._speed_m_s * 1e3:.0f} mm/s, nothing to stop the runner"))
+                return self._latched(t_s, self.supervisor.faults)
             if self._message_before_wait is None:
                 self._message_before_wait = self.message
                 self._event(t_s, f"waiting for the supply ({supply_v:.1f} V)")
@@ -319,6 +321,41 @@ class ActuatorController:
             else:
                 self.command = OFF
         return self.command
+
+    def _latched(self, t_s: float, faults: FaultBit) -> Command:
+        """The command while a fault is latched: FAULT brakes the runner where it is, then opens
+        the bridge; EMERGENCY (the supply lost, or a move out of P that lost its drive) opens it
+        and lets the latch go, the spring turning the cable back to P."""
+        p = self.p
+        drive_lost = bool(faults & FaultBit.UNDERVOLTAGE) or bool(
+            faults & FaultBit.DRIVE_CIRCUIT and self.state != State.FAULT and self._drive_lost_leaving_p())
+        if self.state == State.EMERGENCY or faults & FaultBit.POWER_LOSS or drive_lost:
+            # an open drive circuit mid-way out of P cannot brake the runner: it would coast on
+            # toward the screw's stop; the spring takes the cable back to P instead. (A supply
+            # lost has let the magnet go already: nothing to release.)
+            new_state = State.EMERGENCY
+            self.spring_loaded = False
+            self._release = self._release or drive_lost
+        else:
+            new_state = State.FAULT
+        if self.state != new_state:
+            self.state = new_state
+            self.message = (f"{new_state.name}: {self.supervisor.reason}; motor off" if new_state == State.FAULT
+                            else f"EMERGENCY: {self.supervisor.reason}; motor off"
+                                 + (", latch released: the spring returns the cable to P" if self._release else ""))
+            self._event(t_s, self.message)
+        self.gear = Gear.UNKNOWN if not self.spring_loaded else self.gear
+        if self._fault_t is None:
+            self._fault_t = t_s
+        # a fault stops the runner where it is (brake), an emergency lets the spring turn it back
+        braking = new_state == State.FAULT and t_s - self._fault_t < p.supervisor.fault_brake_s - 1e-9
+        self.command = RELEASE if self._release else BRAKE if braking else OFF
+        return self.command
+
+    def _drive_lost_leaving_p(self) -> bool:
+        """A shift out of P is under way, the latch holding: losing the drive now leaves the
+        runner coasting out of P with nothing to stop it."""
+        return self.state == State.SHIFTING and self._leaving_p and self.spring_loaded
 
     def _observe_armature(self, t_s: float, position_m, current_a, supply_v) -> None:
         """The estimator gets the period the last command was applied over (an open bridge's

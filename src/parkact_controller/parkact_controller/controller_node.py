@@ -228,11 +228,14 @@ class ControllerNode(ManagedNode):
         if self.ctl.supervisor.faults != faults_before:
             self.get_logger().error(f"t={t:.3f} s: {self.ctl.message}")
         self.last_t = t
-        self.publish_command(t, float(cmd.voltage_v), bool(cmd.enable))
+        self.publish_command(t, float(cmd.voltage_v), bool(cmd.enable), bool(cmd.release_latch))
         self.publish_status()
 
-    def publish_command(self, t_s: float, voltage_v: float, enable: bool):
-        self.pub_cmd.publish(wire.encode_motor_command(*s_to_sec_nanosec(t_s), voltage_v, enable))
+    def publish_command(self, t_s: float, voltage_v: float, enable: bool, release_latch: bool | None = None):
+        """``release_latch`` None: as the controller's last command (a latch let go stays let go)."""
+        if release_latch is None:
+            release_latch = bool(self.ctl is not None and self.ctl.command.release_latch)
+        self.pub_cmd.publish(wire.encode_motor_command(*s_to_sec_nanosec(t_s), voltage_v, enable, release_latch))
 
     def on_status_timer(self):
         self.publish_status(force=True)

@@ -20,6 +20,9 @@ uint32 FAULT_OVERTEMPERATURE=128
 uint32 FAULT_SPRING_LOAD_TIMEOUT=256
 # no armature current under a full command with the supply present: motor or bridge open/shorted
 uint32 FAULT_DRIVE_CIRCUIT=512
+# the supply below what the bridge drives at while a move out of P ran on, unbraked: the latch
+# released, the spring returns the cable to P (EMERGENCY)
+uint32 FAULT_UNDERVOLTAGE=1024
 
 std_msgs/Header header
 uint8 state

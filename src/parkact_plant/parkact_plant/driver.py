@@ -40,6 +40,7 @@ class PlantDriver:
     t_s: float = 0.0
     voltage_v: float = 0.0
     enable: bool = False
+    release_latch: bool = False
     last_command_t_s: float | None = None
     bad_commands: int = 0
     _faults: list = field(default_factory=list)      # sorted (t_s, fault)
@@ -47,8 +48,9 @@ class PlantDriver:
     _fresh: bool = True
     watchdog_trips: int = 0                          # times the command watchdog took the bridge
 
-    def command(self, voltage_v: float, enable: bool) -> str | None:
-        """Take a command at the current plant time; None, or why it was refused (bridge off)."""
+    def command(self, voltage_v: float, enable: bool, release_latch: bool = False) -> str | None:
+        """Take a command at the current plant time; None, or why it was refused (bridge off).
+        ``release_latch`` is taken even with a refused voltage: it is the fail-safe."""
         # within the supply the bridge has now (16 V from a charging system), never refused
         # within the nominal (a 9 V cold start: the bridge gives what it has); a command a
         # little beyond is the full duty (the controller's measured supply reads high)
@@ -58,7 +60,7 @@ class PlantDriver:
         if error:
             self.bad_commands += 1
             voltage_v, enable = 0.0, False
-        self.voltage_v, self.enable = float(voltage_v), bool(enable)
+        self.voltage_v, self.enable, self.release_latch = float(voltage_v), bool(enable), bool(release_latch)
         self.last_command_t_s = self.t_s
         return error
 
@@ -90,7 +92,9 @@ class PlantDriver:
         return float("inf") if self.last_command_t_s is None else max(0.0, self.t_s - self.last_command_t_s)
 
     def bridge_input(self) -> tuple[float, bool, str]:
-        """The voltage and enable the bridge gets now, and why: ``command``, ``brake``, ``open``."""
+        """The voltage and enable the bridge gets now, and why: ``command``, ``brake``, ``open``.
+        (The latch's release is held past the watchdog: a released spring cannot be caught again
+        by powering the magnet, and one asked to let go must not be held by a silent controller.)"""
         age = self.command_age_s
         w = self.watchdog
         if self.last_command_t_s is None or age <= w.command_timeout_s + 1e-9:
@@ -119,7 +123,7 @@ class PlantDriver:
                           DriverEvent(self.t_s, "watchdog", f"command watchdog: no command for "
                                       f"{self.watchdog.command_timeout_s * 1e3:.0f} ms at t={self.t_s:.3f} s: "
                                       f"bridge {self.watchdog.reaction}"))
-        out = self.plant.step(period_s, voltage_v, enable)
+        out = self.plant.step(period_s, voltage_v, enable, self.release_latch)
         self.t_s = round(self.t_s + period_s, 9)
         return out, events
 

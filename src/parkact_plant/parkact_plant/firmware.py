@@ -19,7 +19,7 @@ _WRITE = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.POINTER(ctypes.c_uint8),
 
 class _Hal(ctypes.Structure):
     _fields_ = [("pwm_set", _PWM), ("bridge_set", _BRIDGE), ("adc_read", _ADC), ("time_us", _TIME),
-                ("uart_write", _WRITE), ("ctx", ctypes.c_void_p)]
+                ("uart_write", _WRITE), ("magnet_set", _BRIDGE), ("ctx", ctypes.c_void_p)]
 
 
 def library_path() -> Path:
@@ -42,6 +42,7 @@ def load_library() -> ctypes.CDLL:
             ("pa_mcu_configured", ctypes.c_int, [vp]), ("pa_mcu_period_us", ctypes.c_uint32, [vp]),
             ("pa_mcu_bridge", ctypes.c_uint8, [vp]), ("pa_mcu_duty", ctypes.c_int16, [vp]),
             ("pa_mcu_watchdog_tripped", ctypes.c_int, [vp]), ("pa_mcu_faults", ctypes.c_uint16, [vp]),
+            ("pa_mcu_latch_released", ctypes.c_int, [vp]),
             ("pa_mcu_frames_bad", ctypes.c_uint32, [vp]),
             ("pa_frame_encode", sz, [u8p, sz, u8p]), ("pa_frame_decode", sz, [u8p, sz, u8p]),
             ("pa_crc16", ctypes.c_uint16, [u8p, sz])):
@@ -69,7 +70,8 @@ class Firmware:
         # the callbacks must outlive the firmware's pointers to them
         self._hal = _Hal(_PWM(lambda ctx, duty: None), _BRIDGE(lambda ctx, state: None),
                          _ADC(lambda ctx, ch: self._adc(ch)), _TIME(lambda ctx: self._time_us() & 0xFFFFFFFF),
-                         _WRITE(lambda ctx, data, n: self._write(ctypes.string_at(data, n))), None)
+                         _WRITE(lambda ctx, data, n: self._write(ctypes.string_at(data, n))),
+                         _BRIDGE(lambda ctx, powered: None), None)
         self.board_id, self.build, self.adc_bits = board_id, build, adc_bits
         self.reset()
 
@@ -103,6 +105,11 @@ class Firmware:
     @property
     def watchdog_tripped(self) -> bool:
         return bool(self.lib.pa_mcu_watchdog_tripped(self._mcu))
+
+    @property
+    def latch_released(self) -> bool:
+        """The holding magnet's supply cut by a command (the latch lets go)."""
+        return bool(self.lib.pa_mcu_latch_released(self._mcu))
 
     @property
     def faults(self) -> int:

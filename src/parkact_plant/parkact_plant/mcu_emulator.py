@@ -236,13 +236,13 @@ class McuEmulator:
             data, n = _corrupt(data, self.faults.corrupt_rate, self.rng)
             self.corrupted += n
             self.fw.rx(data)
-        bridge, duty = self.fw.bridge, self.fw.duty_q15
+        bridge, duty, release = self.fw.bridge, self.fw.duty_q15, self.fw.latch_released
         if bridge == proto.BRIDGE_DRIVE:
-            self.plant.step(period_s, duty / proto.Q15 * self.plant.supply_voltage_v, True)
+            self.plant.step(period_s, duty / proto.Q15 * self.plant.supply_voltage_v, True, release)
         elif bridge == proto.BRIDGE_BRAKE:
-            self.plant.step(period_s, 0.0, True)          # low sides on: the armature shorted
+            self.plant.step(period_s, 0.0, True, release)          # low sides on: the armature shorted
         else:
-            self.plant.step(period_s, 0.0, False)
+            self.plant.step(period_s, 0.0, False, release)
         self.fw.tick()
         self._trace()
         self._flush(time.perf_counter())

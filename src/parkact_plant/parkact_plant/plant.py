@@ -193,6 +193,8 @@ class Plant:
         self._faults = 0
         self.supply_voltage_v = p.bridge.supply_voltage_v
         self.magnet_powered = True
+        #: the MCU's switch in the magnet's supply open (``MotorCommand.release_latch``)
+        self.latch_release = False
         self.cable_blocked = False
         self.motor_open = False
         self.leg_shorted = False
@@ -229,8 +231,11 @@ class Plant:
         return d
 
     # ------------------------------------------------------------------ stepping
-    def step(self, dt_s: float, voltage_v: float, enable: bool = True) -> StepResult:
+    def step(self, dt_s: float, voltage_v: float, enable: bool = True, release_latch: bool = False) -> StepResult:
         """Advance by ``dt_s`` with ``voltage_v`` asked of the bridge (held), then read the sensors.
+
+        ``release_latch`` opens the magnet's supply for the period: the latch lets go
+        ``latch.release_delay_s`` after its magnet went unpowered, as after a power loss.
 
         Raises
         ------
@@ -253,7 +258,8 @@ class Plant:
         # an open armature takes no current whatever the bridge does; a shorted leg brakes it always
         u[K.U_ENABLE] = 0.0 if self.motor_open else 1.0 if (enable or self.leg_shorted) else 0.0
         u[K.U_SUPPLY] = self.supply_voltage_v
-        u[K.U_MAGNET] = 1.0 if self.magnet_powered else 0.0
+        self.latch_release = bool(release_latch)
+        u[K.U_MAGNET] = 1.0 if self.magnet_on else 0.0
         u[K.U_BLOCKED] = 1.0 if self.cable_blocked else 0.0
         self.enabled = bool(enable)
         copper_before_j = self.state[K.S_E_CU]
@@ -286,7 +292,7 @@ class Plant:
         u = self._u
         u[K.U_ENABLE] = 1.0
         u[K.U_SUPPLY] = self.supply_voltage_v
-        u[K.U_MAGNET] = 1.0 if self.magnet_powered else 0.0
+        u[K.U_MAGNET] = 1.0 if self.magnet_on else 0.0
         u[K.U_BLOCKED] = 1.0 if self.cable_blocked else 0.0
         self.enabled = True
         out = np.zeros((len(volts), 5))
@@ -318,6 +324,11 @@ class Plant:
                           truth=self.truth, supply_v=self.supply_sensor.read(self.supply_voltage_v))
 
     @property
+    def magnet_on(self) -> bool:
+        """The holding magnet has power: the supply above its drop-out, its switch not opened."""
+        return self.magnet_powered and not self.latch_release
+
+    @property
     def truth(self) -> PlantTruth:
         s = self.state
         s_load = self.params.spring.loading_stroke_m
@@ -336,7 +347,7 @@ class Plant:
             peak_current_a=float(s[K.S_I_PEAK]), motor_voltage_v=float(s[K.S_V_MEAN]),
             supply_voltage_v=self.supply_voltage_v, spring_force_n=float(s[K.S_F_SP]),
             gearbox_force_n=float(s[K.S_F_GB]), latched=mode == K.LATCHED,
-            magnet_powered=self.magnet_powered,
+            magnet_powered=self.magnet_on,
             bridge_enabled=self.enabled and self.supply_voltage_v >= self.params.bridge.undervoltage_v,
             spring_compression_m=float(delta), faults=self._faults)
 

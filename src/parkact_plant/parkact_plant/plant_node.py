@@ -213,9 +213,9 @@ class PlantNode(ManagedNode):
         if not self.active:
             return
         try:
-            stamp, v, enable = wire.decode_motor_command(data)
+            stamp, v, enable, release = wire.decode_motor_command(data)
         except (struct.error, ValueError):
-            stamp, v, enable = float("nan"), float("nan"), False       # refused below, bridge off
+            stamp, v, enable, release = float("nan"), float("nan"), False, False   # refused below, bridge off
         d = self.driver
         if self.timing == "realtime" and stamp != 0.0:
             # a command answers the sample it is stamped with: one older than the watchdog (held
@@ -225,7 +225,9 @@ class PlantNode(ManagedNode):
                 return
         if self.timing == "lockstep" and not abs(stamp - d.t_s) < 0.5 * self.period_s:     # (a NaN never is)
             return                                      # not the answer to this period's sample
-        error = d.command(v, enable)
+        if release and not d.release_latch:
+            self.get_logger().warn(f"t={d.t_s:.3f} s: the controller releases the latch: the spring returns the cable to P")
+        error = d.command(v, enable, release)
         if error:
             # every new kind of bad command is logged, a repeated one once a second
             kind = error.split(" V ")[-1] if " V " in error else error

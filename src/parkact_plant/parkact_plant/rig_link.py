@@ -216,11 +216,13 @@ class RigLink:
         self.config = config
         return self.hello
 
-    def command(self, enable: bool, duty: float, answers_sample_seq: int) -> int:
-        """Send a COMMAND (duty: signed fraction of the supply); returns its sequence number."""
+    def command(self, enable: bool, duty: float, answers_sample_seq: int, release_latch: bool = False) -> int:
+        """Send a COMMAND (duty: signed fraction of the supply; ``release_latch``: the MCU cuts the
+        holding magnet's supply); returns its sequence number."""
         self._command_seq = (self._command_seq + 1) & 0xFFFF
         q = int(round(max(-1.0, min(1.0, duty)) * proto.Q15)) if enable else 0
-        self.send(proto.Command(self._command_seq, 1 if enable else 0, q, answers_sample_seq & 0xFFFF))
+        bits = (proto.CMD_ENABLE if enable else 0) | (proto.CMD_RELEASE_LATCH if release_latch else 0)
+        self.send(proto.Command(self._command_seq, bits, q, answers_sample_seq & 0xFFFF))
         return self._command_seq
 
 

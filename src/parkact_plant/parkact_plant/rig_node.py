@@ -154,9 +154,9 @@ class RigNode(ManagedNode):
         if not self.active:
             return
         try:
-            stamp_s, v, enable = wire.decode_motor_command(data)
+            stamp_s, v, enable, release_latch = wire.decode_motor_command(data)
         except (struct.error, ValueError):
-            stamp_s, v, enable = float("nan"), float("nan"), False
+            stamp_s, v, enable, release_latch = float("nan"), float("nan"), False, False
         now = self.get_clock().now().nanoseconds * 1e-9
         if now - stamp_s > self.p.watchdog_ms * 1e-3:
             self.stale_commands += 1          # older than the MCU's watchdog: history, not a command
@@ -174,7 +174,7 @@ class RigNode(ManagedNode):
             if not self.link_up:
                 return
             try:
-                seq = self.link.command(bool(enable), duty, answers)
+                seq = self.link.command(bool(enable), duty, answers, bool(release_latch))
             except RigError as exc:
                 self.get_logger().warn(str(exc))
                 return

@@ -15,7 +15,7 @@ from dataclasses import astuple, dataclass
 
 from cobs import cobs
 
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2          # 2: COMMAND.enable bit 1 releases the latch
 
 HELLO, CONFIG, COMMAND, RESET_FAULT = 0x01, 0x02, 0x03, 0x04
 HELLO_ACK, CONFIG_ACK, SAMPLE, FAULT = 0x81, 0x82, 0x83, 0x84
@@ -27,6 +27,10 @@ BRIDGE_NAMES = {BRIDGE_OPEN: "open", BRIDGE_DRIVE: "drive", BRIDGE_BRAKE: "brake
 MCU_FAULTS = {1 << 0: "watchdog", 1 << 1: "bad_frame", 1 << 2: "duty_clamped", 1 << 3: "unconfigured_command",
               1 << 4: "version_mismatch", 1 << 5: "bad_config"}
 FLAG_WATCHDOG_TRIPPED = 1 << 0
+FLAG_LATCH_RELEASED = 1 << 1
+#: COMMAND.enable bits
+CMD_ENABLE = 1 << 0
+CMD_RELEASE_LATCH = 1 << 1
 FAULT_CODES = {1: "version mismatch", 2: "bad config", 3: "watchdog"}
 
 #: duty as a signed Q15 fraction of the supply
@@ -132,6 +136,10 @@ class Sample:
     def watchdog_tripped(self) -> bool:
         return bool(self.flags & FLAG_WATCHDOG_TRIPPED)
 
+    @property
+    def latch_released(self) -> bool:
+        return bool(self.flags & FLAG_LATCH_RELEASED)
+
 
 @dataclass(frozen=True)
 class Fault:
@@ -220,12 +228,13 @@ def vector_messages() -> list[tuple[str, object]]:
     chosen to exercise signs, zeros inside the payload (COBS) and every byte of the wider fields."""
     return [
         ("hello", Hello(PROTOCOL_VERSION)),
-        ("hello_v2", Hello(2)),
+        ("hello_other", Hello(PROTOCOL_VERSION + 1)),
         ("hello_ack", HelloAck(PROTOCOL_VERSION, 0x5041524B, 12, 20261216)),
         ("config", Config(1000, 20, 100, 10000, 32112)),
         ("config_ack", ConfigAck(1000, 20, 100, 10000, 32112)),
         ("command", Command(513, 1, -16384, 0xFFFE)),
         ("command_off", Command(0, 0, 0, 0)),
+        ("command_release", Command(7, CMD_RELEASE_LATCH, 0, 6)),
         ("reset_fault", ResetFault()),
         ("sample", Sample(65535, 0x01020304, 4095, 2048, 2457, BRIDGE_DRIVE, 0, 0x0004, 7, 32767)),
         ("sample_watchdog", Sample(0, 4000000000, 0, 0, 0, BRIDGE_BRAKE, FLAG_WATCHDOG_TRIPPED, 0x0001, 65535, -32767)),

@@ -30,9 +30,10 @@ def _pad8(buf: bytes) -> bytes:
     return buf + b"\x00" * (-(len(buf) - 4) % 8)
 
 
-def encode_motor_command(sec: int, nanosec: int, voltage_v: float, enable: bool, frame_id: bytes = b"") -> bytes:
-    """``parkact_msgs/msg/MotorCommand``: header, float64 voltage, bool enable."""
-    return _pad8(_header(sec, nanosec, frame_id)) + struct.pack("<d?", voltage_v, enable)
+def encode_motor_command(sec: int, nanosec: int, voltage_v: float, enable: bool, release_latch: bool = False,
+                         frame_id: bytes = b"") -> bytes:
+    """``parkact_msgs/msg/MotorCommand``: header, float64 voltage, bool enable, bool release_latch."""
+    return _pad8(_header(sec, nanosec, frame_id)) + struct.pack("<d??", voltage_v, enable, release_latch)
 
 
 def encode_current(sec: int, nanosec: int, current_a: float, frame_id: bytes = b"") -> bytes:
@@ -171,16 +172,17 @@ def _fallback(data: bytes, type_name: str):
     return m, stamp_to_s(m.header.stamp)
 
 
-def decode_motor_command(data: bytes) -> tuple[float, float, bool]:
-    """``(stamp_s, voltage_v, enable)`` of a serialized MotorCommand."""
+def decode_motor_command(data: bytes) -> tuple[float, float, bool, bool]:
+    """``(stamp_s, voltage_v, enable, release_latch)`` of a serialized MotorCommand."""
     if not _little_endian(data):
         m, t = _fallback(data, "MotorCommand")
-        return t, m.voltage, m.enable
+        return t, m.voltage, m.enable, m.release_latch
     r = _Reader(data)
     t = r.header_s()
     (v,) = r.take("<d", 8, 8)
     (en,) = r.take("<?", 1, 1)
-    return t, v, en
+    (release,) = r.take("<?", 1, 1)
+    return t, v, en, release
 
 
 def decode_current(data: bytes) -> tuple[float, float]:

@@ -58,7 +58,7 @@ class ClosedLoop:
         # plant (real time, the rig's MCU) ticks on its own clock with the command it has, the one
         # answering the previous sample
         self.command_delay_periods = command_delay_periods
-        self._held: tuple[float, bool] | None = None
+        self._held: tuple[float, bool, bool] | None = None
         self.controller = controller
         self.period_s = period_s or controller.p.control_period_s
         self.driver = PlantDriver(plant, watchdog or load_plant_node_params().watchdog)
@@ -97,9 +97,9 @@ class ClosedLoop:
             if self.command_delay_periods:
                 if self._held is not None:
                     d.command(*self._held)
-                self._held = (cmd.voltage_v, cmd.enable)
+                self._held = (cmd.voltage_v, cmd.enable, cmd.release_latch)
             else:
-                d.command(cmd.voltage_v, cmd.enable)
+                d.command(cmd.voltage_v, cmd.enable, cmd.release_latch)
         voltage_v, enable, _ = d.bridge_input()
         self._meas, _ = d.advance(self.period_s)
         self.t_s += self.period_s

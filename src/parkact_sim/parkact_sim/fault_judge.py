@@ -44,12 +44,13 @@ PROCESS_FAULTS = ("controller_killed", "selector_killed", "plant_killed")
 #: through ``can_bridge``; at the fault the whole bus goes silent, or the shifter babbles
 CAN_FAULTS = ("can_bus_silent", "can_shifter_babbling")
 FAULTS = PLANT_FAULTS + PROCESS_FAULTS + CAN_FAULTS
-#: rows the physics does not let meet the requirement (the runner mid-shift at full speed and
-#: nothing to brake it: an open armature; a bridge shut off by its undervoltage, the back-emf
-#: below the 5 V rail plus its diodes): it coasts ~18 mm on toward not-P. Listed, not hidden:
-#: ``parkact faults`` fails them and the tests check they still do
-KNOWN_UNMET = {("undervoltage", "shift_p_to_not_p"): "coasts with the bridge shut off",
-               ("motor_open", "shift_p_to_not_p"): "coasts with the armature open"}
+#: rows the physics does not let meet the requirement; listed, not hidden: ``parkact faults``
+#: fails them and the tests check they still do. (Empty since the controller lets the latch go
+#: when a move out of P loses its drive: before, an open armature or a bridge shut off by its
+#: undervoltage let the runner coast ~18 mm on toward the screw's stop, nothing to brake it.)
+KNOWN_UNMET: dict[tuple[str, str], str] = {}
+#: the phases whose move leaves P: a drive lost there is undone by the spring (EMERGENCY)
+LEAVING_P = ("shift_p_to_not_p",)
 #: what the closed-loop core can run: the plant faults, and a controller that stops (the
 #: plant's command watchdog is in the core too); the others need the node processes
 CORE_FAULTS = PLANT_FAULTS + ("controller_killed",)
@@ -212,6 +213,13 @@ def _range_requirement(fault, phase, obs, t_f, t_off, moving, detect, spec):
     """(required, met, detection time) of an operating-range fault's row."""
     sp, end = obs.final_faults, obs.final_state
     never_emergency = not (obs.state[obs.t_s > t_f + 1e-9] == State.EMERGENCY).any()
+    cable_end = float(obs.cable_m[-1]) if len(obs.t_s) else float("nan")
+    if fault in ("undervoltage", "motor_open") and phase in LEAVING_P:
+        # the runner leaving P at speed, nothing to brake it (the bridge off; the armature open):
+        # the controller lets the latch go and the spring takes the cable back
+        bit = FaultBit.UNDERVOLTAGE if fault == "undervoltage" else FaultBit.DRIVE_CIRCUIT
+        return (f"EMERGENCY ({bit.name}): the latch released, the cable back at P by the spring, motor off",
+                end == State.EMERGENCY and bool(sp & bit) and cable_end <= spec.at_p_m and t_off is not None, detect)
     if fault in ("undervoltage",):
         # the bridge cannot drive; the magnet holds: never an emergency, the motor not driven
         # (a shift waits, its timeout running, and ends in a fault if the supply stays low)
@@ -249,7 +257,6 @@ def _range_requirement(fault, phase, obs, t_f, t_off, moving, detect, spec):
     # the double fault: a stuck pot, then the supply lost: the spring still takes the cable to P
     after = obs.t_s > t_f + spec.double_fault_after_s + 1e-9
     em = np.flatnonzero(obs.state[after] == State.EMERGENCY)
-    cable_end = float(obs.cable_m[-1]) if len(obs.t_s) else float("nan")
     return ("EMERGENCY once the supply goes (whatever the stuck pot says), cable at P by the spring",
             end == State.EMERGENCY and cable_end <= spec.at_p_m,
             float(obs.t_s[after][em[0]] - t_f - spec.double_fault_after_s) if len(em) else None)
