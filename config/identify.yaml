@@ -32,3 +32,6 @@ study:
 # (also the cluster-robust estimate over the moves, and the larger of the two)
 covariance: segments
 bootstrap: 4                  # synthetic recordings at the estimate refitted for its intervals (0: none; see identify._bootstrap_rms)
+# the 95 % interval's half-width: Student's t for the Welch-Satterthwaite degrees of freedom of
+# the combined spread (G - 1 for G moves, N for N copies: few; JCGM 100:2008 G.4), or (false) 1.96
+effective_dof: true

@@ -169,10 +169,10 @@ def test_the_cluster_robust_spread_sees_errors_that_run_over_a_cluster():
     keep = np.array([True])
     white = rng.normal(0.0, 1.0, n)
     classic = float(np.std(white) / np.sqrt(n))
-    sd_white = idf._cluster_sd(SimpleNamespace(jac=jac, fun=white - white.mean()), keep, clusters)[0]
+    sd_white = idf._cluster_sd(SimpleNamespace(jac=jac, fun=white - white.mean()), keep, clusters)[0][0]
     assert 0.6 * classic < sd_white < 1.6 * classic
     shared = rng.normal(0.0, 1.0, g)[clusters] + 0.1 * rng.normal(0.0, 1.0, n)
-    sd_shared = idf._cluster_sd(SimpleNamespace(jac=jac, fun=shared - shared.mean()), keep, clusters)[0]
+    sd_shared = idf._cluster_sd(SimpleNamespace(jac=jac, fun=shared - shared.mean()), keep, clusters)[0][0]
     assert sd_shared > 10 * float(np.std(shared) / np.sqrt(n))
     # one cluster tells nothing of the spread between clusters: the model-based one stands
     assert idf._cluster_sd(SimpleNamespace(jac=jac, fun=white), keep, np.zeros(n)) is None
@@ -191,3 +191,17 @@ def test_the_bootstrap_widens_the_intervals_and_the_hidden_values_lie_inside():
         assert p.identified and b.identified, (p, b)
         assert b.ci95[1] / b.ci95[0] >= p.ci95[1] / p.ci95[0] * (1 - 1e-9), (p, b)
         assert b.ci95[0] <= true_value(raw, name) <= b.ci95[1], (name, b, true_value(raw, name))
+
+
+def test_the_interval_widens_for_spreads_estimated_from_few_samples():
+    """Welch-Satterthwaite (JCGM 100:2008 G.4): two equal spreads of 4 degrees of freedom each
+    make one of 8; a spread that dominates keeps its own; Student's t then widens the 95 %
+    interval beyond 1.96 (2.31 for 8, 2.78 for 4), and ``effective_dof: false`` keeps 1.96."""
+    nu = idf.welch_satterthwaite([np.array([1.0, 1.0]), np.array([1.0, 1e-3])],
+                                 [np.array([4.0, 4.0]), np.array([4.0, 4.0])])
+    assert nu[0] == pytest.approx(8.0) and nu[1] == pytest.approx(4.0, rel=1e-3)
+    k = idf.coverage_factor(nu, {"effective_dof": True})
+    assert k[0] == pytest.approx(2.306, abs=1e-3) and k[1] == pytest.approx(2.776, abs=1e-3)
+    assert list(idf.coverage_factor(nu, {"effective_dof": False})) == [1.96, 1.96]
+    # many degrees of freedom: the normal quantile again
+    assert idf.coverage_factor(np.array([1e6]), {"effective_dof": True})[0] == pytest.approx(1.96, abs=1e-3)

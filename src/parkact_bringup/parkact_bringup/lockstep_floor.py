@@ -138,7 +138,7 @@ def drive(periods: int, timeout_s: float = 60.0, stack_messages: bool = False) -
                 pub_truth.publish(wire.encode_plant_state(sec, ns, *(0.0,) * 8, False, False, False, 0.0, 0, 0.0))
 
         def on_command(data: bytes):
-            stamp_s, _, _ = wire.decode_motor_command(data)
+            stamp_s = wire.decode_motor_command(data)[0]
             if abs(stamp_s * 1e9 - state["k"] * period_ns) < period_ns / 2:
                 state["k"] += 1
                 if state["k"] == 1:

@@ -16,7 +16,11 @@ variance (Bard, *Nonlinear Parameter Estimation*, 1974, ch. 7); the 95 % interva
 seeded cases): the realignment to noisy readings makes errors that run over a whole move. So
 (``covariance: segments``) each standard deviation is at least the cluster-robust one over the
 moves, and (``bootstrap: N``) the fit is repeated on N noisy copies of the recording made by
-the model at the estimate, whose RMS departure joins the variance. A parameter whose interval
+the model at the estimate, whose RMS departure joins the variance. Both spreads are estimated
+from few samples (G - 1 degrees of freedom for G moves, N for N copies): with
+``effective_dof: true`` the interval is ``theta +- k sigma`` with ``k`` Student's t quantile for
+the Welch-Satterthwaite effective degrees of freedom of the combined variance (JCGM 100:2008,
+*Guide to the Expression of Uncertainty in Measurement*, G.4), not 1.96. A parameter whose interval
 spans more than ``unidentified_factor`` either way is one the recording does not excite:
 reported as unidentified, kept at its base value, and the others refitted without it. Pairs
 correlated beyond ``max_correlation`` are named: the data cannot separate them.
@@ -200,6 +204,7 @@ class Estimate:
     ci95: tuple[float, float] | None
     identified: bool
     note: str = ""
+    coverage_factor: float = 1.96     # the interval's half-width in standard deviations
 
 
 @dataclass
@@ -245,12 +250,13 @@ def _theta_to_values(theta, free, base):
     return out
 
 
-def _cluster_sd(fit, keep: np.ndarray, clusters: np.ndarray) -> np.ndarray | None:
+def _cluster_sd(fit, keep: np.ndarray, clusters: np.ndarray) -> tuple[np.ndarray, int] | None:
     """Standard deviations from the cluster-robust (sandwich) covariance
     ``B^-1 (G/(G-1) sum_g s_g s_g^T) B^-1``, ``B = J^T J``, ``s_g = J_g^T r_g`` over the
     residuals' clusters ``g`` (Cameron & Miller, *A Practitioner's Guide to Cluster-Robust
     Inference*, 2015): errors correlated within a cluster however they are, independent between.
-    None for a single cluster: it tells nothing of the spread between them."""
+    Returns them with the number of clusters G (the estimate has G - 1 degrees of freedom); None
+    for a single cluster: it tells nothing of the spread between them."""
     jac = np.asarray(fit.jac)[:, keep]
     r = np.asarray(fit.fun)
     labels, inv = np.unique(clusters, return_inverse=True)
@@ -261,12 +267,14 @@ def _cluster_sd(fit, keep: np.ndarray, clusters: np.ndarray) -> np.ndarray | Non
     np.add.at(scores, inv, jac * r[:, None])
     b_inv = np.linalg.pinv(jac.T @ jac)
     meat = g / (g - 1) * scores.T @ scores
-    return np.sqrt(np.maximum(np.diag(b_inv @ meat @ b_inv), 0.0))
+    return np.sqrt(np.maximum(np.diag(b_inv @ meat @ b_inv), 0.0)), g
 
 
-def _covariance(fit, n_free: int, clusters: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """``s^2 (J^T J)^-1`` at the optimum and its standard deviations; a parameter the residuals
-    do not move (a zero column: flat under the step) has an infinite one, not a zero one."""
+def _covariance(fit, n_free: int, clusters: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``s^2 (J^T J)^-1`` at the optimum, its standard deviations and their degrees of freedom
+    (the residuals' n - p; G - 1 where the cluster-robust one over G moves is the larger); a
+    parameter the residuals do not move (a zero column: flat under the step) has an infinite
+    standard deviation, not a zero one."""
     jac = np.asarray(fit.jac)
     dof = max(1, len(fit.fun) - n_free)
     # residuals that are not white (a model error runs over many samples) carry fewer
@@ -285,21 +293,45 @@ def _covariance(fit, n_free: int, clusters: np.ndarray | None = None) -> tuple[n
         sub = jac[:, keep]
         cov[np.ix_(keep, keep)] = inflation * 2.0 * fit.cost / dof * np.linalg.pinv(sub.T @ sub)
     sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    dof_by = np.full(n_free, float(dof))
     if clusters is not None and keep.any():
         # the larger of the two: the model-based one, and the robust one over the segments
         # (the realignment's errors run over a whole move; see the module's docstring)
-        robust = _cluster_sd(fit, keep, clusters)
-        if robust is not None:
+        found = _cluster_sd(fit, keep, clusters)
+        if found is not None:
+            robust, g = found
             widen = np.ones(n_free)
             widen[keep] = np.maximum(1.0, np.divide(robust, sd[keep], out=np.ones_like(robust), where=sd[keep] > 0))
             cov = cov * np.outer(widen, widen)
             sd = sd * widen
+            dof_by[widen > 1.0] = g - 1
     sd[flat] = np.inf
-    return cov, sd
+    return cov, sd, dof_by
+
+
+def coverage_factor(dof: np.ndarray, settings: dict) -> np.ndarray:
+    """The 95 % interval's half-width over its standard deviation: Student's t quantile for
+    ``dof`` degrees of freedom (``effective_dof: true``), else the normal 1.96."""
+    from scipy.stats import t
+    dof = np.asarray(dof, dtype=float)
+    if not settings.get("effective_dof", False):
+        return np.full(dof.shape, 1.96)
+    return np.where(np.isfinite(dof) & (dof >= 1.0), t.ppf(0.975, np.maximum(dof, 1.0)), 1.96)
+
+
+def welch_satterthwaite(sds: list[np.ndarray], dofs: list[np.ndarray]) -> np.ndarray:
+    """The effective degrees of freedom of ``sqrt(sum sd_i^2)``: ``(sum sd_i^2)^2 / sum sd_i^4 / nu_i``
+    (JCGM 100:2008, G.4.1)."""
+    total = sum(np.square(sd) for sd in sds)
+    denom = sum(np.power(sd, 4) / np.maximum(nu, 1e-12) for sd, nu in zip(sds, dofs))
+    return np.divide(np.square(total), denom, out=np.full(np.shape(total), np.inf), where=denom > 0)
 
 
 def _too_wide(names, sd, settings) -> list[str]:
-    """The parameters whose 95 % interval marks them unidentified (see the module's docstring)."""
+    """The parameters that are unidentified (see the module's docstring): 1.96 standard
+    deviations span more than ``unidentified_factor``. (Not the small-sample interval: wider, it
+    dropped more parameters, and fixing them at base values biased the others: in 10 seeded
+    cases the true R fell inside its interval 5 times instead of 8.)"""
     wide = math.log(float(settings["unidentified_factor"]))
     drop = []
     for k, n in enumerate(names):
@@ -407,7 +439,7 @@ def identify(runs: list[RunData], base_raw: dict | None = None, free: list[str] 
                                       diff_step=float(settings["diff_step"]), x_scale=1.0,
                                       max_nfev=int(settings["max_nfev"])))
         best = min(fits, key=lambda r: r.cost)
-        cov, sd = _covariance(best, len(names), clusters)
+        cov, sd, dof = _covariance(best, len(names), clusters)
         # a pair the data cannot separate at all: the less determined one goes first
         d_ = np.where((sd > 0) & np.isfinite(sd), sd, 1.0)
         rho = cov / np.outer(d_, d_)
@@ -433,13 +465,17 @@ def identify(runs: list[RunData], base_raw: dict | None = None, free: list[str] 
         names.remove(worst)
         if not names:
             break
+    k_factor = np.zeros(0)
     while names:
-        cov, sd = _covariance(best, len(names), clusters)
+        cov, sd, dof = _covariance(best, len(names), clusters)
+        k_factor = coverage_factor(dof, settings)
         boot = _bootstrap_rms(models, base_raw, settings, best, names, base, bounds_for(names), rng, evaluations)
         if boot is None:
             break
         # the method's own error at the estimate (bias and spread, the realignment's
         # included) beside the noise's: the interval covers both
+        k_factor = coverage_factor(welch_satterthwaite([sd, boot], [dof, np.full(len(names), float(
+            settings["bootstrap"]))]), settings)
         widen = np.sqrt(sd ** 2 + boot ** 2) / np.where(sd > 0, sd, 1.0)
         widen = np.where(np.isfinite(widen) & (sd > 0), widen, 1.0)
         cov, sd = cov * np.outer(widen, widen), sd * widen
@@ -460,9 +496,9 @@ def identify(runs: list[RunData], base_raw: dict | None = None, free: list[str] 
                              diff_step=float(settings["diff_step"]), x_scale=1.0, max_nfev=int(settings["max_nfev"]))
     values = _theta_to_values(best.x, names, base) if names else {}
     estimates, corr = [], {}
-    sd_by = {}
+    sd_by, k_by = {}, {}
     if names:
-        sd_by = dict(zip(names, sd))
+        sd_by, k_by = dict(zip(names, sd)), dict(zip(names, k_factor))
         d = np.where((sd > 0) & np.isfinite(sd), sd, 1.0)
         rho = cov / np.outer(d, d)
         corr = {a: {b: float(rho[i, j]) for j, b in enumerate(names)} for i, a in enumerate(names)}
@@ -475,13 +511,13 @@ def identify(runs: list[RunData], base_raw: dict | None = None, free: list[str] 
     for n in free:
         path = PARAMETERS[n][0]
         if n in values:
-            x, s = (best.x[names.index(n)], sd_by[n])
+            x, s, k = (best.x[names.index(n)], sd_by[n], float(k_by[n]))
             if PARAMETERS[n][1] == "log":
-                ci = (base[n] * math.exp(x - 1.96 * s), base[n] * math.exp(x + 1.96 * s))
+                ci = (base[n] * math.exp(x - k * s), base[n] * math.exp(x + k * s))
             else:
                 scale = PARAMETERS[n][2]
-                ci = (values[n] - 1.96 * s * scale, values[n] + 1.96 * s * scale)
-            estimates.append(Estimate(n, path, base[n], values[n], ci, True))
+                ci = (values[n] - k * s * scale, values[n] + k * s * scale)
+            estimates.append(Estimate(n, path, base[n], values[n], ci, True, coverage_factor=k))
         else:
             estimates.append(Estimate(n, path, base[n], base[n], None, False, unidentified.get(n, "")))
     return Result(estimates, corr, warnings, _signal_nrmse(models, {}), _signal_nrmse(models, values),
