@@ -127,8 +127,8 @@ def test_rig_state_matches_rclpy(sec, nanosec, b, u16, mcu_us, bridge, duty, rtt
                    supply_counts=u16[3], bridge_state=bridge, watchdog_tripped=b[1], mcu_faults=u16[4],
                    last_command_seq=u16[5], duty=duty, round_trip=rtt, round_trip_receipt=rtt2, frames=u32[0],
                    crc_errors=u32[1],
-                   lost_frames=u32[2], mcu_resets=u32[3], watchdog_trips=u32[4])
+                   lost_frames=u32[2], mcu_resets=u32[3], watchdog_trips=u32[4], latch_released=b[2])
     ref.header.stamp.sec, ref.header.stamp.nanosec, ref.header.frame_id = sec, nanosec, frame
     got = cdr.encode_rig_state(sec, nanosec, b[0], u16[0], mcu_us, u16[1], u16[2], u16[3], bridge, b[1], u16[4],
-                               u16[5], duty, rtt, rtt2, *u32, frame.encode())
+                               u16[5], duty, rtt, rtt2, *u32, b[2], frame.encode())
     assert deserialize_message(got, RigState) == ref

@@ -4,8 +4,8 @@ States (``ActuatorStatus``): BOOT -> SPRING_LOADING (drive the runner to 0 until
 holds) -> READY in P -> SHIFTING -> READY in not-P -> ... ; FAULT and EMERGENCY latch until
 :meth:`ActuatorController.reset`. EMERGENCY is the spring's return to P: on a supply loss, and
 when a move out of P loses its drive (an open drive circuit, a bridge shut off by undervoltage)
-and nothing could stop the runner coasting on; the command then releases the latch. Thesis 2.2 (operating sequence), 6.4 (tuning per
-condition, stop condition, overcurrent).
+and nothing could stop the runner coasting on; the command then releases the latch. Thesis 2.2
+(operating sequence), 6.4 (tuning per condition, stop condition, overcurrent).
 
 Call :meth:`update` once per control period with the latest measurements; it returns the
 motor command. :meth:`request` takes the driver's gear requests.

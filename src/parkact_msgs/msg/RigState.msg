@@ -31,3 +31,5 @@ uint32 crc_errors
 uint32 lost_frames
 uint32 mcu_resets
 uint32 watchdog_trips
+# the MCU has cut the holding magnet's supply (a command's release bit): the latch lets go
+bool latch_released

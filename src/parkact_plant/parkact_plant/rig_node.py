@@ -243,7 +243,7 @@ class RigNode(ManagedNode):
             s.watchdog_tripped, s.faults, s.last_command_seq, s.duty_q15 / proto.Q15, st.last_round_trip_s,
             st.last_receipt_round_trip_s,
             reader.frames if reader else 0, reader.bad_frames if reader else 0, st.lost_frames, st.mcu_resets,
-            st.watchdog_trips))
+            st.watchdog_trips, s.latch_released))
 
     def _on_mcu_reset(self, hello: proto.HelloAck):
         self.stats.mcu_resets += 1

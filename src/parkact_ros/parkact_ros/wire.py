@@ -98,8 +98,8 @@ def _append_aligned(buf: bytearray, fmt: str, values) -> None:
         buf += struct.pack("<" + code, value)
 
 
-#: RigState after its header: bool, u16, u32, u16 x3, u8, bool, u16 x2, f64 x3, u32 x5
-_RIG_STATE_FIELDS = "?HIHHHB?HHdddIIIII"
+#: RigState after its header: bool, u16, u32, u16 x3, u8, bool, u16 x2, f64 x3, u32 x5, bool
+_RIG_STATE_FIELDS = "?HIHHHB?HHdddIIIII?"
 
 
 def encode_rig_state(sec: int, nanosec: int, link_up: bool, sample_seq: int, mcu_time_us: int, pot_counts: int,
@@ -107,7 +107,7 @@ def encode_rig_state(sec: int, nanosec: int, link_up: bool, sample_seq: int, mcu
                      mcu_faults: int, last_command_seq: int, duty: float, round_trip: float,
                      round_trip_receipt: float, frames: int,
                      crc_errors: int, lost_frames: int, mcu_resets: int, watchdog_trips: int,
-                     frame_id: bytes = b"") -> bytes:
+                     latch_released: bool = False, frame_id: bytes = b"") -> bytes:
     """``parkact_msgs/msg/RigState``, its fields in the message's order."""
     # (the header unpadded: the first field is a bool, aligned to 1)
     buf = bytearray(_ENCAP_LE + _HEADER.pack(sec, nanosec, len(frame_id) + 1) + frame_id + b"\x00")
@@ -115,7 +115,7 @@ def encode_rig_state(sec: int, nanosec: int, link_up: bool, sample_seq: int, mcu
                                              supply_counts, bridge_state, watchdog_tripped, mcu_faults,
                                              last_command_seq, duty, round_trip, round_trip_receipt, frames,
                                              crc_errors, lost_frames,
-                                             mcu_resets, watchdog_trips))
+                                             mcu_resets, watchdog_trips, latch_released))
     return bytes(buf)
 
 
