@@ -338,17 +338,20 @@ def bench_record(as_json: bool, n_messages: int = 20000, load: int = 0, realtime
         rec.wait(20)
         node.destroy_node()
         rclpy.try_shutdown()
+    def taken_per_s(msgs) -> float:
+        """Messages over the span of their receive times (0 for fewer than two)."""
+        span_s = (msgs[-1].log_time_ns - msgs[0].log_time_ns) * 1e-9 if len(msgs) > 1 else float("inf")
+        return len(msgs) / span_s
+
     recorded = read_bag(out)
     got = recorded.of("/bench")
-    span_s = (got[-1].log_time_ns - got[0].log_time_ns) * 1e-9 if len(got) > 1 else float("inf")
-    rec_rate = len(got) / span_s
+    rec_rate = taken_per_s(got)
     lost_bench = n_messages - len(got)
 
     be_rows = {}
     for rate, topic in zip(BEST_EFFORT_RATES, be_topics):
         msgs = recorded.of(topic)
-        span = (msgs[-1].log_time_ns - msgs[0].log_time_ns) * 1e-9 if len(msgs) > 1 else float("inf")
-        be_rows[str(rate)] = {"taken": len(msgs), "lost": n_messages - len(msgs), "msgs_per_s": len(msgs) / span}
+        be_rows[str(rate)] = {"taken": len(msgs), "lost": n_messages - len(msgs), "msgs_per_s": taken_per_s(msgs)}
     whole = [r["msgs_per_s"] for r in be_rows.values() if r["lost"] == 0]
     be_rate = max(whole) if whole else 0.0
     # what the burst cost in CPU: the recorder's own thread (taking and writing; DDS receives on

@@ -328,7 +328,7 @@ class ActuatorController:
         and lets the latch go, the spring turning the cable back to P."""
         p = self.p
         drive_lost = bool(faults & FaultBit.UNDERVOLTAGE) or bool(
-            faults & FaultBit.DRIVE_CIRCUIT and self.state != State.FAULT and self._drive_lost_leaving_p())
+            faults & FaultBit.DRIVE_CIRCUIT and self._drive_lost_leaving_p())
         if self.state == State.EMERGENCY or faults & FaultBit.POWER_LOSS or drive_lost:
             # an open drive circuit mid-way out of P cannot brake the runner: it would coast on
             # toward the screw's stop; the spring takes the cable back to P instead. (A supply

@@ -468,9 +468,9 @@ def identify(runs: list[RunData], base_raw: dict | None = None, free: list[str] 
     k_factor = np.zeros(0)
     while names:
         cov, sd, dof = _covariance(best, len(names), clusters)
-        k_factor = coverage_factor(dof, settings)
         boot = _bootstrap_rms(models, base_raw, settings, best, names, base, bounds_for(names), rng, evaluations)
         if boot is None:
+            k_factor = coverage_factor(dof, settings)
             break
         # the method's own error at the estimate (bias and spread, the realignment's
         # included) beside the noise's: the interval covers both
