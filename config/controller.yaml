@@ -20,6 +20,14 @@ controller:
       # that has just started answers its first samples late, the plant's watchdog braked the
       # runner mid-loading, and the longer loading latched an overcurrent
       realtime_boot_settle_s: 0.2
+      # against a wall-clock plant a command reaches the bridge up to the plant's command watchdog
+      # late (config/plant.yaml command_timeout_s, config/rig.yaml watchdog_ms) without its samples
+      # saying so (later, they do: Current.watchdog_tripped). The supervisor's no-current rule
+      # waits this much beyond its power_loss_time_s: over the MCU emulator on this busy 2-core
+      # machine, a shift's first full command came ~5 ms late now and then, and each time the
+      # 4 ms rule latched a false DRIVE_CIRCUIT (out of P, an EMERGENCY). The supply's own
+      # measurement still tells a lost supply at once. Lockstep: 0 (the plant waits for it).
+      realtime_command_latency_s: 0.02
       # SCHED_FIFO for the whole process where permitted (0: the normal scheduler). Lockstep
       # needs none (the plant waits for every command). Against a wall-clock plant: realtime_fifo_priority,
       # below the plant's loop (50): on a loaded machine a controller at normal priority answered

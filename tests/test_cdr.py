@@ -33,13 +33,14 @@ def test_motor_command_both_ways(sec, nanosec, v, en, release, frame):
 
 
 @settings(max_examples=300, deadline=None)
-@given(secs, nanos, floats, frame_ids)
-def test_current_both_ways(sec, nanosec, i, frame):
-    m = deserialize_message(cdr.encode_current(sec, nanosec, i, frame.encode()), Current)
-    assert (m.header.stamp.sec, m.header.stamp.nanosec, m.header.frame_id, m.current) == (sec, nanosec, frame, i)
-    ref = Current(current=i)
+@given(secs, nanos, floats, st.booleans(), frame_ids)
+def test_current_both_ways(sec, nanosec, i, held, frame):
+    m = deserialize_message(cdr.encode_current(sec, nanosec, i, held, frame.encode()), Current)
+    assert (m.header.stamp.sec, m.header.stamp.nanosec, m.header.frame_id, m.current, m.watchdog_tripped) == \
+        (sec, nanosec, frame, i, held)
+    ref = Current(current=i, watchdog_tripped=held)
     ref.header.stamp.sec, ref.header.stamp.nanosec, ref.header.frame_id = sec, nanosec, frame
-    assert cdr.decode_current(serialize_message(ref)) == (stamp(ref), i)
+    assert cdr.decode_current(serialize_message(ref)) == (stamp(ref), i, held)
     assert cdr.header_stamp_s(serialize_message(ref)) == stamp(ref)
 
 

@@ -274,6 +274,58 @@ def test_a_move_out_of_p_that_loses_its_drive_is_undone_by_the_spring(fault):
     assert not loop.controller.command.release_latch and loop.controller.status.state != State.EMERGENCY
 
 
+@pytest.mark.parametrize("stall_s", [0.03, 0.11])
+@pytest.mark.parametrize("gear", [Gear.NOT_P, Gear.P])
+def test_a_shift_whose_commands_stall_mid_way_goes_on_when_they_come_back(gear, stall_s):
+    """The commands lost for 30 or 110 ms mid-shift (a host descheduled, a link stalled): the
+    plant's watchdog brakes, and says so on its current samples; the controller, told the bridge
+    was not its to drive, reads no broken drive into the missing current and the lost motion,
+    and the shift ends in its gear when the commands reach the plant again. (Before the samples
+    said so, the 4 ms no-current rule latched DRIVE_CIRCUIT, out of P an EMERGENCY.)"""
+    loop = loaded(make_loop(command_delay_periods=1))
+    if gear == Gear.P:
+        assert loop.controller.request(Gear.NOT_P, loop.t_s)[0]
+        loop.run(0.6, until=ready_in(Gear.NOT_P))
+    cp = loop.controller.p
+    t0 = loop.t_s
+    assert loop.controller.request(gear, t0)[0]
+    loop.run(0.05)                                   # under way at speed
+    assert loop.controller.status.state == State.SHIFTING
+    loop.stall_link(stall_s)
+    loop.run(1.0, until=ready_in(gear))
+    st = loop.controller.status
+    assert loop.driver.watchdog_trips == 1          # the plant's watchdog did take the bridge
+    assert st.state == State.READY and st.faults == 0, st.message
+    target = cp.not_p_m if gear == Gear.NOT_P else cp.p_m
+    assert abs(loop.plant.truth.cable_position_m - target) < 0.5e-3
+    assert loop.plant.truth.latched and loop.t_s - t0 < 0.35 + stall_s + loop.driver.watchdog.brake_s
+
+
+@pytest.mark.parametrize("latency_s", [0.0, 0.02])
+def test_no_current_under_a_full_command_waits_for_the_commands_latency(latency_s):
+    """A full command and no current: DRIVE_CIRCUIT after power_loss_time_s in lockstep; against
+    a wall-clock plant, whose bridge takes a command up to its watchdog time late, only that much
+    later. A sample flagged watchdog_tripped is never such evidence."""
+    from parkact_controller.supervisor import Supervisor
+    p = load_controller_params().supervisor
+    sup = Supervisor(p)
+    sup.command_latency_s = latency_s
+    dt = 1e-3
+
+    def period(k, watchdog_tripped=False):
+        t = k * dt
+        return sup.check(t, 10e-3 + k * 1e-6, t, 0.0, t, 12.0, True, False, dt, supply_v=12.0,
+                         watchdog_tripped=watchdog_tripped)
+    for k in range(1, 200):                             # the plant's watchdog held the bridge
+        assert period(k, watchdog_tripped=True) == FaultBit.NONE
+    limit_s = p.power_loss_time_s + latency_s
+    k = 200
+    while not period(k):
+        k += 1
+    assert sup.faults & FaultBit.DRIVE_CIRCUIT, sup.reason
+    assert limit_s <= (k - 200) * dt <= limit_s + 2 * dt
+
+
 @pytest.mark.parametrize("files", [(), ("presets/motor_datasheet.yaml",), ("presets/motor_filtered_test.yaml",)])
 def test_braking_distance_bounds_the_matrix_allowance(files):
     """config/faults.yaml's stopping distance is the physics, not a wish: the runner driven at

@@ -128,7 +128,7 @@ class ScenarioRunner(Node):
         self._raw_truth.append(data)
 
     def on_current(self, data: bytes):
-        t, i = decode_current(data)
+        t, i, _ = decode_current(data)
         self._raw_current[t] = i
 
     @property
@@ -206,17 +206,22 @@ class ScenarioRunner(Node):
                     raise TimeoutError("no sample from the plant after its activation")
                 self.spin_once(0.01)
         # the request topics keep 10 samples per writer: with more in flight some would be
-        # lost, so the gear requests go out with at most a few unconfirmed by the controller
+        # lost, so the gear requests go out with at most a few unconfirmed. In lockstep the
+        # controller holds every one until the plant starts: confirmed, it is pending there. On
+        # the wall clock the controller takes each as its time comes, and the selector refuses
+        # what it must (a first request while the spring still loads): confirmed, it has the
+        # selector's decision (counted as pending, the applied and the refused ones never
+        # confirmed, and the run waited out its whole deadline)
         faults, sent = [], 0
         for ev in self.events:
             if ev in self.live:
                 continue
             if ev.kind == "gear":
-                while self.status is None or sent - self.status.pending_requests >= 4:
+                while sent - self._confirmed_requests() >= 4:
                     if time.monotonic() > deadline:
-                        held = self.status.pending_requests if self.status else 0
-                        raise TimeoutError(f"the controller holds {held} of the {sent} gear requests sent "
-                                           "(refused by the selector? see its log)")
+                        raise TimeoutError(f"{self._confirmed_requests()} of the {sent} gear requests sent were "
+                                           "confirmed (held by the controller, or decided by the selector on the "
+                                           "wall clock): see the selector's log")
                     self.spin_once(0.01)
                 sent += 1
             req = self.schedule(ev)
@@ -240,6 +245,11 @@ class ScenarioRunner(Node):
                                    "(refused by the selector? see its log)")
             self.spin_once(0.05)
         stack.activate_plant()
+
+    def _confirmed_requests(self) -> int:
+        if self.wall_clock:
+            return sum(1 for d in self.decisions if d[1] == "scenario")
+        return self.status.pending_requests if self.status is not None else 0
 
     def schedule(self, ev: Event):
         """Publish a gear request; a fault becomes the InjectFault request returned (the caller

@@ -57,6 +57,17 @@ class serve_foxglove:
                 self.proc.wait()
 
 
+def _dump_threads(proc: subprocess.Popen, settle_s: float = 0.3) -> None:
+    """Ask a node that outlived its grace time where its threads are (its log gets the
+    tracebacks: :data:`parkact_ros.node_main.DUMP_SIGNAL`), before the SIGKILL that follows."""
+    from parkact_ros.node_main import DUMP_SIGNAL
+    try:
+        os.kill(proc.pid, DUMP_SIGNAL)
+        proc.wait(settle_s)
+    except (ProcessLookupError, subprocess.TimeoutExpired):
+        pass
+
+
 def write_overrides(node: str, params: dict, directory: Path) -> Path:
     path = directory / f"{node}-overrides.yaml"
     path.write_text(yaml.safe_dump({node: {"ros__parameters": params}}))
@@ -209,6 +220,7 @@ class Stack:
             try:
                 codes[name] = p.wait(max(0.1, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
+                _dump_threads(p)
                 os.killpg(p.pid, signal.SIGKILL)
                 codes[name] = p.wait()
         return codes

@@ -228,12 +228,18 @@ class ActuatorController:
 
     # ------------------------------------------------------------------ control period
     def update(self, t_s: float, position_m: float | None, position_stamp_s: float | None,
-               current_a: float | None, current_stamp_s: float | None, supply_v: float | None = None) -> Command:
+               current_a: float | None, current_stamp_s: float | None, supply_v: float | None = None,
+               watchdog_tripped: bool = False) -> Command:
+        """One control period on the latest measurements; returns the command.
+        ``watchdog_tripped``: the plant reports its command watchdog held the bridge as it sampled
+        (``Current.watchdog_tripped``): the commands did not reach it, and the current and motion
+        are not theirs (the supervisor does not read them as a broken drive, the estimator does not
+        learn from them)."""
         p = self.p
         self._apply_due(t_s)
         dt = 0.0 if self._t_last is None else max(0.0, t_s - self._t_last)
         self._t_last = t_s
-        self._observe_armature(t_s, position_m, current_a, supply_v)
+        self._observe_armature(t_s, position_m, current_a, supply_v, watchdog_tripped)
         if position_m is not None and math.isfinite(position_m):
             self.position_m = position_m
         self._current_a = current_a if current_a is not None and math.isfinite(current_a) else None
@@ -242,7 +248,8 @@ class ActuatorController:
                                        self.command.voltage_v, self.command.enable, holding,
                                        dt if dt > 0 else p.control_period_s, supply_v,
                                        spring_loading=self.state == State.SPRING_LOADING,
-                                       resistance_ohm=self.armature.resistance_ohm)
+                                       resistance_ohm=self.armature.resistance_ohm,
+                                       watchdog_tripped=watchdog_tripped)
         if faults:
             return self._latched(t_s, faults)
         if position_m is None or not math.isfinite(position_m):
@@ -357,11 +364,11 @@ class ActuatorController:
         runner coasting out of P with nothing to stop it."""
         return self.state == State.SHIFTING and self._leaving_p and self.spring_loaded
 
-    def _observe_armature(self, t_s: float, position_m, current_a, supply_v) -> None:
+    def _observe_armature(self, t_s: float, position_m, current_a, supply_v, watchdog_tripped: bool) -> None:
         """The estimator gets the period the last command was applied over (an open bridge's
-        terminal voltage is not known: nothing to learn from it)."""
+        terminal voltage is not known, nor a bridge the plant's watchdog held: nothing to learn)."""
         applied_v = None
-        if self.command.enable:
+        if self.command.enable and not watchdog_tripped:
             bound = supply_v if supply_v is not None and math.isfinite(supply_v) and supply_v > 0.0 \
                 else self.p.supply_voltage_v
             applied_v = max(-bound, min(bound, self.command.voltage_v))

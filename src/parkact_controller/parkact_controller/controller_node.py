@@ -139,10 +139,10 @@ class ControllerNode(ManagedNode):
 
     def on_current(self, data: bytes):
         try:
-            t, i = wire.decode_current(data)
+            t, i, watchdog_tripped = wire.decode_current(data)
         except (struct.error, ValueError):
             return self._bad_measurement("/parkact/current")
-        self.cur = (i, t)
+        self.cur = (i, t, watchdog_tripped)
         self.try_step()
 
     def on_supply(self, data: bytes):
@@ -179,6 +179,7 @@ class ControllerNode(ManagedNode):
         n = self.node_params
         if self.wall_clock_plant:
             self.stale_wall_s = n.realtime_measurement_stale_wall_s
+            self.ctl.supervisor.command_latency_s = n.realtime_command_latency_s
             # the plant keeps wall time: the controller must answer within its watchdog however
             # loaded the machine is
             self.priority_note = set_fifo_priority(n.realtime_fifo_priority)
@@ -188,7 +189,8 @@ class ControllerNode(ManagedNode):
             gc.collect()
             gc.freeze()
         self.get_logger().info(f"plant on the {'wall clock' if self.wall_clock_plant else 'lockstep sim time'}: "
-                               f"measurement watchdog {self.stale_wall_s:g} s (wall), {self.priority_note}")
+                               f"measurement watchdog {self.stale_wall_s:g} s (wall), commands reach it up to "
+                               f"{self.ctl.supervisor.command_latency_s * 1e3:g} ms late, {self.priority_note}")
 
     def try_step(self):
         if not self.active or self.pos is None or self.cur is None or self.pos[1] != self.cur[1]:
@@ -218,7 +220,7 @@ class ControllerNode(ManagedNode):
             self.ctl.hold_boot = now - self._steady_since < self.node_params.realtime_boot_settle_s
         self.last_meas_wall = now
         faults_before = self.ctl.supervisor.faults
-        cmd = self.ctl.update(t, self.pos[0], self.pos[1], self.cur[0], self.cur[1], supply_v)
+        cmd = self.ctl.update(t, self.pos[0], self.pos[1], self.cur[0], self.cur[1], supply_v, self.cur[2])
         for ok, text in self.ctl.decisions:
             # (rclpy wants one severity per logging call site)
             if ok:

@@ -32,6 +32,9 @@ class Supervisor:
         #: the winding's temperature as the supervisor estimates it (degC); a fault reset keeps
         #: it: the heat is still in the motor
         self.winding_c = params.thermal_ambient_c
+        #: s: a command reaches the bridge up to this late, unreported (0: lockstep; a wall-clock
+        #: plant: its command watchdog time). The no-current rule waits this much longer.
+        self.command_latency_s = 0.0
         self.reset()
 
     def reset(self) -> None:
@@ -75,14 +78,23 @@ class Supervisor:
     def check(self, t_s: float, position_m: float | None, position_stamp_s: float | None,
               current_a: float | None, current_stamp_s: float | None, command_v: float,
               motor_on: bool, holding: bool, dt_s: float, supply_v: float | None = None,
-              spring_loading: bool = False, resistance_ohm: float | None = None) -> FaultBit:
+              spring_loading: bool = False, resistance_ohm: float | None = None,
+              watchdog_tripped: bool = False) -> FaultBit:
         """Evaluate one control period; returns the latched fault bits. ``dt_s`` is the measured
         interval since the last period. Nothing is integrated over more than the measurement
         timeout of it (what flowed while no sample came is unknown, not the last sample's current),
         and a gap longer than ``max_sample_gap_s`` is a measurement timeout. ``resistance_ohm``: the
         armature's resistance as estimated now (the stuck-sensor rule's stall current |V|/R);
-        None: ``stall_model_resistance_ohm`` at the estimated winding temperature."""
+        None: ``stall_model_resistance_ohm`` at the estimated winding temperature.
+        ``watchdog_tripped``: the plant's own command watchdog held the bridge as it sampled (the
+        commands came late: a host descheduled, a link stalled). The bridge then drives nothing
+        whatever ``motor_on`` says, so the rules that read a driven motor's current and motion
+        (no current: a broken drive or a lost supply; stalled; a frozen pot) wait until it
+        follows the commands again; the shift's timeout still bounds a link that stays stalled.
+        (Seen over the MCU emulator on a busy 2-core host: commands 20-110 ms late, the MCU
+        braking, and each such gap mid-shift latched a false DRIVE_CIRCUIT 4 ms later.)"""
         p = self.p
+        driven = motor_on and not watchdog_tripped
         if dt_s > p.max_sample_gap_s + 1e-9:
             self.trip(FaultBit.MEASUREMENT_TIMEOUT, f"measurements {dt_s * 1e3:.0f} ms apart, more than the "
                                                     f"{p.max_sample_gap_s * 1e3:.0f} ms they may be")
@@ -135,8 +147,8 @@ class Supervisor:
                                                         f"{p.winding_trip_c:.0f} degC")
                 # a full command and no current: with the supply measured present, the motor or
                 # the bridge is open or shorted; without a supply measurement, the supply is lost
-                no_current = motor_on and abs(command_v) > p.power_loss_voltage_v and abs(current_a) < p.power_loss_current_a
-                if self._timer("_noi_since", no_current, t_s, p.power_loss_time_s):
+                no_current = driven and abs(command_v) > p.power_loss_voltage_v and abs(current_a) < p.power_loss_current_a
+                if self._timer("_noi_since", no_current, t_s, p.power_loss_time_s + self.command_latency_s):
                     if supply_v is not None and math.isfinite(supply_v) and supply_v >= p.supply_min_drive_v:
                         self.trip(FaultBit.DRIVE_CIRCUIT, f"full voltage commanded and no current with the supply at "
                                                           f"{supply_v:.1f} V: motor or bridge open or shorted")
@@ -164,10 +176,10 @@ class Supervisor:
                 if speed > p.max_speed_m_s:
                     self.trip(FaultBit.POSITION_SENSOR,
                               f"position moved {speed:.2f} m/s, faster than the mechanism can")
-                sign = math.copysign(1.0, command_v) if motor_on and abs(command_v) > p.stuck_voltage_v else 0.0
+                sign = math.copysign(1.0, command_v) if driven and abs(command_v) > p.stuck_voltage_v else 0.0
                 if sign != self._driven_sign:
                     self._driven_sign, self._driven_since = sign, None
-                driven = self._timer("_driven_since", sign != 0.0, t_s, p.stuck_settle_s)
+                settled = self._timer("_driven_since", sign != 0.0, t_s, p.stuck_settle_s)
                 frozen = position_m == self._last_pos
                 # a blocked actuator draws near |V|/R; one that turns (back-emf) much less, and
                 # less and less as it speeds up. A current still rising is the electrical
@@ -182,11 +194,11 @@ class Supervisor:
                     resistance_ohm = self._model_resistance_ohm()
                 turning = (current_a is not None and not rising and p.power_loss_current_a < abs(current_a) <
                            p.stuck_current_fraction * abs(command_v) / resistance_ohm)
-                if self._timer("_stuck_since", driven and frozen and turning, t_s, p.stuck_time_s):
+                if self._timer("_stuck_since", settled and frozen and turning, t_s, p.stuck_time_s):
                     self.trip(FaultBit.POSITION_SENSOR, "position reading frozen while the motor turns")
                 if not frozen:
                     self._stuck_since = None
-                slow = motor_on and abs(command_v) > p.stall_voltage_v and speed < p.stall_speed_m_s
+                slow = driven and abs(command_v) > p.stall_voltage_v and speed < p.stall_speed_m_s
                 if self._timer("_stall_since", slow, t_s, p.stall_time_s):
                     self.trip(FaultBit.STALL, "high command and no motion")
             if holding and not at_rail:          # a rail reading is a sensor fault, not a release

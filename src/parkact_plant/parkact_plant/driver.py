@@ -91,6 +91,12 @@ class PlantDriver:
         """Plant time since the last command (inf before the first)."""
         return float("inf") if self.last_command_t_s is None else max(0.0, self.t_s - self.last_command_t_s)
 
+    @property
+    def watchdog_holds(self) -> bool:
+        """The command watchdog held the bridge (braking or open) over the last period: the
+        sample it gave is not the last command's doing (``Current.watchdog_tripped``)."""
+        return not self._fresh
+
     def bridge_input(self) -> tuple[float, bool, str]:
         """The voltage and enable the bridge gets now, and why: ``command``, ``brake``, ``open``.
         (The latch's release is held past the watchdog: a released spring cannot be caught again

@@ -358,7 +358,7 @@ class PlantNode(ManagedNode):
         # the controller's inputs first: they are the lockstep loop's critical path; what
         # nobody listens to is not built (a publish costs tens of us even with no reader)
         self.pub_sup.publish(wire.encode_supply_voltage(sec, nanosec, out.supply_v))
-        self.pub_cur.publish(wire.encode_current(sec, nanosec, out.current_a))
+        self.pub_cur.publish(wire.encode_current(sec, nanosec, out.current_a, self.driver.watchdog_holds))
         self.pub_pos.publish(wire.encode_joint_position(sec, nanosec, b"drive_runner", out.position_m))
         if self.pub_clock is not None and self.pub_clock.get_subscription_count():
             self.pub_clock.publish(wire.encode_clock(sec, nanosec))

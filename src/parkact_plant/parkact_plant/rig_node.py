@@ -110,6 +110,12 @@ class RigNode(ManagedNode):
 
     def start(self):
         self._stop.clear()
+        # what exists now is never garbage: a full collection over it pauses every thread for
+        # tens of ms (the MCU's watchdog is 20). Before the reader starts: collected after it,
+        # with the GIL held throughout, the first samples once waited 350 ms, and the controller
+        # latched a measurement timeout ("measurements 352 ms apart") before spring loading
+        gc.collect()
+        gc.freeze()
         # the reader and the executor's thread (which writes the commands) share the GIL: hand it
         # over within 0.5 ms, not Python's default 5 (a command held back that long misses its tick)
         sys.setswitchinterval(5e-4)
@@ -120,10 +126,6 @@ class RigNode(ManagedNode):
         # command) stalled both directions for 50 ms (the MCU's watchdog and the controller's
         # measurement timeout tripped together)
         self.get_logger().info(f"rig loop: {set_fifo_priority(self.p.realtime_fifo_priority)}")
-        # what exists now is never garbage: a full collection over it pauses every thread for
-        # tens of ms (the MCU's watchdog is 20)
-        gc.collect()
-        gc.freeze()
 
     def stop(self):
         self._send_off()
@@ -226,7 +228,7 @@ class RigNode(ManagedNode):
         sec, nanosec = divmod(ns, 1_000_000_000)
         cal = self.p.calibration
         self.pub_sup.publish(wire.encode_supply_voltage(sec, nanosec, cal.supply_v(s.supply_counts)))
-        self.pub_cur.publish(wire.encode_current(sec, nanosec, cal.current_a(s.current_counts)))
+        self.pub_cur.publish(wire.encode_current(sec, nanosec, cal.current_a(s.current_counts), bool(s.watchdog_tripped)))
         self.pub_pos.publish(wire.encode_joint_position(sec, nanosec, b"drive_runner", cal.position_m(s.pot_counts)))
         self._publish_state(s, True, (sec, nanosec))
 

@@ -10,6 +10,9 @@ import threading
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 #: s: a node's teardown taking longer dumps its threads' tracebacks (launchers wait 5 s)
 SLOW_STOP_S = 2.0
+#: dumps every thread's Python traceback on stderr, wherever the node is (a launcher sends it
+#: before its SIGKILL, so a node that never reached its teardown still says where it hung)
+DUMP_SIGNAL = signal.SIGUSR1
 
 
 def _watch_parent() -> None:
@@ -103,6 +106,7 @@ def run_node(factory, label: str, args=None, executor_factory=None, setup_errors
     stop = threading.Event()
     for sig in STOP_SIGNALS:
         signal.signal(sig, lambda *_: stop.set())
+    faulthandler.register(DUMP_SIGNAL, all_threads=True)
     try:
         node = factory()
     except (ParameterError, FileNotFoundError, InvalidParameterValueException, InvalidParameterTypeException,

@@ -36,14 +36,15 @@ def encode_motor_command(sec: int, nanosec: int, voltage_v: float, enable: bool,
     return _pad8(_header(sec, nanosec, frame_id)) + struct.pack("<d??", voltage_v, enable, release_latch)
 
 
-def encode_current(sec: int, nanosec: int, current_a: float, frame_id: bytes = b"") -> bytes:
-    """``parkact_msgs/msg/Current``: header, float64 current."""
-    return _pad8(_header(sec, nanosec, frame_id)) + struct.pack("<d", current_a)
+def encode_current(sec: int, nanosec: int, current_a: float, watchdog_tripped: bool = False,
+                   frame_id: bytes = b"") -> bytes:
+    """``parkact_msgs/msg/Current``: header, float64 current, bool watchdog_tripped."""
+    return _pad8(_header(sec, nanosec, frame_id)) + struct.pack("<d?", current_a, watchdog_tripped)
 
 
 def encode_supply_voltage(sec: int, nanosec: int, voltage_v: float, frame_id: bytes = b"") -> bytes:
-    """``parkact_msgs/msg/SupplyVoltage``: header, float64 voltage (the layout of Current)."""
-    return encode_current(sec, nanosec, voltage_v, frame_id)
+    """``parkact_msgs/msg/SupplyVoltage``: header, float64 voltage."""
+    return _pad8(_header(sec, nanosec, frame_id)) + struct.pack("<d", voltage_v)
 
 
 def encode_joint_position(sec: int, nanosec: int, name: bytes, position: float, frame_id: bytes = b"") -> bytes:
@@ -134,6 +135,9 @@ class _Reader:
         self.pos += size
         return value
 
+    def remaining(self) -> int:
+        return len(self.data) - self.pos
+
     def string(self) -> None:
         (n,) = self.take("<I", 4, 4)
         self.pos += n
@@ -185,15 +189,19 @@ def decode_motor_command(data: bytes) -> tuple[float, float, bool, bool]:
     return t, v, en, release
 
 
-def decode_current(data: bytes) -> tuple[float, float]:
-    """``(stamp_s, current_a)`` of a serialized Current."""
+def decode_current(data: bytes) -> tuple[float, float, bool]:
+    """``(stamp_s, current_a, watchdog_tripped)`` of a serialized Current (a sample of the
+    earlier layout, without the flag, as a bag recorded before it holds: False)."""
     if not _little_endian(data):
         m, t = _fallback(data, "Current")
-        return t, m.current
+        return t, m.current, m.watchdog_tripped
     r = _Reader(data)
     t = r.header_s()
     (i,) = r.take("<d", 8, 8)
-    return t, i
+    if r.remaining() < 1:
+        return t, i, False
+    (held,) = r.take("<?", 1, 1)
+    return t, i, held
 
 
 def decode_supply_voltage(data: bytes) -> tuple[float, float]:
@@ -201,7 +209,10 @@ def decode_supply_voltage(data: bytes) -> tuple[float, float]:
     if not _little_endian(data):
         m, t = _fallback(data, "SupplyVoltage")
         return t, m.voltage
-    return decode_current(data)
+    r = _Reader(data)
+    t = r.header_s()
+    (v,) = r.take("<d", 8, 8)
+    return t, v
 
 
 def decode_joint_position(data: bytes) -> tuple[float, float | None]:

@@ -63,6 +63,7 @@ class ClosedLoop:
         self.period_s = period_s or controller.p.control_period_s
         self.driver = PlantDriver(plant, watchdog or load_plant_node_params().watchdog)
         self.controller_alive = True
+        self.link_stalled_until_s = -float("inf")   # commands computed before then never arrive
         self.t_s = 0.0
         self._meas = plant.read()
         self._rows: list[tuple] = []
@@ -87,19 +88,32 @@ class ClosedLoop:
         else:
             raise ValueError(f"unknown event kind {ev.kind!r}")
 
+    def stall_link(self, duration_s: float) -> None:
+        """The commands of the next ``duration_s`` are lost on their way (a host descheduled, a
+        link stalled): the plant's watchdog meets the silence, the controller goes on sampling."""
+        self.link_stalled_until_s = self.t_s + duration_s
+        self.log.append((self.t_s, f"link stalled for {duration_s * 1e3:.0f} ms"))
+
+    def _deliver(self, cmd) -> None:
+        d = self.driver
+        if self.command_delay_periods:
+            if self._held is not None:
+                d.command(*self._held)
+            self._held = (cmd.voltage_v, cmd.enable, cmd.release_latch)
+        else:
+            d.command(cmd.voltage_v, cmd.enable, cmd.release_latch)
+
     def step(self):
         """One period; returns what the bridge got (the command, or the watchdog's brake/open)."""
         m = self._meas
         d = self.driver
         d.t_s = self.t_s
         if self.controller_alive:
-            cmd = self.controller.update(self.t_s, m.position_m, self.t_s, m.current_a, self.t_s, m.supply_v)
-            if self.command_delay_periods:
-                if self._held is not None:
-                    d.command(*self._held)
-                self._held = (cmd.voltage_v, cmd.enable, cmd.release_latch)
-            else:
-                d.command(cmd.voltage_v, cmd.enable, cmd.release_latch)
+            # (the sample says whether the watchdog held the bridge over the period it closed)
+            cmd = self.controller.update(self.t_s, m.position_m, self.t_s, m.current_a, self.t_s, m.supply_v,
+                                         d.watchdog_holds)
+            if self.t_s >= self.link_stalled_until_s - 1e-12:
+                self._deliver(cmd)
         voltage_v, enable, _ = d.bridge_input()
         self._meas, _ = d.advance(self.period_s)
         self.t_s += self.period_s
