@@ -4,6 +4,7 @@ max_factor_of: {L: 50.0}      # ... except these: the thesis's two motor sets di
 max_offset_a: 1.0             # the current sensor's offset within +- this
 starts: 3                     # least-squares starts: the base values, then random within half the bounds
 diff_step: 0.05               # finite-difference step on log(parameter): 5 % (the model's stick-slip is not smooth below)
+basin_diff_step: 0.02         # one more start from the base values: first with this finer step (it finds the basin), then on with diff_step (0: none)
 max_nfev: 60                  # evaluations per start
 rest_periods: 20              # undriven periods before a move that count as rest: the model is set where the sensor saw the runner
 unidentified_factor: 1.5      # a 95 % interval wider than x/ this: not excited, reported unidentified

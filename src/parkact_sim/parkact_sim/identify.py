@@ -10,7 +10,8 @@ parameters without inheriting the drift of the ones before.
 
 ``scipy.optimize.least_squares`` (trust-region reflective, bounds) fits the free parameters in
 log space (each a factor on its base value; the current sensor's offset in amperes) from
-several starts. At the optimum, the covariance is ``s^2 (J^T J)^-1`` with ``s^2`` the residual
+several starts, the lowest cost kept: the base values, random points, and the base values fitted
+first with finer differences (``basin_diff_step``), then on as the others. At the optimum, the covariance is ``s^2 (J^T J)^-1`` with ``s^2`` the residual
 variance (Bard, *Nonlinear Parameter Estimation*, 1974, ch. 7); the 95 % interval is
 ``theta +- 1.96 sigma``. That alone was 3-10x too narrow (the true value inside it in 2 of 10
 seeded cases): the realignment to noisy readings makes errors that run over a whole move. So
@@ -436,6 +437,16 @@ def identify(runs: list[RunData], base_raw: dict | None = None, free: list[str] 
             starts = [np.clip(warm, lo, hi)]
         for x0 in starts:
             fits.append(least_squares(fun, x0, bounds=(lo, hi), args=(names,), method="trf",
+                                      diff_step=float(settings["diff_step"]), x_scale=1.0,
+                                      max_nfev=int(settings["max_nfev"])))
+        basin_step = float(settings.get("basin_diff_step", 0.0))
+        if basin_step > 0.0 and warm is None:
+            # the base values again, with finer differences first: the 5 % steps' gradient led one
+            # hidden plant's fit, on one machine's arithmetic, into a basin 6x the true cost
+            # (R 7 % high, F0 and J 9 % low); finer steps found the true one; then on as the others
+            coarse = least_squares(fun, np.zeros(len(names)), bounds=(lo, hi), args=(names,), method="trf",
+                                   diff_step=basin_step, x_scale=1.0, max_nfev=int(settings["max_nfev"]))
+            fits.append(least_squares(fun, coarse.x, bounds=(lo, hi), args=(names,), method="trf",
                                       diff_step=float(settings["diff_step"]), x_scale=1.0,
                                       max_nfev=int(settings["max_nfev"])))
         best = min(fits, key=lambda r: r.cost)
