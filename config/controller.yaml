@@ -20,10 +20,17 @@ controller:
       # that has just started answers its first samples late, the plant's watchdog braked the
       # runner mid-loading, and the longer loading latched an overcurrent
       realtime_boot_settle_s: 0.2
+      # ... a gap: more than this between two measurements' arrivals. 10 ms: half the plant's
+      # watchdog, and above this busy 2-core machine's ordinary scheduling noise (with 3 ms, on
+      # an hour when the loop without ROS missed 1-5 % of its periods, a rig run stayed in
+      # BOOT for 2 s of its 2.8 s scenario); a start-up stall is tens to hundreds of ms
+      realtime_boot_max_gap_s: 0.01
       # against a wall-clock plant a command reaches the bridge up to the plant's command watchdog
       # late (config/plant.yaml command_timeout_s, config/rig.yaml watchdog_ms) without its samples
       # saying so (later, they do: Current.watchdog_tripped). The supervisor's no-current rule
-      # waits this much beyond its power_loss_time_s: over the MCU emulator on this busy 2-core
+      # waits this much beyond its power_loss_time_s, the frozen-pot rule beyond its
+      # stuck_settle_s (1 rig run in 6 latched a false "position reading frozen" with the bridge
+      # still on an older, weaker command): over the MCU emulator on this busy 2-core
       # machine, a shift's first full command came ~5 ms late now and then, and each time the
       # 4 ms rule latched a false DRIVE_CIRCUIT (out of P, an EMERGENCY). The supply's own
       # measurement still tells a lost supply at once. Lockstep: 0 (the plant waits for it).

@@ -326,6 +326,22 @@ def test_no_current_under_a_full_command_waits_for_the_commands_latency(latency_
     assert limit_s <= (k - 200) * dt <= limit_s + 2 * dt
 
 
+@pytest.mark.parametrize("latency_s", [0.0, 0.02])
+def test_a_frozen_pot_is_judged_once_the_command_can_have_reached_the_bridge(latency_s):
+    """Driven hard, the pot frozen, a turning motor's current: POSITION_SENSOR once the drive has
+    settled (stuck_settle_s), and against a wall-clock plant only after its command latency too
+    (the bridge may still apply an older, weaker command, the runner at rest on it)."""
+    from parkact_controller.supervisor import Supervisor
+    p = load_controller_params().supervisor
+    sup = Supervisor(p)
+    sup.command_latency_s = latency_s
+    dt, k = 1e-3, 1
+    while not sup.check(k * dt, 5e-3, k * dt, 2.0, k * dt, 12.0, True, False, dt, supply_v=12.0):
+        k += 1
+    assert sup.faults & FaultBit.POSITION_SENSOR and "frozen" in sup.reason, sup.reason
+    assert p.stuck_settle_s + latency_s <= k * dt <= p.stuck_settle_s + latency_s + p.stuck_time_s + 3 * dt
+
+
 @pytest.mark.parametrize("files", [(), ("presets/motor_datasheet.yaml",), ("presets/motor_filtered_test.yaml",)])
 def test_braking_distance_bounds_the_matrix_allowance(files):
     """config/faults.yaml's stopping distance is the physics, not a wish: the runner driven at

@@ -112,7 +112,8 @@ def test_parkact_sim_runs_a_scenario_on_the_rig(tmp_path):
     emu = Emulator(tmp_path)
     try:
         out = subprocess.run([sys.executable, "-m", "parkact_cli.main", "sim", "--scenario", "shift_cycle", "--rig",
-                              str(emu.link), "--json", "--quiet"], capture_output=True, text=True, timeout=180)
+                              str(emu.link), "--json", "--quiet", "--record", str(tmp_path / "run.mcap")],
+                             capture_output=True, text=True, timeout=180)
         refused = subprocess.run([sys.executable, "-m", "parkact_cli.main", "sim", "--scenario", "demo", "--rig",
                                   str(emu.link)], capture_output=True, text=True, timeout=60)
     finally:
@@ -126,6 +127,11 @@ def test_parkact_sim_runs_a_scenario_on_the_rig(tmp_path):
     assert abs(phases[-1]["final_cable_m"] - TARGET[Gear.P]) < 0.5e-3, phases
     assert all(p["faults"] == "none" for p in phases), phases
     assert refused.returncode == 2 and "injects plant faults" in refused.stderr
+    # recorded (the README's command): the link's state beside the loop's topics, no ground truth
+    from parkact_bag.reader import read_bag
+    bag = read_bag(tmp_path / "run.mcap", topics=["/parkact/rig/state", "/parkact/motor_command"])
+    assert not bag.recovered and len(bag.of("/parkact/rig/state")) > 1000 and len(bag.of("/parkact/motor_command")) > 1000
+    assert "/parkact/plant/state" not in read_bag(tmp_path / "run.mcap").topics
 
 
 def test_a_version_mismatch_fails_configure_naming_both(tmp_path):

@@ -163,6 +163,10 @@ class ScenarioRunner(Node):
     RECORDED = ("/parkact/position", "/parkact/current", "/parkact/motor_command", "/parkact/status",
                 "/parkact/plant/state", "/parkact/joint_states", "/parkact/gear_request", "/parkact/gear_command",
                 "/clock")
+    #: ... on a rig: no ground truth, no lockstep clock (waiting for them, a recorded rig run
+    #: timed out before it started), and the link's own state
+    RECORDED_RIG = ("/parkact/position", "/parkact/current", "/parkact/motor_command", "/parkact/status",
+                    "/parkact/gear_request", "/parkact/gear_command", "/parkact/rig/state")
 
     def wait_recorder(self, deadline: float) -> None:
         """Until the recorder subscribes to every topic of the run (before the clock starts)."""
@@ -171,7 +175,8 @@ class ScenarioRunner(Node):
             if time.monotonic() > deadline:
                 raise TimeoutError("the recorder did not subscribe to the run's topics in time")
             resp = call_service(cli, Trigger.Request(), self.spin_once, max(0.0, deadline - time.monotonic()))
-            if resp is not None and set(self.RECORDED) <= set(recorder_counts(resp.message)):
+            wanted = self.RECORDED_RIG if self.rig else self.RECORDED
+            if resp is not None and set(wanted) <= set(recorder_counts(resp.message)):
                 return
             self.spin_once(0.1)
 

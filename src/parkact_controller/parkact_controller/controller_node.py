@@ -214,8 +214,9 @@ class ControllerNode(ManagedNode):
             self._learn_timing(t)
         now = time.monotonic()
         if self.wall_clock_plant and self.ctl.state == State.BOOT:
-            # spring loading waits for a steady stream (node.realtime_boot_settle_s)
-            if self._steady_since is None or now - self.last_meas_wall > 3 * self.ctl.p.control_period_s:
+            # spring loading waits for a steady stream (node.realtime_boot_settle_s without a gap
+            # over node.realtime_boot_max_gap_s)
+            if self._steady_since is None or now - self.last_meas_wall > self.node_params.realtime_boot_max_gap_s:
                 self._steady_since = now
             self.ctl.hold_boot = now - self._steady_since < self.node_params.realtime_boot_settle_s
         self.last_meas_wall = now

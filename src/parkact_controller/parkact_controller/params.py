@@ -265,6 +265,7 @@ class ControllerNodeParams:
     measurement_stale_wall_s: float
     realtime_measurement_stale_wall_s: float
     realtime_boot_settle_s: float
+    realtime_boot_max_gap_s: float
     realtime_command_latency_s: float
     fifo_priority: int
     realtime_fifo_priority: int
@@ -279,6 +280,7 @@ def parse_controller_node_params(raw: Mapping) -> ControllerNodeParams:
         measurement_stale_wall_s=n.number("measurement_stale_wall_s", 1e-3, 60.0),
         realtime_measurement_stale_wall_s=n.number("realtime_measurement_stale_wall_s", 1e-3, 60.0),
         realtime_boot_settle_s=n.number("realtime_boot_settle_s", 0.0, 10.0),
+        realtime_boot_max_gap_s=n.number("realtime_boot_max_gap_s", 1e-4, 1.0),
         realtime_command_latency_s=n.number("realtime_command_latency_s", 0.0, 1.0),
         fifo_priority=n.integer("fifo_priority", 0, 99),
         realtime_fifo_priority=n.integer("realtime_fifo_priority", 0, 99),

@@ -33,7 +33,8 @@ class Supervisor:
         #: it: the heat is still in the motor
         self.winding_c = params.thermal_ambient_c
         #: s: a command reaches the bridge up to this late, unreported (0: lockstep; a wall-clock
-        #: plant: its command watchdog time). The no-current rule waits this much longer.
+        #: plant: its command watchdog time). The rules that judge a command by its effect within
+        #: milliseconds (no current; a frozen pot) wait this much longer.
         self.command_latency_s = 0.0
         self.reset()
 
@@ -179,7 +180,7 @@ class Supervisor:
                 sign = math.copysign(1.0, command_v) if driven and abs(command_v) > p.stuck_voltage_v else 0.0
                 if sign != self._driven_sign:
                     self._driven_sign, self._driven_since = sign, None
-                settled = self._timer("_driven_since", sign != 0.0, t_s, p.stuck_settle_s)
+                settled = self._timer("_driven_since", sign != 0.0, t_s, p.stuck_settle_s + self.command_latency_s)
                 frozen = position_m == self._last_pos
                 # a blocked actuator draws near |V|/R; one that turns (back-emf) much less, and
                 # less and less as it speeds up. A current still rising is the electrical
