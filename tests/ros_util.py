@@ -71,11 +71,16 @@ def shift_past_one_stall(shift, reset):
     """Real time on this shared VM: a process descheduled beyond the controller's measurement
     timeout (50 ms of wall time) latches FAULT_MEASUREMENT_TIMEOUT, as it must on a car.
     Such a fault is reset (as a user would) and the shift tried once more; any other failure,
-    or a second stall, is the result. Returns (result, the stalls' messages)."""
+    or a second stall, is the result; a second stall beside a floor that misses its own periods
+    right then (:func:`require_real_time`) is the machine's, and skips. Returns (result, the
+    stalls' messages)."""
     stalls = []
     while True:
         r = shift()
-        if r.success or not is_stall(r.message) or stalls:
+        if r.success or not is_stall(r.message):
+            return r, stalls
+        if stalls:
+            require_real_time()
             return r, stalls
         stalls.append(r.message)
         reset()
