@@ -129,9 +129,9 @@ def test_parkact_sim_runs_a_scenario_on_the_rig(tmp_path):
     assert refused.returncode == 2 and "injects plant faults" in refused.stderr
     # recorded (the README's command): the link's state beside the loop's topics, no ground truth
     from parkact_bag.reader import read_bag
-    bag = read_bag(tmp_path / "run.mcap", topics=["/parkact/rig/state", "/parkact/motor_command"])
+    bag = read_bag(tmp_path / "run.mcap")
     assert not bag.recovered and len(bag.of("/parkact/rig/state")) > 1000 and len(bag.of("/parkact/motor_command")) > 1000
-    assert "/parkact/plant/state" not in read_bag(tmp_path / "run.mcap").topics
+    assert "/parkact/plant/state" not in bag.topics
 
 
 def test_a_version_mismatch_fails_configure_naming_both(tmp_path):

@@ -160,13 +160,12 @@ class ScenarioRunner(Node):
         if not self.status_log or self.status_log[-1][1:] != key:
             self.status_log.append((stamp_to_s(msg.header.stamp), *key))
 
-    RECORDED = ("/parkact/position", "/parkact/current", "/parkact/motor_command", "/parkact/status",
-                "/parkact/plant/state", "/parkact/joint_states", "/parkact/gear_request", "/parkact/gear_command",
-                "/clock")
+    _LOOP = ("/parkact/position", "/parkact/current", "/parkact/motor_command", "/parkact/status",
+             "/parkact/gear_request", "/parkact/gear_command")
+    RECORDED = _LOOP + ("/parkact/plant/state", "/parkact/joint_states", "/clock")
     #: ... on a rig: no ground truth, no lockstep clock (waiting for them, a recorded rig run
     #: timed out before it started), and the link's own state
-    RECORDED_RIG = ("/parkact/position", "/parkact/current", "/parkact/motor_command", "/parkact/status",
-                    "/parkact/gear_request", "/parkact/gear_command", "/parkact/rig/state")
+    RECORDED_RIG = _LOOP + ("/parkact/rig/state",)
 
     def wait_recorder(self, deadline: float) -> None:
         """Until the recorder subscribes to every topic of the run (before the clock starts)."""
