@@ -16,6 +16,11 @@ rig:
     realtime_fifo_priority: 50      # the serial reader thread under SCHED_FIFO where permitted (0: never)
     autostart: true                 # configure + activate itself (ros2 run); a launcher sets false
     diagnostics_period_s: 1.0
+    # /parkact/rig/state every n-th sample, and at once on any change of the bridge, the
+    # watchdog flag, the faults or the latch (each sample's values are on position, current and
+    # supply). Every sample (n = 1) was a fourth of the node's publishing and a fifth of a
+    # recorder's load on a 2-core host already short of CPU with the emulator beside it
+    state_every_n: 10
     calibration:                    # raw counts -> SI (parkact rig calibrate records the pot's two points)
       adc_bits: 12                  # must match the MCU's HELLO_ACK
       pot:                          # two-point: counts at two known drive-runner positions

@@ -99,6 +99,22 @@ def test_garbage_between_frames_costs_only_the_frames_it_hits():
     assert reader.bad_frames >= 1
 
 
+def test_input_discarded_mid_frame_resyncs_without_a_bad_frame():
+    """The rig node discards what the port held at activation: the bytes left of the frame it
+    cut are skipped to the next delimiter, not counted as a CRC error; the next frame is read."""
+    a, b = (proto.Sample(k, k * 1000, k, 2048, 2457, 1, 0, 0, k, 100) for k in (1, 2))
+    frame_a, frame_b = proto.encode(a), proto.encode(b)
+    reader = proto.FrameReader()
+    assert reader.feed(frame_a[:5]) == []
+    reader.resync()                                   # the port's buffer dropped here
+    assert reader.feed(frame_a[9:] + frame_b) == [b]
+    assert reader.bad_frames == 0 and reader.frames == 1
+    # without the resync the cut frame is an error, as a corrupted one on the wire is
+    reader = proto.FrameReader()
+    reader.feed(frame_a[:5])
+    assert reader.feed(frame_a[9:] + frame_b) == [b] and reader.bad_frames == 1
+
+
 def test_unknown_type_and_wrong_length_are_errors():
     with pytest.raises(proto.FrameError, match="unknown message type"):
         proto.unpack(b"\x7f\x00")

@@ -11,6 +11,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
+import yaml
 from parkact_msgs.msg import ActuatorStatus, Current, GearRequest, PlantState, SelectorDecision, VehicleState
 from sensor_msgs.msg import JointState
 from parkact_msgs.srv import InjectFault, SetSupply
@@ -20,6 +21,7 @@ from rclpy.serialization import deserialize_message
 from std_srvs.srv import Trigger
 
 from parkact_common.codes import Gear, State, fault_names
+from parkact_common.config import config_path
 from parkact_ros.qos import DECISION_QOS, REQUEST_QOS, STATUS_QOS, TRUTH_QOS, s_to_stamp, stamp_to_s
 from parkact_ros.services import call_service
 from parkact_ros.hot_path import drain
@@ -42,8 +44,10 @@ def recorder_counts(message: str) -> dict[str, int]:
 
 
 class ScenarioRunner(Node):
-    """``wall_clock``: the plant keeps wall time (``--realtime``, a rig): the run's time 0 is its
-    first sample (``origin_s``), the events are stamped from it once that has come. ``rig``: the
+    """``wall_clock``: the plant keeps wall time (``--realtime``, a rig): the run's time 0
+    (``origin_s``) is set a lead ahead, the requests are handed over stamped from it, and the
+    plant is activated when it comes: each takes effect on its stamp, whenever this runner gets
+    to run. ``rig``: the
     plant is the real one: no ground truth, no fault service; the trace is what it measures."""
 
     def __init__(self, events: list[Event], duration_s: float, name="parkact_scenario", wall_clock: bool = False,
@@ -55,6 +59,7 @@ class ScenarioRunner(Node):
         self.wall_clock = wall_clock or rig
         self.origin_s: float | None = None if self.wall_clock else 0.0
         self.t_s = 0.0
+        self.samples = 0
         self.status: ActuatorStatus | None = None
         self.status_log: list[tuple[float, int, int, int, str]] = []
         self.log: list[tuple[float, str]] = []
@@ -126,6 +131,7 @@ class ScenarioRunner(Node):
             self.origin_s = stamp
         self.t_s = max(self.t_s, stamp - self.origin_s)
         self._raw_truth.append(data)
+        self.samples += 1
 
     def on_current(self, data: bytes):
         t, i, _ = decode_current(data)
@@ -202,13 +208,11 @@ class ScenarioRunner(Node):
         if recorder:
             self.wait_recorder(deadline)
         if self.wall_clock:
-            # the plant's clock is the wall's: it starts now, and the events are stamped from its
-            # first sample (the controller holds each request until then)
-            stack.activate_plant()
-            while self.origin_s is None:
-                if time.monotonic() > deadline:
-                    raise TimeoutError("no sample from the plant after its activation")
-                self.spin_once(0.01)
+            # the plant keeps the wall's time: t = 0 is set a lead ahead, the requests go out
+            # stamped from it and the plant is activated when it comes (config/runner.yaml)
+            cfg = yaml.safe_load(config_path("runner.yaml").read_text())["scenario_runner"]
+            lead_s = float(cfg["wall_clock_start_lead_s"])
+            self.origin_s = self.get_clock().now().nanoseconds * 1e-9 + lead_s
         # the request topics keep 10 samples per writer: with more in flight some would be
         # lost, so the gear requests go out with at most a few unconfirmed. In lockstep the
         # controller holds every one until the plant starts: confirmed, it is pending there. On
@@ -239,6 +243,17 @@ class ScenarioRunner(Node):
             if not resp.success:
                 raise RuntimeError(f"the plant refused a scheduled fault: {resp.message}")
         if self.wall_clock:
+            late_s = self.get_clock().now().nanoseconds * 1e-9 - self.origin_s
+            if late_s > 0.0:
+                self.get_logger().warn(f"the requests were handed over {late_s:.3f} s after t = 0 (a busy machine): "
+                                       "those the selector decided late take effect as they came")
+            while self.get_clock().now().nanoseconds * 1e-9 < self.origin_s:
+                self.spin_once(0.005)
+            stack.activate_plant()
+            while not self.samples:
+                if time.monotonic() > deadline:
+                    raise TimeoutError("no sample from the plant after its activation")
+                self.spin_once(0.01)
             return
         # gear requests go selector -> controller: start only once the controller holds them all
         n_gear = sum(1 for ev in self.events if ev.kind == "gear" and ev not in self.live)

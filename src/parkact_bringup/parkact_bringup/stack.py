@@ -221,7 +221,10 @@ class Stack:
                 codes[name] = p.wait(max(0.1, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
                 _dump_threads(p)
-                os.killpg(p.pid, signal.SIGKILL)
+                try:
+                    os.killpg(p.pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass                    # it ended as its threads were dumped
                 codes[name] = p.wait()
         return codes
 

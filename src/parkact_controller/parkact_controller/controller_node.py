@@ -14,6 +14,7 @@ the wall clock stamps its samples near now; lockstep sim time starts at 0), whoe
 """
 from __future__ import annotations
 
+import gc
 import struct
 import sys
 import time
@@ -103,6 +104,12 @@ class ControllerNode(ManagedNode):
                                f"load profile {params.load_profile}, {self.priority_note}")
 
     def start(self):
+        # what exists now is never garbage: a full collection over it (rclpy, numpy, the
+        # messages) paused the loop for tens of ms, past a wall-clock plant's 20 ms watchdog.
+        # Done here, before the loop runs: run at the first measurement it took 274 ms on a
+        # busy hour, and the samples' stamps then jumped past the 250 ms gap allowed
+        gc.collect()
+        gc.freeze()
         self.last_meas_wall = time.monotonic()
         self.publish_status(force=True)
 
@@ -183,11 +190,6 @@ class ControllerNode(ManagedNode):
             # the plant keeps wall time: the controller must answer within its watchdog however
             # loaded the machine is
             self.priority_note = set_fifo_priority(n.realtime_fifo_priority)
-            # what exists now is never garbage: a full collection over it (rclpy, numpy, the
-            # messages) paused the loop for tens of ms, past the plant's 20 ms watchdog
-            import gc
-            gc.collect()
-            gc.freeze()
         self.get_logger().info(f"plant on the {'wall clock' if self.wall_clock_plant else 'lockstep sim time'}: "
                                f"measurement watchdog {self.stale_wall_s:g} s (wall), commands reach it up to "
                                f"{self.ctl.supervisor.command_latency_s * 1e3:g} ms late, {self.priority_note}")

@@ -21,6 +21,7 @@ import argparse
 import os
 import queue
 import random
+import select
 import signal
 import sys
 import threading
@@ -40,8 +41,6 @@ from .params import load_plant_params
 from .plant import Plant
 
 NODE = "mcu_emulator"
-#: the last stretch before a tick is polled (a sleep is good to ~0.1 ms only)
-SPIN_S = 2e-4
 
 
 @dataclass
@@ -164,7 +163,7 @@ class McuEmulator:
         except OSError:
             pass
 
-    def poll(self) -> None:
+    def poll(self) -> bool:
         """Bytes that have come, stamped with now: a tick takes only those read before its time.
 
         (A UART's bytes reach the MCU as they arrive; here they wait in the pty until read. Read
@@ -175,6 +174,21 @@ class McuEmulator:
         data = self._read()
         if data:
             self._rx.append((time.perf_counter(), data))
+        return bool(data)
+
+    def _wait_input(self, timeout_s: float) -> None:
+        """Until bytes come (read and stamped at once) or ``timeout_s`` has passed. (Polled in
+        the last 0.2 ms before each tick instead, the emulator spun a fifth of a core at the
+        highest priority on the host, and the host's real-time loop lost that.)"""
+        if self.master is None:
+            time.sleep(timeout_s)
+            return
+        try:
+            readable = select.select([self.master], [], [], timeout_s)[0]
+        except (OSError, ValueError):
+            readable = []
+        if readable and not self.poll():
+            time.sleep(timeout_s)        # readable with nothing to read: nobody has the other end (EIO)
 
     def _read(self) -> bytes:
         if self.master is None:
@@ -333,13 +347,9 @@ class McuEmulator:
                 period = wanted
                 deadlines = Deadlines(period, max_catch_up=5)
             until = deadlines.until_next()
-            if until > SPIN_S:
-                time.sleep(until - SPIN_S)
-                self.poll()
-                continue
             if until > 0.0:
-                self.poll()
-                continue                          # the last stretch polled: sleep is good to ~0.1 ms
+                self._wait_input(until)
+                continue
             late = deadlines.lateness()
             self.step(period, deadlines.next_s)
             deadlines.done(late)

@@ -157,6 +157,15 @@ class RigLink:
             raise RigError(f"cannot open {self.port_name}: {exc}") from None
         self.reader = proto.FrameReader()
 
+    def discard_input(self) -> None:
+        """Drop what the port holds: samples the MCU sent before anyone read them (the port
+        buffers seconds of them) are history, not measurements of now."""
+        try:
+            self.port.reset_input_buffer()
+        except (OSError, AttributeError):
+            pass
+        self.reader.resync()
+
     def close(self) -> None:
         if self.port is not None:
             try:
@@ -244,6 +253,7 @@ class RigParams:
     autostart: bool
     diagnostics_period_s: float
     calibration: RigCalibration
+    state_every_n: int = 1
 
     @property
     def mcu_config(self) -> proto.Config:
@@ -273,7 +283,8 @@ def parse_rig_params(raw: dict) -> RigParams:
                      r.number("control_period_s", 1e-4, 0.1), r.integer("watchdog_ms", 1, 10000),
                      r.integer("brake_ms", 0, 10000), r.integer("pwm_frequency_hz", 1000, 100000),
                      r.number("duty_limit", 0.0, 1.0, lo_open=True), r.integer("realtime_fifo_priority", 0, 99),
-                     r.boolean("autostart"), r.positive("diagnostics_period_s"), cal)
+                     r.boolean("autostart"), r.positive("diagnostics_period_s"), cal,
+                     r.integer("state_every_n", 1, 1000))
 
 
 class McuClock:

@@ -4,8 +4,9 @@ A managed node, as the simulated plant is. Configure opens the port, shakes hand
 version must match: a mismatch fails the transition naming both) and configures the MCU;
 activate starts the loop; deactivate commands the motor off. Each SAMPLE from the MCU becomes
 ``/parkact/position``, ``/parkact/current`` and ``/parkact/supply`` (calibrated,
-``config/rig.yaml``) stamped with its arrival on the wall clock, and ``/parkact/rig/state``
-(the raw counts, the bridge, the link's health); each ``/parkact/motor_command`` becomes a
+``config/rig.yaml``) stamped with its arrival on the wall clock; every ``state_every_n``-th,
+and any that changes the bridge, the watchdog flag, the faults or the latch, also becomes
+``/parkact/rig/state`` (the raw counts, the bridge, the link's health); each ``/parkact/motor_command`` becomes a
 COMMAND (duty = voltage / the measured supply). A serial reader thread owns the port's input;
 the executor's thread writes the commands. A port that fails (unplugged) is reopened every
 ``reconnect_period_s`` and the MCU reconfigured; an MCU that resets (a HELLO_ACK unasked) is
@@ -66,6 +67,8 @@ class RigNode(ManagedNode):
         self._stop = threading.Event()
         self._thread = None
         self._last = None                      # (Sample, wall time) of the latest sample
+        self._since_state = 0                  # samples since /parkact/rig/state went out
+        self._state_events = None              # its bridge, watchdog, faults, latch then
         self._stamp_to_seq: dict[int, int] = {}
         self.link_up = False
         self.stale_commands = 0
@@ -119,6 +122,12 @@ class RigNode(ManagedNode):
         # the reader and the executor's thread (which writes the commands) share the GIL: hand it
         # over within 0.5 ms, not Python's default 5 (a command held back that long misses its tick)
         sys.setswitchinterval(5e-4)
+        # the samples the MCU streamed since the handshake wait in the port (a pty holds ~2 s of
+        # them): read now they came in one burst, their stamps mapped from a delay of seconds
+        # that then slewed down at 30 % of real time, and the controller saw them 300 ms apart
+        self.link.discard_input()
+        self.clock.restart()
+        self.stats.restart()
         self._thread = threading.Thread(target=self._reader, name="rig-reader", daemon=True)
         self._thread.start()
         # every thread of the process, not the reader alone: a reader under SCHED_FIFO waiting
@@ -230,7 +239,10 @@ class RigNode(ManagedNode):
         self.pub_sup.publish(wire.encode_supply_voltage(sec, nanosec, cal.supply_v(s.supply_counts)))
         self.pub_cur.publish(wire.encode_current(sec, nanosec, cal.current_a(s.current_counts), bool(s.watchdog_tripped)))
         self.pub_pos.publish(wire.encode_joint_position(sec, nanosec, b"drive_runner", cal.position_m(s.pot_counts)))
-        self._publish_state(s, True, (sec, nanosec))
+        events = (s.bridge_state, s.watchdog_tripped, s.faults, s.latch_released)
+        self._since_state += 1
+        if self._since_state >= self.p.state_every_n or events != self._state_events:
+            self._publish_state(s, True, (sec, nanosec))
 
     def _publish_state(self, s, link_up: bool, stamp=None):
         # packed by parkact_ros.wire: a RigState object a sample held the GIL the command writer
@@ -238,6 +250,8 @@ class RigNode(ManagedNode):
         if stamp is None:
             stamp = divmod(self.get_clock().now().nanoseconds, 1_000_000_000)
         s = s or proto.Sample(0, 0, 0, 0, 0, 0, 0, 0, 0, 0)
+        self._since_state = 0
+        self._state_events = (s.bridge_state, s.watchdog_tripped, s.faults, s.latch_released) if link_up else None
         reader = self.link.reader if self.link else None
         st = self.stats
         self.pub_state.publish(wire.encode_rig_state(

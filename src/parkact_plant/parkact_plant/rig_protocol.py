@@ -185,13 +185,27 @@ class FrameReader:
         self.max_frame = max_frame
         self._buf = bytearray()
         self._overflow = False
+        self._skip = False
         self.frames = 0
         self.bad_frames = 0
         self.last_error = ""
 
+    def resync(self) -> None:
+        """Input was discarded: what follows starts mid-frame, so the bytes up to the next
+        delimiter are skipped, not counted as a bad frame."""
+        self._buf.clear()
+        self._overflow = False
+        self._skip = True
+
     def feed(self, data: bytes) -> list:
         out = []
         start = 0
+        if self._skip:
+            end = data.find(b"\x00")
+            if end < 0:
+                return out
+            self._skip = False
+            start = end + 1
         while True:
             end = data.find(b"\x00", start)
             if end < 0:
