@@ -76,9 +76,10 @@ class ScenarioRunner(Node):
             self.pub_vehicle = self.create_publisher(VehicleState, "/parkact/vehicle", REQUEST_QOS)
         #: the selector's decisions: (time s of this run when heard, source, gear, accepted, reason)
         self.decisions: list[tuple[float, str, int, bool, str]] = []
-        self.create_subscription(SelectorDecision, "/parkact/selector/decision",
-                                 lambda m: self.decisions.append((self.t_s, m.source, m.gear, m.accepted, m.reason)),
-                                 DECISION_QOS)
+        # the selector's own counters: its topic keeps only the latest decision, so some of a burst
+        # may never reach this reader, but each carries how many came before it
+        self._decided_total = self._decided_base = 0
+        self.create_subscription(SelectorDecision, "/parkact/selector/decision", self.on_decision, DECISION_QOS)
         self.cli_fault = self.create_client(InjectFault, "/parkact/plant/inject_fault")
         self.cli_supply = self.create_client(SetSupply, "/parkact/plant/set_supply")
         self.cli_reset = self.create_client(Trigger, "/parkact/controller/reset")
@@ -132,6 +133,11 @@ class ScenarioRunner(Node):
         self.t_s = max(self.t_s, stamp - self.origin_s)
         self._raw_truth.append(data)
         self.samples += 1
+
+    def on_decision(self, m: SelectorDecision) -> None:
+        total = m.accepted_count + m.refused_count
+        self.decisions.append((self.t_s, m.source, m.gear, m.accepted, m.reason, total))
+        self._decided_total = max(self._decided_total, total)
 
     def on_current(self, data: bytes):
         t, i, _ = decode_current(data)
@@ -221,6 +227,7 @@ class ScenarioRunner(Node):
         # selector's decision (counted as pending, the applied and the refused ones never
         # confirmed, and the run waited out its whole deadline)
         faults, sent = [], 0
+        self._decided_base = self._decided_total          # (a decision from before this run)
         for ev in self.events:
             if ev in self.live:
                 continue
@@ -267,7 +274,7 @@ class ScenarioRunner(Node):
 
     def _confirmed_requests(self) -> int:
         if self.wall_clock:
-            return sum(1 for d in self.decisions if d[1] == "scenario")
+            return self._decided_total - self._decided_base
         return self.status.pending_requests if self.status is not None else 0
 
     def schedule(self, ev: Event):
@@ -357,8 +364,18 @@ class ScenarioRunner(Node):
         bounds = [0.0] + [e.t_s for e in self.events] + [self.duration_s]
         names = ["boot + spring loading"] + [text for _, text in sorted(self.log)]
         rows = []
-        # the selector answers this run's requests in their order; its own (auto-P) by time
-        answers = [d[4] for d in self.decisions if d[1] == "scenario"]
+        # the selector answers this run's requests in their order, and its counters number its
+        # decisions: the n-th of the run that is not its own (auto-P) answers the n-th request
+        # (its topic keeps only the latest, so one of a burst may be missing here: not another's)
+        answers, own_before = {}, 0
+        for d in sorted(self.decisions, key=lambda d: d[5]):
+            if d[5] <= self._decided_base:
+                continue                                  # (from before this run)
+            if d[1] != "scenario":
+                own_before += 1
+            else:
+                answers[d[5] - self._decided_base - own_before] = d[4]
+        n_request = 0
         for k in range(len(bounds) - 1):
             a, b = bounds[k], bounds[k + 1]
             m = (tr["t"] > a) & (tr["t"] <= b + 1e-9) if len(tr["t"]) else np.array([], bool)
@@ -374,8 +391,10 @@ class ScenarioRunner(Node):
                 "faults": fault_names(last[3]) if last else "?",
             })
             own = [d[4] for d in self.decisions if d[1] != "scenario" and a - 1e-6 <= d[0] < b]
-            if k > 0 and names[k].startswith("request") and answers:
-                rows[-1]["decision"] = answers.pop(0)
+            if k > 0 and names[k].startswith("request"):
+                n_request += 1
+                if n_request in answers:
+                    rows[-1]["decision"] = answers[n_request]
             elif own:
                 rows[-1]["decision"] = own[0]
         return rows
