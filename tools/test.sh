@@ -3,4 +3,4 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash tools/setup.sh
-exec .venv/bin/parkact-env python -m pytest tests -q -p no:cacheprovider -rs --timeout=600 "$@"
+exec .venv/bin/parkact-env python -m pytest tests -q -p no:cacheprovider -rs --timeout=600 --durations=15 "$@"

@@ -395,6 +395,12 @@ class ScenarioRunner(Node):
                 n_request += 1
                 if n_request in answers:
                     rows[-1]["decision"] = answers[n_request]
+                    if answers[n_request].startswith("scheduled:"):
+                        # the selector judged the code only; the controller the state, at its time
+                        taken = next((msg for t, *_, msg in self.status_log if a - 1e-6 <= t - origin < b
+                                      and msg.startswith(("refused", "accepted", "shifting"))), None)
+                        if taken:
+                            rows[-1]["decision"] += f"; at its time the controller: {taken}"
             elif own:
                 rows[-1]["decision"] = own[0]
         return rows
