@@ -79,10 +79,19 @@ def test_a_real_time_recording_counts_what_a_stalled_recorder_lost(tmp_path):
         # say so: the stream went silent with its writer still there, as long as the wait
         # (the progress is the oldest of the flow topics' newest stamps: the silent one may be any)
         silent = max(losses, key=lambda t: losses[t]["silent_at_end_s"])
-        warnings.warn("DDS did not resume delivery to the stalled recorder within 30 s (issue 16): "
-                      f"the recording reports {losses[silent]['silent_at_end_s']:.1f} s of silence on {silent}")
-        assert losses[silent]["silent_at_end_s"] >= 25.0, (losses, recorder_log[-1500:])
-        assert "silent for the last" in out.stdout, out.stdout
+        if losses[silent]["silent_at_end_s"] > 0.0:
+            warnings.warn("DDS did not resume delivery to the stalled recorder within 30 s (issue 16): "
+                          f"the recording reports {losses[silent]['silent_at_end_s']:.1f} s of silence on {silent}")
+            assert losses[silent]["silent_at_end_s"] >= 25.0, (losses, recorder_log[-1500:])
+            assert "silent for the last" in out.stdout, out.stdout
+            return
+        # delivery resumed, but the recorder (normal priority beside the real-time loop's cores)
+        # did not catch up within 30 s: seen once on a slow hour, 13.6k samples of current taken
+        # and 21.9k counted missing. Then what it lost must be counted, and reported
+        warnings.warn("the stalled recorder did not catch up within 30 s (issue 16): it counted "
+                      f"{pos['missing_by_stamp']} samples of /parkact/position missing")
+        assert pos["missing_by_stamp"] >= 400, losses
+        assert "samples missing, as the recorder counted them" in out.stdout
         return
     assert pos["silent_at_end_s"] == 0.0, losses
     assert pos["period_s"] is not None and abs(pos["period_s"] - 1e-3) < 1e-4

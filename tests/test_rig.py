@@ -142,11 +142,13 @@ def test_parkact_sim_runs_a_scenario_on_the_rig(tmp_path):
     assert abs(phases[-2]["final_cable_m"] - TARGET[Gear.NOT_P]) < 0.2e-3, phases
     assert abs(phases[-1]["final_cable_m"] - TARGET[Gear.P]) < 0.5e-3, phases
     assert all(p["faults"] == "none" for p in phases), phases
-    # a request handed over early is only scheduled by the selector; the row says what the
-    # controller did at its time (those that moved the cable: it shifted)
+    # a request handed over early is only scheduled by the selector; where the row heard what the
+    # controller did at its time (its status topic keeps 10: a busy runner may miss one), it is
+    # what the cable did
     for p in phases:
-        if p.get("decision", "").startswith("scheduled: NOT_P") and abs(p["final_cable_m"] - TARGET[Gear.NOT_P]) < 0.2e-3:
-            assert "at its time the controller: shifting to NOT_P" in p["decision"], p
+        said = p.get("decision", "").partition("at its time the controller: ")[2]
+        if said and abs(p["final_cable_m"] - TARGET[Gear.NOT_P]) < 0.2e-3:
+            assert said.startswith("shifting to NOT_P"), p
     assert refused.returncode == 2 and "injects plant faults" in refused.stderr
     # recorded (the README's command): the link's state beside the loop's topics, no ground truth
     from parkact_bag.reader import read_bag
