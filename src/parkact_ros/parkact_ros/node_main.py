@@ -107,6 +107,9 @@ def run_node(factory, label: str, args=None, executor_factory=None, setup_errors
     for sig in STOP_SIGNALS:
         signal.signal(sig, lambda *_: stop.set())
     faulthandler.register(DUMP_SIGNAL, all_threads=True)
+    # and on a fatal signal: a controller that aborted as it stopped ("pure virtual method
+    # called", exit -6: twice in some 40 stack stops on a busy day) left no trace of where it was
+    faulthandler.enable(all_threads=True)
     try:
         node = factory()
     except (ParameterError, FileNotFoundError, InvalidParameterValueException, InvalidParameterTypeException,
