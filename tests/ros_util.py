@@ -67,6 +67,24 @@ def is_stall(message: str) -> bool:
     return any(s in message for s in STALLS)
 
 
+def past_one_stall(attempt, stall_of, between=lambda: None):
+    """The rule of :func:`shift_past_one_stall` for any ``attempt()``: ``stall_of(result)`` names
+    the stall that spoiled it (None: it stands); one stall runs ``between()`` and the attempt
+    once more; a second is the result, and skips beside a floor that misses its own periods
+    right then (:func:`require_real_time`). Returns (result, the stalls' names)."""
+    stalls = []
+    while True:
+        r = attempt()
+        why = stall_of(r)
+        if why is None:
+            return r, stalls
+        if stalls:
+            require_real_time()
+            return r, stalls
+        stalls.append(why)
+        between()
+
+
 def shift_past_one_stall(shift, reset):
     """Real time on this shared VM: a process descheduled beyond the controller's measurement
     timeout (50 ms of wall time) latches FAULT_MEASUREMENT_TIMEOUT, as it must on a car.
@@ -74,16 +92,7 @@ def shift_past_one_stall(shift, reset):
     or a second stall, is the result; a second stall beside a floor that misses its own periods
     right then (:func:`require_real_time`) is the machine's, and skips. Returns (result, the
     stalls' messages)."""
-    stalls = []
-    while True:
-        r = shift()
-        if r.success or not is_stall(r.message):
-            return r, stalls
-        if stalls:
-            require_real_time()
-            return r, stalls
-        stalls.append(r.message)
-        reset()
+    return past_one_stall(shift, lambda r: r.message if not r.success and is_stall(r.message) else None, reset)
 
 
 def exits_report(codes: dict, stack) -> str:

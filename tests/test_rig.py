@@ -22,7 +22,7 @@ from parkact_common.codes import FaultBit, Gear, State
 from parkact_common.config import config_path
 from parkact_controller.params import load_controller_params
 from parkact_ros.qos import STATUS_QOS, TRUTH_QOS
-from ros_util import exits_report, require_real_time, shift_past_one_stall, spin_until, start_stack
+from ros_util import exits_report, past_one_stall, require_real_time, shift_past_one_stall, spin_until, start_stack
 
 CTL = load_controller_params()
 TARGET = {Gear.NOT_P: CTL.not_p_m, Gear.P: CTL.p_m}
@@ -129,14 +129,17 @@ def test_parkact_sim_runs_a_scenario_on_the_rig(tmp_path):
     A run whose only fault is a stall (a process of this 2-core VM descheduled past the 50 ms
     measurement timeout, as it must latch on a car) is run once more (shift_past_one_stall's rule)."""
     require_real_time()
-    for attempt in (1, 2):
-        out, refused, res = _sim_on_rig(tmp_path / f"try{attempt}")
-        assert out.returncode == 0, out.stdout + out.stderr
-        stalled = any(p["faults"] == "MEASUREMENT_TIMEOUT" for p in res["phases"])
-        if not stalled:
-            break
-        if attempt == 2:
-            require_real_time()
+    tries = []
+
+    def attempt():
+        tries.append(tmp_path / f"try{len(tries) + 1}")
+        run = _sim_on_rig(tries[-1])
+        assert run[0].returncode == 0, run[0].stdout + run[0].stderr
+        return run
+
+    def stall_of(run):
+        return "MEASUREMENT_TIMEOUT" if any(p["faults"] == "MEASUREMENT_TIMEOUT" for p in run[2]["phases"]) else None
+    (out, refused, res), _ = past_one_stall(attempt, stall_of)
     phases = res["phases"]
     # the last two shifts (not-P at 2.0 s, P at 2.4 s) end in their gear, measured by the rig's pot
     assert abs(phases[-2]["final_cable_m"] - TARGET[Gear.NOT_P]) < 0.2e-3, phases
@@ -152,7 +155,7 @@ def test_parkact_sim_runs_a_scenario_on_the_rig(tmp_path):
     assert refused.returncode == 2 and "injects plant faults" in refused.stderr
     # recorded (the README's command): the link's state beside the loop's topics, no ground truth
     from parkact_bag.reader import read_bag
-    bag = read_bag(tmp_path / f"try{attempt}" / "run.mcap")
+    bag = read_bag(tries[-1] / "run.mcap")
     assert not bag.recovered and len(bag.of("/parkact/rig/state")) > 200 and len(bag.of("/parkact/motor_command")) > 1000
     assert "/parkact/plant/state" not in bag.topics
 

@@ -49,6 +49,11 @@ MIN_SUPPLY_V = 1.0
 HOUSEKEEPING_S = 0.01
 
 
+def _state_events(s: proto.Sample) -> tuple:
+    """What of a sample goes out on /parkact/rig/state at once when it changes."""
+    return s.bridge_state, s.watchdog_tripped, s.faults, s.latch_released
+
+
 class RigNode(ManagedNode):
     def __init__(self):
         super().__init__(NODE_NAME)
@@ -239,9 +244,8 @@ class RigNode(ManagedNode):
         self.pub_sup.publish(wire.encode_supply_voltage(sec, nanosec, cal.supply_v(s.supply_counts)))
         self.pub_cur.publish(wire.encode_current(sec, nanosec, cal.current_a(s.current_counts), bool(s.watchdog_tripped)))
         self.pub_pos.publish(wire.encode_joint_position(sec, nanosec, b"drive_runner", cal.position_m(s.pot_counts)))
-        events = (s.bridge_state, s.watchdog_tripped, s.faults, s.latch_released)
         self._since_state += 1
-        if self._since_state >= self.p.state_every_n or events != self._state_events:
+        if self._since_state >= self.p.state_every_n or _state_events(s) != self._state_events:
             self._publish_state(s, True, (sec, nanosec))
 
     def _publish_state(self, s, link_up: bool, stamp=None):
@@ -251,7 +255,7 @@ class RigNode(ManagedNode):
             stamp = divmod(self.get_clock().now().nanoseconds, 1_000_000_000)
         s = s or proto.Sample(0, 0, 0, 0, 0, 0, 0, 0, 0, 0)
         self._since_state = 0
-        self._state_events = (s.bridge_state, s.watchdog_tripped, s.faults, s.latch_released) if link_up else None
+        self._state_events = _state_events(s) if link_up else None
         reader = self.link.reader if self.link else None
         st = self.stats
         self.pub_state.publish(wire.encode_rig_state(
