@@ -69,7 +69,13 @@ class Phase:
 def phases(bag: Bag) -> list[Phase]:
     if "/parkact/status" not in bag.topics:
         raise BagError(f"{bag.path}: no /parkact/status recorded: phases cannot be found")
-    seq = [(m.publish_time_ns * 1e-9, d.state, d.target_gear) for m, d in iter_topic(bag, "/parkact/status", ("state", "target_gear"))]
+    seq = []
+    for m, d in iter_topic(bag, "/parkact/status", ("state", "target_gear")):
+        if d.state not in STATE_NAMES:
+            # decodes, but names no state: damage the schema cannot see, counted as undecodable
+            bag.undecodable["/parkact/status"] = bag.undecodable.get("/parkact/status", 0) + 1
+            continue
+        seq.append((m.publish_time_ns * 1e-9, d.state, d.target_gear))
     seq.sort()
     out: list[Phase] = []
     current = None
