@@ -124,6 +124,15 @@ def test_sigkill_mid_recording_is_recovered_up_to_the_last_chunk(tmp_path):
     pub = node.create_publisher(Current, "/test/counter", 1000)
     try:
         assert spin_until(node, lambda: pub.get_subscription_count() > 0, timeout_s=15)
+        # ros2 param set on a running recorder: refused, with the reason
+        from rcl_interfaces.srv import SetParameters
+        from rclpy.parameter import Parameter
+        from parkact_ros.services import call_service
+        cli = node.create_client(SetParameters, "/recorder/set_parameters")
+        resp = call_service(cli, SetParameters.Request(parameters=[Parameter("chunk_size", value=1024).to_parameter_msg()]),
+                            lambda t: rclpy.spin_once(node, timeout_sec=t), 10.0)
+        assert resp is not None and not resp.results[0].successful
+        assert "when the recording starts" in resp.results[0].reason
         for k in range(1, 3001):
             msg = Current()
             msg.header.stamp.sec = k

@@ -25,13 +25,14 @@ import sys
 import time
 
 import rclpy
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
-from parkact_ros.hot_path import HotPath
+from parkact_ros.hot_path import HotPath, drain
 from parkact_ros.qos import PROGRESS_QOS, matching_qos
 from parkact_ros.wire import header_stamp_s
 from parkact_ros.node_main import run_node
@@ -63,6 +64,7 @@ class Recorder(Node):
         self.declare_parameter("topics", [""])
         self.declare_parameter("compression", "zstd")
         self.declare_parameter("chunk_size", 256 * 1024)
+        self.add_on_set_parameters_callback(self._refuse_changes)
         out = self.get_parameter("output").value
         if not out:
             raise BagError("parameter 'output' (the MCAP file) is required")
@@ -93,6 +95,12 @@ class Recorder(Node):
                           clock=rclpy.clock.Clock(clock_type=rclpy.clock.ClockType.STEADY_TIME))
         self.discover()
         self.get_logger().info(f"recording to {out}" + (f" ({', '.join(sorted(self.wanted))})" if self.wanted else ""))
+
+    def _refuse_changes(self, params) -> SetParametersResult:
+        # the file, its topics and its chunks are fixed when the recording starts
+        names = ", ".join(p.name for p in params)
+        return SetParametersResult(successful=False, reason=f"{names}: read when the recording starts; "
+                                   "start another recorder to change it")
 
     def discover(self):
         self._watch_silence()
@@ -148,6 +156,11 @@ class Recorder(Node):
             if not self.get_publishers_info_by_topic(topic) or self.subs.get(topic) is None:
                 continue
             old = self.subs[topic]
+            if drain([old]):
+                # samples were waiting: the recorder was behind (starved of a core), not DDS
+                # silent; a new reader would have thrown them away
+                self._tries[topic] = 0
+                continue
             self.hot_path.subscriptions.remove(old)
             self.destroy_subscription(old)
             self._lost_before[topic] = self.losses[topic].middleware_lost
