@@ -227,6 +227,16 @@ def test_parkact_shift_and_fault_against_the_running_stack(running):
     out = subprocess.run(CLI + ["fault", "power_loss"], capture_output=True, text=True, timeout=60, env=env)
     assert out.returncode == 0 and "power" in out.stdout.lower(), out.stdout + out.stderr
     assert spin_until(node, lambda: seen["status"].state == State.EMERGENCY, timeout_s=10)
+    # an older refusal of another goal waits in the decision topic's history for a late joiner:
+    # `parkact shift` must report its own
+    from parkact_msgs.action import Shift
+    from rclpy.action import ActionClient
+    client = ActionClient(node, Shift, "/parkact/shift")
+    assert client.wait_for_server(timeout_sec=10)
+    fut = client.send_goal_async(Shift.Goal(gear=7))
+    rclpy.spin_until_future_complete(node, fut, timeout_sec=10)
+    assert fut.result() is not None and not fut.result().accepted
+    assert spin_until(node, lambda: any("unknown gear code" in d.reason for d in seen["decisions"]), timeout_s=5)
     # refused at once, with the selector's reason
     out = subprocess.run(CLI + ["shift", "notP"], capture_output=True, text=True, timeout=60, env=env)
     assert out.returncode == 1 and "rejected: refused: EMERGENCY" in out.stderr, out.stdout + out.stderr
@@ -247,6 +257,8 @@ def test_an_invalid_gear_goal_is_rejected_at_once_with_its_reason(running):
     fut = client.send_goal_async(Shift.Goal(gear=7))
     rclpy.spin_until_future_complete(node, fut, timeout_sec=10)
     assert fut.result() is not None and not fut.result().accepted
-    assert spin_until(node, lambda: len(seen["decisions"]) > n0, timeout_s=5)
-    d = seen["decisions"][-1]
-    assert not d.accepted and d.gear == 7 and "unknown gear code" in d.reason
+    # (what another client's request decided may still be on its way: this goal's is the gear 7)
+    assert spin_until(node, lambda: any(d.gear == 7 for d in seen["decisions"][n0:]), timeout_s=5), \
+        [d.reason for d in seen["decisions"][n0:]]
+    d = next(d for d in seen["decisions"][n0:] if d.gear == 7)
+    assert not d.accepted and "unknown gear code" in d.reason

@@ -21,6 +21,17 @@ class ShiftOutcome:
     duration_s: float = 0.0
 
 
+#: s: how long a shift waits for the decision topic's history before it sends its goal
+HISTORY_WAIT_S = 0.5
+#: s: a refused shift's reason is the newest refusal once no decision came for this long
+ANSWER_QUIET_S = 0.15
+
+
+def _decided(decision) -> int:
+    """The selector's number for ``decision``: how many it had made, this one included."""
+    return decision.accepted_count + decision.refused_count
+
+
 def shift(gear: int, timeout_s: float) -> ShiftOutcome:
     """Send a Shift goal and wait for its result."""
     import rclpy
@@ -37,6 +48,14 @@ def shift(gear: int, timeout_s: float) -> ShiftOutcome:
             client = ActionClient(node, Shift, "/parkact/shift")
             if not client.wait_for_server(timeout_sec=timeout_s):
                 return ShiftOutcome("no server", message="no /parkact/shift action server (is the stack up? parkact up)")
+            # the decision topic keeps its last 10 for a late joiner: what came before the goal is
+            # not its answer (numbered by the selector's counters). They come as the reader
+            # matches, by the time the action server is seen; a selector that has decided nothing
+            # yet costs this wait once
+            sub_ready = time.monotonic() + HISTORY_WAIT_S
+            while not decisions and time.monotonic() < sub_ready and node.count_publishers("/parkact/selector/decision"):
+                rclpy.spin_once(node, timeout_sec=0.05)
+            before = max((_decided(d) for d in decisions), default=-1)
             fut = client.send_goal_async(Shift.Goal(gear=int(gear)))
             rclpy.spin_until_future_complete(node, fut, timeout_sec=timeout_s)
             handle = fut.result()
@@ -44,11 +63,20 @@ def shift(gear: int, timeout_s: float) -> ShiftOutcome:
                 return ShiftOutcome("no answer", message=f"no answer to the shift goal within {timeout_s:g} s")
             if not handle.accepted:
                 # the selector publishes why on its decision topic as it answers
+                def answers():
+                    return [d for d in decisions if d.source == "action" and not d.accepted and _decided(d) > before]
                 deadline = time.monotonic() + 2.0
-                while not any(d.source == "action" and not d.accepted for d in decisions) and time.monotonic() < deadline:
+                while not answers() and time.monotonic() < deadline:
                     rclpy.spin_once(node, timeout_sec=0.05)
-                why = next((d.reason for d in reversed(decisions) if d.source == "action" and not d.accepted),
-                           "no reason received")
+                # the history may have come only now, just ahead of this goal's own refusal (one
+                # writer delivers in order): the newest refusal once the topic has gone quiet
+                quiet_until = time.monotonic() + ANSWER_QUIET_S
+                while time.monotonic() < min(quiet_until, deadline):
+                    n = len(decisions)
+                    rclpy.spin_once(node, timeout_sec=0.02)
+                    if len(decisions) > n:
+                        quiet_until = time.monotonic() + ANSWER_QUIET_S
+                why = max(answers(), key=_decided).reason if answers() else "no reason received"
                 return ShiftOutcome("rejected", message=why)
             res_fut = handle.get_result_async()
             rclpy.spin_until_future_complete(node, res_fut, timeout_sec=timeout_s)

@@ -7,7 +7,10 @@
   CLI) gets the current state at once. Depth 1 was tried: a reader a moment behind then lost the
   status that entered READY to the next periodic one, and the Shift result's duration (status
   stamps) read 0.254 s for a 0.142 s shift under load; each transition must arrive;
-- the selector's decision: RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1 (the latest is what matters);
+- the selector's decision: RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 10, like the status: every
+  decision must reach a recorder and a scenario runner. With depth 1 a burst of requests (a runner
+  starved, then sending three at once) lost 2 of 6 decisions to the writer's overwrite, in the
+  recording too; a late joiner now gets the last 10, each numbered by its counters;
 - gear requests and commands: RELIABLE, VOLATILE, KEEP_LAST 10;
 - ground truth (joint_states, plant/state): RELIABLE, KEEP_LAST 1000 (a recorder that falls
   behind for a moment loses nothing);
@@ -24,7 +27,7 @@ CONTROL_PUB_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=His
                              durability=DurabilityPolicy.VOLATILE)
 STATUS_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
-DECISION_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1,
+DECISION_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10,
                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
 REQUEST_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10,
                          durability=DurabilityPolicy.VOLATILE)
