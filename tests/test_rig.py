@@ -119,7 +119,8 @@ def _sim_on_rig(tmp_path):
     finally:
         emu.stop()
     import json
-    res = json.loads(out.stdout.strip().splitlines()[-1]) if out.returncode == 0 else None
+    # (a run that latched a fault it did not inject exits 1, its summary printed all the same)
+    res = json.loads(out.stdout.strip().splitlines()[-1]) if out.returncode in (0, 1) and out.stdout.strip() else None
     return out, refused, res
 
 
@@ -134,7 +135,9 @@ def test_parkact_sim_runs_a_scenario_on_the_rig(tmp_path):
     def attempt():
         tries.append(tmp_path / f"try{len(tries) + 1}")
         run = _sim_on_rig(tries[-1])
-        assert run[0].returncode == 0, run[0].stdout + run[0].stderr
+        assert run[2] is not None, run[0].stdout + run[0].stderr
+        # exit 1 exactly when the run latched a fault of its own
+        assert run[0].returncode == (1 if run[2]["unprovoked_faults"] else 0), run[0].stdout + run[0].stderr
         return run
 
     def stall_of(run):

@@ -34,6 +34,21 @@ def run_sim(scenario, tmp_path, tag):
     return summary, dict(np.load(trace))
 
 
+def test_a_run_that_latches_a_fault_no_event_injected_exits_1_and_says_so(tmp_path):
+    sc = tmp_path / "self_fault.yaml"
+    sc.write_text("description: a supervisor set to trip on the spring loading's current\n"
+                  "duration_s: 1.0\n"
+                  "controller: {supervisor: {rated_current_a: 2.0, spring_loading_overcurrent_time_s: 0.05}}\n"
+                  "events:\n  - {t: 0.8, gear: notP}\n")
+    proc = subprocess.run([sys.executable, "-m", "parkact_cli.main", "sim", "--scenario", str(sc), "--quiet",
+                           "--rtf", "0", "--json"], capture_output=True, text=True, timeout=240, env=dict(os.environ))
+    assert proc.returncode == 1, proc.stdout + proc.stderr
+    assert "latched OVERCURRENT" in proc.stderr and "before the scenario injected any fault" in proc.stderr, proc.stderr
+    summary = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert [f["faults"] for f in summary["unprovoked_faults"]] == ["OVERCURRENT"]
+    assert summary["unprovoked_faults"][0]["t_s"] < 0.8
+
+
 @pytest.fixture(scope="module")
 def demo_runs(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("demo")
@@ -295,8 +310,12 @@ def test_real_time_stack_shifts_to_not_p_and_back_on_the_wall_clock(tmp_path):
             assert r.duration < bound_s and (stalls or r.duration > 0.08), (r.duration, bound_s, trips, stalls)
         assert spin_until(probe.node, lambda: abs(stamp_to_s(probe.latest.header.stamp) - time.time()) < 0.5,
                           timeout_s=5)                        # ROS time is the wall clock
-        stamps = np.array([stamp_to_s(s.header.stamp) for s in probe.states])
-        assert np.median(np.diff(stamps)) == pytest.approx(1e-3, abs=20e-6)
+        # on a 1 ms grid: consecutive samples a period apart, and every gap a whole number of
+        # periods (this probe, at normal priority beside two real-time processes on 2 cores, was
+        # once starved into taking every other sample: the plant's loop figures count its own)
+        gaps = np.diff(np.array([stamp_to_s(s.header.stamp) for s in probe.states]))
+        assert gaps.min() == pytest.approx(1e-3, abs=20e-6), gaps.min()
+        assert np.median(np.abs(gaps / 1e-3 - np.round(gaps / 1e-3))) < 0.02, gaps[:50]
     finally:
         probe.node.destroy_node()
         codes = st.stop()

@@ -30,6 +30,8 @@ class SimResult:
     trace: dict = field(repr=False, default_factory=dict)
     log: list = field(repr=False, default_factory=list)
     interrupted: bool = False
+    #: faults latched before the scenario injected any (:meth:`ScenarioRunner.unprovoked_faults`)
+    unprovoked_faults: list = field(default_factory=list)
 
     @property
     def nodes_ok(self) -> bool:
@@ -102,7 +104,7 @@ def _run(sc, timing, extra_params, record, progress, real_time_factor, rig_port=
     if runner is None:
         return SimResult(sc.name, timing, 0.0, wall, [], record, codes, interrupted=True)
     res = SimResult(sc.name, timing, runner.t_s, wall, runner.phases(), record, codes, runner.trace_array(),
-                    list(runner.log), interrupted)
+                    list(runner.log), interrupted, runner.unprovoked_faults())
     runner.destroy_node()
     return res
 
@@ -125,7 +127,7 @@ def main(argv=None) -> int:
         print(f"run: {exc}", file=sys.stderr)
         return 1
     print(json.dumps(res.summary()))
-    return 0 if res.nodes_ok and not res.interrupted else 1
+    return 0 if res.nodes_ok and not res.interrupted and not res.unprovoked_faults else 1
 
 
 if __name__ == "__main__":

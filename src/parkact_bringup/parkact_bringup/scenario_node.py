@@ -358,6 +358,23 @@ class ScenarioRunner(Node):
         cols = list(zip(*rows)) if rows else [[] for _ in TRACE_FIELDS]
         return {k: np.asarray(v) for k, v in zip(TRACE_FIELDS, cols)}
 
+    def unprovoked_faults(self) -> list[dict]:
+        """The faults the controller latched before the scenario injected any (a plant fault or
+        a supply change): a run that should have been clean was not. Every shipped scenario is
+        clean on the closed-loop core up to its first injection."""
+        # (after the run's end the stack is being stopped: a controller that outlives its plant
+        # by 50 ms latches a measurement timeout there, as it must)
+        first = min([e.t_s for e in self.events if e.kind in ("fault", "supply")] + [self.duration_s])
+        origin = self.origin_s or 0.0
+        out, seen = [], 0
+        for t, state, _gear, faults, msg in self.status_log:
+            if t - origin >= first:
+                break
+            if faults & ~seen:
+                out.append({"t_s": t - origin, "faults": fault_names(faults & ~seen), "message": msg})
+            seen |= faults
+        return out
+
     def phases(self) -> list[dict]:
         """Per-phase summary: the spans between scenario events."""
         tr = self.trace_array()
@@ -366,7 +383,7 @@ class ScenarioRunner(Node):
         rows = []
         # the selector answers this run's requests in their order, and its counters number its
         # decisions: the n-th of the run that is not its own (auto-P) answers the n-th request
-        # (its topic keeps only the latest, so one of a burst may be missing here: not another's)
+        # (one lost on its way, a request not answered in time, is missing here: not another's)
         answers, own_before = {}, 0
         for d in sorted(self.decisions, key=lambda d: d[5]):
             if d[5] <= self._decided_base:

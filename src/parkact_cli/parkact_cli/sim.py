@@ -82,6 +82,9 @@ def cmd_sim(args) -> int:
     print_phases(res.phases)
     if not res.nodes_ok:
         fail(f"node exit codes {res.node_exit_codes}", 1)
+    for f in res.unprovoked_faults:
+        fail(f"the controller latched {f['faults']} at t={f['t_s']:.3f} s, before the scenario injected any "
+             f"fault: {f['message']}", 1)
     print(f"parkact: {res.sim_s:.3f} s simulated in {res.wall_s:.2f} s wall")
     if args.trace:
         import numpy as np
@@ -96,7 +99,7 @@ def cmd_sim(args) -> int:
         from parkact_sim.plot import write_plot
         write_plot(res.trace, res.log, plot, f"parkact {sc.name}")
         print(f"parkact: plot written to {plot}")
-    return 0 if res.nodes_ok else 1
+    return 0 if res.nodes_ok and not res.unprovoked_faults else 1
 
 
 def cmd_demo(args) -> int:
