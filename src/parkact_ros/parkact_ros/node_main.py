@@ -153,7 +153,20 @@ def run_node(factory, label: str, args=None, executor_factory=None, setup_errors
         node.destroy_node()
         rclpy.try_shutdown()
         faulthandler.cancel_dump_traceback_later()
+    _exit_after_teardown(0)
     return 0
+
+
+def _exit_after_teardown(code: int) -> None:
+    """End the process once the node and its context are torn down (motor off sent, entities and
+    participant deleted, the ROS log closed): what the interpreter's own exit would add is freeing
+    handles the context no longer owns. Fast DDS teardown aborts now and then ("pure virtual method
+    called", eProsima/Fast-DDS#3368); here a controller aborted at exit in 2 of some 40 stack
+    stops, exit code -6 instead of 0, with nothing left to do."""
+    import os
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
 
 
 class ros_session:
