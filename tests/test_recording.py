@@ -159,8 +159,9 @@ def test_sigkill_mid_recording_is_recovered_up_to_the_last_chunk(tmp_path):
     assert "not finalised" in rep.stderr and "Traceback" not in rep.stderr
 
 
-def _synthetic_bag(path, ramp_s=0.1, stroke_m=12e-3, t_start=1.0, peak_a=5.0):
-    """A run with known figures: the cable moves linearly 0 -> stroke over ramp_s."""
+def _synthetic_bag(path, ramp_s=0.1, stroke_m=12e-3, t_start=1.0, peak_a=5.0, stray_state=None):
+    """A run with known figures: the cable moves linearly 0 -> stroke over ramp_s (with
+    ``stray_state``, a status naming that state code mid-shift, as damage would leave it)."""
     w = BagWriter(path)
     w.add_topic("/parkact/plant/state", "parkact_msgs/msg/PlantState", "")
     w.add_topic("/parkact/status", "parkact_msgs/msg/ActuatorStatus", "")
@@ -172,7 +173,10 @@ def _synthetic_bag(path, ramp_s=0.1, stroke_m=12e-3, t_start=1.0, peak_a=5.0):
         s.cable_position = s.drive_runner_position = stroke_m * frac
         s.motor_current = peak_a if 0.0 < t - t_start < ramp_s else 0.0
         w.write("/parkact/plant/state", serialize_message(s), int(t * 1e9))
-    for t, state, target in ((0.5, State.READY, 0), (t_start, State.SHIFTING, 1), (t_start + 0.3, State.READY, 1)):
+    statuses = [(0.5, State.READY, 0), (t_start, State.SHIFTING, 1), (t_start + 0.3, State.READY, 1)]
+    if stray_state is not None:
+        statuses.insert(2, (t_start + ramp_s / 2, stray_state, 1))
+    for t, state, target in statuses:
         st = ActuatorStatus()
         st.header.stamp.sec, st.header.stamp.nanosec = int(t), int(round((t - int(t)) * 1e9))
         st.state, st.target_gear = int(state), target
@@ -200,6 +204,18 @@ def test_report_metrics_on_a_run_with_known_values(tmp_path):
                          text=True, timeout=60)
     result = json.loads(cmp.stdout.strip().splitlines()[-1])
     assert all(v == 0.0 for row in result["compare"] for k, v in row.items() if k in ("cable", "current"))
+
+
+def test_a_status_naming_no_state_is_skipped_and_counted_not_a_crash(tmp_path):
+    """(found by the fuzz test: a flipped bit left state 192, and the report raised ValueError)"""
+    import json
+    path = tmp_path / "stray.mcap"
+    _synthetic_bag(path, stray_state=192)
+    proc = subprocess.run([*CLI, "report", str(path), "--json"], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0 and "Traceback" not in proc.stderr, proc.stderr
+    assert "1 messages on /parkact/status do not decode" in proc.stderr, proc.stderr
+    shift = [r for r in json.loads(proc.stdout.strip().splitlines()[-1])["phases"] if r["phase"] == "shift to not-P"]
+    assert len(shift) == 1 and shift[0]["final_position_m"] == pytest.approx(12e-3)
 
 
 def _bad_files(tmp_path, good):
