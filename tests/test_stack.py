@@ -341,7 +341,8 @@ def test_bench_stack_prints_its_figures_beside_their_floor():
     """A short ``parkact bench stack``: every JSON key the README and the issues name, each
     real-time figure beside the same loop without ROS from the same run."""
     import json
-    out = subprocess.run([sys.executable, "-m", "parkact_cli.main", "bench", "stack", "--json", "--duration", "3"],
+    out = subprocess.run([sys.executable, "-m", "parkact_cli.main", "bench", "stack", "--json", "--duration", "3",
+                          "--rounds", "1"],
                          capture_output=True, text=True, timeout=300, env=dict(os.environ))
     assert out.returncode == 0, out.stdout + out.stderr
     f = json.loads(out.stdout.strip().splitlines()[-1])
@@ -350,7 +351,8 @@ def test_bench_stack_prints_its_figures_beside_their_floor():
     assert f["lockstep_floor_rtf"] > 0.0 and f["lockstep_vs_floor"] == f["lockstep_rtf"] / f["lockstep_floor_rtf"]
     assert f["lockstep_message_floor_rtf"] > 0.0
     assert f["lockstep_vs_message_floor"] == f["lockstep_rtf"] / f["lockstep_message_floor_rtf"]
-    assert len(f["lockstep_rtf_by_round"]) == len(f["lockstep_floor_rtf_by_round"]) == 3
+    assert len(f["lockstep_rtf_by_round"]) == len(f["lockstep_floor_rtf_by_round"]) == 1      # --rounds 1
+    assert len(f["realtime_missed_periods_by_round"]) == len(f["floor_missed_periods_by_round"]) == 1
     # paced at 1.0: it never runs ahead of the wall clock, and is near the asked speed
     assert f["paced_rtf"] <= 1.01 and f["paced_rtf_error"] == abs(f["paced_rtf"] - 1.0)
     assert f["realtime_missed_bound"] == 1.2 * f["floor_missed_periods"] + 10

@@ -72,7 +72,8 @@ def bench_stack(as_json: bool, realtime_s: float = 60.0, rounds: int = 3, foxglo
     Side by side with the real-time stack, the same loop runs with no ROS
     (:func:`loop_floor`): the misses the machine itself sets as a floor. This machine's noise
     drifts over minutes (the floor alone misses 9-37 periods in 20 s runs a minute apart), so the
-    two alternate in ``rounds`` runs of ``realtime_s / rounds`` each.
+    two alternate in ``rounds`` runs of ``realtime_s / rounds`` each; the lockstep figures are
+    each the best of ``rounds`` runs.
     """
     import rclpy
 
@@ -112,10 +113,10 @@ def bench_stack(as_json: bool, realtime_s: float = 60.0, rounds: int = 3, foxglo
                       if "per step:" in ln]
         return sim, wall, (budget or ["?"])[-1]
     try:
-        # the unpaced demo and the loop's two floors in turn, three times: the machine's speed
-        # drifts over seconds (each is the best of its three)
+        # the unpaced demo and the loop's two floors in turn, ``rounds`` times: the machine's
+        # speed drifts over seconds (each is the best of its rounds)
         runs, floor_runs, message_floor_runs, fox_runs = [], [], [], []
-        for _ in range(3):
+        for _ in range(rounds):
             runs.append(lockstep({}))
             if foxglove:
                 fox_runs.append(lockstep({}, with_foxglove=True))     # the same, the Foxglove bridge beside it

@@ -14,6 +14,8 @@ def add_parsers(sub) -> None:
     p.add_argument("--duration", type=float, default=60.0, help="stack, floor, rig, record: seconds of the real-time run")
     p.add_argument("--load", type=int, default=0, metavar="N",
                    help="record: also the demo beside N busy processes (the first under SCHED_FIFO where permitted)")
+    p.add_argument("--rounds", type=int, default=3, metavar="N",
+                   help="stack: each figure the best of N runs, the real-time ones alternating with their floor (default 3)")
     p.add_argument("--foxglove", action="store_true", help="stack: also the lockstep runs with the Foxglove bridge beside them")
     p.add_argument("--samples", type=int, default=48, help="sweep: samples of the 1- and 2-worker runs")
     p.add_argument("--cases", type=int, default=0, metavar="N",
@@ -74,7 +76,10 @@ def cmd_bench(args) -> int:
             return 2
     if args.what == "stack":
         from parkact_bringup.bench_ros import bench_stack
-        return bench_stack(args.json, args.duration, foxglove=args.foxglove)
+        if args.rounds < 1:
+            print("parkact: --rounds must be at least 1", file=sys.stderr)
+            return 2
+        return bench_stack(args.json, args.duration, rounds=args.rounds, foxglove=args.foxglove)
     if args.what == "floor":
         from parkact_sim.loop_floor import bench_floor
         return bench_floor(args.json, args.duration)
