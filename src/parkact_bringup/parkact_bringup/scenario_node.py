@@ -76,8 +76,8 @@ class ScenarioRunner(Node):
             self.pub_vehicle = self.create_publisher(VehicleState, "/parkact/vehicle", REQUEST_QOS)
         #: the selector's decisions: (time s of this run when heard, source, gear, accepted, reason)
         self.decisions: list[tuple[float, str, int, bool, str]] = []
-        # the selector's own counters: its topic keeps only the latest decision, so some of a burst
-        # may never reach this reader, but each carries how many came before it
+        # the selector's own counters: each decision carries how many came before it, so one that
+        # never reaches this reader (or one from before this run, in the topic's history) is told apart
         self._decided_total = self._decided_base = 0
         self.create_subscription(SelectorDecision, "/parkact/selector/decision", self.on_decision, DECISION_QOS)
         self.cli_fault = self.create_client(InjectFault, "/parkact/plant/inject_fault")
