@@ -105,22 +105,29 @@ class Probe:
 
 
 # (these two start stacks of their own: before the module's stack exists, never beside it)
-def _sim_on_rig(tmp_path):
-    """``parkact sim --scenario shift_cycle --rig`` over a fresh emulator, recorded; then the
-    demo, which must be refused. Returns (run, refused, summary or None)."""
+def _sim_on_rig(tmp_path, record: bool = False, refuse: bool = False):
+    """``parkact sim --scenario shift_cycle --rig`` over a fresh emulator (``record``: with
+    ``--record``); with ``refuse``, then the demo, which must be refused. Returns (run, refused or
+    None, its JSON summary)."""
     tmp_path.mkdir(parents=True, exist_ok=True)
     emu = Emulator(tmp_path)
+    refused = None
     try:
         out = subprocess.run([sys.executable, "-m", "parkact_cli.main", "sim", "--scenario", "shift_cycle", "--rig",
-                              str(emu.link), "--json", "--quiet", "--record", str(tmp_path / "run.mcap")],
+                              str(emu.link), "--json", "--quiet",
+                              *(["--record", str(tmp_path / "run.mcap")] if record else [])],
                              capture_output=True, text=True, timeout=180)
-        refused = subprocess.run([sys.executable, "-m", "parkact_cli.main", "sim", "--scenario", "demo", "--rig",
-                                  str(emu.link)], capture_output=True, text=True, timeout=60)
+        if refuse:
+            refused = subprocess.run([sys.executable, "-m", "parkact_cli.main", "sim", "--scenario", "demo", "--rig",
+                                      str(emu.link)], capture_output=True, text=True, timeout=60)
     finally:
         emu.stop()
     import json
     # (a run that latched a fault it did not inject exits 1, its summary printed all the same)
     res = json.loads(out.stdout.strip().splitlines()[-1]) if out.returncode in (0, 1) and out.stdout.strip() else None
+    assert res is not None, out.stdout + out.stderr
+    # exit 1 exactly when the run latched a fault of its own
+    assert out.returncode == (1 if res["unprovoked_faults"] else 0), out.stdout + out.stderr
     return out, refused, res
 
 
@@ -128,21 +135,24 @@ def test_parkact_sim_runs_a_scenario_on_the_rig(tmp_path):
     """``parkact sim --rig``: the scenario's requests handed over before the plant starts, each
     taken on its stamp (t = 0 is the plant's activation, config/runner.yaml), the summary from its measurements (no ground truth); a scenario with plant faults is refused.
     A run whose only fault is a stall (a process of this 2-core VM descheduled past the 50 ms
-    measurement timeout, as it must latch on a car) is run once more (shift_past_one_stall's rule)."""
+    measurement timeout, as it must latch on a car) is run once more (shift_past_one_stall's rule).
+    The shifts are judged on a run without ``--record``: on 2 cores the rig node, the controller
+    and the emulator under SCHED_FIFO leave a recorder too little, and beside one the fresh-clone
+    suite saw two stalls in a row; the recorded run (the README's command) is checked for what it
+    wrote."""
     require_real_time()
-    tries = []
+    tries, refused = [], []
 
     def attempt():
         tries.append(tmp_path / f"try{len(tries) + 1}")
-        run = _sim_on_rig(tries[-1])
-        assert run[2] is not None, run[0].stdout + run[0].stderr
-        # exit 1 exactly when the run latched a fault of its own
-        assert run[0].returncode == (1 if run[2]["unprovoked_faults"] else 0), run[0].stdout + run[0].stderr
+        run = _sim_on_rig(tries[-1], refuse=not refused)
+        if run[1] is not None:
+            refused.append(run[1])
         return run
 
     def stall_of(run):
-        return "MEASUREMENT_TIMEOUT" if any(p["faults"] == "MEASUREMENT_TIMEOUT" for p in run[2]["phases"]) else None
-    (out, refused, res), _ = past_one_stall(attempt, stall_of)
+        return "MEASUREMENT_TIMEOUT" if any("MEASUREMENT_TIMEOUT" in p["faults"] for p in run[2]["phases"]) else None
+    (out, _, res), _ = past_one_stall(attempt, stall_of)
     phases = res["phases"]
     # the last two shifts (not-P at 2.0 s, P at 2.4 s) end in their gear, measured by the rig's pot
     assert abs(phases[-2]["final_cable_m"] - TARGET[Gear.NOT_P]) < 0.2e-3, phases
@@ -155,10 +165,11 @@ def test_parkact_sim_runs_a_scenario_on_the_rig(tmp_path):
         said = p.get("decision", "").partition("at its time the controller: ")[2]
         if said and abs(p["final_cable_m"] - TARGET[Gear.NOT_P]) < 0.2e-3:
             assert said.startswith("shifting to NOT_P"), p
-    assert refused.returncode == 2 and "injects plant faults" in refused.stderr
+    assert refused[0].returncode == 2 and "injects plant faults" in refused[0].stderr
     # recorded (the README's command): the link's state beside the loop's topics, no ground truth
     from parkact_bag.reader import read_bag
-    bag = read_bag(tries[-1] / "run.mcap")
+    _sim_on_rig(tmp_path / "recorded", record=True)
+    bag = read_bag(tmp_path / "recorded" / "run.mcap")
     assert not bag.recovered and len(bag.of("/parkact/rig/state")) > 200 and len(bag.of("/parkact/motor_command")) > 1000
     assert "/parkact/plant/state" not in bag.topics
 
