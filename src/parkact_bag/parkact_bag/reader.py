@@ -35,6 +35,11 @@ class Bag:
     def of(self, topic: str) -> list[BagMessage]:
         return [m for m in self.messages if m.topic == topic]
 
+    def count_undecodable(self, topic: str) -> None:
+        """One more message of ``topic`` that its schema cannot decode, or that decodes to
+        values no message carries (damage): skipped by the reader, reported by ``report``."""
+        self.undecodable[topic] = self.undecodable.get(topic, 0) + 1
+
 
 def read_bag(path: str | Path, topics=None) -> Bag:
     """Read a bag completely (read-only). Raises :class:`BagError` with a one-line reason."""
@@ -132,7 +137,7 @@ def iter_topic(bag: Bag, topic: str, fields: tuple[str, ...] = ()) -> Iterator[t
         try:
             value = dec(bag, m)
         except Exception:  # noqa: BLE001 - struct.error, McapROS2DecodeError, ...
-            bag.undecodable[topic] = bag.undecodable.get(topic, 0) + 1
+            bag.count_undecodable(topic)
             continue
         if not checked:
             missing = [f for f in fields if not hasattr(value, f)]

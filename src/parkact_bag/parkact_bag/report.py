@@ -72,8 +72,7 @@ def phases(bag: Bag) -> list[Phase]:
     seq = []
     for m, d in iter_topic(bag, "/parkact/status", ("state", "target_gear")):
         if d.state not in STATE_NAMES:
-            # decodes, but names no state: damage the schema cannot see, counted as undecodable
-            bag.undecodable["/parkact/status"] = bag.undecodable.get("/parkact/status", 0) + 1
+            bag.count_undecodable("/parkact/status")   # decodes, but names no state: damage
             continue
         seq.append((m.publish_time_ns * 1e-9, d.state, d.target_gear))
     seq.sort()

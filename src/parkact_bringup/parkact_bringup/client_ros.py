@@ -27,7 +27,7 @@ HISTORY_WAIT_S = 0.5
 ANSWER_QUIET_S = 0.15
 
 
-def _decided(decision) -> int:
+def decision_number(decision) -> int:
     """The selector's number for ``decision``: how many it had made, this one included."""
     return decision.accepted_count + decision.refused_count
 
@@ -55,7 +55,7 @@ def shift(gear: int, timeout_s: float) -> ShiftOutcome:
             sub_ready = time.monotonic() + HISTORY_WAIT_S
             while not decisions and time.monotonic() < sub_ready and node.count_publishers("/parkact/selector/decision"):
                 rclpy.spin_once(node, timeout_sec=0.05)
-            before = max((_decided(d) for d in decisions), default=-1)
+            before = max((decision_number(d) for d in decisions), default=-1)
             fut = client.send_goal_async(Shift.Goal(gear=int(gear)))
             rclpy.spin_until_future_complete(node, fut, timeout_sec=timeout_s)
             handle = fut.result()
@@ -64,7 +64,7 @@ def shift(gear: int, timeout_s: float) -> ShiftOutcome:
             if not handle.accepted:
                 # the selector publishes why on its decision topic as it answers
                 def answers():
-                    return [d for d in decisions if d.source == "action" and not d.accepted and _decided(d) > before]
+                    return [d for d in decisions if d.source == "action" and not d.accepted and decision_number(d) > before]
                 deadline = time.monotonic() + 2.0
                 while not answers() and time.monotonic() < deadline:
                     rclpy.spin_once(node, timeout_sec=0.05)
@@ -76,7 +76,8 @@ def shift(gear: int, timeout_s: float) -> ShiftOutcome:
                     rclpy.spin_once(node, timeout_sec=0.02)
                     if len(decisions) > n:
                         quiet_until = time.monotonic() + ANSWER_QUIET_S
-                why = max(answers(), key=_decided).reason if answers() else "no reason received"
+                own = answers()
+                why = max(own, key=decision_number).reason if own else "no reason received"
                 return ShiftOutcome("rejected", message=why)
             res_fut = handle.get_result_async()
             rclpy.spin_until_future_complete(node, res_fut, timeout_sec=timeout_s)

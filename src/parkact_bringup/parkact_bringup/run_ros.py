@@ -37,6 +37,11 @@ class SimResult:
     def nodes_ok(self) -> bool:
         return all(c in (0, -signal.SIGINT) for c in self.node_exit_codes.values())
 
+    @property
+    def clean(self) -> bool:
+        """Every node ended well and no fault latched that the scenario did not inject."""
+        return self.nodes_ok and not self.unprovoked_faults
+
     def summary(self) -> dict:
         """The JSON-able part (no trace)."""
         d = asdict(self)
@@ -127,7 +132,7 @@ def main(argv=None) -> int:
         print(f"run: {exc}", file=sys.stderr)
         return 1
     print(json.dumps(res.summary()))
-    return 0 if res.nodes_ok and not res.interrupted and not res.unprovoked_faults else 1
+    return 0 if res.clean and not res.interrupted else 1
 
 
 if __name__ == "__main__":

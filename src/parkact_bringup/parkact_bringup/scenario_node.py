@@ -31,6 +31,8 @@ from parkact_plant.plant import Fault
 
 from parkact_sim.closed_loop import Event
 
+from .client_ros import decision_number
+
 TRACE_FIELDS = ("t", "cable", "runner", "current", "voltage", "latched", "bridge", "command_age")
 
 
@@ -135,7 +137,7 @@ class ScenarioRunner(Node):
         self.samples += 1
 
     def on_decision(self, m: SelectorDecision) -> None:
-        total = m.accepted_count + m.refused_count
+        total = decision_number(m)
         self.decisions.append((self.t_s, m.source, m.gear, m.accepted, m.reason, total))
         self._decided_total = max(self._decided_total, total)
 
@@ -367,7 +369,7 @@ class ScenarioRunner(Node):
         first = min([e.t_s for e in self.events if e.kind in ("fault", "supply")] + [self.duration_s])
         origin = self.origin_s or 0.0
         out, seen = [], 0
-        for t, state, _gear, faults, msg in self.status_log:
+        for t, _state, _gear, faults, msg in self.status_log:
             if t - origin >= first:
                 break
             if faults & ~seen:

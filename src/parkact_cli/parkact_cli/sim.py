@@ -99,7 +99,7 @@ def cmd_sim(args) -> int:
         from parkact_sim.plot import write_plot
         write_plot(res.trace, res.log, plot, f"parkact {sc.name}")
         print(f"parkact: plot written to {plot}")
-    return 0 if res.nodes_ok and not res.unprovoked_faults else 1
+    return 0 if res.clean else 1
 
 
 def cmd_demo(args) -> int:
