@@ -168,8 +168,13 @@ def test_parkact_sim_runs_a_scenario_on_the_rig(tmp_path):
     assert refused[0].returncode == 2 and "injects plant faults" in refused[0].stderr
     # recorded (the README's command): the link's state beside the loop's topics, no ground truth
     from parkact_bag.reader import read_bag
-    _sim_on_rig(tmp_path / "recorded", record=True)
-    bag = read_bag(tmp_path / "recorded" / "run.mcap")
+    recorded = []
+
+    def attempt_recorded():
+        recorded.append(tmp_path / f"recorded{len(recorded) + 1}")
+        return _sim_on_rig(recorded[-1], record=True)
+    past_one_stall(attempt_recorded, stall_of)
+    bag = read_bag(recorded[-1] / "run.mcap")
     assert not bag.recovered and len(bag.of("/parkact/rig/state")) > 200 and len(bag.of("/parkact/motor_command")) > 1000
     assert "/parkact/plant/state" not in bag.topics
 

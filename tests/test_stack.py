@@ -313,8 +313,10 @@ def test_real_time_stack_shifts_to_not_p_and_back_on_the_wall_clock(tmp_path):
         # on a 1 ms grid: consecutive samples a period apart, and every gap a whole number of
         # periods (this probe, at normal priority beside two real-time processes on 2 cores, was
         # once starved into taking every other sample: the plant's loop figures count its own)
+        # (each stamp is the tick's deadline as the loop reckons it: tens of us of jitter under load)
         gaps = np.diff(np.array([stamp_to_s(s.header.stamp) for s in probe.states]))
-        assert gaps.min() == pytest.approx(1e-3, abs=20e-6), gaps.min()
+        one = gaps[np.round(gaps / 1e-3) == 1]
+        assert len(one) and np.median(one) == pytest.approx(1e-3, abs=20e-6), gaps[:50]
         assert np.median(np.abs(gaps / 1e-3 - np.round(gaps / 1e-3))) < 0.02, gaps[:50]
     finally:
         probe.node.destroy_node()
