@@ -73,25 +73,23 @@ def test_a_real_time_recording_counts_what_a_stalled_recorder_lost(tmp_path):
     losses = json.loads(out.stdout.strip().splitlines()[-1])["losses"]
     pos = losses["/parkact/position"]
     if not resumed_ok:
-        # over Fast DDS's shared memory this was 1 run in 6, with the loop's writers held up too;
-        # over UDP (parkact_ros.node_main.use_parkact_middleware) 0 of 10 alone, but 2 of 4
-        # fresh-clone suites saw nothing for 30 s, subscribing again included. Then the file must
-        # say so: the stream went silent with its writer still there, as long as the wait
-        # (the progress is the oldest of the flow topics' newest stamps: the silent one may be any)
-        silent = max(losses, key=lambda t: losses[t]["silent_at_end_s"])
-        if losses[silent]["silent_at_end_s"] > 0.0:
-            warnings.warn("DDS did not resume delivery to the stalled recorder within 30 s (issue 16): "
-                          f"the recording reports {losses[silent]['silent_at_end_s']:.1f} s of silence on {silent}")
-            assert losses[silent]["silent_at_end_s"] >= 25.0, (losses, recorder_log[-1500:])
+        # the recorder did not get back to the present within 30 s. Over Fast DDS's shared memory
+        # that was 1 run in 6; over UDP 0 of 10 alone, but fresh-clone suites saw DDS serve nothing
+        # for 30 s (resubscribing included), or serve again with the recorder, at normal priority
+        # beside the real-time loop's core, too starved to catch up (7.9k of 35k samples of current
+        # taken, 27k counted missing, motor_command silent for its last 13.7 s). Whichever it was,
+        # the stall must be in the file: a gap counted in the stamps, or a silence at the end
+        # (the progress is the oldest of the flow topics' newest stamps: the late one may be any)
+        from parkact_bag.recorder_node import SILENT_AT_END_S
+        warnings.warn("the stalled recorder was not back to the present within 30 s (issue 16): "
+                      f"/parkact/position {pos['missing_by_stamp']} missing, "
+                      f"{pos['silent_at_end_s']:.1f} s silent at the end")
+        assert pos["missing_by_stamp"] >= 400 or pos["silent_at_end_s"] >= SILENT_AT_END_S, \
+            (losses, recorder_log[-1500:])
+        if pos["missing_by_stamp"]:
+            assert "samples missing, as the recorder counted them" in out.stdout, out.stdout
+        if any(f["silent_at_end_s"] > 0.0 for f in losses.values()):
             assert "silent for the last" in out.stdout, out.stdout
-            return
-        # delivery resumed, but the recorder (normal priority beside the real-time loop's cores)
-        # did not catch up within 30 s: seen once on a slow hour, 13.6k samples of current taken
-        # and 21.9k counted missing. Then what it lost must be counted, and reported
-        warnings.warn("the stalled recorder did not catch up within 30 s (issue 16): it counted "
-                      f"{pos['missing_by_stamp']} samples of /parkact/position missing")
-        assert pos["missing_by_stamp"] >= 400, losses
-        assert "samples missing, as the recorder counted them" in out.stdout
         return
     assert pos["silent_at_end_s"] == 0.0, losses
     assert pos["period_s"] is not None and abs(pos["period_s"] - 1e-3) < 1e-4

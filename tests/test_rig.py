@@ -8,6 +8,7 @@ import signal
 import subprocess
 import sys
 import time
+import warnings
 
 import pytest
 import rclpy
@@ -217,11 +218,22 @@ def _check_shift(probe, gear, st):
         probe.reset_controller()
         assert probe.spin_until(lambda: probe.status is not None and probe.status.state == State.READY, 10)
 
-    r, stalls = shift_past_one_stall(lambda: probe.shift_to(gear), reset)
-    assert r.success, (r.message, stalls, st.logs()["controller"][-2000:])
-    assert r.gear == gear and abs(r.position - TARGET[gear]) < 0.5e-3, r
+    def shift(to):
+        r, stalls = shift_past_one_stall(lambda: probe.shift_to(to), reset)
+        assert r.success, (r.message, stalls, st.logs()["controller"][-2000:])
+        assert r.gear == to and abs(r.position - TARGET[to]) < 0.5e-3, r
+        return r, stalls
+
     # against the simulated real-time plant: 141-145 ms to not-P, 107-112 ms back (a retry
     # starts where the stall left the runner)
+    r, stalls = shift(gear)
+    if r.duration >= 0.3 and not stalls:
+        # the emulator's clock slips past 5 ticks of lateness (as a board's would not): a shift
+        # through a deschedule shorter than the controller's timeout took 0.388 s on a loaded
+        # fresh clone. Once more, from the other gear: a slow plant is slow both times
+        warnings.warn(f"the shift to {gear.name} took {r.duration:.3f} s of wall time: once more")
+        shift(Gear.P if gear == Gear.NOT_P else Gear.NOT_P)
+        r, stalls = shift(gear)
     assert r.duration < 0.3 and (stalls or r.duration > 0.08), (r.duration, stalls)
 
 

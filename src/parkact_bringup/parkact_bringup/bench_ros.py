@@ -109,8 +109,16 @@ def bench_stack(as_json: bool, realtime_s: float = 60.0, rounds: int = 3, foxglo
             sim = marks[-1][1] - marks[0][1]
             runner.destroy_node()
             st.stop()
-            budget = [ln.split("per step: ")[-1] for ln in (Path(logs) / "plant.log").read_text().splitlines()
-                      if "per step:" in ln]
+            log = (Path(logs) / "plant.log").read_text().splitlines()
+            budget = [ln.split("per step: ")[-1] for ln in log if "per step:" in ln]
+            if rtf > 0.0:
+                # paced: the speed as the plant's pacer achieved it, from its first paced sample.
+                # Seen from here, each mark arrives a little late (the runner shares a core):
+                # one late first mark made a run paced at 1.0 look 1.016x
+                achieved = [float(ln.split("achieved ")[-1].split("x")[0]) for ln in log if ": achieved " in ln]
+                if not achieved:
+                    raise RuntimeError(f"the paced plant logged no achieved factor: {log[-3:]}")
+                wall = sim / achieved[-1]
         return sim, wall, (budget or ["?"])[-1]
     try:
         # the unpaced demo and the loop's two floors in turn, ``rounds`` times: the machine's
@@ -177,8 +185,8 @@ def bench_stack(as_json: bool, realtime_s: float = 60.0, rounds: int = 3, foxglo
     print(f"  the same loop with the stack's messages (3 samples + ground truth out, 1 command back), no physics or "
           f"control: {message_floor_rtf:.2f}x; the stack at {lockstep_rtf / message_floor_rtf:.2f} of it")
     print(f"  the same, ground truth at 100 Hz (node.truth_every_n 10): {sim10 / wall10:.2f}x (plant per step: {budget10})")
-    print(f"  paced at 1.0 (the default): {sim_p:.2f} s simulated in {wall_p:.3f} s wall = {paced_rtf:.4f}x "
-          f"(error {abs(paced_rtf - 1.0) * 100:.2f} %)")
+    print(f"  paced at 1.0 (the default): {paced_rtf:.4f}x as the plant's pacer achieved it over {sim_p:.2f} s "
+          f"simulated (error {abs(paced_rtf - 1.0) * 100:.2f} %)")
     print(f"real time, {rounds} rounds of {realtime_s / rounds:g} s, the stack and the same loop without ROS in turn "
           f"(p50, p99: the worst round's)")
     for label, f, runs in (("the stack", rt, stacks), ("without ROS (the machine's floor)", floor, floors)):
