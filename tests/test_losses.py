@@ -115,7 +115,7 @@ def test_a_real_time_stream_that_ends_in_silence_with_its_writer_there_is_report
     from ros_util import spin_until
     from sensor_msgs.msg import JointState
 
-    def record(path, pause_s, resume):
+    def record(path, pause_s, resume, behind_s=0.0):
         rec = subprocess.Popen([str(executable("parkact_bag", "recorder")), "--ros-args", "-p", f"output:={path}",
                                 "-p", "topics:=[/parkact/position]"],
                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
@@ -125,7 +125,8 @@ def test_a_real_time_stream_that_ends_in_silence_with_its_writer_there_is_report
         def burst(n):
             for _ in range(n):
                 msg = JointState()
-                msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(time.time_ns(), 1_000_000_000)
+                stamp_ns = time.time_ns() - int(behind_s * 1e9)
+                msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
                 msg.name, msg.position = ["drive_runner"], [0.0]
                 pub.publish(msg)
                 time.sleep(0.005)
@@ -144,7 +145,9 @@ def test_a_real_time_stream_that_ends_in_silence_with_its_writer_there_is_report
 
     rclpy.init()
     try:
-        silent, log = record(tmp_path / "silent.mcap", 7.0, resume=False)
+        # its samples reach the recorder 2 s after their stamps, as a recorder 2 s behind its
+        # socket takes them: still a wall-clock stream (within 1 s of it was once the rule)
+        silent, log = record(tmp_path / "silent.mcap", 7.0, resume=False, behind_s=2.0)
         resumed, _ = record(tmp_path / "resumed.mcap", 7.0, resume=True)
     finally:
         rclpy.try_shutdown()

@@ -125,8 +125,11 @@ def _sim_on_rig(tmp_path, record: bool = False, refuse: bool = False):
         emu.stop()
     import json
     # (a run that latched a fault it did not inject exits 1, its summary printed all the same)
-    res = json.loads(out.stdout.strip().splitlines()[-1]) if out.returncode in (0, 1) and out.stdout.strip() else None
-    assert res is not None, out.stdout + out.stderr
+    try:
+        res = json.loads(out.stdout.strip().splitlines()[-1]) if out.returncode in (0, 1) and out.stdout.strip() else None
+    except json.JSONDecodeError:
+        res = None
+    assert res is not None, (out.returncode, out.stdout[-3000:], out.stderr[-3000:])
     # exit 1 exactly when the run latched a fault of its own
     assert out.returncode == (1 if res["unprovoked_faults"] else 0), out.stdout + out.stderr
     return out, refused, res

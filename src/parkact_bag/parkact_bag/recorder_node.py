@@ -52,6 +52,10 @@ STALL_RESUBSCRIBE_S = 1.0
 #: a real-time flow topic silent this long (wall) at the end with its writer on the graph is
 #: reported (``silent_at_end_s``); a plant's own stop (deactivate, then leave the graph) is shorter
 SILENT_AT_END_S = 5.0
+#: a flow topic whose first sample is stamped this close (s) to the wall clock is a real-time one
+#: (a lockstep plant's simulation time starts at 0). Within 1 s took a real-time topic for a
+#: lockstep one when the recorder was 1.2 s behind at the start: its silence then went unreported
+WALL_STAMPED_WITHIN_S = 600.0
 #: what a lockstep plant writes every period: the recorder's progress is the oldest of their newest stamps
 FLOW_TOPICS = ("/parkact/position", "/parkact/current", "/parkact/supply", "/parkact/motor_command", "/clock",
                "/parkact/plant/state", "/parkact/joint_states")
@@ -206,7 +210,7 @@ class Recorder(Node):
         self.losses[topic].observe(self.latest[topic])
         self._last_rx[topic] = self._last_sample[topic] = time.monotonic()
         if topic not in self._wall_stamped:
-            self._wall_stamped[topic] = abs(self.latest[topic] - time.time()) < 1.0
+            self._wall_stamped[topic] = abs(self.latest[topic] - time.time()) < WALL_STAMPED_WITHIN_S
         self._tries[topic] = 0
         self._progress_s = min(self.latest.values())
         if self._progress_s - self._published_s >= 0.01:
