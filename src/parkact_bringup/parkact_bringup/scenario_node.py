@@ -76,8 +76,9 @@ class ScenarioRunner(Node):
             # the vehicle's signals come at their CAN frame's cycle (config/can/parkact.dbc)
             self.vehicle_period_s = load_dbc().get_message_by_name("VEHICLE_STATE").cycle_time * 1e-3
             self.pub_vehicle = self.create_publisher(VehicleState, "/parkact/vehicle", REQUEST_QOS)
-        #: the selector's decisions: (time s of this run when heard, source, gear, accepted, reason)
-        self.decisions: list[tuple[float, str, int, bool, str]] = []
+        #: the selector's decisions: (time s of this run when heard, source, gear, accepted, reason,
+        #: its number, :func:`decision_number`)
+        self.decisions: list[tuple[float, str, int, bool, str, int]] = []
         # the selector's own counters: each decision carries how many came before it, so one that
         # never reaches this reader (or one from before this run, in the topic's history) is told apart
         self._decided_total = self._decided_base = 0
