@@ -246,11 +246,13 @@ def test_a_release_command_cuts_the_magnet_and_the_samples_say_so(emulator):
         while len(got) < n and time.monotonic() < deadline:
             got += [m for m in rl.read() if isinstance(m, proto.Sample) and m.last_command_seq == seq]
         assert len(got) >= n, got
-        return got
+        # the first n: one command alone trips the watchdog after _config's 20 ms (then the bridge
+        # brakes); a read held up on a loaded fresh clone once brought samples past it in one batch
+        return got[:n]
 
     seq = rl.command(False, 0.0, 0, release_latch=True)
-    released = samples_after(seq)
-    assert all(s.latch_released and s.bridge_state == proto.BRIDGE_OPEN for s in released)
+    released = samples_after(seq, n=10)
+    assert all(s.latch_released and s.bridge_state == proto.BRIDGE_OPEN and not s.watchdog_tripped for s in released)
     seq = rl.command(True, 0.0, 0)
     assert not any(s.latch_released for s in samples_after(seq))
     rl.close()
