@@ -30,9 +30,7 @@ def record(factors: dict, seed: int, events=None, duration_s=None, extra=None):
     over = {}
     for name, f in factors.items():
         idf._set(over, idf.PARAMETERS[name][0], idf._get(base, idf.PARAMETERS[name][0]) * f)
-    # (the identification's model is isothermal: the recording's winding is held at the ambient,
-    # as a rig's is between shifts; a winding warming by 1 K over the run biases R by ~1 %)
-    raw = deep_merge(deep_merge(deep_merge(base, over), {"thermal": {"winding_resistance_k_per_w": 0.1}}), extra or {})
+    raw = deep_merge(deep_merge(base, over), extra or {})
     raw["seed"] = seed
     sc = load_scenario("identify")
     # (the recording's controller tolerates the longer spring loading of a slower motor: it is
@@ -44,6 +42,40 @@ def record(factors: dict, seed: int, events=None, duration_s=None, extra=None):
 
 def true_value(raw, name):
     return idf._get(raw, idf.PARAMETERS[name][0])
+
+
+def _ideal_sensors(raw: dict) -> dict:
+    out = deep_merge(raw, {})
+    for sensor, noise in (("position_sensor", "noise_std_m"), ("current_sensor", "noise_std_a"),
+                          ("supply_sensor", "noise_std_v")):
+        out[sensor][noise] = 0.0
+        out[sensor]["adc_bits"] = 24
+    return out
+
+
+def test_the_model_replays_the_closed_loop_exactly_its_winding_heating_included():
+    """The fit's model at the hidden plant's own values, replayed open loop through what the
+    closed loop commanded (no realignment, ideal sensors), is the recording: within the
+    readings' float32 rounding. The run warms the winding by kelvins (R by about 1 %): a replay
+    that kept R at the ambient, as it did, missed the current by 0.2 A and biased the fitted
+    R by 0.3-0.9 %."""
+    base = _ideal_sensors(idf.base_params())
+    factors = dict(R=1.2, kt=0.95, J=0.9, F0=1.1, friction_dynamic=1.25)
+    over = {}
+    for name, f in factors.items():
+        idf._set(over, idf.PARAMETERS[name][0], idf._get(base, idf.PARAMETERS[name][0]) * f)
+    raw = deep_merge(base, over)
+    plant = Plant(parse_plant_params(raw))
+    sc = load_scenario("identify")
+    ctl = ActuatorController(load_controller_params(overrides=deep_merge(sc.controller, {"supervisor": {"overcurrent_time_s": 0.4}})))
+    run = from_trajectory(ClosedLoop(plant, ctl).run(sc.duration_s, sc.events), ctl.p.control_period_s)
+    assert plant.winding.temperature_c > plant.params.thermal.ambient_c + 1.0     # it heated: the test can fail
+    model = idf.Model(run, base, QUICK)
+    model.inputs[:, 3:] = np.nan                    # no realignment: the model's own trajectory
+    truth = {n: idf._get(raw, idf.PARAMETERS[n][0]) for n in factors}
+    pos, cur = model.simulate(truth)
+    assert np.max(np.abs(pos - run.position_m)) < 1e-8
+    assert np.max(np.abs(cur - run.current_a)) < 1e-5
 
 
 def test_perturbed_parameters_are_recovered_from_the_identify_experiment():

@@ -579,10 +579,17 @@ def simulate(s, kc, u, tables, ad_c, bd_c, ad_s, bd_s, stuck_a, stuck_b, dt, n_s
         out[k, 4] = s[S_W]
 
 
+#: ``replay``'s winding: temperature (degC), ambient (degC), R_th (K/W), tau (s), R20 (ohm), alpha
+#: (1/K), the reference temperature of R20 (degC), the R the matrices were made for (ohm), the
+#: fraction R may move from it before they are made again; the first and the R move
+W_T, W_AMBIENT, W_R_TH, W_TAU, W_R20, W_ALPHA, W_REF, W_R_DISC, W_R_FRAC = range(9)
+N_WINDING = 9
+
+
 @njit
-def replay(s, kc, u, tables, ad_c, bd_c, ad_s, bd_s, stuck_a, stuck_b, dt, n_sub, inputs, out):
+def replay(s, kc, u, tables, ad_c, bd_c, ad_s, bd_s, stuck_a, stuck_b, dt, n_sub, inputs, out, start, winding):
     """Replay recorded inputs open loop (parameter identification: the model's answer to what
-    a run commanded), in one call.
+    a run commanded), in one call per discretisation.
 
     ``inputs[k] = (voltage, enable, supply, realign_m, realign_rad_s, realign_a)`` over period
     k. The last three (NaN: none) move the model, before the period and only while its runners
@@ -591,10 +598,19 @@ def replay(s, kc, u, tables, ad_c, bd_c, ad_s, bd_s, stuck_a, stuck_b, dt, n_sub
     inheriting the drift of the ones before, and a stick a period early stays a local error).
     The magnet is powered while the supply is above the bridge's undervoltage.
     ``out[k] = (drive runner, current)`` at the end of period k.
+
+    The winding heats as in :meth:`parkact_plant.plant.Plant.step` (``thermal.WindingThermal``:
+    ``C dT/dt = P_cu - (T - T_amb) / R_th``, exact over a period for its copper loss; ``R(T) =
+    R20 (1 + alpha (T - 20))``): a 4 s excitation warms it by kelvins, and a model at the cold R
+    fitted R's mean over the run, 0.3-0.9 % above R20. Starts at period ``start``; returns the
+    period to go on from once ``R(T)`` has moved ``winding[W_R_FRAC]`` from the R the matrices were made for
+    (``kc[K_R]`` then holds the new one: the caller re-discretises), or ``len(inputs)``.
     """
     v_under = kc[K_V_UNDER]
     tr = kc[K_TR]
-    for k in range(inputs.shape[0]):
+    period = dt * n_sub
+    decay = math.exp(-period / winding[W_TAU])
+    for k in range(start, inputs.shape[0]):
         target = inputs[k, 3]
         if target == target and s[S_MODE] == LATCHED:
             d = target - s[S_R]
@@ -614,6 +630,15 @@ def replay(s, kc, u, tables, ad_c, bd_c, ad_s, bd_s, stuck_a, stuck_b, dt, n_sub
         u[U_ENABLE] = inputs[k, 1]
         u[U_SUPPLY] = inputs[k, 2]
         u[U_MAGNET] = 1.0 if inputs[k, 2] > v_under else 0.0
+        copper_before = s[S_E_CU]
         advance(s, kc, u, tables, ad_c, bd_c, ad_s, bd_s, stuck_a, stuck_b, dt, n_sub)
         out[k, 0] = s[S_R]
         out[k, 1] = s[S_I]
+        steady = winding[W_AMBIENT] + (s[S_E_CU] - copper_before) / period * winding[W_R_TH]
+        winding[W_T] = steady + (winding[W_T] - steady) * decay
+        r_ohm = winding[W_R20] * (1.0 + winding[W_ALPHA] * (winding[W_T] - winding[W_REF]))
+        if abs(r_ohm - winding[W_R_DISC]) > winding[W_R_FRAC] * winding[W_R_DISC]:
+            kc[K_R] = r_ohm
+            winding[W_R_DISC] = r_ohm
+            return k + 1
+    return inputs.shape[0]

@@ -22,7 +22,11 @@ from . import kernel as K
 from .discretize import held_rotor, motor_matrices, zoh
 from .params import PlantParams
 from .sensors import CurrentSensor, PositionSensor, SupplySensor
-from .thermal import WindingThermal, friction_factor, resistance_at, torque_constant_at
+from .thermal import REFERENCE_C, WindingThermal, friction_factor, resistance_at, torque_constant_at
+
+#: the winding's R may move this fraction from the one the motor's matrices were made for before
+#: they are made again (a numerical tolerance: a shift warms the winding about a kelvin, 0.4 % of R)
+R_REDISCRETISE_FRAC = 1e-3
 
 
 class Fault(enum.IntEnum):
@@ -275,7 +279,7 @@ class Plant:
         th = self.params.thermal
         t_c = self.winding.heat(float(copper_j), dt_s)
         r_ohm = resistance_at(self.params.motor.resistance_ohm, t_c, th.copper_alpha_per_k)
-        if abs(r_ohm - self._r_discretised) > 1e-3 * self._r_discretised:
+        if abs(r_ohm - self._r_discretised) > R_REDISCRETISE_FRAC * self._r_discretised:
             self._kc[K.K_R] = self._r_discretised = r_ohm     # the kernel and its matrices agree
             self._disc.clear()
 
@@ -300,7 +304,8 @@ class Plant:
         return out
 
     def replay(self, period_s: float, inputs: np.ndarray) -> np.ndarray:
-        """Open loop through recorded inputs, all in one compiled call (see ``kernel.replay``).
+        """Open loop through recorded inputs, in compiled calls (see ``kernel.replay``), the
+        winding heating as it does in :meth:`step`: from the same inputs, the same trajectory.
 
         ``inputs``: rows ``(voltage, enable, supply, realign_m, realign_rad_s, realign_a)`` per
         period (NaN: no realignment). Returns rows
@@ -313,7 +318,21 @@ class Plant:
         n_sub = max(1, int(round(period_s / self.substep_s)))
         sub = period_s / n_sub
         out = np.zeros((len(inputs), 2))
-        K.replay(self.state, self._kc, self._u, self._tables, *self._discretisation(sub), sub, n_sub, inputs, out)
+        th = self.params.thermal
+        winding = np.zeros(K.N_WINDING)
+        winding[[K.W_T, K.W_AMBIENT, K.W_R_TH, K.W_TAU, K.W_R20, K.W_ALPHA, K.W_REF, K.W_R_DISC, K.W_R_FRAC]] = (
+            self.winding.temperature_c, th.ambient_c, th.winding_resistance_k_per_w, th.winding_time_constant_s,
+            self.params.motor.resistance_ohm, th.copper_alpha_per_k, REFERENCE_C, self._r_discretised,
+            R_REDISCRETISE_FRAC)
+        k = 0
+        while k < len(inputs):
+            # the kernel hands back when the winding's R moved: new matrices, then on
+            k = K.replay(self.state, self._kc, self._u, self._tables, *self._discretisation(sub), sub, n_sub,
+                         inputs, out, k, winding)
+            if self._kc[K.K_R] != self._r_discretised:
+                self._r_discretised = self._kc[K.K_R]
+                self._disc.clear()
+        self.winding.temperature_c = float(winding[K.W_T])
         return out
 
     def read(self) -> StepResult:

@@ -10,8 +10,9 @@ parameters without inheriting the drift of the ones before.
 
 ``scipy.optimize.least_squares`` (trust-region reflective, bounds) fits the free parameters in
 log space (each a factor on its base value; the current sensor's offset in amperes) from
-several starts, the lowest cost kept: the base values, random points, and the base values fitted
-first with finer differences (``basin_diff_step``), then on as the others. At the optimum, the covariance is ``s^2 (J^T J)^-1`` with ``s^2`` the residual
+several starts, the lowest cost kept: the base values, random points, R, L and kt from the
+armature's equation (:func:`electrical_start`), and the base values fitted first with finer
+differences (``basin_diff_step``), then on as the others. At the optimum, the covariance is ``s^2 (J^T J)^-1`` with ``s^2`` the residual
 variance (Bard, *Nonlinear Parameter Estimation*, 1974, ch. 7); the 95 % interval is
 ``theta +- 1.96 sigma``. That alone was 3-10x too narrow (the true value inside it in 2 of 10
 seeded cases): the realignment to noisy readings makes errors that run over a whole move. So
@@ -23,7 +24,9 @@ from few samples (G - 1 degrees of freedom for G moves, N for N copies): with
 the Welch-Satterthwaite effective degrees of freedom of the combined variance (JCGM 100:2008,
 *Guide to the Expression of Uncertainty in Measurement*, G.4), not 1.96. A parameter whose interval
 spans more than ``unidentified_factor`` either way is one the recording does not excite:
-reported as unidentified, kept at its base value, and the others refitted without it. Pairs
+reported as unidentified, kept at its base value, and the others refitted without it; what is
+held so (unidentified, or not free) adds its prior uncertainty (``held_prior``) to the others'
+intervals through their sensitivity to it (:func:`_consider_sd`). Pairs
 correlated beyond ``max_correlation`` are named: the data cannot separate them.
 
 Sources: the thesis identified R, L and the frictions by hand (chapter 5) and compared curves by
@@ -104,8 +107,8 @@ def realign_targets(run: RunData, settings: dict, ratio_m_per_rad: float, curren
                 out[k, 0] = float(np.mean(pos[k - 10:k]))
                 since = 0
             elif every > 0 and since >= every and k - 1 - h >= 0 and k - 1 + h < n and driven[k - 1 - h:k + h].all():
-                out[k] = (pos[k - 1], (pos[k - 1 + h] - pos[k - 1 - h]) / (2 * h * dt) / ratio_m_per_rad,
-                          cur[k - 1] / current_gain)
+                speed = (pos[k - 1 + h] - pos[k - 1 - h]) / (2 * h * dt) / ratio_m_per_rad if h > 0 else np.nan
+                out[k] = (pos[k - 1], speed, cur[k - 1] / current_gain)
                 since = 0
             idle = 0
             since += 1
@@ -188,6 +191,40 @@ class Model:
         pos, cur = self.simulate(values)
         return np.concatenate([(pos - self.run.position_m) / self.sigma_pos,
                                (cur - self.run.current_a) / self.sigma_cur])
+
+
+def electrical_start(models: list["Model"]) -> dict[str, float] | None:
+    """R, L and kt (= k_e) from the armature's equation alone, by linear least squares: a start
+    for the simulation-error fit in the basin of the true values.
+
+    Over a driven period ``k`` of length ``T`` with the voltage ``u_k`` held and the speed
+    ``w_k`` (the drive runner's mean speed over it, from the position) nearly constant,
+    ``L di/dt = u - R i - k_e w`` integrates exactly to
+    ``i_k = a i_{k-1} + (1 - a)/R (u_k - k_e w_k)``, ``a = exp(-R T / L)``: linear in
+    ``(a, b = (1 - a)/R, c = (1 - a) k_e / R)`` (an ARX equation-error estimate; Ljung, *System
+    Identification*, 1999, 7.3; the current sensor's offset taken as a constant). Its errors are
+    about 1 % on R and kt (the winding warms over the run; the position's quantisation in the
+    speed) and up to 2x on L (``tau = L/R`` is a fraction of a period), where the fit from the
+    base values can land 5-30 % off in another basin of the rugged cost. None where the
+    regression is degenerate (``a`` outside (0, 1), a non-positive ``b``)."""
+    rows, rhs = [], []
+    for m in models:
+        run, p = m.run, parse_plant_params(m.base_raw)
+        i = run.current_a / (1.0 + p.current_sensor.gain_error)
+        u = np.clip(run.voltage_v, -m.inputs[:, 2], m.inputs[:, 2])     # the bridge gives at most its supply
+        w = np.diff(run.position_m, prepend=run.position_m[0]) / run.period_s / p.transmission.ratio_m_per_rad
+        k = np.arange(1, len(run))
+        k = k[run.enable[k] & run.enable[k - 1]]
+        rows.append(np.column_stack([i[k - 1], u[k], w[k], np.ones(len(k))]))
+        rhs.append(i[k])
+    a_mat = np.concatenate(rows)
+    if len(a_mat) < 10:
+        return None
+    (a, b, c, _), *_ = np.linalg.lstsq(a_mat, np.concatenate(rhs), rcond=None)
+    if not (0.0 < a < 1.0 and b > 0.0):
+        return None
+    r_ohm = (1.0 - a) / b
+    return {"R": r_ohm, "L": -r_ohm * models[0].run.period_s / math.log(a), "kt": -c / b}
 
 
 def nrmse(sim: np.ndarray, meas: np.ndarray) -> float:
@@ -363,10 +400,49 @@ def _bootstrap_rms(models, base_raw, settings, best, names, base, bounds, rng, e
             evaluations[0] += 1
             v = _theta_to_values(theta, names, base)
             return np.concatenate([m.residuals(v) for m in synth])
-        fit = least_squares(f, np.clip(best.x, lo, hi), bounds=(lo, hi), method="trf",
-                            diff_step=float(settings["diff_step"]), x_scale=1.0, max_nfev=int(settings["max_nfev"]))
+        # as the estimator does: several starts, the lowest cost kept. The estimate, and a start off
+        # it by up to ``bootstrap_start_jitter`` (log): the cost is rugged, and where the fit stops
+        # depends on where it started; a refit from the estimate alone stays in its pit and showed
+        # a spread 2-5x too small (the true R outside its interval in 3 of 10 hidden plants)
+        jitter = float(settings.get("bootstrap_start_jitter", 0.0))
+        starts = [best.x]
+        if jitter > 0.0:
+            starts.append(best.x + rng.uniform(-jitter, jitter, len(names)) * np.array(
+                [1.0 if PARAMETERS[n][1] == "log" else 0.0 for n in names]))
+        fit = min((least_squares(f, np.clip(x0, lo, hi), bounds=(lo, hi), method="trf",
+                                 diff_step=float(settings["diff_step"]), x_scale=1.0,
+                                 max_nfev=int(settings["max_nfev"])) for x0 in starts), key=lambda r: r.cost)
         dev.append(fit.x - best.x)
     return np.sqrt(np.mean(np.square(dev), axis=0))
+
+
+def _consider_sd(residuals_of, best, names, held, base, settings) -> np.ndarray:
+    """Per free parameter, the standard deviation the held ones (unidentified, kept at their
+    base values) give it: ``sqrt(diag(S P_c S^T))``, ``S = -(J^T J)^-1 J^T J_c`` the estimate's
+    sensitivity to them (``J_c`` their residuals' Jacobian, central differences at the estimate)
+    and ``P_c`` their prior variance (``held_prior``: a relative half-range ``h`` of what is known
+    of each before the fit, as a uniform on the factor: ``sigma = h / sqrt 3`` on its log). The
+    consider covariance (Schmidt; Tapley, Schutz & Born, *Statistical Orbit Determination*,
+    2004, 6.3): a held value off its truth moves the others, which the noise's covariance does
+    not see. Zero for a parameter no prior is given for."""
+    prior = settings["held_prior"]
+    step = float(settings["diff_step"])
+    values = _theta_to_values(best.x, names, base)
+    jac = np.asarray(best.jac)
+    gram_inv = np.linalg.pinv(jac.T @ jac)
+    var = np.zeros(len(names))
+    for n in held:
+        if n not in prior:
+            continue
+        sigma = float(prior[n]) / math.sqrt(3.0)
+        if PARAMETERS[n][1] == "log":
+            up, down = base[n] * math.exp(step), base[n] * math.exp(-step)
+        else:
+            sigma /= PARAMETERS[n][2]
+            up, down = base[n] + step * PARAMETERS[n][2], base[n] - step * PARAMETERS[n][2]
+        j_c = (residuals_of({**values, n: up}) - residuals_of({**values, n: down})) / (2.0 * step)
+        var += np.square(-gram_inv @ (jac.T @ j_c)) * sigma ** 2
+    return np.sqrt(var)
 
 
 def _signal_nrmse(models, values) -> dict[str, float]:
@@ -408,10 +484,12 @@ def identify(runs: list[RunData], base_raw: dict | None = None, free: list[str] 
             raise RunDataError(f"base value of {n} ({PARAMETERS[n][0]}) is {base[n]}: a factor on it cannot move it")
     evaluations = [0]
 
-    def fun(theta, names):
+    def residuals_of(values):
         evaluations[0] += 1
-        values = _theta_to_values(theta, names, base)
         return np.concatenate([m.residuals(values) for m in models])
+
+    def fun(theta, names):
+        return residuals_of(_theta_to_values(theta, names, base))
 
     factors = {n: float(settings.get("max_factor_of", {}).get(n, settings["max_factor"])) for n in PARAMETERS}
     off_a = float(settings["max_offset_a"]) / PARAMETERS["current_offset"][2]
@@ -433,6 +511,13 @@ def identify(runs: list[RunData], base_raw: dict | None = None, free: list[str] 
         if warm is None:        # several starts once; after a parameter is dropped, on from the optimum
             starts = [np.zeros(len(names))] + [rng.uniform(0.5 * lo, 0.5 * hi)
                                                for _ in range(int(settings["starts"]) - 1)]
+            electrical = electrical_start(models) if settings.get("electrical_start", False) else None
+            if electrical:
+                x0 = np.zeros(len(names))
+                for n, v in electrical.items():
+                    if n in names and v > 0.0:
+                        x0[names.index(n)] = math.log(v / base[n])
+                starts.append(np.clip(x0, lo, hi))
         else:
             starts = [np.clip(warm, lo, hi)]
         for x0 in starts:
@@ -505,6 +590,17 @@ def identify(runs: list[RunData], base_raw: dict | None = None, free: list[str] 
         lo, hi = bounds_for(names)
         best = least_squares(fun, np.clip(x0, lo, hi), bounds=(lo, hi), args=(names,), method="trf",
                              diff_step=float(settings["diff_step"]), x_scale=1.0, max_nfev=int(settings["max_nfev"]))
+    # every parameter not fitted that a prior is given for: left unidentified, or not free at all
+    held = [n for n in PARAMETERS if n not in names and n in settings.get("held_prior", {})]
+    if names and held:
+        consider = _consider_sd(residuals_of, best, names, held, base, settings)
+        total = np.sqrt(sd ** 2 + consider ** 2)
+        parts = [sd, consider] if boot is None else [np.sqrt(np.maximum(sd ** 2 - boot ** 2, 0.0)), boot, consider]
+        dofs = [dof, np.full(len(names), np.inf)] if boot is None else [
+            dof, np.full(len(names), float(settings["bootstrap"])), np.full(len(names), np.inf)]
+        k_factor = coverage_factor(welch_satterthwaite(parts, dofs), settings)
+        widen = np.where(np.isfinite(total) & (sd > 0), total / np.where(sd > 0, sd, 1.0), 1.0)
+        cov, sd = cov * np.outer(widen, widen), sd * widen
     values = _theta_to_values(best.x, names, base) if names else {}
     estimates, corr = [], {}
     sd_by, k_by = {}, {}
