@@ -76,6 +76,10 @@ def test_the_model_replays_the_closed_loop_exactly_its_winding_heating_included(
     pos, cur = model.simulate(truth)
     assert np.max(np.abs(pos - run.position_m)) < 1e-8
     assert np.max(np.abs(cur - run.current_a)) < 1e-5
+    # the fit's start from the armature's equation: near the hidden R and kt, L within 2x
+    start = idf.electrical_start([model])
+    assert start["R"] == pytest.approx(truth["R"], rel=0.02) and start["kt"] == pytest.approx(truth["kt"], rel=0.02)
+    assert 0.5 < start["L"] / idf._get(raw, idf.PARAMETERS["L"][0]) < 2.0
 
 
 def test_perturbed_parameters_are_recovered_from_the_identify_experiment():
