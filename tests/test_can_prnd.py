@@ -57,9 +57,11 @@ def test_the_prnd_cycle_from_can_frames_only(tmp_path):
         assert shifter.returncode == 0, shifter.stdout.read()[-2000:]
         assert [Gear(g).name for g in seen] == ["P", "R", "N", "D", "N", "R", "P"]
         assert w.status.faults == 0
-        # (the refused ones named first: beside a real-time stack one was refused, and the list was cut before it)
-        assert all(d.accepted for d in w.decisions if d.source == "can"), (
-            [d.reason for d in w.decisions if d.source == "can" and not d.accepted], [d.reason for d in w.decisions])
+        # no request refused by a rule. One refused because the vehicle frame had gone stale (the
+        # bridge then publishes every signal invalid: a loaded CI machine delayed the shifter's
+        # frames three cycles) is the selector doing its job, and the held lever asked again
+        refused = [d.reason for d in w.decisions if d.source == "can" and not d.accepted]
+        assert all("flagged invalid" in r or "missing" in r for r in refused), (refused, [d.reason for d in w.decisions])
         # the speed rules of R and D, and auto-P, from frames too
         keys = Shifter(port)
         procs.append(keys.p)

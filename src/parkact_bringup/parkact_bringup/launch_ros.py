@@ -19,7 +19,10 @@ def up(timing: str, log_dir: Path, extra_params: dict | None = None, on_running=
     others are stopped either way."""
     import rclpy
 
+    signalled = []
+
     def stop(signum, frame):
+        signalled.append(signum)
         raise KeyboardInterrupt
     old = {s: signal.signal(s, stop) for s in (signal.SIGTERM, signal.SIGHUP)}
     stack = Stack(timing=timing, log_dir=log_dir, extra_params=extra_params, real_time_factor=real_time_factor,
@@ -37,6 +40,11 @@ def up(timing: str, log_dir: Path, extra_params: dict | None = None, on_running=
                     stack.check_alive()
             except KeyboardInterrupt:
                 pass
+            except RuntimeError:
+                # a stop signal's KeyboardInterrupt raised while rclpy was calling back into Python
+                # arrives as pybind11's RuntimeError; without a signal it is the node's death
+                if not signalled:
+                    raise
             finally:
                 codes = stack.stop()
                 node.destroy_node()

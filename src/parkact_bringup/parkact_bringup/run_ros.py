@@ -83,7 +83,10 @@ def _run(sc, timing, extra_params, record, progress, real_time_factor, rig_port=
     runner = None
     interrupted = False
 
+    signalled = []
+
     def stop(signum, frame):
+        signalled.append(signum)
         raise KeyboardInterrupt
     old = {s: signal.signal(s, stop) for s in (signal.SIGTERM, signal.SIGHUP)}
     wall0 = time.monotonic()
@@ -97,7 +100,12 @@ def _run(sc, timing, extra_params, record, progress, real_time_factor, rig_port=
     except KeyboardInterrupt:
         interrupted = True
     except (TimeoutError, RuntimeError, FileNotFoundError, LifecycleError) as exc:
-        failed = exc
+        # the KeyboardInterrupt of a stop signal that came while rclpy was calling back into
+        # Python reaches here as pybind11's RuntimeError ("Unable to convert call argument")
+        if signalled:
+            interrupted = True
+        else:
+            failed = exc
     finally:
         wall = time.monotonic() - wall0
         codes = stack.stop()                  # whatever happened, no node process outlives the run
