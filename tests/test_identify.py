@@ -44,13 +44,10 @@ def true_value(raw, name):
     return idf._get(raw, idf.PARAMETERS[name][0])
 
 
-def _ideal_sensors(raw: dict) -> dict:
-    out = deep_merge(raw, {})
-    for sensor, noise in (("position_sensor", "noise_std_m"), ("current_sensor", "noise_std_a"),
-                          ("supply_sensor", "noise_std_v")):
-        out[sensor][noise] = 0.0
-        out[sensor]["adc_bits"] = 24
-    return out
+#: sensors without noise, at 24 bits: what the model replays is then the plant's own trajectory
+IDEAL_SENSORS = {"position_sensor": {"noise_std_m": 0.0, "adc_bits": 24},
+                 "current_sensor": {"noise_std_a": 0.0, "adc_bits": 24},
+                 "supply_sensor": {"noise_std_v": 0.0, "adc_bits": 24}}
 
 
 def test_the_model_replays_the_closed_loop_exactly_its_winding_heating_included():
@@ -59,27 +56,22 @@ def test_the_model_replays_the_closed_loop_exactly_its_winding_heating_included(
     readings' float32 rounding. The run warms the winding by kelvins (R by about 1 %): a replay
     that kept R at the ambient, as it did, missed the current by 0.2 A and biased the fitted
     R by 0.3-0.9 %."""
-    base = _ideal_sensors(idf.base_params())
     factors = dict(R=1.2, kt=0.95, J=0.9, F0=1.1, friction_dynamic=1.25)
-    over = {}
-    for name, f in factors.items():
-        idf._set(over, idf.PARAMETERS[name][0], idf._get(base, idf.PARAMETERS[name][0]) * f)
-    raw = deep_merge(base, over)
-    plant = Plant(parse_plant_params(raw))
-    sc = load_scenario("identify")
-    ctl = ActuatorController(load_controller_params(overrides=deep_merge(sc.controller, {"supervisor": {"overcurrent_time_s": 0.4}})))
-    run = from_trajectory(ClosedLoop(plant, ctl).run(sc.duration_s, sc.events), ctl.p.control_period_s)
-    assert plant.winding.temperature_c > plant.params.thermal.ambient_c + 1.0     # it heated: the test can fail
-    model = idf.Model(run, base, QUICK)
+    run, raw = record(factors, seed=1, extra=IDEAL_SENSORS)
+    model = idf.Model(run, deep_merge(idf.base_params(), IDEAL_SENSORS), QUICK)
     model.inputs[:, 3:] = np.nan                    # no realignment: the model's own trajectory
-    truth = {n: idf._get(raw, idf.PARAMETERS[n][0]) for n in factors}
+    truth = {n: true_value(raw, n) for n in factors}
     pos, cur = model.simulate(truth)
     assert np.max(np.abs(pos - run.position_m)) < 1e-8
     assert np.max(np.abs(cur - run.current_a)) < 1e-5
+    # it heated (the test can fail): the replay's own winding ends above the ambient by a kelvin
+    plant = Plant(parse_plant_params(model.raw_for(truth)))
+    plant.replay(run.period_s, model.inputs)
+    assert plant.winding.temperature_c > plant.params.thermal.ambient_c + 1.0
     # the fit's start from the armature's equation: near the hidden R and kt, L within 2x
     start = idf.electrical_start([model])
     assert start["R"] == pytest.approx(truth["R"], rel=0.02) and start["kt"] == pytest.approx(truth["kt"], rel=0.02)
-    assert 0.5 < start["L"] / idf._get(raw, idf.PARAMETERS["L"][0]) < 2.0
+    assert 0.5 < start["L"] / true_value(raw, "L") < 2.0
 
 
 def test_perturbed_parameters_are_recovered_from_the_identify_experiment():

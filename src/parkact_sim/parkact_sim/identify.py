@@ -392,6 +392,8 @@ def _bootstrap_rms(models, base_raw, settings, best, names, base, bounds, rng, e
         return None
     values = _theta_to_values(best.x, names, base)
     lo, hi = bounds
+    jitter = float(settings.get("bootstrap_start_jitter", 0.0))
+    jittered = np.array([1.0 if PARAMETERS[n][1] == "log" else 0.0 for n in names])
     dev = []
     for _ in range(n_boot):
         synth = [Model(m.synthetic(values, rng), base_raw, settings) for m in models]
@@ -404,11 +406,9 @@ def _bootstrap_rms(models, base_raw, settings, best, names, base, bounds, rng, e
         # it by up to ``bootstrap_start_jitter`` (log): the cost is rugged, and where the fit stops
         # depends on where it started; a refit from the estimate alone stays in its pit and showed
         # a spread 2-5x too small (the true R outside its interval in 3 of 10 hidden plants)
-        jitter = float(settings.get("bootstrap_start_jitter", 0.0))
         starts = [best.x]
         if jitter > 0.0:
-            starts.append(best.x + rng.uniform(-jitter, jitter, len(names)) * np.array(
-                [1.0 if PARAMETERS[n][1] == "log" else 0.0 for n in names]))
+            starts.append(best.x + rng.uniform(-jitter, jitter, len(names)) * jittered)
         fit = min((least_squares(f, np.clip(x0, lo, hi), bounds=(lo, hi), method="trf",
                                  diff_step=float(settings["diff_step"]), x_scale=1.0,
                                  max_nfev=int(settings["max_nfev"])) for x0 in starts), key=lambda r: r.cost)
