@@ -51,6 +51,9 @@ controller:
       # the loop's topics: reliable (re-sent after a lost sample or a cut link) | best_effort
       # (KEEP_LAST 1, nothing re-sent); both ends must agree. parkact twohost --loop-qos compares them
       loop_reliability: reliable
+      # at its stop, the writers wait at most this long for their readers (a recorder behind)
+      # to acknowledge what was sent, before they go (ManagedNode.flush_writers)
+      stop_flush_s: 2.0
     supply_voltage_v: 12.0          # output saturation +-supply (6.3)
     # the PI saturates at the measured supply once it reads this far below the nominal (a 9 V
     # cold start): nearer, the sensor's +-20 mV noise would move the saturation every period

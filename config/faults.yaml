@@ -22,6 +22,9 @@ stack:                        # the stack rows (lockstep over DDS)
 can:                          # the CAN rows (the requests as frames through can_bridge, paced at real time)
   babble_frames: 300          # can_shifter_babbling: spoiled frames (another gear, a bad CRC), one a millisecond
   lever_after_s: 0.05         # can_bus_silent: the lever moved to the other gear this long into the silence
+  # can_bus_silent mid-shift: the silence strikes once the controller has taken the shift on (the
+  # lever's frames reach it in wall time), at t_fault_s or later, waiting at most this much sim time
+  accept_wait_s: 0.3
   # of the spoiled frames sent, the bridge must count at least this share as refused: python-can's
   # udp_multicast (no vcan here) drops datagrams while the bridge's reader is descheduled (265 of
   # 300 arrived once, with two rows side by side); what must not happen is any motion

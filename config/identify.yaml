@@ -42,7 +42,8 @@ study:
 # (also the cluster-robust estimate over the moves, and the larger of the two)
 covariance: segments
 bootstrap: 4                  # synthetic recordings at the estimate refitted for its intervals (0: none; see identify._bootstrap_rms)
-bootstrap_start_jitter: 0.1   # each refit starts off the estimate by up to this on log(parameter), uniform
+bootstrap_start_jitter: 0.03  # each refit starts off the estimate (the copy's truth) by up to this on log(parameter), uniform (0: at the estimate)
+bootstrap_starts: 2           # ... this many times, the lowest cost kept (identify._bootstrap_rms says why)
 # the 95 % interval's half-width: Student's t for the Welch-Satterthwaite degrees of freedom of
 # the combined spread (G - 1 for G moves, N for N copies: few; JCGM 100:2008 G.4), or (false) 1.96
 effective_dof: true

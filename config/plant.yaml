@@ -169,4 +169,7 @@ plant:
       # the loop's topics: reliable (re-sent after a lost sample or a cut link) | best_effort
       # (KEEP_LAST 1, nothing re-sent); both ends must agree. parkact twohost --loop-qos compares them
       loop_reliability: reliable
+      # at its stop, the writers wait at most this long for their readers (a recorder behind)
+      # to acknowledge what was sent, before they go (ManagedNode.flush_writers)
+      stop_flush_s: 2.0
       truth_every_n: 1             # publish joint_states and plant/state every n periods

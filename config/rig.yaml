@@ -21,6 +21,9 @@ rig:
     # supply). Every sample (n = 1) was a fourth of the node's publishing and a fifth of a
     # recorder's load on a 2-core host already short of CPU with the emulator beside it
     state_every_n: 10
+    # at its stop, the writers wait at most this long for their readers (a recorder behind)
+    # to acknowledge what was sent, before they go (ManagedNode.flush_writers)
+    stop_flush_s: 2.0
     calibration:                    # raw counts -> SI (parkact rig calibrate records the pot's two points)
       adc_bits: 12                  # must match the MCU's HELLO_ACK
       pot:                          # two-point: counts at two known drive-runner positions

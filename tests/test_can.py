@@ -99,6 +99,17 @@ class Watch:
     def until(self, cond, timeout_s=10.0):
         return spin_until(self.node, cond, timeout_s)
 
+    def heard(self, speed_kph=None, brake_pressed=None, timeout_s=5.0):
+        """Until the selector's diagnostics show the vehicle as given (``"unknown"`` or a value; its
+        interlocks' view: fresh and valid): the shifter's last line has reached the bus, the
+        bridge and the selector. Waiting a fixed wall time instead, beside a real-time stack a
+        descheduled shifter took "silent" and "notP" together, and the request came while the
+        vehicle was still fresh; and waiting for the bridge's /parkact/vehicle was not enough
+        either: the selector once judged a P on an older speed than a probe of it had heard."""
+        want = {k: v for k, v in (("vehicle_speed_kph", speed_kph), ("brake_pressed", brake_pressed)) if v is not None}
+        assert self.until(lambda: all(self.selector.get(k) == str(v) for k, v in want.items()), timeout_s), \
+            (want, self.selector)
+
     def ready_in(self, gear):
         s = self.status
         return s is not None and s.state == State.READY and s.gear == gear and s.target_gear == gear
@@ -166,7 +177,7 @@ def test_shifts_from_can_frames_only_with_the_brake_and_refusals_say_why(can_sta
     shifter.send("B1")                                         # the held lever is asked again
     assert w.until(lambda: w.ready_in(Gear.NOT_P), 10), (w.status, [d.reason for d in w.decisions][-3:])
     shifter.send("speed 20")
-    w.until(lambda: False, 0.1)                                # the car is moving before the lever does
+    w.heard(speed_kph="20.0")                                  # the car is moving before the lever does
     shifter.send("P")                                          # too fast for P
     assert w.until(lambda: any(d.source == "can" and not d.accepted and "above 3 km/h" in d.reason
                                for d in w.decisions), 5), [d.reason for d in w.decisions][-3:]
@@ -182,11 +193,11 @@ def test_spoiled_frames_are_counted_and_move_nothing(can_stack):
     before = int(w.diag.get("rejected", "0"))
     n_decisions = len(w.decisions)
     shifter.send("B1")
-    w.until(lambda: False, 0.1)
+    w.heard(brake_pressed=True)
     for spoil in ("corrupt", "repeat", "short", "jump"):
-        shifter.send("notP")
-        shifter.send(spoil)
-        shifter.send("P")                                      # the lever back before a good frame goes
+        # one line, the next frame alone asking for not-P: three lines (lever, spoil, lever back),
+        # a shifter descheduled between them beside a real-time stack sent a good not-P frame
+        shifter.send(f"{spoil} notP")
         w.until(lambda: False, 0.1)
     assert w.until(lambda: int(w.diag.get("rejected", "0")) >= before + 4, 5), w.diag
     assert {"rejected: CRC mismatch", "rejected: wrong length"} <= set(w.diag), w.diag
@@ -198,7 +209,7 @@ def test_a_silent_vehicle_is_no_permission(can_stack):
     st, w, shifter = can_stack
     assert w.until(lambda: w.ready_in(Gear.P), 10)
     shifter.send("silent")
-    w.until(lambda: False, 0.3)
+    w.heard(speed_kph="unknown", brake_pressed="unknown")
     shifter.send("notP")
     assert w.until(lambda: any(d.source == "can" and not d.accepted and "missing" in d.reason
                                for d in w.decisions), 5), [d.reason for d in w.decisions][-3:]
@@ -216,7 +227,7 @@ def test_the_bus_silent_mid_shift_finishes_the_shift_and_refuses_what_follows(ca
     st, w, shifter = can_stack
     assert w.until(lambda: w.ready_in(Gear.P), 10)
     shifter.send("B1")
-    w.until(lambda: False, 0.1)
+    w.heard(brake_pressed=True)
     shifter.send("notP")
     assert w.until(lambda: w.status is not None and w.status.state == State.SHIFTING, 5)
     shifter.send("silent")                                     # the vehicle gone mid-shift ...
@@ -227,7 +238,7 @@ def test_the_bus_silent_mid_shift_finishes_the_shift_and_refuses_what_follows(ca
     shifter.send("unmute")
     shifter.send("resume")
     shifter.send("B1")
-    w.until(lambda: False, 0.2)
+    w.heard(brake_pressed=True)
     before = int(w.diag.get("rejected", "0"))
     shifter.send("babble 300")                                 # 300 spoiled frames at 1 kHz
     w.until(lambda: False, 0.6)
@@ -250,7 +261,11 @@ def test_the_virtual_driver_moves_the_lever_once_the_display_shows_the_gear():
     moving = StatusFrame(GEARS["R"], int(State.SHIFTING), 0, 3.0)
     shown = StatusFrame(GEARS["R"], int(State.READY), 0, 6.0)
     assert not w.may_move(2.5, 2.0, moving)                                   # due, not shown yet
+    # the wait going on shifts the scenario's end too: a run that ended at its own time while
+    # the display was awaited (a slow stack) never made the moves left (P/R/N/D over CAN, ended in R)
+    assert w.waited_s == pytest.approx(0.5)
     assert w.may_move(3.0, 2.0, shown) and w.delay_s == pytest.approx(1.0)     # shown 1 s late
+    assert w.waited_s == pytest.approx(1.0)
     assert not w.may_move(3.5, 3.0, None)                                     # the next is due at 4.0 now
     w.asked("D")
     assert not w.may_move(8.9, 4.0, shown) and w.may_move(10.0, 4.0, shown)   # never shown: 5 s past its time

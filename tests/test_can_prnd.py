@@ -53,7 +53,8 @@ def test_the_prnd_cycle_from_can_frames_only(tmp_path):
         procs.append(shifter)
         # the scenario's 3.2 s and the last move's time, more where the shifter waited for the display
         assert w.until(lambda: shifter.poll() is not None and w.ready_in(Gear.P) and len(seen) >= 7, 60), \
-            ([Gear(g).name for g in seen], w.status)
+            ([Gear(g).name for g in seen], w.status, [(d.source, d.accepted, d.reason) for d in w.decisions][-6:],
+             shifter.poll(), shifter.stdout.read()[-1500:] if shifter.poll() is not None else "(shifter running)")
         assert shifter.returncode == 0, shifter.stdout.read()[-2000:]
         assert [Gear(g).name for g in seen] == ["P", "R", "N", "D", "N", "R", "P"]
         assert w.status.faults == 0
@@ -69,13 +70,13 @@ def test_the_prnd_cycle_from_can_frames_only(tmp_path):
             keys.send(line)
         assert w.until(lambda: w.ready_in(Gear.D), 10), w.status
         keys.send("speed 20")
-        w.until(lambda: False, 0.1)
+        w.heard(speed_kph="20.0")
         keys.send("R")
         assert w.until(lambda: any(not d.accepted and "forward at 20.0 km/h" in d.reason for d in w.decisions), 5), \
             [d.reason for d in w.decisions][-3:]
         keys.send("speed 0")
         keys.send("B0")
-        w.until(lambda: False, 0.1)
+        w.heard(speed_kph="0.0", brake_pressed=False)
         keys.send("ign0")                                  # the lever still says R: the ignition wins
         assert w.until(lambda: any(d.source.startswith("auto_p") and d.accepted for d in w.decisions), 5), \
             [d.reason for d in w.decisions][-3:]

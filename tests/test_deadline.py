@@ -71,7 +71,8 @@ def test_loop_floor_ticks_the_plant_core_on_deadlines_and_reports_as_the_plant_d
     f = json.loads(out.stdout)
     assert f["ticks"] == 400                   # counted after the warm-up, as the plant counts them
     assert 0.0 <= f["p50_s"] <= f["p99_s"] <= f["max_s"]
-    assert f["missed"] == f["late"] + f["lost"] < f["ticks"]
+    # (a loaded machine may miss more periods than it ticks: CI at ca49d10 lost 271 beside 216 late)
+    assert f["missed"] == f["late"] + f["lost"] and f["late"] <= f["ticks"]
 
 
 def test_loop_floor_refuses_a_bad_duration():

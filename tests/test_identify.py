@@ -9,35 +9,16 @@ import numpy as np
 import pytest
 
 from parkact_common.params_io import deep_merge
-from parkact_controller.actuator import ActuatorController
-from parkact_controller.params import load_controller_params
 from parkact_plant.params import load_plant_params, parse_plant_params
 from parkact_plant.plant import Plant
 from parkact_sim import identify as idf
-from parkact_sim.closed_loop import ClosedLoop, Event
-from parkact_sim.run_data import RunDataError, from_trajectory, to_csv
-from parkact_sim.scenario import load_scenario
+from parkact_sim.bench_identify import recording as record
+from parkact_sim.closed_loop import Event
+from parkact_sim.run_data import RunDataError, to_csv
 
 CLI = [sys.executable, "-m", "parkact_cli.main"]
 #: a quicker fit than the shipped one (one start): the suite's time
 QUICK = dict(idf.load_settings(), starts=1)
-
-
-def record(factors: dict, seed: int, events=None, duration_s=None, extra=None):
-    """A recording of the identify scenario (or ``events``) by a plant whose parameters are the
-    base ones times ``factors``; returns (run, the true raw parameters)."""
-    base = idf.base_params()
-    over = {}
-    for name, f in factors.items():
-        idf._set(over, idf.PARAMETERS[name][0], idf._get(base, idf.PARAMETERS[name][0]) * f)
-    raw = deep_merge(deep_merge(base, over), extra or {})
-    raw["seed"] = seed
-    sc = load_scenario("identify")
-    # (the recording's controller tolerates the longer spring loading of a slower motor: it is
-    # the plant that is being measured here, not the supervisor)
-    ctl = ActuatorController(load_controller_params(overrides=deep_merge(sc.controller, {"supervisor": {"overcurrent_time_s": 0.4}})))
-    tr = ClosedLoop(Plant(parse_plant_params(raw)), ctl).run(duration_s or sc.duration_s, events or sc.events)
-    return from_trajectory(tr, ctl.p.control_period_s, f"simulated, seed {seed}"), raw
 
 
 def true_value(raw, name):

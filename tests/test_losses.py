@@ -1,5 +1,6 @@
 """The recorder's loss counts: gaps in a topic's stamps (no ROS), and a real-time recording
 whose recorder is stopped for a while, its losses in the file's metadata and in `parkact report`."""
+import contextlib
 import json
 import os
 import signal
@@ -33,19 +34,33 @@ def test_gaps_in_the_stamps_are_counted_in_periods_of_the_topic():
     assert from_metadata(to_metadata({"/a": c}))["/a"]["missing_by_stamp"] == 4
 
 
-def test_a_real_time_recording_counts_what_a_stalled_recorder_lost(tmp_path):
+@contextlib.contextmanager
+def _recorded_realtime_stack(tmp_path, probe_name):
+    """A real-time stack and its recorder (to ``rt.mcap``), brought up, with a probe node; yields
+    (stack, probe, bag, exit codes: filled once it stopped)."""
     from parkact_bringup.stack import Stack
-    from ros_util import require_real_time, spin_until, start_stack
+    from ros_util import start_stack
+    bag = tmp_path / "rt.mcap"
+    rclpy.init()
+    node = rclpy.create_node(probe_name)
+    st = Stack(timing="realtime", record=bag, log_dir=tmp_path)
+    codes = {}
+    try:
+        start_stack(st, node)
+        yield st, node, bag, codes
+    finally:
+        node.destroy_node()
+        codes.update(st.stop())
+        rclpy.try_shutdown()
+
+
+def test_a_real_time_recording_counts_what_a_stalled_recorder_lost(tmp_path):
+    from ros_util import require_real_time, spin_until
     # beside another real-time stack (its plant polling a core under SCHED_FIFO) this one's plant
     # takes the other core, and the recorder, at normal priority, got too little CPU to catch up
     # within 30 s: what is tested here needs a machine that holds a 1 kHz loop
     require_real_time()
-    bag = tmp_path / "rt.mcap"
-    rclpy.init()
-    node = rclpy.create_node("losses_probe")
-    st = Stack(timing="realtime", record=bag, log_dir=tmp_path)
-    try:
-        start_stack(st, node)
+    with _recorded_realtime_stack(tmp_path, "losses_probe") as (st, node, bag, _):
         time.sleep(2.0)
         rec = st.procs["recorder"]
         os.killpg(rec.pid, signal.SIGSTOP)          # stopped for 2.5 s in real time: the writers cannot wait
@@ -62,10 +77,6 @@ def test_a_real_time_recording_counts_what_a_stalled_recorder_lost(tmp_path):
                                  lambda m: progress.append(m.clock.sec + m.clock.nanosec * 1e-9), PROGRESS_QOS)
         resumed_ok = spin_until(node, lambda: progress and progress[-1] > resumed + 0.5, timeout_s=30)
         time.sleep(0.5)
-    finally:
-        node.destroy_node()
-        st.stop()
-        rclpy.try_shutdown()
     recorder_log = st.logs().get("recorder", "")
     out = subprocess.run([sys.executable, "-m", "parkact_cli.main", "report", str(bag), "--json"],
                          capture_output=True, text=True, timeout=120)
@@ -156,3 +167,34 @@ def test_a_real_time_stream_that_ends_in_silence_with_its_writer_there_is_report
     assert resumed["silent_at_end_s"] == 0.0, resumed
     # the pause itself is in the stamps: ~1400 periods of 5 ms
     assert resumed["missing_by_stamp"] >= 1000, resumed
+
+
+def test_a_stack_stopping_while_its_recorder_is_behind_hands_it_the_last_samples(tmp_path):
+    """A real-time stack stopped while its recorder is far behind (stopped here: starved of CPU
+    beside busy processes is the same to DDS): the plant's and the controller's writers wait at
+    their stop for the recorder to acknowledge (``node.stop_flush_s``), so the file reaches the
+    stack's last samples, and what the writers no longer held is a gap counted before them, not a
+    tail lost uncounted. (With ``stop_flush_s`` 0 the file here ended at the recorder's stop.)"""
+    from parkact_bag.losses import METADATA_NAME
+    from parkact_bag.reader import iter_topic, read_bag
+    from parkact_ros.qos import stamp_to_s
+    from ros_util import require_real_time
+    require_real_time()
+    with _recorded_realtime_stack(tmp_path, "flush_probe") as (st, _, bag, codes):
+        time.sleep(1.5)
+        rec = st.procs["recorder"]
+        os.killpg(rec.pid, signal.SIGSTOP)       # its socket fills; the writers keep their last 100
+        time.sleep(1.5)
+        stopped_at = time.time()
+        for name, p in st.procs.items():
+            if name != "recorder":
+                os.killpg(p.pid, signal.SIGINT)
+        time.sleep(0.3)                           # the writers are waiting for it now
+        os.killpg(rec.pid, signal.SIGCONT)
+    assert all(c == 0 for c in codes.values()), (codes, st.logs())
+    b = read_bag(bag, ["/parkact/position"])
+    last_s = max(stamp_to_s(d.header.stamp) for _, d in iter_topic(b, "/parkact/position", ("header",)))
+    assert last_s >= stopped_at - 0.02, (stopped_at - last_s, st.logs()["plant"][-1500:])
+    pos = from_metadata(b.metadata[METADATA_NAME])["/parkact/position"]
+    # the stop lasted 1.5 s at 1 kHz: more than the socket held is a gap before the last samples
+    assert pos["missing_by_stamp"] + pos["middleware_lost"] > 0, pos

@@ -91,18 +91,38 @@ def test_schema_text_is_what_rosbag2_writes():
 
 
 def test_replay_recorded_again_gives_the_same_messages(demo_bag, tmp_path):
+    """Even with the recorder frozen (SIGSTOP) for 2 s as the replay goes out: a reliable topic is
+    replayed with flow control, so a reader behind holds the player back and loses nothing (the
+    writer's KEEP_LAST 1000 kept 1 000 of 2 477 here, and DDS reported every one acknowledged)."""
     topics = ["/parkact/plant/state", "/parkact/position"]
     again = tmp_path / "again.mcap"
     rec = subprocess.Popen([str(executable("parkact_bag", "recorder")), "--ros-args", "-p", f"output:={again}",
                             "-p", "topics:=[" + ",".join(topics) + "]"], stdout=subprocess.PIPE,
                            stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    rclpy.init()
+    node = rclpy.create_node("replay_watch")
+    play = None
     try:
         time.sleep(0.5)
-        play = subprocess.run([*CLI, "replay", str(demo_bag), "--rate", "4", "--topics", *topics, "--wait", "10"],
-                              capture_output=True, text=True, timeout=120)
-        assert play.returncode == 0, play.stdout + play.stderr
+        play = subprocess.Popen([*CLI, "replay", str(demo_bag), "--rate", "4", "--topics", *topics, "--wait", "30"],
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+
+        def recorder_subscribed():
+            return all(any(i.node_name == "recorder" for i in node.get_subscriptions_info_by_topic(t)) for t in topics)
+        assert spin_until(node, recorder_subscribed, timeout_s=30)
+        os.killpg(rec.pid, signal.SIGSTOP)
+        time.sleep(2.0)
+        os.killpg(rec.pid, signal.SIGCONT)
+        out, _ = play.communicate(timeout=120)
+        assert play.returncode == 0, out
         time.sleep(1.0)
     finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        os.killpg(rec.pid, signal.SIGCONT)
+        if play is not None and play.poll() is None:
+            os.killpg(play.pid, signal.SIGTERM)
+            play.wait(timeout=20)
         os.killpg(rec.pid, signal.SIGINT)
         out, _ = rec.communicate(timeout=20)
     assert rec.returncode == 0, out

@@ -34,9 +34,11 @@ class Emulator:
     def __init__(self, tmp_path, *args):
         self.link = tmp_path / "rig-link"
         self.log = tmp_path / "emulator.log"
+        self.figures = tmp_path / "emulator.json"
         self.proc = subprocess.Popen([sys.executable, "-m", "parkact_plant.mcu_emulator", "--pty", str(self.link),
-                                      *args], stdin=subprocess.PIPE, stdout=open(self.log, "w"),
-                                     stderr=subprocess.STDOUT, text=True, start_new_session=True)
+                                      "--figures", str(self.figures), *args], stdin=subprocess.PIPE,
+                                     stdout=open(self.log, "w"), stderr=subprocess.STDOUT, text=True,
+                                     start_new_session=True)
         deadline = time.monotonic() + 30
         while not self.link.exists():
             assert self.proc.poll() is None and time.monotonic() < deadline, self.log.read_text()
@@ -54,6 +56,12 @@ class Emulator:
         if self.proc.poll() is None:
             os.killpg(self.proc.pid, signal.SIGTERM)
         self.proc.wait(10)
+
+    def lost_periods(self) -> int:
+        """After :meth:`stop`: the MCU periods the emulator slept through (descheduled past its
+        catch-up limit, its physics stood still while the wall clock ran on)."""
+        import json
+        return int(json.loads(self.figures.read_text())["ticks"].get("lost", 0))
 
 
 class Probe:
@@ -109,7 +117,7 @@ class Probe:
 def _sim_on_rig(tmp_path, record: bool = False, refuse: bool = False):
     """``parkact sim --scenario shift_cycle --rig`` over a fresh emulator (``record``: with
     ``--record``); with ``refuse``, then the demo, which must be refused. Returns (run, refused or
-    None, its JSON summary)."""
+    None, its JSON summary with ``emulator_lost_periods`` added)."""
     tmp_path.mkdir(parents=True, exist_ok=True)
     emu = Emulator(tmp_path)
     refused = None
@@ -132,6 +140,7 @@ def _sim_on_rig(tmp_path, record: bool = False, refuse: bool = False):
     assert res is not None, (out.returncode, out.stdout[-3000:], out.stderr[-3000:])
     # exit 1 exactly when the run latched a fault of its own
     assert out.returncode == (1 if res["unprovoked_faults"] else 0), out.stdout + out.stderr
+    res["emulator_lost_periods"] = emu.lost_periods()
     return out, refused, res
 
 
@@ -154,13 +163,21 @@ def test_parkact_sim_runs_a_scenario_on_the_rig(tmp_path):
             refused.append(run[1])
         return run
 
+    def in_gear(phases):
+        return (abs(phases[-2]["final_cable_m"] - TARGET[Gear.NOT_P]) < 0.2e-3
+                and abs(phases[-1]["final_cable_m"] - TARGET[Gear.P]) < 0.5e-3)
+
     def stall_of(run):
-        return "MEASUREMENT_TIMEOUT" if any("MEASUREMENT_TIMEOUT" in p["faults"] for p in run[2]["phases"]) else None
+        if any("MEASUREMENT_TIMEOUT" in p["faults"] for p in run[2]["phases"]):
+            return "MEASUREMENT_TIMEOUT"
+        # an emulator that slept through periods ran its physics behind the wall clock: a 0.4 s
+        # phase then holds less than 0.4 s of motion (CI at ca49d10: 0.66 mm short of not-P)
+        lost = run[2]["emulator_lost_periods"]
+        return None if in_gear(run[2]["phases"]) or not lost else f"emulator lost {lost} periods"
     (out, _, res), _ = past_one_stall(attempt, stall_of)
     phases = res["phases"]
     # the last two shifts (not-P at 2.0 s, P at 2.4 s) end in their gear, measured by the rig's pot
-    assert abs(phases[-2]["final_cable_m"] - TARGET[Gear.NOT_P]) < 0.2e-3, phases
-    assert abs(phases[-1]["final_cable_m"] - TARGET[Gear.P]) < 0.5e-3, phases
+    assert in_gear(phases), phases
     assert all(p["faults"] == "none" for p in phases), phases
     # a request handed over early is only scheduled by the selector; where the row heard what the
     # controller did at its time (its status topic keeps 10: a busy runner may miss one), it is

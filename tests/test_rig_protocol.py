@@ -17,6 +17,7 @@ from parkact_plant import rig_protocol as proto
 from parkact_plant.firmware import c_frame_decode, c_frame_encode, library_path, load_library
 from parkact_plant.rig_link import RigError, RigLink, parse_rig_params
 from parkact_common.params_io import load_params
+from ros_util import require_real_time
 
 VECTORS = config_dir().parent / "firmware" / "test" / "vectors.txt"
 
@@ -169,6 +170,11 @@ def test_handshake_and_samples_from_the_emulator(emulator):
     seqs = [s.seq for s in samples]
     assert seqs == list(range(seqs[0], seqs[0] + len(seqs)))          # none lost
     dts = {(b.mcu_time_us - a.mcu_time_us) for a, b in zip(samples, samples[1:])}
+    assert all(dt > 0 and dt % 1000 == 0 for dt in dts), dts
+    if dts != {1000}:
+        # an emulator descheduled past its catch-up limit skips periods, its clock jumping by
+        # them: the machine's, where the loop without ROS misses its own periods right now
+        require_real_time()
     assert dts == {1000}                                              # the MCU's timer: a period apart
     assert all(s.bridge_state == proto.BRIDGE_OPEN for s in samples)  # no command yet: nothing drives
     rl.close()
@@ -241,18 +247,20 @@ def test_a_release_command_cuts_the_magnet_and_the_samples_say_so(emulator):
     rl.open()
     rl.handshake(_config(), 2.0)
 
-    def samples_after(seq, n=20):
-        got, deadline = [], time.monotonic() + 5.0
-        while len(got) < n and time.monotonic() < deadline:
-            got += [m for m in rl.read() if isinstance(m, proto.Sample) and m.last_command_seq == seq]
-        assert len(got) >= n, got
-        # the first n: one command alone trips the watchdog after _config's 20 ms (then the bridge
-        # brakes); a read held up on a loaded fresh clone once brought samples past it in one batch
-        return got[:n]
+    def answers(enable, release_latch, n=20):
+        """Samples that answer this command, sent again at every read as the rig node sends one
+        each period: until ``n`` of them came with the watchdog quiet. (Sent once, a stall of the
+        emulator or of this test longer than _config's 20 ms watchdog trips it: the bridge brakes,
+        as it must, and the samples say so; a loaded fresh clone did that.)"""
+        sent, got, deadline = set(), [], time.monotonic() + 5.0
+        while sum(not s.watchdog_tripped for s in got) < n and time.monotonic() < deadline:
+            sent.add(rl.command(enable, 0.0, 0, release_latch=release_latch))
+            got += [m for m in rl.read() if isinstance(m, proto.Sample) and m.last_command_seq in sent]
+        assert sum(not s.watchdog_tripped for s in got) >= n, got
+        return got
 
-    seq = rl.command(False, 0.0, 0, release_latch=True)
-    released = samples_after(seq, n=10)
-    assert all(s.latch_released and s.bridge_state == proto.BRIDGE_OPEN and not s.watchdog_tripped for s in released)
-    seq = rl.command(True, 0.0, 0)
-    assert not any(s.latch_released for s in samples_after(seq))
+    released = answers(False, True)
+    assert all(s.latch_released for s in released)                  # cut through a trip too
+    assert all(s.bridge_state == proto.BRIDGE_OPEN for s in released if not s.watchdog_tripped)
+    assert not any(s.latch_released for s in answers(True, False))
     rl.close()

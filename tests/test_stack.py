@@ -339,6 +339,18 @@ def test_watchdog_trips_counts_each_rising_edge():
     assert watchdog_trips([0.03, 0.0], 0.02) == 1 and watchdog_trips([], 0.02) == 0
 
 
+def test_the_combined_sample_floor_is_answered_on_its_one_sample():
+    """``lockstep_floor --messages combined`` (the design study of one sample topic): the other
+    side answers the one sample, every period goes round, the other messages beside it; an
+    unknown mode is refused."""
+    from parkact_bringup.bench_ros import lockstep_floor
+    f = lockstep_floor(300, "combined")
+    assert f["periods"] == 300 and f["rtf"] > 0.0, f
+    with pytest.raises(subprocess.CalledProcessError):
+        subprocess.run([sys.executable, "-m", "parkact_bringup.lockstep_floor", "--messages", "two"],
+                       check=True, capture_output=True)
+
+
 def test_bench_stack_prints_its_figures_beside_their_floor():
     """A short ``parkact bench stack``: every JSON key the README and the issues name, each
     real-time figure beside the same loop without ROS from the same run."""

@@ -2,7 +2,10 @@
 
 Each message is published as recorded (no deserialization) when ``(log_time - t0) / rate``
 has passed, on a publisher with the QoS the topic was recorded with (reliability,
-durability). ``clock`` publishes ``/clock`` from the recording's publish times, so nodes with
+durability). A reliable topic is replayed KEEP_ALL: a reader that falls behind holds the
+player back (the publish blocks) instead of losing what the writer's history overwrote. With
+KEEP_LAST 1000, a recorder stopped for 3 s while 20 000 messages went out received 5 960 and
+DDS reported every one acknowledged. ``clock`` publishes ``/clock`` from the recording's publish times, so nodes with
 ``use_sim_time`` run on the recorded time (the recorded ``/clock`` itself is then skipped).
 """
 from __future__ import annotations
@@ -25,13 +28,15 @@ def _qos_from_yaml(text: str) -> QoSProfile:
         items = yaml.safe_load(text) or []
     except yaml.YAMLError:
         items = []
-    q = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000)
+    reliable, transient_local = True, False
     if items and isinstance(items, list) and isinstance(items[0], dict):
         first = items[0]
-        if str(first.get("reliability", "reliable")).lower() in ("best_effort", "2"):
-            q.reliability = ReliabilityPolicy.BEST_EFFORT
-        if str(first.get("durability", "volatile")).lower() in ("transient_local", "1"):
-            q.durability = DurabilityPolicy.TRANSIENT_LOCAL
+        reliable = str(first.get("reliability", "reliable")).lower() not in ("best_effort", "2")
+        transient_local = str(first.get("durability", "volatile")).lower() in ("transient_local", "1")
+    q = (QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE) if reliable else
+         QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT))
+    if transient_local:
+        q.durability = DurabilityPolicy.TRANSIENT_LOCAL
     return q
 
 

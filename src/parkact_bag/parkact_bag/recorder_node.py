@@ -83,6 +83,7 @@ class Recorder(Node):
         self._lost_before: dict[str, int] = {}
         self.resubscribed: dict[str, int] = {}
         self._tries: dict[str, int] = {}
+        self._stall_checked_s: float | None = None
         # the executor (the discovery and progress timers, the status service) only every 10 ms:
         # each run rebuilds a wait set of every entity (~0.3-0.6 ms); every 2 ms it cost a burst
         # a fifth of the recorder's time (bench record: 26-29k msgs/s then, 63-67k now)
@@ -151,6 +152,16 @@ class Recorder(Node):
 
     def _resubscribe_stalled(self) -> None:
         now = time.monotonic()
+        checked, self._stall_checked_s = self._stall_checked_s, now
+        if checked is not None and now - checked > STALL_RESUBSCRIBE_S:
+            # the recorder itself did not run (frozen, starved): the silence is its own, and DDS
+            # has not yet had the chance to deliver what it holds. Counted from now on: a reader
+            # replaced at once, as it was, dropped what the writers were about to re-send (a
+            # recorder frozen 2 s beside a replay kept 4 of 2 167 messages)
+            for topic, last in self._last_rx.items():
+                if last is not None:
+                    self._last_rx[topic] = now
+            return
         for topic, last in list(self._last_rx.items()):
             if last is None or now - last < STALL_RESUBSCRIBE_S or self.failed:
                 continue

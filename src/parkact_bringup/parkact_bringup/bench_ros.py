@@ -231,14 +231,16 @@ def _recorded_demo(path, load: int = 0, fifo_priority: int = 1) -> tuple[int, fl
 
 
 def _recorded_realtime(path, duration_s: float) -> dict:
-    """The real-time stack recorded for ``duration_s``: the recorder's loss counts per flow topic."""
+    """The real-time stack recorded for ``duration_s``: the recorder's loss counts per flow topic,
+    the plant's loop figures, and the stamp of the last position sample in the file."""
     import tempfile
     from pathlib import Path
 
     import rclpy
 
     from parkact_bag.losses import METADATA_NAME, from_metadata
-    from parkact_bag.reader import read_bag
+    from parkact_bag.reader import iter_topic, read_bag
+    from parkact_ros.qos import stamp_to_s
     from .stack import Stack
     with tempfile.TemporaryDirectory() as logs:
         rclpy.init()
@@ -253,7 +255,10 @@ def _recorded_realtime(path, duration_s: float) -> dict:
             plant = json.loads(figures.read_text()) if figures.is_file() else {}
         finally:
             rclpy.try_shutdown()
-    return from_metadata(read_bag(path).metadata.get(METADATA_NAME, {})), plant
+    bag = read_bag(path)
+    last_s = max((stamp_to_s(d.header.stamp) for _, d in iter_topic(bag, "/parkact/position", ("header",))),
+                 default=float("nan"))
+    return from_metadata(bag.metadata.get(METADATA_NAME, {})), plant, last_s
 
 
 #: the best-effort bursts' offered rates, msgs/s: the highest the recorder takes whole is its throughput
@@ -374,7 +379,11 @@ def bench_record(as_json: bool, n_messages: int = 20000, load: int = 0, realtime
     capacity = n_got / rec_main_s if rec_main_s > 0 else float("inf")
     ceiling = (os.cpu_count() or 1) * n_got / total_cpu_s if total_cpu_s > 0 else float("inf")
 
-    rt_losses, rt_plant = _recorded_realtime(tmp / "realtime.mcap", realtime_s) if realtime_s > 0 else ({}, {})
+    rt_losses, rt_plant, rt_last_s = (_recorded_realtime(tmp / "realtime.mcap", realtime_s) if realtime_s > 0
+                                      else ({}, {}, float("nan")))
+    # the end of the recording against the plant's last sample: a tail the recorder never got is
+    # in no count (nothing after it shows the gap)
+    rt_tail_s = max(0.0, rt_plant["last_sample_s"] - rt_last_s) if "last_sample_s" in rt_plant else float("nan")
     # what the recording lacks of what the plant sent: its missing samples less the periods the
     # plant's loop lost itself (no sample went out for those)
     plant_gaps = rt_plant.get("gap_periods", 0)
@@ -405,6 +414,7 @@ def bench_record(as_json: bool, n_messages: int = 20000, load: int = 0, realtime
                "realtime_middleware_lost": sum(c["middleware_lost"] for c in rt_losses.values()),
                "realtime_losses_by_topic": rt_losses,
                "realtime_plant_lost_periods": plant_gaps,
+               "realtime_tail_lost_s": rt_tail_s,
                "realtime_recorder_lost": max(0, rt_recorder_lost) + sum(c["middleware_lost"] for c in rt_losses.values())}
     if loaded:
         figures |= {"load_processes": load, "demo_drops_loaded": loaded[0], "demo_rtf_loaded": loaded[1],
@@ -419,7 +429,8 @@ def bench_record(as_json: bool, n_messages: int = 20000, load: int = 0, realtime
           f"by the stamps, {figures['realtime_middleware_lost']} lost in DDS; by topic: "
           + ", ".join(f"{t} {c['missing_by_stamp']}" for t, c in rt_losses.items()))
     print(f"  the plant's own loop lost {plant_gaps} periods (no sample went out): the recording lacks "
-          f"{figures['realtime_recorder_lost']} of what the plant sent")
+          f"{figures['realtime_recorder_lost']} of what the plant sent; the file ends {rt_tail_s * 1e3:.0f} ms before "
+          "the plant's last sample")
     print(f"  (the burst went out at {pub_rate:.0f} msgs/s: the recorder cannot take faster than that)")
     print(f"recorder / raw writer: {rec_rate / raw_rate:.2f}")
     print(f"best effort, the burst offered at " + ", ".join(f"{int(r) // 1000}k" for r in be_rows) + " msgs/s: taken "

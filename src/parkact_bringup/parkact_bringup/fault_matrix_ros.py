@@ -174,7 +174,7 @@ def run_can_case(fault: str, phase: str, spec: MatrixSpec, overrides: dict | Non
     script = [(e.t_s, key[int(e.value)]) for e in requests]
     if fault == "can_bus_silent":
         other = key[int(Gear.NOT_P if want == Gear.P else Gear.P)]
-        script += [(t_f, "silent"), (t_f, "mute"), (t_f + spec.can_lever_after_s, other)]
+        silence = ["silent", "mute"]
     else:
         script += [(t_f, f"babble {spec.can_babble_frames}")]
     group, port = _can_bus(spec, int(os.environ.get("ROS_DOMAIN_ID", "0") or 0))
@@ -200,8 +200,21 @@ def run_can_case(fault: str, phase: str, spec: MatrixSpec, overrides: dict | Non
         runner.wait_ready(stack)
         stack.check_alive()
         rejected_before: list[int] = []
+        late_s = [0.0]                      # how long after t_fault_s the silence struck
 
         def tick(r):
+            if fault == "can_bus_silent" and silence and r.t_s >= t_f and (
+                    not requests or (r.status is not None and r.status.target_gear == want)
+                    or r.t_s >= t_f + spec.can_accept_wait_s):
+                # the silence strikes the shift the actuator has taken on: held until the
+                # controller has it (the lever's frame, the bridge, the selector in wall time: a
+                # descheduled one took longer than the 50 ms to t_fault_s beside a real-time stack)
+                late_s[0] = r.t_s - t_f
+                r.duration_s += late_s[0]
+                for line in silence:
+                    ecu.post(line)
+                silence.clear()
+                script.append((r.t_s + spec.can_lever_after_s, other))
             while script and r.t_s >= script[0][0]:
                 line = script.pop(0)[1]
                 if line.startswith("babble"):
@@ -231,7 +244,7 @@ def run_can_case(fault: str, phase: str, spec: MatrixSpec, overrides: dict | Non
             ok = held and stale
             observed = (f"{State(st.state).name} in {Gear(st.gear).name} {fault_names(st.faults)}, cable "
                         f"{cable_end * 1e3:.2f} mm; stale: vehicle {diag.get('stale: VEHICLE_STATE')}, "
-                        f"shifter {diag.get('stale: SHIFTER_REQUEST')}")
+                        f"shifter {diag.get('stale: SHIFTER_REQUEST')}; the silence from t={t_f + late_s[0]:.3f} s")
         else:
             sent = ecu.ecu.sent["spoiled"]
             refused = int(diag.get("rejected", "0")) - (rejected_before[0] if rejected_before else 0)

@@ -1,11 +1,10 @@
 """``parkact up`` as a library: the three nodes brought up and kept running until a signal."""
 from __future__ import annotations
 
-import signal
 import time
 from pathlib import Path
 
-from parkact_ros.node_main import ros_session
+from parkact_ros.node_main import ros_session, stop_signals_interrupt
 
 from .stack import Stack
 
@@ -19,36 +18,26 @@ def up(timing: str, log_dir: Path, extra_params: dict | None = None, on_running=
     others are stopped either way."""
     import rclpy
 
-    signalled = []
-
-    def stop(signum, frame):
-        signalled.append(signum)
-        raise KeyboardInterrupt
-    old = {s: signal.signal(s, stop) for s in (signal.SIGTERM, signal.SIGHUP)}
     stack = Stack(timing=timing, log_dir=log_dir, extra_params=extra_params, real_time_factor=real_time_factor,
                   rig_port=rig_port, foxglove_port=foxglove_port)
-    try:
-        with ros_session():
-            node = rclpy.create_node("parkact_launcher")
-            try:
-                stack.start()
-                stack.bring_up(node, lambda t: rclpy.spin_once(node, timeout_sec=t))
-                if on_running:
-                    on_running()
-                while True:
-                    time.sleep(0.5)
-                    stack.check_alive()
-            except KeyboardInterrupt:
-                pass
-            except RuntimeError:
-                # a stop signal's KeyboardInterrupt raised while rclpy was calling back into Python
-                # arrives as pybind11's RuntimeError; without a signal it is the node's death
-                if not signalled:
-                    raise
-            finally:
-                codes = stack.stop()
-                node.destroy_node()
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
+    with stop_signals_interrupt() as signalled, ros_session():
+        node = rclpy.create_node("parkact_launcher")
+        try:
+            stack.start()
+            stack.bring_up(node, lambda t: rclpy.spin_once(node, timeout_sec=t))
+            if on_running:
+                on_running()
+            while True:
+                time.sleep(0.5)
+                stack.check_alive()
+        except KeyboardInterrupt:
+            pass
+        except RuntimeError:
+            # a stop signal's KeyboardInterrupt raised while rclpy was calling back into Python
+            # arrives as pybind11's RuntimeError; without a signal it is the node's death
+            if not signalled:
+                raise
+        finally:
+            codes = stack.stop()
+            node.destroy_node()
     return codes

@@ -12,6 +12,10 @@ ground truth. Prints JSON: ``periods``, ``wall_s``, ``rtf`` (simulated periods x
 plant's side sends the three loop samples (supply, current, position) and the ground truth
 (``PlantState``) each period, and the other side answers once all three samples of the period
 are in. Against this floor the stack's gap is its physics, control and supervision alone.
+
+``--messages combined``: what one sample topic carrying all three readings would give (a design
+study: the contract has three). The plant's side sends the sample the other side answers first,
+then the supply, current and ground truth, which a third process reads as a recorder would.
 """
 from __future__ import annotations
 
@@ -42,8 +46,8 @@ def _node(name):
     return node, n, JointState, MotorCommand, lambda writer: loop_qos(n.loop_reliability, writer=writer)
 
 
-def echo(stack_messages: bool = False) -> int:
-    """The controller's side: answer every sample (with ``stack_messages``, every period's
+def echo(messages: str = "one") -> int:
+    """The controller's side: answer every sample (with ``messages`` "stack", every period's
     three) with a command stamped as it."""
     import rclpy
     import rclpy.executors
@@ -58,7 +62,7 @@ def echo(stack_messages: bool = False) -> int:
 
     from parkact_msgs.msg import Current, SupplyVoltage
     stamps = {}
-    needed = 3 if stack_messages else 1
+    needed = 3 if messages == "stack" else 1
 
     def on(stamp_s):
         stamps[stamp_s] = stamps.get(stamp_s, 0) + 1
@@ -68,7 +72,7 @@ def echo(stack_messages: bool = False) -> int:
             pub.publish(wire.encode_motor_command(sec, ns, 0.0, False))
     subs = [node.create_subscription(JointState, SAMPLE, lambda d: on(wire.decode_joint_position(d)[0]), qos(False),
                                      raw=True)]
-    if stack_messages:
+    if messages == "stack":
         subs += [node.create_subscription(Current, CURRENT, lambda d: on(wire.decode_current(d)[0]), qos(False),
                                           raw=True),
                  node.create_subscription(SupplyVoltage, SUPPLY, lambda d: on(wire.decode_supply_voltage(d)[0]),
@@ -83,10 +87,11 @@ def echo(stack_messages: bool = False) -> int:
     return 0
 
 
-def truth_reader() -> int:
-    """The ground truth's reader: takes it raw, in batches, as the scenario runner does."""
+def truth_reader(messages: str = "stack") -> int:
+    """The ground truth's reader (with ``messages`` "combined", the supply's and the current's
+    too): takes them raw, in batches, as the scenario runner does."""
     import rclpy
-    from parkact_msgs.msg import PlantState
+    from parkact_msgs.msg import Current, PlantState, SupplyVoltage
 
     from parkact_ros.hot_path import drain
     from parkact_ros.qos import TRUTH_QOS
@@ -94,27 +99,31 @@ def truth_reader() -> int:
     for s in (signal.SIGTERM, signal.SIGINT):
         signal.signal(s, lambda *_: stop.__setitem__("now", True))
     rclpy.init()
-    node = rclpy.create_node("lockstep_floor_truth")
-    sub = node.create_subscription(PlantState, TRUTH, lambda _: None, TRUTH_QOS, raw=True)
+    node, _, _, _, qos = _node("lockstep_floor_truth")
+    subs = [node.create_subscription(PlantState, TRUTH, lambda _: None, TRUTH_QOS, raw=True)]
+    if messages == "combined":
+        subs += [node.create_subscription(Current, CURRENT, lambda _: None, qos(False), raw=True),
+                 node.create_subscription(SupplyVoltage, SUPPLY, lambda _: None, qos(False), raw=True)]
     while not stop["now"]:
-        drain([sub])
+        drain(subs)
         time.sleep(0.01)
     node.destroy_node()
     rclpy.try_shutdown()
     return 0
 
 
-def drive(periods: int, timeout_s: float = 60.0, stack_messages: bool = False) -> dict:
+def drive(periods: int, timeout_s: float = 60.0, messages: str = "one") -> dict:
     """The plant's side, with the echo in a process of its own: ``periods`` round trips."""
     import rclpy
     import rclpy.executors
 
     from parkact_ros import wire
+    stack_messages = messages != "one"
     peer = subprocess.Popen([sys.executable, "-m", "parkact_bringup.lockstep_floor", "--echo",
-                             "--messages", "stack" if stack_messages else "one"], start_new_session=True)
+                             "--messages", messages], start_new_session=True)
     # the truth has its reader in a third process, as a scenario runner or a recorder is one
-    truth_reader = (subprocess.Popen([sys.executable, "-m", "parkact_bringup.lockstep_floor", "--truth-reader"],
-                                     start_new_session=True) if stack_messages else None)
+    truth_reader = (subprocess.Popen([sys.executable, "-m", "parkact_bringup.lockstep_floor", "--truth-reader",
+                                      "--messages", messages], start_new_session=True) if stack_messages else None)
     rclpy.init()
     try:
         node, n, JointState, MotorCommand, qos = _node("lockstep_floor_drive")
@@ -130,10 +139,13 @@ def drive(periods: int, timeout_s: float = 60.0, stack_messages: bool = False) -
 
         def send(k):
             sec, ns = divmod(k * period_ns, 1_000_000_000)
+            if messages == "combined":
+                pub.publish(wire.encode_joint_position(sec, ns, b"drive_runner", 0.0))     # what is answered
             if stack_messages:
                 pub_sup.publish(wire.encode_supply_voltage(sec, ns, 12.0))
                 pub_cur.publish(wire.encode_current(sec, ns, 0.0))
-            pub.publish(wire.encode_joint_position(sec, ns, b"drive_runner", 0.0))
+            if messages != "combined":
+                pub.publish(wire.encode_joint_position(sec, ns, b"drive_runner", 0.0))
             if stack_messages:
                 pub_truth.publish(wire.encode_plant_state(sec, ns, *(0.0,) * 8, False, False, False, 0.0, 0, 0.0))
 
@@ -172,18 +184,19 @@ def drive(periods: int, timeout_s: float = 60.0, stack_messages: bool = False) -
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m parkact_bringup.lockstep_floor", description=__doc__.split("\n\n")[0])
     ap.add_argument("--periods", type=int, default=2000)
-    ap.add_argument("--messages", choices=("one", "stack"), default="one",
-                    help="one message each way (the floor), or the stack's messages (see the module's docstring)")
+    ap.add_argument("--messages", choices=("one", "stack", "combined"), default="one",
+                    help="one message each way (the floor), the stack's messages, or one sample topic answered "
+                         "with the stack's other messages beside it (see the module's docstring)")
     ap.add_argument("--echo", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--truth-reader", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     from parkact_ros.node_main import use_parkact_middleware
     use_parkact_middleware()                                  # the loop's transport, as the nodes'
     if args.truth_reader:
-        return truth_reader()
+        return truth_reader(args.messages)
     if args.echo:
-        return echo(args.messages == "stack")
-    print(json.dumps(drive(args.periods, stack_messages=args.messages == "stack")))
+        return echo(args.messages)
+    print(json.dumps(drive(args.periods, messages=args.messages)))
     return 0
 
 

@@ -12,7 +12,7 @@ import sys
 import time
 from dataclasses import asdict, dataclass, field
 
-from parkact_ros.node_main import ros_session
+from parkact_ros.node_main import ros_session, stop_signals_interrupt
 from parkact_sim.scenario import Scenario, ScenarioError, load_scenario
 
 
@@ -83,34 +83,27 @@ def _run(sc, timing, extra_params, record, progress, real_time_factor, rig_port=
     runner = None
     interrupted = False
 
-    signalled = []
-
-    def stop(signum, frame):
-        signalled.append(signum)
-        raise KeyboardInterrupt
-    old = {s: signal.signal(s, stop) for s in (signal.SIGTERM, signal.SIGHUP)}
     wall0 = time.monotonic()
     failed = None
-    try:
-        stack.start()
-        runner = ScenarioRunner(sc.events, sc.duration_s, wall_clock=timing == "realtime", rig=bool(rig_port))
-        runner.wait_ready(stack, recorder=bool(record))
-        stack.check_alive()
-        runner.run(progress=progress)
-    except KeyboardInterrupt:
-        interrupted = True
-    except (TimeoutError, RuntimeError, FileNotFoundError, LifecycleError) as exc:
-        # the KeyboardInterrupt of a stop signal that came while rclpy was calling back into
-        # Python reaches here as pybind11's RuntimeError ("Unable to convert call argument")
-        if signalled:
+    with stop_signals_interrupt() as signalled:
+        try:
+            stack.start()
+            runner = ScenarioRunner(sc.events, sc.duration_s, wall_clock=timing == "realtime", rig=bool(rig_port))
+            runner.wait_ready(stack, recorder=bool(record))
+            stack.check_alive()
+            runner.run(progress=progress)
+        except KeyboardInterrupt:
             interrupted = True
-        else:
-            failed = exc
-    finally:
-        wall = time.monotonic() - wall0
-        codes = stack.stop()                  # whatever happened, no node process outlives the run
-        for s, h in old.items():
-            signal.signal(s, h)
+        except (TimeoutError, RuntimeError, FileNotFoundError, LifecycleError) as exc:
+            # the KeyboardInterrupt of a stop signal that came while rclpy was calling back into
+            # Python reaches here as pybind11's RuntimeError ("Unable to convert call argument")
+            if signalled:
+                interrupted = True
+            else:
+                failed = exc
+        finally:
+            wall = time.monotonic() - wall0
+            codes = stack.stop()                  # whatever happened, no node process outlives the run
     if failed is not None:
         tails = "\n".join(f"--- {n} log (tail) ---\n{t[-1500:]}" for n, t in stack.logs().items() if t.strip())
         raise RunError(f"{failed}\n{tails}")

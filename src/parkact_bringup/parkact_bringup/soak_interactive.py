@@ -15,7 +15,6 @@ was joining the graph then.
 from __future__ import annotations
 
 import json
-import signal
 import subprocess
 import sys
 import time
@@ -26,6 +25,7 @@ import yaml
 from parkact_common.codes import Gear, State, fault_names
 from parkact_common.config import config_path
 from parkact_common.load import busy
+from parkact_ros.node_main import stop_signals_interrupt
 
 
 def load_cfg() -> dict:
@@ -139,59 +139,55 @@ def run_interactive(minutes: float, timing: str = "lockstep", real_time_factor: 
     interrupted = False
     wall0 = time.monotonic()
 
-    def on_signal(signum, frame):
-        raise KeyboardInterrupt
-    old = {s: signal.signal(s, on_signal) for s in (signal.SIGTERM, signal.SIGHUP)}
-    try:
-        stack.start()
-        stack.bring_up(node, drv.spin)
-        if not drv.client.wait_for_server(timeout_sec=30):
-            raise RuntimeError("no /parkact/shift action server")
-        if not drv.wait_ready(30.0):
-            raise RuntimeError(f"the stack is not READY after 30 s: {drv.status and drv.status.message}")
-        with busy(n_busy, int(cfg["busy_fifo_priority"])) as notes:
-            load_notes = notes
-            churn = subprocess.Popen([sys.executable, "-m", "parkact_bringup.churn", "--every",
-                                      str(float(cfg["churn_every_s"]))], stdout=subprocess.PIPE, text=True)
-            end = time.monotonic() + 60.0 * minutes
-            gear = Gear.NOT_P
-            next_progress = time.monotonic()
-            while time.monotonic() < end and not interrupted:
-                t_start = drv.stamp_to_s(drv.status.header.stamp)
-                r = drv.shift(gear, float(cfg["goal_timeout_s"]))
-                r["requested_at_s"] = t_start
-                if r.get("answer") == "done":
-                    r["final_error_m"] = abs(r["position_m"] - targets[gear])
-                shifts.append(r)
-                gear = Gear.P if gear == Gear.NOT_P else Gear.NOT_P
-                if drv.status.state != State.READY and not drv.wait_ready(10.0):
-                    raise RuntimeError(f"the stack stays out of READY: {drv.status.message}")
-                # the next goal a shift period of actuator time after this one was asked for
-                while (drv.stamp_to_s(drv.status.header.stamp) - t_start < float(cfg["shift_every_s"])
-                       and time.monotonic() < end):
-                    drv.spin(0.02)
-                stack.check_alive()
-                if progress and time.monotonic() >= next_progress:
-                    progress(len(shifts), drv)
-                    next_progress += 30.0
-        for _ in range(40):                    # the last diagnostics (1 Hz)
-            drv.spin(0.05)
-    except KeyboardInterrupt:
-        interrupted = True                     # the figures so far are still the run's
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
-        if churn is not None:
-            # (the busy processes are gone: a starved churn process can now say how it went)
-            churn.terminate()
-            try:
-                out, _ = churn.communicate(timeout=30)
-                churn_counts = json.loads(out.strip().splitlines()[-1]) if out.strip() else {}
-            except (subprocess.TimeoutExpired, ValueError):
-                churn.kill()
-                churn.wait(10)
-        codes = stack.stop()
-        node.destroy_node()
+    with stop_signals_interrupt():
+        try:
+            stack.start()
+            stack.bring_up(node, drv.spin)
+            if not drv.client.wait_for_server(timeout_sec=30):
+                raise RuntimeError("no /parkact/shift action server")
+            if not drv.wait_ready(30.0):
+                raise RuntimeError(f"the stack is not READY after 30 s: {drv.status and drv.status.message}")
+            with busy(n_busy, int(cfg["busy_fifo_priority"])) as notes:
+                load_notes = notes
+                churn = subprocess.Popen([sys.executable, "-m", "parkact_bringup.churn", "--every",
+                                          str(float(cfg["churn_every_s"]))], stdout=subprocess.PIPE, text=True)
+                end = time.monotonic() + 60.0 * minutes
+                gear = Gear.NOT_P
+                next_progress = time.monotonic()
+                while time.monotonic() < end and not interrupted:
+                    t_start = drv.stamp_to_s(drv.status.header.stamp)
+                    r = drv.shift(gear, float(cfg["goal_timeout_s"]))
+                    r["requested_at_s"] = t_start
+                    if r.get("answer") == "done":
+                        r["final_error_m"] = abs(r["position_m"] - targets[gear])
+                    shifts.append(r)
+                    gear = Gear.P if gear == Gear.NOT_P else Gear.NOT_P
+                    if drv.status.state != State.READY and not drv.wait_ready(10.0):
+                        raise RuntimeError(f"the stack stays out of READY: {drv.status.message}")
+                    # the next goal a shift period of actuator time after this one was asked for
+                    while (drv.stamp_to_s(drv.status.header.stamp) - t_start < float(cfg["shift_every_s"])
+                           and time.monotonic() < end):
+                        drv.spin(0.02)
+                    stack.check_alive()
+                    if progress and time.monotonic() >= next_progress:
+                        progress(len(shifts), drv)
+                        next_progress += 30.0
+            for _ in range(40):                    # the last diagnostics (1 Hz)
+                drv.spin(0.05)
+        except KeyboardInterrupt:
+            interrupted = True                     # the figures so far are still the run's
+        finally:
+            if churn is not None:
+                # (the busy processes are gone: a starved churn process can now say how it went)
+                churn.terminate()
+                try:
+                    out, _ = churn.communicate(timeout=30)
+                    churn_counts = json.loads(out.strip().splitlines()[-1]) if out.strip() else {}
+                except (subprocess.TimeoutExpired, ValueError):
+                    churn.kill()
+                    churn.wait(10)
+            codes = stack.stop()
+            node.destroy_node()
     return summarise(cfg, timing, shifts, drv, churn_counts, load_notes, codes, time.monotonic() - wall0,
                      figures_file, log_dir) | {"interrupted": interrupted}
 

@@ -44,18 +44,25 @@ def _script(name: str) -> tuple[list[tuple[float, str]], float]:
 class _DisplayWatch:
     """When the next scripted lever move may go: at its time (shifted by the waits before it)
     and, with ``wait_s`` > 0, once the status frame shows the gear last asked for READY, or
-    ``wait_s`` after its time (then it says so and moves on)."""
+    ``wait_s`` after its time (then it says so and moves on). ``delay_s``: the waits of the moves
+    made; ``waited_s`` adds the one going on (the scenario's end shifts by both)."""
 
     def __init__(self, wait_s: float):
         from parkact_common.codes import State
         from parkact_selector.virtual_ecu import GEARS
         self.wait_s = wait_s
         self.delay_s = 0.0
+        self._waiting_s = 0.0                   # the wait going on, not yet in delay_s
         self._gear: int | None = None
         self._gears, self._ready = GEARS, int(State.READY)
 
     def asked(self, key: str) -> None:
         self._gear = self._gears.get(key) if self.wait_s > 0 else None
+
+    @property
+    def waited_s(self) -> float:
+        """The waits so far, the one going on included: what the scenario's end shifts by."""
+        return self.delay_s + self._waiting_s
 
     def may_move(self, now_s: float, due_s: float, status) -> bool:
         due_s += self.delay_s
@@ -65,11 +72,15 @@ class _DisplayWatch:
             return True
         shown = status is not None and status.state == self._ready and status.gear == self._gear
         if not shown and now_s - due_s < self.wait_s:
+            # (a stack slower than the scenario's times: the run ended while the display was
+            # still awaited, and the moves left were never made)
+            self._waiting_s = now_s - due_s
             return False
         if not shown:
             print(f"can-shifter: the display did not show gear {self._gear} within {self.wait_s:g} s: moving on",
                   flush=True)
         self.delay_s += now_s - due_s
+        self._waiting_s = 0.0
         self._gear = None
         return True
 
@@ -110,7 +121,7 @@ def cmd_can_shifter(args) -> int:
           f"{args.speed:g} km/h", flush=True)
     pacer = _DisplayWatch(args.wait_for_gear)
     try:
-        while duration_s <= 0 or time.monotonic() - t0 < duration_s + pacer.delay_s:
+        while duration_s <= 0 or time.monotonic() - t0 < duration_s + pacer.waited_s:
             try:
                 cmd = lines.get_nowait()
             except queue.Empty:

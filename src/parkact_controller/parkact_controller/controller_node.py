@@ -124,6 +124,7 @@ class ControllerNode(ManagedNode):
         self.destroy_service(self.srv_reset)
         for t in self.timers_:
             self.destroy_timer(t)
+        self.flush_writers((self.pub_cmd, self.pub_status), self.node_params.stop_flush_s)
         for pub in (self.pub_cmd, self.pub_status, self.pub_diag):
             self.destroy_publisher(pub)
         self.ctl = None

@@ -272,6 +272,7 @@ class ControllerNodeParams:
     housekeeping_s: float
     autostart: bool
     loop_reliability: str
+    stop_flush_s: float
 
 
 def parse_controller_node_params(raw: Mapping) -> ControllerNodeParams:
@@ -286,7 +287,8 @@ def parse_controller_node_params(raw: Mapping) -> ControllerNodeParams:
         realtime_fifo_priority=n.integer("realtime_fifo_priority", 0, 99),
         housekeeping_s=n.number("housekeeping_s", 1e-4, 0.05),
         autostart=n.boolean("autostart"),
-        loop_reliability=n.choice("loop_reliability", ("reliable", "best_effort")))
+        loop_reliability=n.choice("loop_reliability", ("reliable", "best_effort")),
+        stop_flush_s=n.number("stop_flush_s", 0.0, 10.0))
 
 
 def load_controller_node_params(files: Iterable[str | Path] = (), overrides: Mapping | None = None) -> ControllerNodeParams:

@@ -361,6 +361,7 @@ class PlantNodeParams:
     autostart: bool
     loop_figures_file: str
     loop_reliability: str
+    stop_flush_s: float
 
 
 TIMINGS = ("lockstep", "realtime")
@@ -394,7 +395,8 @@ def parse_plant_node_params(raw: Mapping, control_period_s: float) -> PlantNodeP
         truth_every_n=n.integer("truth_every_n", 1, 1000),
         autostart=n.boolean("autostart"),
         loop_figures_file=figures,
-        loop_reliability=n.choice("loop_reliability", ("reliable", "best_effort")))
+        loop_reliability=n.choice("loop_reliability", ("reliable", "best_effort")),
+        stop_flush_s=n.number("stop_flush_s", 0.0, 10.0))
 
 
 def load_plant_node_params(files: Iterable[str | Path] = (), overrides: Mapping | None = None) -> PlantNodeParams:

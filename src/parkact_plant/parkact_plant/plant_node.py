@@ -177,7 +177,9 @@ class PlantNode(ManagedNode):
         self.get_logger().info(f"inactive at t={self.driver.t_s:.3f} s: bridge off")
 
     def release(self):
-        for pub in (self.pub_pos, self.pub_cur, self.pub_sup, self.pub_js, self.pub_state, self.pub_diag, self.pub_clock):
+        flow = (self.pub_pos, self.pub_cur, self.pub_sup, self.pub_js, self.pub_state, self.pub_clock)
+        self.flush_writers(flow, self.node_params.stop_flush_s)
+        for pub in flow + (self.pub_diag,):
             if pub is not None:
                 self.destroy_publisher(pub)
         self.destroy_subscription(self.sub_cmd)
@@ -393,9 +395,10 @@ class PlantNode(ManagedNode):
                                f"{self.node_params.realtime_stats_after_s:g} s: {deadlines.summary()}")
         if self.node_params.loop_figures_file:
             with open(self.node_params.loop_figures_file, "w") as f:
-                # (gap_periods: over the whole run, warm-up included: the periods no sample went out for)
+                # (gap_periods: over the whole run, warm-up included: the periods no sample went out for;
+                # last_sample_s: the stamp of the last sample sent, the end a recording of it reaches)
                 json.dump(deadlines.figures() | {"priority": self.priority_note, "gap_periods": self.gap_periods,
-                                                 "samples": self.steps}, f)
+                                                 "samples": self.steps, "last_sample_s": self._sample_ns * 1e-9}, f)
 
     def close(self):
         if self.steps:

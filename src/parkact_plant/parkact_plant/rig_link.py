@@ -225,10 +225,15 @@ class RigLink:
         self.config = config
         return self.hello
 
+    @property
+    def next_command_seq(self) -> int:
+        """The sequence number the next :meth:`command` will carry."""
+        return (self._command_seq + 1) & 0xFFFF
+
     def command(self, enable: bool, duty: float, answers_sample_seq: int, release_latch: bool = False) -> int:
         """Send a COMMAND (duty: signed fraction of the supply; ``release_latch``: the MCU cuts the
         holding magnet's supply); returns its sequence number."""
-        self._command_seq = (self._command_seq + 1) & 0xFFFF
+        self._command_seq = self.next_command_seq
         q = int(round(max(-1.0, min(1.0, duty)) * proto.Q15)) if enable else 0
         bits = (proto.CMD_ENABLE if enable else 0) | (proto.CMD_RELEASE_LATCH if release_latch else 0)
         self.send(proto.Command(self._command_seq, bits, q, answers_sample_seq & 0xFFFF))
@@ -253,7 +258,8 @@ class RigParams:
     autostart: bool
     diagnostics_period_s: float
     calibration: RigCalibration
-    state_every_n: int = 1
+    state_every_n: int
+    stop_flush_s: float
 
     @property
     def mcu_config(self) -> proto.Config:
@@ -284,7 +290,7 @@ def parse_rig_params(raw: dict) -> RigParams:
                      r.integer("brake_ms", 0, 10000), r.integer("pwm_frequency_hz", 1000, 100000),
                      r.number("duty_limit", 0.0, 1.0, lo_open=True), r.integer("realtime_fifo_priority", 0, 99),
                      r.boolean("autostart"), r.positive("diagnostics_period_s"), cal,
-                     r.integer("state_every_n", 1, 1000))
+                     r.integer("state_every_n", 1, 1000), r.number("stop_flush_s", 0.0, 10.0))
 
 
 class McuClock:

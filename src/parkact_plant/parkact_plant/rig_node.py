@@ -149,7 +149,9 @@ class RigNode(ManagedNode):
         self._thread = None
 
     def release(self):
-        for pub in (self.pub_pos, self.pub_cur, self.pub_sup, self.pub_state, self.pub_diag):
+        flow = (self.pub_pos, self.pub_cur, self.pub_sup, self.pub_state)
+        self.flush_writers(flow, self.p.stop_flush_s)
+        for pub in flow + (self.pub_diag,):
             self.destroy_publisher(pub)
         self.hot_path.subscriptions = []
         self.destroy_subscription(self.sub_cmd)
@@ -189,12 +191,15 @@ class RigNode(ManagedNode):
         with self._lock:
             if not self.link_up:
                 return
+            # the send time is taken before the write: taken after it, a thread descheduled between
+            # the two (the reader holding the GIL) stamped the command late, and the sample that
+            # applied it came out before it was sent (a round trip of -1.06 ms under load)
+            self.stats.sent(self.link.next_command_seq, time.monotonic())
             try:
-                seq = self.link.command(bool(enable), duty, answers, bool(release_latch))
+                self.link.command(bool(enable), duty, answers, bool(release_latch))
             except RigError as exc:
                 self.get_logger().warn(str(exc))
                 return
-        self.stats.sent(seq, time.monotonic())
         self.commands_sent += 1
 
     # ------------------------------------------------------------------ samples

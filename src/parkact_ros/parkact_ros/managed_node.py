@@ -1,9 +1,20 @@
 """The shape of a parkact managed (lifecycle) node, as ros2_control's hardware components have it:
 configure validates the parameters and builds the core, activate starts the loop, deactivate
 stops it with the motor off, cleanup releases what configure built; shutdown does what is left
-of those from wherever the node is."""
+of those from wherever the node is.
+
+At its stop a node's reliable writers wait for their readers' acknowledgements
+(:meth:`ManagedNode.flush_writers`). A writer destroyed takes with it what its readers have not
+yet acknowledged (its history, KEEP_LAST 100 on the loop's topics): a recorder that was behind
+when a real-time stack stopped (starved of CPU beside busy processes) then lacked the stack's
+last 0.5-2.8 s, neither recorded nor counted, nothing coming after the gap to show it. Waited
+for (DDS's own acknowledgements, no application handshake), the recorder takes what the
+writers still hold and counts what they no longer held as the gap before it."""
 from __future__ import annotations
 
+import time
+
+from rclpy.duration import Duration
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 
 from parkact_common.params_io import ParameterError
@@ -42,6 +53,27 @@ class ManagedNode(LifecycleNode):
                         resp.success = False
                         return resp
                 srv.callback = guarded
+
+    def flush_writers(self, publishers, timeout_s: float) -> list[str]:
+        """Wait until every sample each of ``publishers`` (None: skipped) sent is acknowledged
+        by its readers, ``timeout_s`` at most in all (0: do not wait); returns the topics still
+        unacknowledged, logged as a warning. Only reliable writers wait
+        (``Publisher.wait_for_all_acked``). A reader that went away unannounced holds a writer
+        until DDS's lease ends, so the bound matters."""
+        if timeout_s <= 0.0:
+            return []
+        deadline = time.monotonic() + timeout_s
+        late = []
+        for pub in publishers:
+            if pub is None:
+                continue
+            left_ns = max(0, int((deadline - time.monotonic()) * 1e9))
+            if not pub.wait_for_all_acked(Duration(nanoseconds=left_ns)):
+                late.append(pub.topic_name)
+        if late:
+            self.get_logger().warn(f"stop: {', '.join(late)} not acknowledged by every reader within {timeout_s:g} s: "
+                                   "a reader lacks their last samples")
+        return late
 
     def build(self) -> None:
         raise NotImplementedError

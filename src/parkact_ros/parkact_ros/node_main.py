@@ -5,6 +5,7 @@ import faulthandler
 import signal
 import sys
 import threading
+from contextlib import contextmanager
 
 #: the signals that stop a node cleanly (a service manager sends SIGTERM, a closed terminal SIGHUP)
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
@@ -13,6 +14,26 @@ SLOW_STOP_S = 2.0
 #: dumps every thread's Python traceback on stderr, wherever the node is (a launcher sends it
 #: before its SIGKILL, so a node that never reached its teardown still says where it hung)
 DUMP_SIGNAL = signal.SIGUSR1
+
+
+@contextmanager
+def stop_signals_interrupt():
+    """For the block, SIGTERM and SIGHUP raise KeyboardInterrupt as SIGINT does, so a command's
+    one ``except KeyboardInterrupt`` stops what it started whichever signal came; yields the list
+    of the signals that came. (A KeyboardInterrupt raised while rclpy was calling back into
+    Python surfaces as pybind11's RuntimeError: a non-empty list tells that from a failure.)
+    The handlers before are restored at the end."""
+    signalled: list[int] = []
+
+    def stop(signum, frame):
+        signalled.append(signum)
+        raise KeyboardInterrupt
+    old = {s: signal.signal(s, stop) for s in (signal.SIGTERM, signal.SIGHUP)}
+    try:
+        yield signalled
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
 
 
 def _watch_parent() -> None:

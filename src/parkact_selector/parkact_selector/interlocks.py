@@ -61,12 +61,13 @@ class Vehicle:
     received_s: float
 
 
-def _fresh(v: Vehicle | None, now_s: float, p: InterlockParams) -> Vehicle | None:
+def fresh(v: Vehicle | None, now_s: float, p: InterlockParams) -> Vehicle | None:
+    """``v`` if it came within ``p.vehicle_timeout_s`` of ``now_s``, else None (unknown)."""
     return v if v is not None and now_s - v.received_s <= p.vehicle_timeout_s else None
 
 
 def speed_known(v: Vehicle | None, now_s: float, p: InterlockParams) -> float | None:
-    v = _fresh(v, now_s, p)
+    v = fresh(v, now_s, p)
     return v.speed_kph if v is not None and v.speed_valid and math.isfinite(v.speed_kph) else None
 
 
@@ -79,7 +80,7 @@ def check(gear: Gear, current: Gear, vehicle: Vehicle | None, ever_heard: bool, 
     actuator reports ``current``."""
     if not p.require_vehicle and not ever_heard:
         return ACCEPT, "no vehicle signals on this bench (interlocks.require_vehicle false)"
-    v = _fresh(vehicle, now_s, p)
+    v = fresh(vehicle, now_s, p)
     age = "never received" if vehicle is None else f"{now_s - vehicle.received_s:.2f} s old"
     if gear == Gear.P:
         speed = speed_known(vehicle, now_s, p)

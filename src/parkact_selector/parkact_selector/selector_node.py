@@ -251,11 +251,16 @@ class SelectorNode(Node):
         self.action.destroy()
 
     def publish_diagnostics(self):
+        # the vehicle as the interlocks would judge a request now: fresh and valid, or unknown
+        now, p = time.monotonic(), self.interlocks
+        speed, v = il.speed_known(self.vehicle, now, p), il.fresh(self.vehicle, now, p)
         self.pub_diag.publish(diagnostics(
             self, "parkact/selector", OK if self.status is not None else WARN,
             self.last_decision, (("accepted", self.accepted), ("refused", self.refused),
                                  ("goal_active", self.goal is not None),
-                                 ("vehicle", "heard" if self.vehicle_heard else "never"))))
+                                 ("vehicle", "heard" if self.vehicle_heard else "never"),
+                                 ("vehicle_speed_kph", "unknown" if speed is None else f"{speed:.1f}"),
+                                 ("brake_pressed", v.brake_pressed if v is not None and v.brake_valid else "unknown"))))
 
 
 def main(args=None) -> int:

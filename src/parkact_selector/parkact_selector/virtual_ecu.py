@@ -7,8 +7,10 @@ reads the actuator's ``ACTUATOR_STATUS``. Commands (one text line each) change w
   P | notP | R | N | D     the lever            B / B0 / B1    brake toggle / released / pressed
   + / - / speed KPH       the speed (+- 5)      ign / ign0 / ign1   ignition toggle / off / on
   invalid SIGNAL          speed|brake|ignition flagged invalid (valid SIGNAL: again valid)
-  corrupt | repeat | jump | short   the next shifter frame with a bad CRC, a repeated or
-                          skipped counter, a wrong length (the bridge must refuse it)
+  corrupt | repeat | jump | short [GEAR]   the next shifter frame with a bad CRC, a repeated
+                          or skipped counter, a wrong length (the bridge must refuse it); with
+                          GEAR, that frame alone carries it and the lever stays (one line: no
+                          good frame can go between the lever moved and back)
   silent | resume         stop / resume the vehicle frames
   mute | unmute           stop / resume the shifter frames
   babble N                N spoiled shifter frames, one a millisecond (a babbling node)
@@ -57,6 +59,7 @@ class VirtualEcu:
         self.signals = {"VehicleSpeed": speed_kph, "BrakePressed": int(brake), "IgnitionOn": 1,
                         "SpeedValid": 1, "BrakeValid": 1, "IgnitionValid": 1}
         self.spoil: str | None = None
+        self.spoil_gear: int | None = None            # the gear the spoiled frame alone carries
         self.silent = self.muted = False
         self.babble = 0
         self._req_period_s = self.db.get_message_by_name("SHIFTER_REQUEST").cycle_time * 1e-3
@@ -82,7 +85,9 @@ class VirtualEcu:
         elif word in ("invalid", "valid") and arg in _VALID:
             v[_VALID[arg]] = int(word == "valid")
         elif word in _SPOILS:
-            self.spoil = word
+            if arg and arg not in GEARS:
+                raise ValueError(f"unknown gear {arg!r} in {line.strip()!r} (one of {', '.join(GEARS)})")
+            self.spoil, self.spoil_gear = word, (GEARS[arg] if arg else None)
         elif word in ("silent", "resume"):
             self.silent = word == "silent"
         elif word in ("mute", "unmute"):
@@ -114,14 +119,15 @@ class VirtualEcu:
                 self.shifter.counter = (self.shifter.counter - 1) % 16
             elif self.spoil == "jump":
                 self.shifter.counter = (self.shifter.counter + 3) % 16
-            data = bytearray(self.shifter.encode({"GearRequest": self.lever}))
+            gear = self.lever if self.spoil_gear is None else self.spoil_gear   # (set only with a spoil)
+            data = bytearray(self.shifter.encode({"GearRequest": gear}))
             if self.spoil == "corrupt":
                 data[0] ^= 0x01
             elif self.spoil == "short":
                 data = data[:-1]
             if self.spoil:
                 self.sent["spoiled"] += 1
-            self.spoil = None
+            self.spoil = self.spoil_gear = None
             self._send(self.shifter.frame_id, bytes(data))
             self.sent["SHIFTER_REQUEST"] += 1
         if now_s >= self._next_veh_s:

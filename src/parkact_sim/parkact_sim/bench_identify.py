@@ -22,7 +22,11 @@ from parkact_common.params_io import deep_merge
 FACTORS = {"R": 1.2, "kt": 0.95, "J": 0.9, "F0": 1.1, "friction_dynamic": 1.25}
 
 
-def recording(seed: int = 21, factors: dict | None = None):
+def recording(factors: dict | None = None, seed: int = 21, events=None, duration_s: float | None = None,
+              extra: dict | None = None):
+    """A recording of the identify scenario (or ``events`` for ``duration_s``) by a plant whose
+    parameters are the base ones times ``factors`` (default :data:`FACTORS`), ``extra`` merged
+    over them; returns (run, the true raw parameters)."""
     from parkact_controller.actuator import ActuatorController
     from parkact_controller.params import load_controller_params
     from parkact_plant.params import parse_plant_params
@@ -36,13 +40,15 @@ def recording(seed: int = 21, factors: dict | None = None):
     over = {}
     for name, f in (FACTORS if factors is None else factors).items():
         idf._set(over, idf.PARAMETERS[name][0], idf._get(base, idf.PARAMETERS[name][0]) * f)
-    raw = deep_merge(base, over)
+    raw = deep_merge(deep_merge(base, over), extra or {})
     raw["seed"] = seed
     sc = load_scenario("identify")
-    # (the scenario's own controller settings, as parkact sim applies them)
+    # (the scenario's own controller settings, as parkact sim applies them; the recording's
+    # controller tolerates the longer spring loading of a slower motor: it is the plant that is
+    # being measured here, not the supervisor)
     ctl = ActuatorController(load_controller_params(overrides=deep_merge(sc.controller, {"supervisor": {"overcurrent_time_s": 0.4}})))
-    tr = ClosedLoop(Plant(parse_plant_params(raw)), ctl).run(sc.duration_s, sc.events)
-    return from_trajectory(tr, ctl.p.control_period_s, "simulated identify scenario"), raw
+    tr = ClosedLoop(Plant(parse_plant_params(raw)), ctl).run(duration_s or sc.duration_s, events or sc.events)
+    return from_trajectory(tr, ctl.p.control_period_s, f"simulated identify scenario, seed {seed}"), raw
 
 
 def study(cases: int, seed: int = 100) -> dict:

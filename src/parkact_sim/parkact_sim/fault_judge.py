@@ -70,6 +70,7 @@ class MatrixSpec:
     wall_timeout_s: float
     can_babble_frames: int
     can_lever_after_s: float
+    can_accept_wait_s: float
     can_babble_counted_min: float
     can_count_wait_s: float
     can_diagnostics_period_s: float
@@ -96,6 +97,7 @@ def load_spec(path=None) -> MatrixSpec:
                       lockstep_idle_s=float(st["lockstep_idle_s"]), wall_timeout_s=float(st["wall_timeout_s"]),
                       can_babble_frames=int(doc["can"]["babble_frames"]),
                       can_lever_after_s=float(doc["can"]["lever_after_s"]),
+                      can_accept_wait_s=float(doc["can"]["accept_wait_s"]),
                       can_babble_counted_min=float(doc["can"]["babble_counted_min"]),
                       can_count_wait_s=float(doc["can"]["count_wait_s"]),
                       can_diagnostics_period_s=float(doc["can"]["diagnostics_period_s"]),
