@@ -151,11 +151,13 @@ def drive(periods: int, timeout_s: float = 60.0, messages: str = "one") -> dict:
 
         def on_command(data: bytes):
             stamp_s = wire.decode_motor_command(data)[0]
-            if abs(stamp_s * 1e9 - state["k"] * period_ns) < period_ns / 2:
+            # one spin may take several answers in: past the last period nothing more is sent
+            if state["k"] <= periods and abs(stamp_s * 1e9 - state["k"] * period_ns) < period_ns / 2:
                 state["k"] += 1
                 if state["k"] == 1:
                     state["t0"] = time.perf_counter()       # from the first answer: discovery excluded
-                send(state["k"])
+                if state["k"] <= periods:
+                    send(state["k"])
         sub = node.create_subscription(MotorCommand, COMMAND, on_command, qos(False), raw=True)
         node.hot_path.subscriptions = [sub]
         executor = rclpy.executors.SingleThreadedExecutor()
