@@ -1,5 +1,6 @@
 """The real-time plant's deadlines and rest (parkact_common/deadline.py), on a clock the test
 moves; the same loop without ROS (parkact_tools/loop_floor.py), for real."""
+import os
 import subprocess
 import sys
 
@@ -127,22 +128,37 @@ def test_missed_periods_are_counted_under_what_held_the_loop_up():
     assert d.missed_by == {} and "cause" not in d.summary()
 
 
+BLAS_THREADS = ("from threadpoolctl import threadpool_info\n"
+                "print(json.dumps([i['num_threads'] for i in threadpool_info() if i['user_api'] == 'blas']))\n")
+
+
+def _blas_threads(code: str, **env) -> list[int]:
+    out = subprocess.run([sys.executable, "-c", "import json\n" + code + BLAS_THREADS], capture_output=True,
+                         text=True, timeout=60,
+                         env={k: v for k, v in os.environ.items() if not k.endswith("NUM_THREADS")} | env)
+    assert out.returncode == 0, out.stderr
+    return json.loads(out.stdout.splitlines()[-1])
+
+
 def test_a_node_process_runs_blas_on_one_thread():
     """A BLAS worker spinning after a call, raised to SCHED_FIFO with a real-time plant's other
     threads, took the controller's core for 100 ms a shift: every node limits BLAS to one thread
-    before it starts (``parkact_ros.node_main``), numpy's and scipy's copies both."""
-    code = ("import numpy, scipy.linalg\n"
-            "from threadpoolctl import threadpool_info\n"
-            "before = [i['num_threads'] for i in threadpool_info() if i['user_api'] == 'blas']\n"
-            "from parkact_ros.node_main import _single_threaded_blas\n"
-            "_single_threaded_blas()\n"
-            "after = [i['num_threads'] for i in threadpool_info() if i['user_api'] == 'blas']\n"
-            "print(json.dumps([before, after]))\n")
-    out = subprocess.run([sys.executable, "-c", "import json\n" + code], capture_output=True, text=True, timeout=60,
-                         env={k: v for k, v in __import__("os").environ.items() if not k.endswith("NUM_THREADS")})
-    assert out.returncode == 0, out.stderr
-    before, after = json.loads(out.stdout)
-    assert after and all(n == 1 for n in after), (before, after)
+    before it starts (``parkact_ros.node_main``), numpy's and scipy's copies both, loaded before."""
+    if (os.cpu_count() or 1) > 1:
+        assert max(_blas_threads("import numpy, scipy.linalg\n")) > 1     # (what it would have)
+    after = _blas_threads("import numpy, scipy.linalg\nfrom parkact_common.blas import one_blas_thread\n"
+                          "one_blas_thread()\n")
+    assert after and all(n == 1 for n in after), after
+
+
+def test_the_cli_runs_blas_on_one_thread_and_a_count_in_the_environment_wins():
+    """``parkact`` limits BLAS before a verb loads numpy or scipy (beside a real-time stack,
+    ``bench identify`` took 144 s on two threads, 32 s on one); a count the user set stays."""
+    cli_then_numpy = ("from parkact_cli.main import main\ntry:\n    main(['--help'])\nexcept SystemExit:\n    pass\n"
+                      "import numpy, scipy.linalg\n")
+    after = _blas_threads(cli_then_numpy)
+    assert len(after) >= 2 and all(n == 1 for n in after), after
+    assert all(n == 2 for n in _blas_threads(cli_then_numpy, OPENBLAS_NUM_THREADS="2")), "the user's count"
 
 
 @pytest.mark.parametrize("given, expected", [(None, "UDPv4"), ("DEFAULT", "DEFAULT")])

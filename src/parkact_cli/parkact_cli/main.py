@@ -24,6 +24,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
+    # before any verb loads numpy or scipy: identification and sweeps beside a real-time stack
+    # ran 4.5x slower on two BLAS threads (parkact_common.blas)
+    from parkact_common.blas import one_blas_thread
+    one_blas_thread()
     if argv[:1] == ["mcu-emulator"]:
         # its own command line, options and all (argparse's REMAINDER drops a leading --help)
         from parkact_plant.mcu_emulator import main as emulator_main

@@ -58,18 +58,6 @@ def _watch_parent() -> None:
         os.kill(os.getpid(), signal.SIGKILL)
 
 
-def _single_threaded_blas() -> None:
-    """One BLAS thread per node. numpy's and scipy's OpenBLAS start two workers each, and a
-    worker spins for up to ~0.1 s after each call before it sleeps. The plant calls LAPACK (scipy's
-    ``expm``) mid-shift, re-discretising the motor as the winding warms; raised to SCHED_FIFO
-    with the rest of a real-time plant's threads, the spinning worker took the other core from the
-    controller for 100 ms at the end of every shift out of P (commands 3-16 ms late, the runner
-    hunting about not-P, the shift 0.22 s instead of 0.14 s). Matrices of 3 x 3 gain nothing from
-    threads."""
-    from threadpoolctl import threadpool_limits
-    threadpool_limits(limits=1)
-
-
 #: Fast DDS's transports for every parkact process (an explicit setting in the environment wins)
 TRANSPORTS = "UDPv4"
 
@@ -116,12 +104,13 @@ def run_node(factory, label: str, args=None, executor_factory=None, setup_errors
     from rclpy.lifecycle import TransitionCallbackReturn
     from rclpy.signals import SignalHandlerOptions
 
+    from parkact_common.blas import one_blas_thread
     from parkact_common.params_io import ParameterError
 
     from .hot_path import HotPath, drain
     from .managed_node import ManagedNode
     _watch_parent()
-    _single_threaded_blas()
+    one_blas_thread()                                     # (parkact_common.blas says why)
     use_parkact_middleware()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
