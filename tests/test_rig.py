@@ -199,12 +199,12 @@ def test_parkact_sim_runs_a_scenario_on_the_rig(tmp_path):
     from parkact_bag.losses import METADATA_NAME, from_metadata
     losses = from_metadata(bag.metadata.get(METADATA_NAME, {}))
     commands = losses["/parkact/motor_command"]
-    # the 2.9 s run's ~2 900 commands are in the file or counted missing in it: beside the three
-    # SCHED_FIFO processes a recorder on 2 cores may lose many (CI at c8c1e3c: 892 written, a
-    # loaded machine's gaps), never silently
+    # the run's 2 880 commands are in the file or counted missing in it (less any sent before the
+    # recorder's reader matched): beside the three SCHED_FIFO processes a recorder on 2 cores may
+    # lose many (CI at c8c1e3c: 892 written), never silently
     assert not bag.recovered and len(bag.of("/parkact/rig/state")) > 200, bag.note
     assert commands["samples"] == len(bag.of("/parkact/motor_command")), commands
-    assert commands["samples"] + commands["missing_by_stamp"] > 2500, losses
+    assert commands["samples"] + commands["missing_by_stamp"] > 2000, losses
     assert "/parkact/plant/state" not in bag.topics
 
 
