@@ -196,9 +196,13 @@ def test_spoiled_frames_are_counted_and_move_nothing(can_stack):
     w.heard(brake_pressed=True)
     for spoil in ("corrupt", "repeat", "short", "jump"):
         # one line, the next frame alone asking for not-P: three lines (lever, spoil, lever back),
-        # a shifter descheduled between them beside a real-time stack sent a good not-P frame
+        # a shifter descheduled between them beside a real-time stack sent a good not-P frame.
+        # The next spoil only once the bridge refused this one: 0.1 s apart, a shifter descheduled
+        # past its next frame took two lines at once, and the second replaced the first (beside a
+        # stack and a busy process, "wrong length" never came)
+        n = int(w.diag.get("rejected", "0"))
         shifter.send(f"{spoil} notP")
-        w.until(lambda: False, 0.1)
+        assert w.until(lambda: int(w.diag.get("rejected", "0")) > n, 5), (spoil, w.diag)
     assert w.until(lambda: int(w.diag.get("rejected", "0")) >= before + 4, 5), w.diag
     assert {"rejected: CRC mismatch", "rejected: wrong length"} <= set(w.diag), w.diag
     w.until(lambda: False, 0.3)
