@@ -134,6 +134,36 @@ def test_replay_recorded_again_gives_the_same_messages(demo_bag, tmp_path):
         assert sent == got, f"{t}: {len(sent)} recorded, {len(got)} re-recorded, first difference at {first_diff}"
 
 
+def test_a_run_waiting_in_vain_for_its_recorder_says_which_topics_it_lacks(tmp_path):
+    """The scenario runner starts the clock only once the recorder has subscribed to every topic
+    of the run; when that does not come, the error names what was missing and whether anyone
+    publishes it (CI once failed a recorded rig run with nothing but "did not subscribe in time")."""
+    from parkact_bringup.scenario_node import ScenarioRunner
+    rclpy.init()
+    runner = ScenarioRunner([], 1.0, rig=True)
+    rec = None
+    try:
+        with pytest.raises(TimeoutError, match="did not answer on /parkact/recorder/status"):
+            runner.wait_recorder(time.monotonic() + 1.0)
+        # a recorder told to take only the runner's own gear requests: the rest never comes
+        rec = subprocess.Popen([str(executable("parkact_bag", "recorder")), "--ros-args", "-p",
+                                f"output:={tmp_path / 'some.mcap'}", "-p", "topics:=[/parkact/gear_request]"],
+                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+        with pytest.raises(TimeoutError) as err:
+            runner.wait_recorder(time.monotonic() + 8.0)
+        said = str(err.value)
+        assert "did not subscribe to /parkact/current, " in said and "/parkact/rig/state" in said, said
+        assert "/parkact/gear_request" not in said.partition("(")[0], said          # that one it took
+        assert said.endswith("(with a publisher: none)"), said
+    finally:
+        runner.destroy_node()
+        rclpy.try_shutdown()
+        if rec is not None:
+            os.killpg(rec.pid, signal.SIGINT)
+            out, _ = rec.communicate(timeout=20)
+    assert rec.returncode == 0, out
+
+
 def test_sigkill_mid_recording_is_recovered_up_to_the_last_chunk(tmp_path):
     path = tmp_path / "killed.mcap"
     rec = subprocess.Popen([str(executable("parkact_bag", "recorder")), "--ros-args", "-p", f"output:={path}",

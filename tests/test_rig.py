@@ -137,7 +137,10 @@ def _sim_on_rig(tmp_path, record: bool = False, refuse: bool = False):
         res = json.loads(out.stdout.strip().splitlines()[-1]) if out.returncode in (0, 1) and out.stdout.strip() else None
     except json.JSONDecodeError:
         res = None
-    assert res is not None, (out.returncode, out.stdout[-3000:], out.stderr[-3000:])
+    # (a string: pytest shows it whole, where a tuple's repr is cut to its first 240 characters,
+    # and CI at 2e33797 kept only the start of the command's first line)
+    assert res is not None, (f"exit code {out.returncode}\n--- stdout (tail) ---\n{out.stdout[-3000:]}\n"
+                             f"--- stderr (head) ---\n{out.stderr[:4000]}")
     # exit 1 exactly when the run latched a fault of its own
     assert out.returncode == (1 if res["unprovoked_faults"] else 0), out.stdout + out.stderr
     res["emulator_lost_periods"] = emu.lost_periods()

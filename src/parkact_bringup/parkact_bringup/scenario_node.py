@@ -185,12 +185,18 @@ class ScenarioRunner(Node):
     def wait_recorder(self, deadline: float) -> None:
         """Until the recorder subscribes to every topic of the run (before the clock starts)."""
         cli = self.create_client(Trigger, "/parkact/recorder/status")
+        wanted = set(self.RECORDED_RIG if self.rig else self.RECORDED)
+        resp = None
         while True:
             if time.monotonic() > deadline:
-                raise TimeoutError("the recorder did not subscribe to the run's topics in time")
-            resp = call_service(cli, Trigger.Request(), self.spin_once, max(0.0, deadline - time.monotonic()))
-            wanted = self.RECORDED_RIG if self.rig else self.RECORDED
-            if resp is not None and set(wanted) <= set(recorder_counts(resp.message)):
+                if resp is None:
+                    raise TimeoutError("the recorder did not answer on /parkact/recorder/status in time")
+                missing = sorted(wanted - set(recorder_counts(resp.message)))
+                raise TimeoutError(f"the recorder did not subscribe to {', '.join(missing)} in time (with a "
+                                   f"publisher: {', '.join(t for t in missing if self.count_publishers(t)) or 'none'})")
+            answer = call_service(cli, Trigger.Request(), self.spin_once, max(0.0, deadline - time.monotonic()))
+            resp = answer or resp
+            if answer is not None and wanted <= set(recorder_counts(answer.message)):
                 return
             self.spin_once(0.1)
 
@@ -212,8 +218,16 @@ class ScenarioRunner(Node):
                                       and self.count_publishers("/parkact/plant/state") > 0))):
                 break
         else:
-            raise TimeoutError("the stack did not come up (selector, plant services) within "
-                               f"{timeout_s:.0f} s")
+            waited = [what for what, ok in (
+                ("the selector's subscription to /parkact/gear_request", self.pub_req.get_subscription_count() > 0),
+                ("the controller's status", self.status is not None),
+                ("the controller's reset service", self.cli_reset.service_is_ready())) if not ok]
+            if not self.rig:
+                waited += [what for what, ok in (
+                    ("the plant's fault service", self.cli_fault.service_is_ready()),
+                    ("the plant's ground truth", self.count_publishers("/parkact/plant/state") > 0)) if not ok]
+            raise TimeoutError(f"the stack did not come up within {timeout_s:.0f} s: no "
+                               f"{', no '.join(waited) or 'plant supply service'}")
         if recorder:
             self.wait_recorder(deadline)
         if self.wall_clock:
