@@ -5,6 +5,7 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 
 import pytest
@@ -60,17 +61,39 @@ def test_every_spoiled_frame_is_refused_and_counted_and_a_good_one_decoded():
 # ---------------------------------------------------------------------------- on the bus
 class Shifter:
     def __init__(self, port=PORT):
+        # its output to a file: what it did is read back when a test fails (``tail``)
+        self.out = tempfile.NamedTemporaryFile("w+", prefix="can-shifter-", suffix=".log")
         self.p = subprocess.Popen([sys.executable, "-m", "parkact_cli.main", "can-shifter", "--channel", GROUP,
-                                   "--port", str(port)], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                   "--port", str(port)], stdin=subprocess.PIPE, stdout=self.out,
                                   stderr=subprocess.STDOUT, text=True, start_new_session=True)
-        assert "can-shifter on" in self.p.stdout.readline()
+        deadline = time.monotonic() + 30
+        while "can-shifter on" not in self.tail():
+            assert self.p.poll() is None and time.monotonic() < deadline, self.tail()
+            time.sleep(0.05)
 
-    def send(self, line):
+    def tail(self, n: int = 12) -> str:
+        return "".join(self._log().splitlines(keepends=True)[-n:])
+
+    def send(self, line, timeout_s: float = 10.0):
+        """Send a line and wait until the shifter says it applied it: beside a real-time stack a
+        descheduled shifter took two lines at once, or a test judged before the line took effect
+        (the selector saw the vehicle as unknown in a gap of the frames before ``silent`` came)."""
+        echo = f"can-shifter: {line}\n"
+        before = self._log().count(echo)
         self.p.stdin.write(line + "\n")
         self.p.stdin.flush()
+        deadline = time.monotonic() + timeout_s
+        while self._log().count(echo) == before:
+            assert self.p.poll() is None and time.monotonic() < deadline, f"{line!r} not applied:\n{self.tail()}"
+            time.sleep(0.01)
+
+    def _log(self) -> str:
+        with open(self.out.name) as f:
+            return f.read()
 
     def stop(self):
-        self.send("quit")
+        self.p.stdin.write("quit\n")
+        self.p.stdin.flush()
         try:
             return self.p.wait(timeout=5)
         except subprocess.TimeoutExpired:
@@ -85,6 +108,7 @@ class Watch:
         self.decisions = []
         self.diag = {}
         self.selector = {}
+        self.selector_n = 0                  # selector diagnostics heard
         self.node.create_subscription(ActuatorStatus, "/parkact/status", lambda m: setattr(self, "status", m), STATUS_QOS)
         self.node.create_subscription(SelectorDecision, "/parkact/selector/decision", self.decisions.append, DECISION_QOS)
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._diag, DIAGNOSTICS_QOS)
@@ -95,6 +119,15 @@ class Watch:
                 self.diag = {kv.key: kv.value for kv in s.values}
             elif s.name == "parkact/selector":
                 self.selector = {kv.key: kv.value for kv in s.values}
+                self.selector_n += 1
+
+    def said(self, shifter=None) -> str:
+        """What the stack, the bridge and the shifter last said, whole (a test's failure message:
+        pytest cuts a dict's repr to 240 characters)."""
+        s = self.status
+        status = "none" if s is None else f"state {s.state} gear {s.gear} target {s.target_gear} faults {s.faults}"
+        return (f"status: {status}\ndecisions: {[d.reason for d in self.decisions][-4:]}\nbridge: {self.diag}\n"
+                f"selector: {self.selector}" + (f"\nshifter (tail):\n{shifter.tail()}" if shifter else ""))
 
     def until(self, cond, timeout_s=10.0):
         return spin_until(self.node, cond, timeout_s)
@@ -107,8 +140,11 @@ class Watch:
         vehicle was still fresh; and waiting for the bridge's /parkact/vehicle was not enough
         either: the selector once judged a P on an older speed than a probe of it had heard."""
         want = {k: v for k, v in (("vehicle_speed_kph", speed_kph), ("brake_pressed", brake_pressed)) if v is not None}
-        assert self.until(lambda: all(self.selector.get(k) == str(v) for k, v in want.items()), timeout_s), \
-            (want, self.selector)
+        # in diagnostics sent after the call (the shifter's line applied): one from before, taken
+        # in a gap of the frames, showed a vehicle "unknown" that had not gone silent yet
+        n = self.selector_n
+        assert self.until(lambda: self.selector_n > n and all(self.selector.get(k) == str(v) for k, v in want.items()),
+                          timeout_s), f"waiting for {want}:\n{self.said()}"
 
     def ready_in(self, gear):
         s = self.status
@@ -167,29 +203,41 @@ def test_the_bus_socket_gets_the_receive_buffer_asked_within_the_kernels_cap():
         virtual.shutdown()
 
 
+def _start_in_p(w, shifter):
+    """The state every bus test starts from, whatever the one before left (one that failed
+    mid-way left not-P, and the next ones failed on it): both ECUs on the bus, standing, brake
+    released, the actuator ready in P."""
+    for line in ("unmute", "resume", "speed 0", "B1", "P"):
+        shifter.send(line)
+    assert w.until(lambda: w.ready_in(Gear.P), 15), w.said(shifter)
+    shifter.send("B0")
+    w.heard(speed_kph="0.0", brake_pressed=False)
+
+
 def test_shifts_from_can_frames_only_with_the_brake_and_refusals_say_why(can_stack):
     st, w, shifter = can_stack
+    _start_in_p(w, shifter)
     shifter.send("notP")                                       # brake released: refused
     assert w.until(lambda: any(d.source == "can" and not d.accepted and "brake pressed" in d.reason
-                               for d in w.decisions), 5), [d.reason for d in w.decisions]
+                               for d in w.decisions), 5), w.said(shifter)
     w.until(lambda: False, 0.3)
-    assert w.ready_in(Gear.P)
+    assert w.ready_in(Gear.P), w.said(shifter)
     shifter.send("B1")                                         # the held lever is asked again
-    assert w.until(lambda: w.ready_in(Gear.NOT_P), 10), (w.status, [d.reason for d in w.decisions][-3:])
+    assert w.until(lambda: w.ready_in(Gear.NOT_P), 10), w.said(shifter)
     shifter.send("speed 20")
     w.heard(speed_kph="20.0")                                  # the car is moving before the lever does
     shifter.send("P")                                          # too fast for P
     assert w.until(lambda: any(d.source == "can" and not d.accepted and "above 3 km/h" in d.reason
-                               for d in w.decisions), 5), [d.reason for d in w.decisions][-3:]
+                               for d in w.decisions), 5), w.said(shifter)
     w.until(lambda: False, 0.3)
-    assert w.ready_in(Gear.NOT_P)
+    assert w.ready_in(Gear.NOT_P), w.said(shifter)
     shifter.send("speed 0")
-    assert w.until(lambda: w.ready_in(Gear.P), 10), [d.reason for d in w.decisions][-3:]
+    assert w.until(lambda: w.ready_in(Gear.P), 10), w.said(shifter)
 
 
 def test_spoiled_frames_are_counted_and_move_nothing(can_stack):
     st, w, shifter = can_stack
-    assert w.until(lambda: w.ready_in(Gear.P), 10)
+    _start_in_p(w, shifter)
     before = int(w.diag.get("rejected", "0"))
     n_decisions = len(w.decisions)
     shifter.send("B1")
@@ -202,26 +250,28 @@ def test_spoiled_frames_are_counted_and_move_nothing(can_stack):
         # stack and a busy process, "wrong length" never came)
         n = int(w.diag.get("rejected", "0"))
         shifter.send(f"{spoil} notP")
-        assert w.until(lambda: int(w.diag.get("rejected", "0")) > n, 5), (spoil, w.diag)
-    assert w.until(lambda: int(w.diag.get("rejected", "0")) >= before + 4, 5), w.diag
-    assert {"rejected: CRC mismatch", "rejected: wrong length"} <= set(w.diag), w.diag
+        assert w.until(lambda: int(w.diag.get("rejected", "0")) > n, 5), f"{spoil}:\n{w.said(shifter)}"
+    assert w.until(lambda: int(w.diag.get("rejected", "0")) >= before + 4, 5), w.said(shifter)
+    assert {"rejected: CRC mismatch", "rejected: wrong length"} <= set(w.diag), w.said(shifter)
     w.until(lambda: False, 0.3)
-    assert w.ready_in(Gear.P)
+    assert w.ready_in(Gear.P), w.said(shifter)
 
 
 def test_a_silent_vehicle_is_no_permission(can_stack):
     st, w, shifter = can_stack
-    assert w.until(lambda: w.ready_in(Gear.P), 10)
+    _start_in_p(w, shifter)
+    shifter.send("B1")                                         # all it takes, once the vehicle is back
+    w.heard(brake_pressed=True)
     shifter.send("silent")
     w.heard(speed_kph="unknown", brake_pressed="unknown")
     shifter.send("notP")
     assert w.until(lambda: any(d.source == "can" and not d.accepted and "missing" in d.reason
-                               for d in w.decisions), 5), [d.reason for d in w.decisions][-3:]
-    assert w.until(lambda: w.diag.get("stale: VEHICLE_STATE") == "True", 3), w.diag
+                               for d in w.decisions), 5), w.said(shifter)
+    assert w.until(lambda: w.diag.get("stale: VEHICLE_STATE") == "True", 3), w.said(shifter)
     shifter.send("resume")
-    assert w.until(lambda: w.ready_in(Gear.NOT_P), 10), [d.reason for d in w.decisions][-3:]
+    assert w.until(lambda: w.ready_in(Gear.NOT_P), 10), w.said(shifter)
     shifter.send("P")
-    assert w.until(lambda: w.ready_in(Gear.P), 10)
+    assert w.until(lambda: w.ready_in(Gear.P), 10), w.said(shifter)
 
 
 def test_the_bus_silent_mid_shift_finishes_the_shift_and_refuses_what_follows(can_stack):
@@ -229,27 +279,29 @@ def test_the_bus_silent_mid_shift_finishes_the_shift_and_refuses_what_follows(ca
     accepted, the vehicle becomes unknown, nothing new is taken), then a babbling shifter
     (a frame every millisecond, most of them spoiled): counted, nothing moves."""
     st, w, shifter = can_stack
-    assert w.until(lambda: w.ready_in(Gear.P), 10)
+    _start_in_p(w, shifter)
     shifter.send("B1")
     w.heard(brake_pressed=True)
     shifter.send("notP")
-    assert w.until(lambda: w.status is not None and w.status.state == State.SHIFTING, 5)
+    assert w.until(lambda: w.status is not None and w.status.state == State.SHIFTING, 5), w.said(shifter)
     shifter.send("silent")                                     # the vehicle gone mid-shift ...
     shifter.send("mute")                                       # ... and the shifter too
-    assert w.until(lambda: w.ready_in(Gear.NOT_P), 10), w.status
+    assert w.until(lambda: w.ready_in(Gear.NOT_P), 10), w.said(shifter)
     assert w.until(lambda: w.diag.get("stale: VEHICLE_STATE") == "True"
-                   and w.diag.get("stale: SHIFTER_REQUEST") == "True", 3), w.diag
+                   and w.diag.get("stale: SHIFTER_REQUEST") == "True", 3), w.said(shifter)
     shifter.send("unmute")
     shifter.send("resume")
     shifter.send("B1")
     w.heard(brake_pressed=True)
     before = int(w.diag.get("rejected", "0"))
     shifter.send("babble 300")                                 # 300 spoiled frames at 1 kHz
-    w.until(lambda: False, 0.6)
-    assert w.until(lambda: int(w.diag.get("rejected", "0")) >= before + 250, 5), w.diag
-    assert w.ready_in(Gear.NOT_P)
+    # until the shifter has sent them all (beside a real-time stack, a lockstep one and two busy
+    # processes it sent 120 in 5.6 s), then the bridge's count
+    assert w.until(lambda: "babble done" in shifter.tail(), 60), w.said(shifter)
+    assert w.until(lambda: int(w.diag.get("rejected", "0")) >= before + 250, 5), w.said(shifter)
+    assert w.ready_in(Gear.NOT_P), w.said(shifter)
     shifter.send("P")
-    assert w.until(lambda: w.ready_in(Gear.P), 10)
+    assert w.until(lambda: w.ready_in(Gear.P), 10), w.said(shifter)
 
 
 

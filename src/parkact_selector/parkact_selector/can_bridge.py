@@ -68,29 +68,38 @@ class CanBridge(Node):
         self.vehicle_stale_sent = False
         self.lock = threading.Lock()
         steady = rclpy.clock.Clock(clock_type=rclpy.clock.ClockType.STEADY_TIME)
-        cycle_s = self.db.get_message_by_name("ACTUATOR_STATUS").cycle_time * 1e-3
-        self.create_timer(cycle_s, self.send_status, clock=steady)
-        self.create_timer(0.01, self.watch, clock=steady)
+        self.status_cycle_s = self.db.get_message_by_name("ACTUATOR_STATUS").cycle_time * 1e-3
         self.create_timer(p["diagnostics_period_s"], self.publish_diagnostics, clock=steady)
         self.running = True
-        self.reader = threading.Thread(target=self.read_loop, name="can_reader", daemon=True)
+        # one thread owns the bus: frames in, the staleness watch, the status frames out. As
+        # executor timers (10 and 20 ms) they cost a wait-set rebuild each, a tenth of a core,
+        # and a bridge with a share of a busy machine's core fell seconds behind its bus
+        self.reader = threading.Thread(target=self.bus_loop, name="can_bus", daemon=True)
         self.reader.start()
         self.get_logger().info(f"CAN bridge on {p['interface']} {p['channel']}: "
                                f"{', '.join(m.name for m in self.db.messages)}")
 
     # ------------------------------------------------------------------ frames in
-    def read_loop(self):
+    def bus_loop(self):
+        """Frames in as they come; at least every status cycle the watch and, when due, the
+        status frame out."""
+        next_status_s = time.monotonic()
         while self.running:
             try:
-                frame = self.bus.recv(timeout=0.05)
+                frame = self.bus.recv(timeout=max(0.0, next_status_s - time.monotonic()))
             except Exception as exc:            # a bus gone (socketcan down): say so, keep trying
                 self.get_logger().error(f"CAN receive failed: {exc}", throttle_duration_sec=5.0)
                 time.sleep(0.1)
-                continue
-            if frame is None or frame.is_error_frame or frame.is_remote_frame:
-                continue
+                frame = None
+            now = time.monotonic()
             with self.lock:
-                self.take(frame.arbitration_id, bytes(frame.data), time.monotonic())
+                if frame is not None and not frame.is_error_frame and not frame.is_remote_frame:
+                    self.take(frame.arbitration_id, bytes(frame.data), now)
+                self.watch(now)
+            if now >= next_status_s:
+                self.send_status()
+                # on its cycle; after a stall, from now (no burst of the frames not sent)
+                next_status_s = max(next_status_s + self.status_cycle_s, now)
 
     def take(self, frame_id: int, data: bytes, now_s: float):
         v = self.rx.check(frame_id, data, now_s)
@@ -117,20 +126,19 @@ class CanBridge(Node):
         self.pub_req.publish(GearRequest(gear=gear, source="can"))
         self.lever_sent_s = now_s
 
-    def watch(self):
+    def watch(self, now: float):
         """Staleness: a silent vehicle is published once as unknown; a silent shifter's last
-        lever stays (the selector holds the gear it has); a held lever is asked again."""
-        now = time.monotonic()
-        with self.lock:
-            if self.rx.stale("VEHICLE_STATE", now) and self.rx.last_ok_s["VEHICLE_STATE"] is not None \
-                    and not self.vehicle_stale_sent:
-                self.vehicle_stale_sent = True
-                self.pub_vehicle.publish(VehicleState(source="can (stale)"))
-                self.get_logger().warn("VEHICLE_STATE stale: published as unknown")
-            st = self.status
-            if (self.lever is not None and not self.rx.stale("SHIFTER_REQUEST", now) and st is not None
-                    and st.target_gear != self.lever and now - self.lever_sent_s > self.p["request_repeat_s"]):
-                self._request(self.lever, now)
+        lever stays (the selector holds the gear it has); a held lever is asked again. (Called
+        with the lock held.)"""
+        if self.rx.stale("VEHICLE_STATE", now) and self.rx.last_ok_s["VEHICLE_STATE"] is not None \
+                and not self.vehicle_stale_sent:
+            self.vehicle_stale_sent = True
+            self.pub_vehicle.publish(VehicleState(source="can (stale)"))
+            self.get_logger().warn("VEHICLE_STATE stale: published as unknown")
+        st = self.status
+        if (self.lever is not None and not self.rx.stale("SHIFTER_REQUEST", now) and st is not None
+                and st.target_gear != self.lever and now - self.lever_sent_s > self.p["request_repeat_s"]):
+            self._request(self.lever, now)
 
     # ------------------------------------------------------------------ frames out
     def on_status(self, msg: ActuatorStatus):

@@ -21,7 +21,9 @@ from crc import Calculator, Crc8
 
 from parkact_common.config import config_path
 
-_CRC8 = Calculator(Crc8.SAEJ1850)
+# (table driven: bit by bit it took 265 us a frame here, a bridge on a busy machine then fell seconds
+# behind its bus; the table takes 30 us)
+_CRC8 = Calculator(Crc8.SAEJ1850, optimized=True)
 
 
 def open_bus(interface: str, channel: str, port: int, receive_buffer_bytes: int = 0):
