@@ -16,3 +16,54 @@ os.environ.setdefault("RCUTILS_LOGGING_USE_STDOUT", "1")
 from parkact_common.blas import one_blas_thread  # noqa: E402  (after the environment above)
 
 one_blas_thread()
+
+
+import signal  # noqa: E402
+import time  # noqa: E402
+
+import pytest  # noqa: E402
+
+_DOMAIN_ENTRY = f"ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']}".encode()
+
+
+def _our_domain_processes() -> dict[int, str]:
+    """Every process of this user started with this run's ROS_DOMAIN_ID (the node processes the
+    tests start inherit it), but this one: pid -> command line."""
+    found = {}
+    for entry in os.scandir("/proc"):
+        if not entry.name.isdigit() or int(entry.name) == os.getpid():
+            continue
+        try:
+            with open(f"/proc/{entry.name}/environ", "rb") as f:
+                if _DOMAIN_ENTRY not in f.read().split(b"\0"):
+                    continue
+            with open(f"/proc/{entry.name}/cmdline", "rb") as f:
+                cmd = f.read().replace(b"\0", b" ").decode(errors="replace").strip()
+            with open(f"/proc/{entry.name}/stat", "rb") as f:
+                if f.read().rsplit(b")", 1)[1].split()[0] == b"Z":
+                    continue                      # exited, its parent not yet told
+        except OSError:
+            continue                              # gone meanwhile, or not ours to read
+        found[int(entry.name)] = cmd
+    return found
+
+
+_BEFORE = set(_our_domain_processes())            # (someone's stack on this domain: not ours to judge)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def no_process_outlives_its_module(request):
+    """A module's tests leave no process behind on the run's domain: a leaked node answers the next
+    module's service calls and publishes into its topics (its recorder, its controller status). One
+    still there 10 s after the module ends is killed and named, failing the module's last test."""
+    yield
+    deadline = time.monotonic() + 10.0
+    while (left := {p: c for p, c in _our_domain_processes().items() if p not in _BEFORE}) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    for pid in left:
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except OSError:
+            pass
+    assert not left, f"{request.module.__name__} left {len(left)} process(es) running (killed now): " + \
+        "; ".join(f"{p}: {c[:200]}" for p, c in left.items())
