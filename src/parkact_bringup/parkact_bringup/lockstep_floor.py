@@ -27,6 +27,8 @@ import subprocess
 import sys
 import time
 
+from parkact_ros.node_main import init_keeping_our_handlers
+
 SAMPLE, COMMAND = "/parkact_bench/floor_sample", "/parkact_bench/floor_command"
 CURRENT, SUPPLY, TRUTH = "/parkact_bench/floor_current", "/parkact_bench/floor_supply", "/parkact_bench/floor_truth"
 
@@ -46,14 +48,6 @@ def _node(name):
     return node, n, JointState, MotorCommand, lambda writer: loop_qos(n.loop_reliability, writer=writer)
 
 
-def _init_keeping_our_handlers():
-    """rclpy.init without its signal handlers: its own shuts the context down wherever the loop
-    is, and a wait set then fails to build (a traceback at every stop); ours end the loop."""
-    import rclpy
-    from rclpy.signals import SignalHandlerOptions
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-
-
 def echo(messages: str = "one") -> int:
     """The controller's side: answer every sample (with ``messages`` "stack", every period's
     three) with a command stamped as it."""
@@ -64,7 +58,7 @@ def echo(messages: str = "one") -> int:
     stop = {"now": False}
     for s in (signal.SIGTERM, signal.SIGINT):
         signal.signal(s, lambda *_: stop.__setitem__("now", True))
-    _init_keeping_our_handlers()
+    init_keeping_our_handlers()
     node, _, JointState, MotorCommand, qos = _node("lockstep_floor_echo")
     pub = node.create_publisher(MotorCommand, COMMAND, qos(True))
 
@@ -106,7 +100,7 @@ def truth_reader(messages: str = "stack") -> int:
     stop = {"now": False}
     for s in (signal.SIGTERM, signal.SIGINT):
         signal.signal(s, lambda *_: stop.__setitem__("now", True))
-    _init_keeping_our_handlers()
+    init_keeping_our_handlers()
     node, _, _, _, qos = _node("lockstep_floor_truth")
     subs = [node.create_subscription(PlantState, TRUTH, lambda _: None, TRUTH_QOS, raw=True)]
     if messages == "combined":

@@ -85,6 +85,15 @@ def use_parkact_middleware() -> None:
     os.environ.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", str(config_path("fastdds.xml")))
 
 
+def init_keeping_our_handlers(args=None) -> None:
+    """``rclpy.init`` without rclpy's signal handlers: its own shuts the context down (or raises
+    KeyboardInterrupt) wherever the loop is, and a wait set then fails to build; the caller's
+    handlers only set a flag its loop checks between rounds."""
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+
+
 def run_node(factory, label: str, args=None, executor_factory=None, setup_errors=()) -> int:
     """Create the node, spin it until a stop signal, tear it down; returns the exit code.
 
@@ -102,7 +111,6 @@ def run_node(factory, label: str, args=None, executor_factory=None, setup_errors
     from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.lifecycle import TransitionCallbackReturn
-    from rclpy.signals import SignalHandlerOptions
 
     from parkact_common.blas import one_blas_thread
     from parkact_common.params_io import ParameterError
@@ -112,7 +120,7 @@ def run_node(factory, label: str, args=None, executor_factory=None, setup_errors
     _watch_parent()
     one_blas_thread()                                     # (parkact_common.blas says why)
     use_parkact_middleware()
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    init_keeping_our_handlers(args)
     stop = threading.Event()
     for sig in STOP_SIGNALS:
         signal.signal(sig, lambda *_: stop.set())
