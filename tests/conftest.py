@@ -23,19 +23,22 @@ import time  # noqa: E402
 
 import pytest  # noqa: E402
 
-_DOMAIN_ENTRY = f"ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']}".encode()
+#: what this run's processes carry (they inherit the environment): another run on this machine,
+#: even on the same domain, is not ours to judge or to kill
+os.environ["PARKACT_TEST_RUN"] = f"{os.getpid()}-{os.urandom(4).hex()}"
+_RUN_ENTRY = f"PARKACT_TEST_RUN={os.environ['PARKACT_TEST_RUN']}".encode()
 
 
-def _our_domain_processes() -> dict[int, str]:
-    """Every process of this user started with this run's ROS_DOMAIN_ID (the node processes the
-    tests start inherit it), but this one: pid -> command line."""
+def _our_processes() -> dict[int, str]:
+    """Every process started by this run (the node processes the tests start inherit its
+    ``PARKACT_TEST_RUN``), but this one: pid -> command line."""
     found = {}
     for entry in os.scandir("/proc"):
         if not entry.name.isdigit() or int(entry.name) == os.getpid():
             continue
         try:
             with open(f"/proc/{entry.name}/environ", "rb") as f:
-                if _DOMAIN_ENTRY not in f.read().split(b"\0"):
+                if _RUN_ENTRY not in f.read().split(b"\0"):
                     continue
             with open(f"/proc/{entry.name}/cmdline", "rb") as f:
                 cmd = f.read().replace(b"\0", b" ").decode(errors="replace").strip()
@@ -48,22 +51,22 @@ def _our_domain_processes() -> dict[int, str]:
     return found
 
 
-_BEFORE = set(_our_domain_processes())            # (someone's stack on this domain: not ours to judge)
-
-
 @pytest.fixture(scope="module", autouse=True)
 def no_process_outlives_its_module(request):
-    """A module's tests leave no process behind on the run's domain: a leaked node answers the next
-    module's service calls and publishes into its topics (its recorder, its controller status). One
-    still there 10 s after the module ends is killed and named, failing the module's last test."""
+    """A module's tests leave no process of theirs behind: a leaked node answers the next module's
+    service calls and publishes into its topics (its recorder, its controller status). One still
+    there 10 s after the module ends is killed and named, failing the module's last test (one
+    already there when the module began is named as an earlier module's)."""
+    earlier = set(_our_processes())
     yield
     deadline = time.monotonic() + 10.0
-    while (left := {p: c for p, c in _our_domain_processes().items() if p not in _BEFORE}) and time.monotonic() < deadline:
+    while (left := _our_processes()) and time.monotonic() < deadline:
         time.sleep(0.2)
     for pid in left:
         try:
             os.kill(pid, signal.SIGKILL)
         except OSError:
             pass
-    assert not left, f"{request.module.__name__} left {len(left)} process(es) running (killed now): " + \
-        "; ".join(f"{p}: {c[:200]}" for p, c in left.items())
+    assert not left, f"{len(left)} process(es) left running (killed now): " + "; ".join(
+        f"{p} ({'from an earlier module' if p in earlier else request.module.__name__}): {c[:200]}"
+        for p, c in left.items())
