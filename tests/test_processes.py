@@ -94,3 +94,49 @@ def test_a_signal_to_parkact_sim_mid_run_stops_every_node_it_started(sig, tmp_pa
         # what was recorded up to the signal is a readable bag with its summary
         rep = subprocess.run(CLI + ["report", str(tmp_path / "r.mcap")], capture_output=True, text=True, timeout=60)
         assert rep.returncode == 0, rep.stdout + rep.stderr
+
+
+def _descendants(pid: int) -> list[int]:
+    found, todo = [], [pid]
+    while todo:
+        kids = _children(todo.pop())
+        found += kids
+        todo += kids
+    return found
+
+
+def _cmdline(pid: int) -> str:
+    try:
+        return open(f"/proc/{pid}/cmdline").read().replace("\0", " ")
+    except OSError:
+        return ""
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL])
+def test_a_signal_to_a_benchmark_stops_the_processes_its_floors_started(sig):
+    # the machine's real-time floor is a process of the bench's own, running for a minute here:
+    # the signal must end it (SIGTERM: the bench stops it; SIGKILL: it dies with the bench)
+    proc = subprocess.Popen(CLI + ["bench", "stack", "--json", "--rounds", "1", "--duration", "60"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 240
+    tree = []
+    while time.monotonic() < deadline and proc.poll() is None:
+        tree = _descendants(proc.pid)
+        if any("parkact_sim.loop_floor" in _cmdline(p) for p in tree):
+            break
+        time.sleep(0.1)
+    else:
+        proc.kill()
+        raise AssertionError(f"no loop floor seen running (exit {proc.poll()}): {proc.stderr.read()[-2000:]}")
+    proc.send_signal(sig)
+    proc.wait(30)
+    try:
+        assert _gone(tree), f"left running after {sig.name}: {[_cmdline(p) for p in tree if _cmdline(p)]}"
+    finally:
+        for pid in tree:
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+    if sig == signal.SIGTERM:
+        assert proc.returncode == 128 + signal.SIGTERM, proc.stderr.read()[-2000:]

@@ -25,6 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
+from parkact_common.parent import child_env
+
 
 def pty_round_trip(n: int = 2000) -> dict:
     """A COMMAND frame out and a SAMPLE frame back over a pty, between two threads, no ROS."""
@@ -83,7 +85,7 @@ def bench_rig(as_json: bool, duration_s: float = 60.0, warmup_s: float = 3.0) ->
         emu = subprocess.Popen([sys.executable, "-m", "parkact_plant.mcu_emulator", "--pty", str(link),
                                 "--figures", str(emu_figures)],
                                stdin=subprocess.PIPE, stdout=open(Path(tmp) / "emulator.log", "w"),
-                               stderr=subprocess.STDOUT, start_new_session=True)
+                               stderr=subprocess.STDOUT, start_new_session=True, env=child_env())
         rclpy.init()
         states: list = []
         try:

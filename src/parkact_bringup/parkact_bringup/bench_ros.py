@@ -4,6 +4,7 @@ from __future__ import annotations
 import json
 import time
 
+from parkact_common.parent import child_env
 
 from parkact_sim.bench_plant import PERIOD_S, missing_periods
 from parkact_sim.loop_figures import LOOP_CAUSES, combine, loop_json, loop_text
@@ -15,7 +16,7 @@ def loop_floor(duration_s: float) -> dict:
     import subprocess
     import sys
     out = subprocess.run([sys.executable, "-m", "parkact_sim.loop_floor", "--duration", f"{duration_s:g}"],
-                         capture_output=True, text=True, timeout=duration_s + 120.0)
+                         capture_output=True, text=True, timeout=duration_s + 120.0, env=child_env())
     if out.returncode:
         raise RuntimeError(f"loop_floor failed ({out.returncode}): {out.stderr.strip()[-300:]}")
     return json.loads(out.stdout)
@@ -27,7 +28,7 @@ def lockstep_floor(periods: int, messages: str = "one") -> dict:
     import subprocess
     import sys
     out = subprocess.run([sys.executable, "-m", "parkact_bringup.lockstep_floor", "--periods", str(periods),
-                          "--messages", messages], capture_output=True, text=True, timeout=180.0)
+                          "--messages", messages], capture_output=True, text=True, timeout=180.0, env=child_env())
     if out.returncode:
         raise RuntimeError(f"lockstep_floor failed ({out.returncode}): {out.stderr.strip()[-300:]}")
     return json.loads(out.stdout.strip().splitlines()[-1])
@@ -218,7 +219,8 @@ def _recorded_demo(path, load: int = 0, fifo_priority: int = 1) -> tuple[int, fl
     from parkact_common.load import busy
     with busy(load, fifo_priority) as notes:
         proc = subprocess.run([sys.executable, "-m", "parkact_bringup.run_ros", "--scenario", "demo", "--record",
-                               str(path), "--rtf", "0"], capture_output=True, text=True, timeout=600)
+                               str(path), "--rtf", "0"], capture_output=True, text=True, timeout=600,
+                              env=child_env())
     if proc.returncode != 0:
         raise RuntimeError(proc.stdout + proc.stderr)
     res = json.loads(proc.stdout.strip().splitlines()[-1])
@@ -310,7 +312,7 @@ def bench_record(as_json: bool, n_messages: int = 20000, load: int = 0, realtime
     rec = subprocess.Popen([str(executable("parkact_bag", "recorder")), "--ros-args", "-p", f"output:={out}",
                             "-p", f"topics:=[/bench,{','.join(be_topics)}]"],
                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                           start_new_session=True)
+                           start_new_session=True, env=child_env())
     rclpy.init()
     node = rclpy.create_node("bench_publisher")
     # the writer keeps the whole burst until acknowledged: what is lost is lost at the recorder
@@ -433,7 +435,7 @@ def bench_record(as_json: bool, n_messages: int = 20000, load: int = 0, realtime
           "the plant's last sample")
     print(f"  (the burst went out at {pub_rate:.0f} msgs/s: the recorder cannot take faster than that)")
     print(f"recorder / raw writer: {rec_rate / raw_rate:.2f}")
-    print(f"best effort, the burst offered at " + ", ".join(f"{int(r) // 1000}k" for r in be_rows) + " msgs/s: taken "
+    print("best effort, the burst offered at " + ", ".join(f"{int(r) // 1000}k" for r in be_rows) + " msgs/s: taken "
           + ", ".join(f"{v['taken']} ({v['msgs_per_s']:.0f}/s)" for v in be_rows.values())
           + f"; the highest taken whole {be_rate:.0f} msgs/s, {be_rate / raw_rate:.2f} of the raw writer")
     print(f"  CPU: the recorder's thread {figures['recorder_cpu_us_per_msg']:.1f} us a message (with a core of its "

@@ -9,11 +9,12 @@ them coming: ``python -m parkact_bringup.churn --every 1.0`` starts one per peri
 from __future__ import annotations
 
 import argparse
-import os
 import signal
 import subprocess
 import sys
 import time
+
+from parkact_common.parent import child_env
 
 KINDS = ("list", "echo", "call", "param")
 
@@ -96,7 +97,7 @@ def churn(every_s: float, max_running: int = 2, visit_timeout_s: float = 20.0) -
         # with Fast DDS's default transports, as the upstream ros2 tools come (the parkact
         # processes, whose environment this inherits, run UDP alone: parkact_ros.node_main)
         running.append((kind, subprocess.Popen([sys.executable, "-m", "parkact_bringup.churn", "--once", kind],
-                                               env=os.environ | {"FASTDDS_BUILTIN_TRANSPORTS": "DEFAULT"}),
+                                               env=child_env(FASTDDS_BUILTIN_TRANSPORTS="DEFAULT")),
                         time.monotonic()))
         counts["started"] += 1
         k += 1
@@ -117,6 +118,8 @@ def main(argv=None) -> int:
     g.add_argument("--once", choices=KINDS)
     g.add_argument("--every", type=float, metavar="S")
     args = ap.parse_args(argv)
+    from parkact_common.parent import die_with_parent
+    die_with_parent()                         # started by a command: ends with it
     if args.once:
         return once(args.once)
     import json

@@ -19,6 +19,7 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 
 from parkact_common.codes import FaultBit, Gear, State, fault_names
+from parkact_common.parent import child_env
 from parkact_controller.params import load_controller_node_params, load_controller_params
 from parkact_plant.params import load_plant_node_params
 
@@ -291,7 +292,7 @@ def run_stack_matrix(cases, spec: MatrixSpec | None = None, jobs: int = 1, progr
         f, p = case
         domain = free.get()          # a domain id is never shared by two rows running at once
         try:
-            env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+            env = child_env(ROS_DOMAIN_ID=str(domain))
             sets_args = [a for kv in sets for a in ("--set", kv)]
             out = subprocess.run([sys.executable, "-m", "parkact_bringup.fault_matrix_ros", f"{f}:{p}", *sets_args],
                                  capture_output=True, text=True, env=env, timeout=spec.wall_timeout_s + 60)
@@ -319,6 +320,8 @@ def main(argv=None) -> int:
     ap.add_argument("case", metavar="FAULT:PHASE")
     ap.add_argument("--set", action="append", default=[], metavar="NODE:NAME=VALUE")
     args = ap.parse_args(argv)
+    from parkact_common.parent import die_with_parent
+    die_with_parent()                         # started by a command: ends with it
     fault, _, phase = args.case.partition(":")
     overrides = parse_override(args.set, ("plant", "controller", "selector"))
     import rclpy

@@ -27,6 +27,7 @@ import subprocess
 import sys
 import time
 
+from parkact_common.parent import child_env
 from parkact_ros.node_main import init_keeping_our_handlers
 
 SAMPLE, COMMAND = "/parkact_bench/floor_sample", "/parkact_bench/floor_command"
@@ -122,10 +123,11 @@ def drive(periods: int, timeout_s: float = 60.0, messages: str = "one") -> dict:
     from parkact_ros import wire
     stack_messages = messages != "one"
     peer = subprocess.Popen([sys.executable, "-m", "parkact_bringup.lockstep_floor", "--echo",
-                             "--messages", messages], start_new_session=True)
+                             "--messages", messages], start_new_session=True, env=child_env())
     # the truth has its reader in a third process, as a scenario runner or a recorder is one
     truth_reader = (subprocess.Popen([sys.executable, "-m", "parkact_bringup.lockstep_floor", "--truth-reader",
-                                      "--messages", messages], start_new_session=True) if stack_messages else None)
+                                      "--messages", messages], start_new_session=True, env=child_env())
+                    if stack_messages else None)
     rclpy.init()
     try:
         node, n, JointState, MotorCommand, qos = _node("lockstep_floor_drive")
@@ -194,6 +196,8 @@ def main(argv=None) -> int:
     ap.add_argument("--echo", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--truth-reader", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    from parkact_common.parent import die_with_parent
+    die_with_parent()                         # started by a command: ends with it
     from parkact_ros.node_main import use_parkact_middleware
     use_parkact_middleware()                                  # the loop's transport, as the nodes'
     if args.truth_reader:

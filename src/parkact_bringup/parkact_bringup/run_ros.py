@@ -122,6 +122,8 @@ def main(argv=None) -> int:
     ap.add_argument("--realtime", action="store_true")
     ap.add_argument("--rtf", type=float, help="lockstep real-time factor (0: unpaced)")
     args = ap.parse_args(argv)
+    from parkact_common.parent import die_with_parent
+    die_with_parent()                         # started by a command: ends with it
     try:
         sc = load_scenario(args.scenario)
     except ScenarioError as exc:

@@ -25,6 +25,7 @@ import yaml
 from parkact_common.codes import Gear, State, fault_names
 from parkact_common.config import config_path
 from parkact_common.load import busy
+from parkact_common.parent import child_env
 from parkact_ros.node_main import stop_signals_interrupt
 
 
@@ -150,7 +151,8 @@ def run_interactive(minutes: float, timing: str = "lockstep", real_time_factor: 
             with busy(n_busy, int(cfg["busy_fifo_priority"])) as notes:
                 load_notes = notes
                 churn = subprocess.Popen([sys.executable, "-m", "parkact_bringup.churn", "--every",
-                                          str(float(cfg["churn_every_s"]))], stdout=subprocess.PIPE, text=True)
+                                          str(float(cfg["churn_every_s"]))], stdout=subprocess.PIPE, text=True,
+                                         env=child_env())
                 end = time.monotonic() + 60.0 * minutes
                 gear = Gear.NOT_P
                 next_progress = time.monotonic()

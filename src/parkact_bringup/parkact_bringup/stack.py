@@ -12,6 +12,7 @@ import yaml
 
 from parkact_common.config import config_path
 from parkact_common.params_io import deep_merge
+from parkact_common.parent import child_env
 
 NODES = (("parkact_plant", "plant", "plant.yaml"),
          ("parkact_controller", "controller", "controller.yaml"),
@@ -44,7 +45,7 @@ class serve_foxglove:
         if self.port is not None:
             self.proc = subprocess.Popen([str(executable("parkact_bag", "foxglove_bridge")), "--ros-args", "-p",
                                           f"port:={int(self.port)}"], start_new_session=True,
-                                         env=dict(os.environ, PARKACT_PARENT_PID=str(os.getpid())))
+                                         env=child_env())
         return self
 
     def __exit__(self, *exc):
@@ -155,8 +156,7 @@ class Stack:
         prefix, host_env = self.placement.get(name, ([], {}))
         # logs line by line: a node's log file is read while it runs, and after a crash
         # PARKACT_PARENT_PID: the node dies with this process, even one killed with SIGKILL
-        env = dict(os.environ, RCUTILS_LOGGING_BUFFERED_STREAM="0", PYTHONUNBUFFERED="1",
-                   PARKACT_PARENT_PID=str(os.getpid()), **host_env)
+        env = child_env(RCUTILS_LOGGING_BUFFERED_STREAM="0", PYTHONUNBUFFERED="1", **host_env)
         self.procs[name] = subprocess.Popen([*prefix, *cmd], stdout=log, stderr=subprocess.STDOUT,
                                             start_new_session=True, env=env)
 

@@ -3,7 +3,6 @@ model checked against one."""
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 
 from .common import fail

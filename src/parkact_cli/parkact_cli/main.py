@@ -7,6 +7,7 @@ answer. Each command's ``--help`` says what it does.
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 
 from . import bag, bench, can_shifter, fault, faults, identify, rig, shift, sim, soak, sweep, tune, twohost, up
@@ -35,12 +36,21 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     # the CLI's own participants (scenario runner, probes, benches' floors) and every process it
     # starts run Fast DDS as the nodes do (parkact_ros.node_main.use_parkact_middleware)
-    from parkact_ros.node_main import use_parkact_middleware
+    from parkact_ros.node_main import stop_signals_interrupt, use_parkact_middleware
     use_parkact_middleware()
-    try:
-        return args.func(args)
-    except KeyboardInterrupt:
-        return 130
+    # SIGTERM and SIGHUP stop a command as Ctrl-C does, so every verb's cleanup (its nodes, its
+    # floors' and benches' processes) runs whichever signal a user or a service manager sends
+    with stop_signals_interrupt() as signalled:
+        try:
+            return args.func(args)
+        except KeyboardInterrupt:
+            return 128 + (signalled[0] if signalled else signal.SIGINT)
+        except RuntimeError:
+            # the KeyboardInterrupt of a stop signal that came while rclpy was calling back
+            # into Python surfaces as pybind11's RuntimeError (node_main.stop_signals_interrupt)
+            if signalled:
+                return 128 + signalled[0]
+            raise
 
 
 if __name__ == "__main__":

@@ -14,7 +14,11 @@ import signal
 import subprocess
 import sys
 
+from .parent import child_env
+
 _SPIN = ("import os, sys\n"
+         "from parkact_common.parent import die_with_parent\n"
+         "die_with_parent()\n"
          "prio = int(sys.argv[1])\n"
          "note = 'normal'\n"
          "if prio:\n"
@@ -35,7 +39,8 @@ def busy(n: int, fifo_priority: int = 0):
     try:
         for k in range(max(0, n)):
             procs.append(subprocess.Popen([sys.executable, "-c", _SPIN, str(fifo_priority if k == 0 else 0)],
-                                          stdout=subprocess.PIPE, text=True, start_new_session=True))
+                                          stdout=subprocess.PIPE, text=True, start_new_session=True,
+                                          env=child_env()))
         yield [p.stdout.readline().strip() for p in procs]
     finally:
         for p in procs:

@@ -377,6 +377,8 @@ def main(argv=None, prog="mcu_emulator") -> int:
     ap.add_argument("--seed", type=int, default=int(cfg["seed"]))
     ap.add_argument("--figures", metavar="JSON", help="on exit, write the MCU's tick figures and the wire's counts here")
     args = ap.parse_args(argv)
+    from parkact_common.parent import die_with_parent
+    die_with_parent()                         # started by a command: ends with it
     faults = WireFaults(args.corrupt_rate, args.drop_rate, args.latency_s, args.report_version)
     try:
         faults.check()

@@ -36,28 +36,6 @@ def stop_signals_interrupt():
             signal.signal(s, h)
 
 
-def _watch_parent() -> None:
-    """Die with the launcher: a launcher killed with SIGKILL cannot stop its nodes, so each node
-    asks the kernel for SIGKILL when the process that started it ends (Linux prctl
-    PR_SET_PDEATHSIG), where ``PARKACT_PARENT_PID`` names that process (the launcher sets it;
-    a node started by hand from a shell has no such parent). SIGKILL, not SIGTERM: a launcher
-    that stops normally stops its nodes itself (SIGINT, then SIGKILL after a grace time); one
-    that was killed leaves nobody to wait for a node stuck on its way out (seen once: a plant
-    whose main thread hung on a futex never ran its SIGTERM handler)."""
-    import ctypes
-    import os
-    want = os.environ.get("PARKACT_PARENT_PID")
-    if not want:
-        return
-    try:
-        libc = ctypes.CDLL(None, use_errno=True)
-        libc.prctl(1, signal.SIGKILL)                       # PR_SET_PDEATHSIG
-    except (OSError, AttributeError):
-        return
-    if str(os.getppid()) != want:                         # the parent ended before the prctl
-        os.kill(os.getpid(), signal.SIGKILL)
-
-
 #: Fast DDS's transports for every parkact process (an explicit setting in the environment wins)
 TRANSPORTS = "UDPv4"
 
@@ -114,10 +92,11 @@ def run_node(factory, label: str, args=None, executor_factory=None, setup_errors
 
     from parkact_common.blas import one_blas_thread
     from parkact_common.params_io import ParameterError
+    from parkact_common.parent import die_with_parent
 
     from .hot_path import HotPath, drain
     from .managed_node import ManagedNode
-    _watch_parent()
+    die_with_parent()                                     # (parkact_common.parent)
     one_blas_thread()                                     # (parkact_common.blas says why)
     use_parkact_middleware()
     init_keeping_our_handlers(args)

@@ -87,6 +87,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m parkact_sim.loop_floor", description=__doc__.split("\n\n")[0])
     ap.add_argument("--duration", type=float, default=60.0, help="seconds measured, after the warm-up (default 60)")
     args = ap.parse_args(argv)
+    from parkact_common.parent import die_with_parent
+    die_with_parent()                         # started by a command: ends with it
     if not 0.0 < args.duration <= MAX_DURATION_S:
         print(f"loop_floor: --duration {args.duration} outside (0, {MAX_DURATION_S:g}] s", file=sys.stderr)
         return 2
