@@ -1,6 +1,5 @@
 """The braking curve out of P and the armature estimate it runs on (parkact_controller,
 no ROS): the law's model, the estimator's convergence, and the closed loop across the range."""
-import math
 import random
 
 import pytest

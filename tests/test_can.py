@@ -239,7 +239,6 @@ def test_spoiled_frames_are_counted_and_move_nothing(can_stack):
     st, w, shifter = can_stack
     _start_in_p(w, shifter)
     before = int(w.diag.get("rejected", "0"))
-    n_decisions = len(w.decisions)
     shifter.send("B1")
     w.heard(brake_pressed=True)
     for spoil in ("corrupt", "repeat", "short", "jump"):

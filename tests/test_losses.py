@@ -9,7 +9,6 @@ import sys
 import time
 import warnings
 
-import pytest
 import rclpy
 
 from parkact_bag.losses import LossCounter, from_metadata, to_metadata

@@ -22,7 +22,7 @@ from parkact_bringup.stack import Stack, executable
 from parkact_common.codes import FaultBit, Gear, State
 from parkact_common.config import config_path
 from parkact_controller.params import load_controller_params
-from parkact_ros.qos import STATUS_QOS, TRUTH_QOS
+from parkact_ros.qos import STATUS_QOS
 from ros_util import exits_report, past_one_stall, require_real_time, shift_past_one_stall, spin_until, start_stack
 
 CTL = load_controller_params()

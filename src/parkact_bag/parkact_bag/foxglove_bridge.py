@@ -24,7 +24,7 @@ import rclpy
 from parkact_msgs.msg import GearRequest
 from rclpy.node import Node
 from rclpy.qos import ReliabilityPolicy
-from rclpy.serialization import deserialize_message, serialize_message
+from rclpy.serialization import deserialize_message
 
 from parkact_ros.hot_path import HotPath
 from parkact_ros.node_main import run_node
