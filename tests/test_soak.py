@@ -10,6 +10,7 @@ import subprocess
 import sys
 
 from parkact_bringup.soak import shift_times
+from parkact_bringup.soak_interactive import load_cfg
 from parkact_sim.closed_loop import Event
 from parkact_common.codes import Gear, State
 
@@ -57,7 +58,13 @@ def test_interactive_soak_beside_churn_and_busy_cores_faults_nothing(tmp_path):
     res = json.loads(proc.stdout.strip().splitlines()[-1])
     assert res["latched_faults"] == 0, res["faults"]
     assert res["watchdog_trips"] == 0
-    assert res["shifts"] >= 4 and res["shifts_in_spec"] == res["shifts"], res["shifts_out_of_spec"]
+    # a goal every shift_every_s of actuator time, so the count follows the actuator's time,
+    # not the wall's (paced lockstep on a loaded machine runs behind it): one each way at least,
+    # and half of what that time holds (a goal's answer, late on a loaded machine, takes more)
+    every_s = float(load_cfg()["shift_every_s"])
+    assert res["shifts"] >= max(2, int(0.5 * res["actuator_s"] / every_s)), \
+        (res["shifts"], res["actuator_s"], res["pacing"])
+    assert res["shifts_in_spec"] == res["shifts"], res["shifts_out_of_spec"]
     assert res["churn"]["started"] >= 5 and res["churn"]["failed"] == 0, res["churn"]
     assert res["load"] == []
     # paced: never ahead of the wall clock (behind, on a loaded machine, and says so)

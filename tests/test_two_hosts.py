@@ -48,8 +48,14 @@ def test_demo_across_the_link_then_link_cut_mid_shift_detected_and_recovered(tmp
     # braked, then open; the runner stopped within the braking distance
     assert not part["plant_driven_while_stale"], part
     assert part["plant_stopped_after_last_command_s"] <= plant["command_timeout_s"] + period_s + 1e-9, part
-    assert part["plant_bridge_open_after_s"] == pytest.approx(
-        plant["command_timeout_s"] + plant["watchdog_brake_s"], abs=2 * period_s), part
+    # the bridge opens after the brake, on the plant's clock: when the outage lasted that long
+    # there (its plant time, not the wall's: a starved plant steps slowly while cut off), and
+    # never before
+    open_after_s = plant["command_timeout_s"] + plant["watchdog_brake_s"]
+    if part["plant_outage_s"] >= open_after_s + 2 * period_s:
+        assert part["plant_bridge_open_after_s"] == pytest.approx(open_after_s, abs=2 * period_s), part
+    else:
+        assert part["plant_bridge_open_after_s"] is None, part
     assert part["cable_travel_after_stop_m"] <= load_spec().stopping_distance_m, part
     # link up, reset: discovered again, spring loaded again, not-P reached
     assert part["recovered"] and part["ok"], part

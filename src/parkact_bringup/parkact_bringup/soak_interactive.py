@@ -139,6 +139,7 @@ def run_interactive(minutes: float, timing: str = "lockstep", real_time_factor: 
     load_notes = []
     interrupted = False
     wall0 = time.monotonic()
+    actuator_span = []                         # actuator time at the first goal and at the end
 
     with stop_signals_interrupt():
         try:
@@ -156,6 +157,7 @@ def run_interactive(minutes: float, timing: str = "lockstep", real_time_factor: 
                 end = time.monotonic() + 60.0 * minutes
                 gear = Gear.NOT_P
                 next_progress = time.monotonic()
+                actuator_span.append(drv.stamp_to_s(drv.status.header.stamp))
                 while time.monotonic() < end and not interrupted:
                     t_start = drv.stamp_to_s(drv.status.header.stamp)
                     r = drv.shift(gear, float(cfg["goal_timeout_s"]))
@@ -174,6 +176,7 @@ def run_interactive(minutes: float, timing: str = "lockstep", real_time_factor: 
                     if progress and time.monotonic() >= next_progress:
                         progress(len(shifts), drv)
                         next_progress += 30.0
+            actuator_span.append(drv.stamp_to_s(drv.status.header.stamp))
             for _ in range(40):                    # the last diagnostics (1 Hz)
                 drv.spin(0.05)
         except KeyboardInterrupt:
@@ -191,7 +194,11 @@ def run_interactive(minutes: float, timing: str = "lockstep", real_time_factor: 
             codes = stack.stop()
             node.destroy_node()
     return summarise(cfg, timing, shifts, drv, churn_counts, load_notes, codes, time.monotonic() - wall0,
-                     figures_file, log_dir) | {"interrupted": interrupted}
+                     figures_file, log_dir) | {
+        "interrupted": interrupted,
+        # how far the actuator's own time went while goals were sent (a goal every shift_every_s
+        # of it): on a loaded machine paced lockstep runs behind the wall, and fewer goals fit
+        "actuator_s": actuator_span[1] - actuator_span[0] if len(actuator_span) == 2 else None}
 
 
 def _out_of_spec(cfg, s) -> str:

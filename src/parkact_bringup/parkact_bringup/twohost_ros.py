@@ -236,6 +236,10 @@ def run_partition(net: TwoHosts, log_dir: Path, timing: str = "lockstep", loop_r
         out["plant_driven_while_stale"] = any(after[k][1] for k in stale)
         out["plant_stopped_after_last_command_s"] = None if stopped is None else float(stopped[2]) - period_s
         out["plant_bridge_open_after_s"] = next((float(after[k][2]) - period_s for k in stale if not after[k][4]), None)
+        # how long the outage was on the plant's own clock (its oldest command's age): a lockstep
+        # plant steps on lockstep_idle_s of wall time while cut off, so on a starved machine a
+        # 5 s outage was 0.08 s of plant time, too short for the watchdog's brake to end
+        out["plant_outage_s"] = float(max(after[k][2] for k in stale)) - period_s
         # over the outage only (the commands stale), not the recovery's own shift after it
         outage = [after[k] for k in stale if stopped is not None and after[k][0] >= stopped[0]]
         out["cable_travel_after_stop_m"] = (None if not outage else float(max(r[3] for r in outage) - stopped[3]))
