@@ -13,16 +13,32 @@ out="runs/beside-$(date +%Y%m%d-%H%M%S)"
 mkdir -p "$out"
 ROS_DOMAIN_ID=0 ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST setsid .venv/bin/parkact up --realtime >"$out/stack.log" 2>&1 &
 stack=$!
-trap 'kill -TERM -- -$stack 2>/dev/null; wait $stack 2>/dev/null' EXIT
+suite=
+# a stop signal to this script stops the suite running now and the stack: each runs in a
+# session of its own (a suite's pytest does not name this clone on its command line, so
+# pkill -f finds the script alone, and a suite left running loads the next one)
+stop_all() {
+    for g in $suite $stack; do kill -TERM -- -"$g" 2>/dev/null; done
+    sleep 2
+    for g in $suite $stack; do kill -KILL -- -"$g" 2>/dev/null; done
+    wait 2>/dev/null
+}
+trap stop_all EXIT
+trap 'exit 143' TERM
+trap 'exit 129' HUP
+trap 'exit 130' INT
 sleep 10
 passed=0
 for k in $(seq 1 "$n"); do
     t0=$(date +%s)
-    if .venv/bin/parkact-env python -m pytest tests -q -p no:cacheprovider -rs --timeout=600 "$@" >"$out/run-$k.log" 2>&1; then
+    setsid .venv/bin/parkact-env python -m pytest tests -q -p no:cacheprovider -rs --timeout=600 "$@" >"$out/run-$k.log" 2>&1 &
+    suite=$!
+    if wait "$suite"; then
         passed=$((passed + 1)); verdict=passed
     else
         verdict=FAILED
     fi
+    suite=
     echo "run $k: $verdict in $(( $(date +%s) - t0 )) s: $(tail -1 "$out/run-$k.log")"
     grep -E "^FAILED|^ERROR" "$out/run-$k.log" | sed 's/^/    /'
 done
