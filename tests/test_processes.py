@@ -38,15 +38,33 @@ def _children(pid: int) -> list[int]:
     return [int(p) for p in out.stdout.split()]
 
 
+def _alive(pid: int) -> bool:
+    try:
+        return "Z" not in open(f"/proc/{pid}/stat").read().split()[2]
+    except OSError:
+        return False
+
+
 def _gone(pids, timeout_s=10.0) -> bool:
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
-        alive = [p for p in pids if os.path.exists(f"/proc/{p}") and
-                 "Z" not in open(f"/proc/{p}/stat").read().split()[2]]
-        if not alive:
+        if not any(_alive(p) for p in pids):
             return True
         time.sleep(0.1)
     return False
+
+
+def _assert_gone(pids, sig, describe=str) -> None:
+    """Every one of ``pids`` ends within 10 s of ``sig``; each is killed afterwards either way,
+    never left to disturb the tests after this one."""
+    try:
+        assert _gone(pids), f"left running after {sig.name}: {[describe(p) for p in pids if _alive(p)]}"
+    finally:
+        for pid in pids:
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
 
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP, signal.SIGINT, signal.SIGKILL])
@@ -58,14 +76,7 @@ def test_a_signal_to_parkact_up_stops_every_node_it_started(sig):
     time.sleep(1.0)                                  # the plant's loop starts once a controller is matched
     proc.send_signal(sig)
     proc.wait(30)
-    try:
-        assert _gone(nodes), f"left running after {sig.name}: {nodes}"
-    finally:
-        for pid in nodes:                            # never left to disturb the tests after this one
-            try:
-                os.kill(pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
+    _assert_gone(nodes, sig)
     if sig != signal.SIGKILL:
         # the logs stay where the message said, with the plant's loop figures
         assert os.path.isfile(os.path.join(log_dir, "plant.log"))
@@ -80,14 +91,7 @@ def test_a_signal_to_parkact_sim_mid_run_stops_every_node_it_started(sig, tmp_pa
     assert len(nodes) == 4, nodes                    # recorder, plant, controller, selector
     proc.send_signal(sig)
     out, _ = proc.communicate(timeout=30)
-    try:
-        assert _gone(nodes), f"left running after {sig.name}: {nodes}"
-    finally:
-        for pid in nodes:
-            try:
-                os.kill(pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
+    _assert_gone(nodes, sig)
     if sig == signal.SIGTERM:
         assert proc.returncode == 130, out
         assert "interrupted; the nodes are stopped" in out, out
@@ -130,13 +134,6 @@ def test_a_signal_to_a_benchmark_stops_the_processes_its_floors_started(sig):
         raise AssertionError(f"no loop floor seen running (exit {proc.poll()}): {proc.stderr.read()[-2000:]}")
     proc.send_signal(sig)
     proc.wait(30)
-    try:
-        assert _gone(tree), f"left running after {sig.name}: {[_cmdline(p) for p in tree if _cmdline(p)]}"
-    finally:
-        for pid in tree:
-            try:
-                os.kill(pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
+    _assert_gone(tree, sig, _cmdline)
     if sig == signal.SIGTERM:
         assert proc.returncode == 128 + signal.SIGTERM, proc.stderr.read()[-2000:]
