@@ -70,3 +70,14 @@ def no_process_outlives_its_module(request):
     assert not left, f"{len(left)} process(es) left running (killed now): " + "; ".join(
         f"{p} ({'from an earlier module' if p in earlier else request.module.__name__}): {c[:200]}"
         for p, c in left.items())
+
+
+def pytest_runtest_logreport(report):
+    """With ``PARKACT_FAILURE_LOG`` set, each failure's report is appended to that file as it
+    happens: a long run beside a loaded machine, stopped before its end, prints no summary, and
+    its failures were known only by their positions in the progress line."""
+    path = os.environ.get("PARKACT_FAILURE_LOG")
+    if path and report.failed:
+        with open(path, "a") as f:
+            f.write(f"==== {report.nodeid} ({report.when}, {time.strftime('%H:%M:%S')})\n"
+                    f"{report.longreprtext}\n{report.capstdout[-4000:]}\n{report.capstderr[-4000:]}\n")

@@ -2,7 +2,8 @@
 # Run the test suite N times (default 5) with a real-time `parkact up` running beside it on the
 # same machine (its own ROS domain; its plant busy-polls a core under SCHED_FIFO where
 # permitted), as a shared CI machine would. Prints one line per run and a summary; the
-# suite's output of each run is kept in runs/beside-<time>/run-K.log.
+# suite's output of each run is kept in runs/beside-<time>/run-K.log, each failure's report in
+# run-K.failures as it happens.
 #   tools/suite_beside_stack.sh [N] [extra pytest args...]
 set -uo pipefail
 cd "$(dirname "$0")/.."
@@ -31,7 +32,7 @@ sleep 10
 passed=0
 for k in $(seq 1 "$n"); do
     t0=$(date +%s)
-    setsid .venv/bin/parkact-env python -m pytest tests -q -p no:cacheprovider -rs --timeout=600 "$@" >"$out/run-$k.log" 2>&1 &
+    PARKACT_FAILURE_LOG="$PWD/$out/run-$k.failures" setsid .venv/bin/parkact-env python -m pytest tests -q -p no:cacheprovider -rs --timeout=600 "$@" >"$out/run-$k.log" 2>&1 &
     suite=$!
     if wait "$suite"; then
         passed=$((passed + 1)); verdict=passed
