@@ -1,14 +1,36 @@
-"""Every test run gets its own ROS_DOMAIN_ID and localhost-only discovery (set before rclpy
-starts, inherited by the node processes), so parallel runs never cross-talk; and one BLAS
+"""Every test run gets its own ROS_DOMAIN_ID (one no other run on this machine holds) and
+localhost-only discovery (set before rclpy starts, inherited by the node processes), so
+parallel runs never cross-talk; and one BLAS
 thread, as every parkact process has (``parkact_common.blas``: the suite's own identifications
 beside a real-time stack would otherwise wait on a worker left on the stack's core)."""
 import os
 import random
 
+
+
+def _claim_a_domain(first: int = 1, last: int = 100) -> tuple[int, object]:
+    """A domain id no other run on this machine holds: each run keeps an flock on a file per
+    id for its lifetime (picked at random alone, two suites on one machine shared a domain 1
+    time in 100, and each judged the other's nodes). The held file is returned to keep open."""
+    import fcntl
+    import tempfile
+    ids = list(range(first, last + 1))
+    random.Random(os.getpid() ^ int.from_bytes(os.urandom(4), "little")).shuffle(ids)
+    for d in ids:
+        f = open(os.path.join(tempfile.gettempdir(), f"parkact-test-domain-{d}.lock"), "a")
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            return d, f
+        except OSError:
+            f.close()
+    raise RuntimeError(f"every test domain {first}..{last} is held by another run on this machine")
+
+
 if "PARKACT_TEST_DOMAIN_ID" in os.environ:
     os.environ["ROS_DOMAIN_ID"] = os.environ["PARKACT_TEST_DOMAIN_ID"]
 else:
-    os.environ["ROS_DOMAIN_ID"] = str(random.Random(os.getpid() ^ int.from_bytes(os.urandom(4), "little")).randint(1, 100))
+    _domain_id, _domain_lock = _claim_a_domain()
+    os.environ["ROS_DOMAIN_ID"] = str(_domain_id)
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.pop("ROS_STATIC_PEERS", None)
 os.environ.setdefault("RCUTILS_LOGGING_USE_STDOUT", "1")
