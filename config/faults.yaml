@@ -17,7 +17,9 @@ at_p_m: 0.1e-3                # "the cable at P": within this of P
 stopping_distance_m: 5.0e-3
 selector_request_after_s: 0.3 # selector_killed: a request handed over earlier, due this long after the kill
 stack:                        # the stack rows (lockstep over DDS)
-  lockstep_idle_s: 0.05       # a killed controller: the plant steps on every this much wall time
+  # controller_killed: the plant steps on every this much wall time without commands (the other
+  # rows keep the plant's own node.lockstep_idle_s: it waits for a slow controller, as lockstep must)
+  lockstep_idle_s: 0.05
   wall_timeout_s: 60.0        # one row
 can:                          # the CAN rows (the requests as frames through can_bridge, paced at real time)
   babble_frames: 300          # can_shifter_babbling: spoiled frames (another gear, a bad CRC), one a millisecond

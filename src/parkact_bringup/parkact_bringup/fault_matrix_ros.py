@@ -60,7 +60,11 @@ def run_stack_case(fault: str, phase: str, spec: MatrixSpec | None = None, overr
         events.append(Event(t_f + spec.selector_request_after_s, "gear",
                             int(Gear.P if last == Gear.NOT_P else Gear.NOT_P)))
     duration = t_f + spec.horizon_s
-    over = deep_merge({"plant": {"node": {"lockstep_idle_s": spec.lockstep_idle_s}}}, overrides or {})
+    # the plant steps on without commands only where the controller is killed: in the other
+    # rows a controller descheduled past the short idle (a loaded machine) had the plant step
+    # once without its answer, and a sensor fault's reaction came a period late (6 of 5)
+    idle = {"plant": {"node": {"lockstep_idle_s": spec.lockstep_idle_s}}} if fault == "controller_killed" else {}
+    over = deep_merge(idle, overrides or {})
     # the figures the row is judged by, as the nodes will read them (with the row's overrides)
     plant_node = load_plant_node_params(overrides=over.get("plant"))
     period_s = plant_node.control_period_s
@@ -164,7 +168,6 @@ def run_can_case(fault: str, phase: str, spec: MatrixSpec, overrides: dict | Non
     from diagnostic_msgs.msg import DiagnosticArray
 
     from parkact_bringup.scenario_node import ScenarioRunner
-    from parkact_common.params_io import deep_merge
     from parkact_ros.qos import DIAGNOSTICS_QOS
     from parkact_selector.can_codec import open_bus
     from parkact_selector.virtual_ecu import GEARS, EcuThread, VirtualEcu
@@ -179,7 +182,7 @@ def run_can_case(fault: str, phase: str, spec: MatrixSpec, overrides: dict | Non
     else:
         script += [(t_f, f"babble {spec.can_babble_frames}")]
     group, port = _can_bus(spec, int(os.environ.get("ROS_DOMAIN_ID", "0") or 0))
-    over = deep_merge({"plant": {"node": {"lockstep_idle_s": spec.lockstep_idle_s}}}, overrides or {})
+    over = overrides or {}
     target_m = load_controller_params(overrides=over.get("controller")).gear_positions_m[want]
     stack = Stack(overrides=over, real_time_factor=1.0)
     bus = open_bus("udp_multicast", group, port)
