@@ -200,6 +200,16 @@ class ScenarioRunner(Node):
                 return
             self.spin_once(0.1)
 
+    def _selector_listens(self, stack) -> bool:
+        """The stack's selector has subscribed to the gear requests. Any subscriber was taken
+        before, and a recorder's is one: a recorded run then sent its first requests before the
+        selector's reader matched, they were lost (the topic is volatile), none was confirmed,
+        and the run waited out its deadline (CI at 2b5e7da, a recorded rig run: 0 of 4)."""
+        if "selector" not in stack.procs:
+            return self.pub_req.get_subscription_count() > 0
+        name = stack.node_name("selector")
+        return any(i.node_name == name for i in self.get_subscriptions_info_by_topic("/parkact/gear_request"))
+
     def wait_ready(self, stack, timeout_s: float = 60.0, recorder: bool = False) -> None:
         """Bring ``stack`` up with its plant inactive, hand every scenario event over, then
         activate the plant: its clock starts with every event in place."""
@@ -210,7 +220,7 @@ class ScenarioRunner(Node):
                                "(run it on the simulated plant)")
         while time.monotonic() < deadline:
             self.spin_once(0.05)
-            if (self.pub_req.get_subscription_count() > 0 and self.status is not None
+            if (self._selector_listens(stack) and self.status is not None
                     and self.cli_reset.service_is_ready()
                     and (self.rig or (self.cli_fault.service_is_ready()
                                       and (self.cli_supply.service_is_ready()
@@ -219,7 +229,7 @@ class ScenarioRunner(Node):
                 break
         else:
             waited = [what for what, ok in (
-                ("the selector's subscription to /parkact/gear_request", self.pub_req.get_subscription_count() > 0),
+                ("the selector's subscription to /parkact/gear_request", self._selector_listens(stack)),
                 ("the controller's status", self.status is not None),
                 ("the controller's reset service", self.cli_reset.service_is_ready())) if not ok]
             if not self.rig:
