@@ -1,11 +1,10 @@
 """Every test run gets its own ROS_DOMAIN_ID (one no other run on this machine holds) and
 localhost-only discovery (set before rclpy starts, inherited by the node processes), so
-parallel runs never cross-talk; and one BLAS
-thread, as every parkact process has (``parkact_common.blas``: the suite's own identifications
-beside a real-time stack would otherwise wait on a worker left on the stack's core)."""
+parallel runs never cross-talk; and one BLAS thread, as every parkact process has
+(``parkact_common.blas``: the suite's own identifications beside a real-time stack would
+otherwise wait on a worker left on the stack's core)."""
 import os
 import random
-
 
 
 def _claim_a_domain(first: int = 1, last: int = 100) -> tuple[int, object]:
