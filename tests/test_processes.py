@@ -137,3 +137,27 @@ def test_a_signal_to_a_benchmark_stops_the_processes_its_floors_started(sig):
     _assert_gone(tree, sig, _cmdline)
     if sig == signal.SIGTERM:
         assert proc.returncode == 128 + signal.SIGTERM, proc.stderr.read()[-2000:]
+
+
+def test_a_second_stack_on_the_same_domain_is_refused_and_the_first_runs_on(tmp_path):
+    """A ``parkact sim`` started beside a running ``parkact up`` on the same ROS domain would
+    take the other stack's samples and commands (a bench so configured the running stack's
+    controller instead of its own): it is refused with the reason, its nodes stopped, and the
+    running stack goes on as before."""
+    proc, line = _start(["up"], "running (paced lockstep")
+    log_dir = line.rsplit("logs in ", 1)[-1].strip()
+    try:
+        out = subprocess.run(CLI + ["sim", "--scenario", "shift_cycle"], capture_output=True, text=True,
+                             timeout=120)
+        said = out.stdout + out.stderr
+        assert out.returncode != 0, said
+        assert "another stack runs on this ROS domain" in said and "ROS_DOMAIN_ID=N" in said, said
+        assert proc.poll() is None, proc.stdout.read()
+        # the running stack still shifts on request, and nothing of the refused one faulted it
+        shift = subprocess.run(CLI + ["shift", "notP"], capture_output=True, text=True, timeout=60)
+        assert shift.returncode == 0 and shift.stdout.startswith("ok: in NOT_P"), shift.stdout + shift.stderr
+        controller_log = open(os.path.join(log_dir, "controller.log")).read()
+        assert "FAULT" not in controller_log, controller_log[-2000:]
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(30)

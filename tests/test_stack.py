@@ -247,6 +247,44 @@ def test_controller_killed_mid_shift_bridge_off_within_watchdog(stack):
     assert abs(last.cable_speed) < 1e-3
 
 
+def test_a_stack_after_one_whose_node_was_killed_comes_up_in_the_same_process():
+    """DDS lists a SIGKILLed node until its participant's lease ends (20 s): a stack started
+    meanwhile by the same process (the fault matrix's row after ``controller_killed``) is not
+    refused as a second stack on the domain, and its lifecycle calls reach the new node, not the
+    listed one. The nodes stopped cleanly leave the graph at once (a lifecycle node's state
+    machine held its handle: they stayed listed for the whole lease)."""
+    rclpy.init()
+    node = rclpy.create_node("ghost_probe")
+
+    def spin(t):
+        rclpy.spin_once(node, timeout_sec=t)
+
+    def listed(name):
+        return sum(n == name and ns == "/" for n, ns in node.get_node_names_and_namespaces())
+    try:
+        first = Stack()
+        try:
+            first.start()
+            first.bring_up(node, spin)
+            first.kill("controller")
+            first.procs.pop("controller")
+        finally:
+            first.stop()
+        # the stopped ones leave the graph well inside the lease; the killed controller stays listed
+        assert spin_until(node, lambda: listed("plant") == 0, timeout_s=5), node.get_node_names_and_namespaces()
+        assert listed("controller") == 1, node.get_node_names_and_namespaces()
+        second = Stack()
+        try:
+            second.start()
+            second.bring_up(node, spin)
+            assert listed("controller") == 2, node.get_node_names_and_namespaces()
+        finally:
+            second.stop()
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
 def test_real_time_stack_shifts_to_not_p_and_back_on_the_wall_clock(tmp_path):
     """``parkact up``'s timing: the plant ticks on wall-clock deadlines (its samples stamped
     with them, a period apart), a shift through the action ends in its gear in about the

@@ -14,6 +14,11 @@ GOAL = {Transition.TRANSITION_CONFIGURE: State.PRIMARY_STATE_INACTIVE,
         Transition.TRANSITION_ACTIVATE: State.PRIMARY_STATE_ACTIVE,
         Transition.TRANSITION_DEACTIVATE: State.PRIMARY_STATE_INACTIVE,
         Transition.TRANSITION_CLEANUP: State.PRIMARY_STATE_UNCONFIGURED}
+#: transition -> the state it starts from
+ORIGIN = {Transition.TRANSITION_CONFIGURE: State.PRIMARY_STATE_UNCONFIGURED,
+          Transition.TRANSITION_ACTIVATE: State.PRIMARY_STATE_INACTIVE,
+          Transition.TRANSITION_DEACTIVATE: State.PRIMARY_STATE_ACTIVE,
+          Transition.TRANSITION_CLEANUP: State.PRIMARY_STATE_INACTIVE}
 LABEL = {Transition.TRANSITION_CONFIGURE: "configure", Transition.TRANSITION_ACTIVATE: "activate",
          Transition.TRANSITION_DEACTIVATE: "deactivate", Transition.TRANSITION_CLEANUP: "cleanup"}
 
@@ -43,11 +48,14 @@ class LifecycleClient:
             raise LifecycleError(f"{self.name}: no answer from /{self.name}/get_state")
         return resp.current_state.id
 
-    def change(self, transition: int, timeout_s: float = 10.0) -> None:
+    def change(self, transition: int, timeout_s: float = 10.0, resend_after_s: float = 1.0) -> None:
         """Make the transition, or raise with why not. A transition is not idempotent (a
         configure sent twice fails the second time), so it is sent once; an answer lost on the
         way (Fast DDS drops a response to a reader not matched yet) is made up for by asking
-        the node's state, which is."""
+        the node's state, which is. A request lost on the way is sent again: a node that still
+        answers its first state ``resend_after_s`` after the request never got it (the client
+        took a node of that name still listed after it was killed for the server, and sent
+        before the new node's server had matched)."""
         req = ChangeState.Request()
         req.transition.id = transition
         deadline = time.monotonic() + timeout_s
@@ -56,21 +64,25 @@ class LifecycleClient:
                 raise LifecycleError(f"{self.name}: no /{self.name}/change_state service")
             self.spin_once(0.02)
         fut = self.change_client.call_async(req)
-        next_look = time.monotonic() + 1.0
+        sent_at = next_look = time.monotonic()
         while not fut.done():
             now = time.monotonic()
             if now > deadline:
                 self.change_client.remove_pending_request(fut)
                 raise LifecycleError(f"{self.name}: {LABEL[transition]}: no answer in {timeout_s:g} s")
             if now > next_look:
-                next_look = now + 1.0
+                next_look = now + min(1.0, resend_after_s)
                 try:
-                    there = self.state(timeout_s=0.5) == GOAL[transition]
+                    state = self.state(timeout_s=0.5)
                 except LifecycleError:
-                    there = False                          # busy in the transition itself
-                if there:
+                    state = None                           # busy in the transition itself
+                if state == GOAL[transition]:
                     self.change_client.remove_pending_request(fut)
                     return
+                if state == ORIGIN[transition] and time.monotonic() - sent_at > resend_after_s:
+                    self.change_client.remove_pending_request(fut)
+                    fut = self.change_client.call_async(req)
+                    sent_at = time.monotonic()
             self.spin_once(0.02)
         if fut.result().success or self.state(timeout_s) == GOAL[transition]:
             return

@@ -6,6 +6,7 @@ import signal
 import subprocess
 import tempfile
 import time
+from collections import Counter
 from pathlib import Path
 
 import yaml
@@ -19,6 +20,19 @@ NODES = (("parkact_plant", "plant", "plant.yaml"),
          ("parkact_selector", "selector", "selector.yaml"))
 #: the managed (lifecycle) nodes, in the order they are configured and activated
 MANAGED = ("controller", "plant")
+
+#: node name -> when a node process of this process's stacks ended without leaving the graph
+#: (killed, crashed): DDS lists it until its participant's lease runs out (``launcher.dds_lease_s``)
+_UNCLEAN_ENDS: dict[str, list[float]] = {}
+
+
+def launcher_config() -> dict:
+    """The launcher's settings, ``config/runner.yaml`` ``launcher``."""
+    return yaml.safe_load(config_path("runner.yaml").read_text())["launcher"]
+
+
+class AnotherStackError(RuntimeError):
+    """Another stack's nodes are on this ROS domain: this one is not brought up beside them."""
 
 
 def executable(package: str, name: str) -> Path:
@@ -172,7 +186,15 @@ class Stack:
             for m in managed.values():
                 m.wait(deadline)
                 self.check_alive()
-                m.configure(max(1.0, deadline - time.monotonic()))
+                try:
+                    m.configure(max(1.0, deadline - time.monotonic()))
+                except LifecycleError:
+                    # another stack's node of the same name may have answered (an active node
+                    # refuses to configure): say so, if the graph shows it
+                    self.refuse_a_second_stack(node, spin_once, seen=2)
+                    raise
+            # nothing is active yet: a stack beside another one stops here
+            self.refuse_a_second_stack(node, spin_once)
             if "controller" in managed:
                 managed["controller"].activate()
             if activate_plant and "plant" in managed:
@@ -181,6 +203,37 @@ class Stack:
             tail = {n: self.logs().get(n, "")[-600:] for n in managed}
             raise LifecycleError(f"{exc}\n" + "\n".join(f"--- {n} log ---\n{t}" for n, t in tail.items())) from None
         self.managed = managed
+
+    def refuse_a_second_stack(self, node, spin_once, seen: int = 1) -> None:
+        """Raise :class:`AnotherStackError` if the graph (as ``node`` sees it) lists more nodes
+        of a name this stack started than this stack's own: another stack (``parkact up``, a
+        ``ros2 run``) runs on the same ROS domain, and the two would take each other's samples,
+        commands and service calls. Waits up to ``launcher.graph_wait_s`` for each name to be
+        listed ``seen`` times; a node this process's stacks killed within the DDS lease
+        (``launcher.dds_lease_s``) may still be listed and is not counted."""
+        cfg = launcher_config()
+        names = [self.node_name(n) for _, n, _ in NODES if n in self.procs]
+        deadline = time.monotonic() + float(cfg["graph_wait_s"])
+        while True:
+            counts = Counter(n for n, ns in node.get_node_names_and_namespaces() if ns == "/")
+            now = time.monotonic()
+            ghosts = {n: sum(now - t < float(cfg["dds_lease_s"]) for t in _UNCLEAN_ENDS.get(n, ())) for n in names}
+            foreign = [n for n in names if counts[n] > 1 + ghosts[n]]
+            if foreign:
+                domain = os.environ.get("ROS_DOMAIN_ID", "0")
+                raise AnotherStackError(
+                    f"another stack runs on this ROS domain (ROS_DOMAIN_ID={domain}): the graph lists "
+                    + ", ".join(f"{counts[n]} nodes named /{n}" for n in foreign)
+                    + ", one of each started by this command. Two stacks on one domain take each other's "
+                    "samples, commands and service calls, so this one is not brought up (nothing was "
+                    "activated). Stop the other one, or give this run a domain of its own: "
+                    "ROS_DOMAIN_ID=N parkact ...")
+            if all(counts[n] >= seen for n in names) or now > deadline:
+                return
+            spin_once(0.05)
+
+    def _ended_unclean(self, name: str) -> None:
+        _UNCLEAN_ENDS.setdefault(self.node_name(name), []).append(time.monotonic())
 
     def activate_plant(self) -> None:
         self.managed["plant"].activate()
@@ -195,6 +248,7 @@ class Stack:
         p = self.procs[name]
         os.killpg(p.pid, sig)
         p.wait(5)
+        self._ended_unclean(name)
 
     def stop(self, timeout_s: float = 5.0) -> dict[str, int]:
         """SIGINT to every process group (the recorder last, so it sees everything), then
@@ -226,6 +280,8 @@ class Stack:
                 except ProcessLookupError:
                     pass                    # it ended as its threads were dumped
                 codes[name] = p.wait()
+            if codes[name] < 0:
+                self._ended_unclean(name)           # (killed or crashed: it may not have left the graph)
         return codes
 
     def logs(self) -> dict[str, str]:

@@ -4,6 +4,7 @@ from __future__ import annotations
 import json
 import sys
 
+from .common import fail
 
 
 def add_parsers(sub) -> None:
@@ -29,6 +30,14 @@ def add_parsers(sub) -> None:
 
 
 def cmd_bench(args) -> int:
+    from parkact_bringup.stack import AnotherStackError
+    try:
+        return _bench(args)
+    except AnotherStackError as exc:               # (a stack already on this ROS domain)
+        return fail(f"bench {args.what}: {exc}", 1)
+
+
+def _bench(args) -> int:
     if args.what == "plant":
         from parkact_sim.bench_plant import bench_plant
         return bench_plant(args.json)

@@ -118,3 +118,12 @@ class ManagedNode(LifecycleNode):
         if self.configured:
             self.on_cleanup(state)
         return TransitionCallbackReturn.SUCCESS
+
+    def destroy_node(self) -> None:
+        """Also destroy the lifecycle state machine: it holds the node's handle, so without this
+        the node (and its DDS participant) outlived ``destroy_node`` and, the process ending
+        with ``os._exit``, never left the graph: a stopped plant or controller stayed listed for
+        the participant's whole lease (20 s), as if it still ran (rclpy's ``LifecycleNode`` does
+        not do it in Jazzy)."""
+        super().destroy_node()
+        self._state_machine.destroy_when_not_in_use()
