@@ -160,6 +160,9 @@ plant:
       # wake ms late) and blocks this long once a period (the kernel throttles a real-time task
       # busy more than 95 % of the time, for ~50 ms)
       realtime_rest_s: 1.0e-4
+      # real time: within this long of a deadline the loop polls the clock alone, then ticks (an
+      # empty take of a subscription costs ~14 us on a loaded machine: a tick started that late)
+      realtime_final_approach_s: 3.0e-5
       realtime_stats_after_s: 2.0  # real time: the loop's timing figures leave out start-up (discovery)
       # a managed node: configure and activate itself once started (ros2 run); a launcher
       # (parkact up, sim) sets false and drives the transitions (/plant/change_state)

@@ -46,3 +46,62 @@ def test_no_other_module_imports_rclpy_impl():
         root = pathlib.Path(__file__).resolve().parents[1]
     users = [p for p in (root / "src").rglob("*.py") if "rclpy.impl" in p.read_text()]
     assert [p.name for p in users] == ["hot_path.py"], users
+
+
+class _StepClock:
+    """A clock that moves ``step_s`` on every reading: the loop's own calls are what pass time."""
+
+    def __init__(self, step_s):
+        self.t_s, self.step_s = 0.0, step_s
+
+    def __call__(self):
+        self.t_s += self.step_s
+        return self.t_s
+
+
+class _EmptySubscription:
+    """A hot subscription that has nothing queued; records how long before the loop's next
+    deadline it was looked at."""
+    msg_type, raw, callback = String, False, None
+
+    def __init__(self, deadlines):
+        self.deadlines, self.taken_before_s, self.handle = deadlines, [], self
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+    def take_message(self, msg_type, raw):
+        self.taken_before_s.append(self.deadlines.next_s - self.deadlines.clock.t_s)
+        return None
+
+
+class _NoExecutor:
+    def spin_once(self, timeout_sec):
+        pass
+
+
+def _takes_in_final_stretch(final_approach_s, stretch_s=2.5e-5, period_s=1e-3):
+    from parkact_common.deadline import Deadlines, Rest
+    deadlines = Deadlines(period_s, clock=_StepClock(1e-6))
+    sub = _EmptySubscription(deadlines)
+    hp = hot_path.HotPath(node=None, final_approach_s=final_approach_s)
+    hp.rest = Rest(None, spin_s=1.0)                  # never block: poll the whole period
+    hp.subscriptions = [sub]
+    late = []
+    hp.periodic = (deadlines, late.append)
+    while deadlines.ticks < 5:
+        hp.spin(_NoExecutor())
+    return sum(0.0 < before_s <= stretch_s for before_s in sub.taken_before_s), max(late)
+
+
+def test_a_periodic_loop_polls_the_clock_alone_on_the_final_approach_to_a_deadline():
+    """An empty take costs ~14 us on a loaded machine, the clock 0.5 us: within
+    ``final_approach_s`` of a deadline the real-time plant's loop takes no message, so that a
+    take cannot start its tick late (a loop that takes up to the deadline does: the control)."""
+    takes, late_s = _takes_in_final_stretch(final_approach_s=3e-5)
+    assert takes == 0 and late_s < 3e-6
+    takes_without, _ = _takes_in_final_stretch(final_approach_s=0.0)
+    assert takes_without > 0

@@ -355,6 +355,7 @@ class PlantNodeParams:
     housekeeping_s: float
     realtime_fifo_priority: int
     realtime_rest_s: float
+    realtime_final_approach_s: float
     realtime_stats_after_s: float
     diagnostics_period_s: float
     truth_every_n: int
@@ -390,6 +391,7 @@ def parse_plant_node_params(raw: Mapping, control_period_s: float) -> PlantNodeP
         housekeeping_s=n.number("housekeeping_s", 1e-4, 0.05),
         realtime_fifo_priority=n.integer("realtime_fifo_priority", 0, 99),
         realtime_rest_s=n.number("realtime_rest_s", 1e-5, 0.5 * control_period_s),
+        realtime_final_approach_s=n.number("realtime_final_approach_s", 0.0, 0.1 * control_period_s),
         realtime_stats_after_s=n.number("realtime_stats_after_s", 0.0, 60.0),
         diagnostics_period_s=n.number("diagnostics_period_s", 0.05, 60.0),
         truth_every_n=n.integer("truth_every_n", 1, 1000),

@@ -143,6 +143,7 @@ class PlantNode(ManagedNode):
             # under SCHED_FIFO the loop polls between ticks and blocks this long once a period;
             # under the normal scheduler it blocks (parkact_ros.hot_path)
             self.hot_path.set_rest(n.realtime_rest_s if self.priority_note.startswith("SCHED_FIFO") else None)
+            self.hot_path.final_approach_s = n.realtime_final_approach_s
             # what exists now (numba, rclpy, the model) is never garbage: a full collection over
             # it pauses the loop for milliseconds
             import gc

@@ -52,6 +52,9 @@ class HotPath:
     rest_s : float or None
         Periodic loops only: under SCHED_FIFO the loop polls and blocks this long once a period
         (:class:`parkact_common.deadline.Rest`); None blocks until just before each deadline.
+    final_approach_s : float
+        Periodic loops only: within this long of a deadline the loop polls the clock alone, then
+        ticks (0: it takes hot messages up to the deadline itself).
 
     A node puts its hot subscriptions in ``subscriptions``; a node that ticks on absolute
     deadlines (the real-time plant) sets ``periodic = (Deadlines, tick)``: ``tick(lateness_s)``
@@ -60,7 +63,7 @@ class HotPath:
 
     def __init__(self, node, housekeeping_s: float = 0.01, rest_s: float | None = None,
                  asleep_after_s: float = 0.1, idle_wait_s: float = 0.01, executor_budget_s: float = 8e-4,
-                 spin_s: float = 2e-4, periodic_housekeeping_s: float = 0.01):
+                 spin_s: float = 2e-4, periodic_housekeeping_s: float = 0.01, final_approach_s: float = 0.0):
         self.node = node
         self.subscriptions: list = []
         self.periodic: tuple[Deadlines, object] | None = None
@@ -69,6 +72,7 @@ class HotPath:
         self.rest = Rest(rest_s, spin_s)
         self.step = LastStep()
         self.executor_budget_s = executor_budget_s      # periodic: run the executor only with this much left
+        self.final_approach_s = final_approach_s
         self.asleep_after_s = asleep_after_s
         self.idle_wait_s = idle_wait_s
         self._ws = None
@@ -115,7 +119,12 @@ class HotPath:
         (:class:`parkact_common.deadline.LastStep`): a late tick is counted under what held it up."""
         step, clock = self.step, self.step.clock
         until = deadlines.until_next()
-        if until <= 0.0:
+        if until <= self.final_approach_s:
+            # an empty take of one subscription costs ~14 us on a loaded 2-core machine (the
+            # clock 0.5 us): taking messages up to the deadline started ticks up to that late,
+            # while a loop polling the clock alone (the bench's floor) starts within ~3 us
+            while deadlines.until_next() > 0.0:
+                pass
             deadlines.run(tick, step)
             self.rest.ticked()
             return
