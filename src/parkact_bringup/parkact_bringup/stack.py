@@ -183,8 +183,14 @@ class Stack:
         deadline = time.monotonic() + timeout_s
         managed = {n: LifecycleClient(node, self.node_name(n), spin_once) for n in MANAGED if n in self.procs}
         try:
-            for m in managed.values():
+            for name, m in managed.items():
+                # its own node, not only the services: another stack's node of the same name
+                # would make them ready, and a configure sent then reaches that one alone
+                self.wait_started(name, deadline, spin_once)
                 m.wait(deadline)
+            # nothing is configured yet: a stack beside another one stops here
+            self.refuse_a_second_stack(node, spin_once)
+            for m in managed.values():
                 self.check_alive()
                 try:
                     m.configure(max(1.0, deadline - time.monotonic()))
@@ -193,7 +199,7 @@ class Stack:
                     # refuses to configure): say so, if the graph shows it
                     self.refuse_a_second_stack(node, spin_once, seen=2)
                     raise
-            # nothing is active yet: a stack beside another one stops here
+            # nor activated: the graph has had longer to list them all
             self.refuse_a_second_stack(node, spin_once)
             if "controller" in managed:
                 managed["controller"].activate()
@@ -230,6 +236,19 @@ class Stack:
                     "ROS_DOMAIN_ID=N parkact ...")
             if all(counts[n] >= seen for n in names) or now > deadline:
                 return
+            spin_once(0.05)
+
+    def wait_started(self, name: str, deadline: float, spin_once) -> None:
+        """Until the managed node of process ``name`` says in its log that it waits for its
+        configure (:data:`parkact_ros.managed_node.AWAITING_CONFIGURE`)."""
+        from parkact_ros.managed_node import AWAITING_CONFIGURE
+        from .lifecycle import LifecycleError
+        log = self.log_dir / f"{name}.log"
+        while AWAITING_CONFIGURE not in log.read_text(errors="replace"):
+            self.check_alive()
+            if time.monotonic() > deadline:
+                raise LifecycleError(f"{self.node_name(name)}: not started (its log never said "
+                                     f"'{AWAITING_CONFIGURE}')")
             spin_once(0.05)
 
     def _ended_unclean(self, name: str) -> None:

@@ -20,6 +20,12 @@ from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from parkact_common.params_io import ParameterError
 
 
+#: what a managed node started for a launcher (``autostart`` false) logs once its lifecycle
+#: services exist: the launcher configures it only then (a request sent earlier could reach only
+#: another stack's node of the same name: parkact_bringup.stack)
+AWAITING_CONFIGURE = "unconfigured: waiting for configure on"
+
+
 class ManagedNode(LifecycleNode):
     """Subclasses implement :meth:`build` (raise ``ParameterError`` to refuse the parameters),
     :meth:`start`, :meth:`stop` and :meth:`release`; ``autostart`` makes ``node_main`` run

@@ -95,7 +95,7 @@ def run_node(factory, label: str, args=None, executor_factory=None, setup_errors
     from parkact_common.parent import die_with_parent
 
     from .hot_path import HotPath, drain
-    from .managed_node import ManagedNode
+    from .managed_node import AWAITING_CONFIGURE, ManagedNode
     die_with_parent()                                     # (parkact_common.parent)
     one_blas_thread()                                     # (parkact_common.blas says why)
     use_parkact_middleware()
@@ -122,6 +122,8 @@ def run_node(factory, label: str, args=None, executor_factory=None, setup_errors
             rclpy.try_shutdown()
             return 2
         node.trigger_activate()
+    elif managed:
+        node.get_logger().info(f"{AWAITING_CONFIGURE} {node.get_fully_qualified_name()}/change_state")
     executor = executor_factory() if executor_factory else SingleThreadedExecutor()
     executor.add_node(node)
     hot: HotPath | None = node.hot_path if isinstance(getattr(node, "hot_path", None), HotPath) else None
