@@ -142,16 +142,20 @@ def test_a_signal_to_a_benchmark_stops_the_processes_its_floors_started(sig):
 def test_a_second_stack_on_the_same_domain_is_refused_and_the_first_runs_on(tmp_path):
     """A ``parkact sim`` started beside a running ``parkact up`` on the same ROS domain would
     take the other stack's samples and commands (a bench so configured the running stack's
-    controller instead of its own): it is refused with the reason, its nodes stopped, and the
-    running stack goes on as before."""
+    controller instead of its own): it is refused with the reason, its nodes stopped, the
+    recording it had begun (of the other stack's topics) deleted, and the running stack goes on
+    as before."""
     proc, line = _start(["up"], "running (paced lockstep")
     log_dir = line.rsplit("logs in ", 1)[-1].strip()
     try:
-        out = subprocess.run(CLI + ["sim", "--scenario", "shift_cycle"], capture_output=True, text=True,
-                             timeout=120)
+        bag = tmp_path / "refused.mcap"
+        out = subprocess.run(CLI + ["sim", "--scenario", "shift_cycle", "--record", str(bag)], capture_output=True,
+                             text=True, timeout=120)
         said = out.stdout + out.stderr
         assert out.returncode != 0, said
         assert "another stack runs on this ROS domain" in said and "ROS_DOMAIN_ID=N" in said, said
+        # what its recorder took before the refusal was the other stack's traffic: not left as this run's
+        assert not bag.exists(), said
         assert proc.poll() is None, proc.stdout.read()
         # the running stack still shifts on request, and nothing of the refused one faulted it
         shift = subprocess.run(CLI + ["shift", "notP"], capture_output=True, text=True, timeout=60)

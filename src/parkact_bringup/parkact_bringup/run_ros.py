@@ -11,6 +11,7 @@ import signal
 import sys
 import time
 from dataclasses import asdict, dataclass, field
+from pathlib import Path
 
 from parkact_ros.node_main import ros_session, stop_signals_interrupt
 from parkact_sim.scenario import Scenario, ScenarioError, load_scenario
@@ -70,7 +71,7 @@ def run_scenario(sc: Scenario, timing: str = "lockstep", extra_params: dict | No
 def _run(sc, timing, extra_params, record, progress, real_time_factor, rig_port=None, foxglove_port=None) -> SimResult:
     from .lifecycle import LifecycleError
     from .scenario_node import ScenarioRunner
-    from .stack import Stack
+    from .stack import AnotherStackError, Stack
     if rig_port:
         timing = "realtime"
         if sc.plant:
@@ -104,6 +105,13 @@ def _run(sc, timing, extra_params, record, progress, real_time_factor, rig_port=
         finally:
             wall = time.monotonic() - wall0
             codes = stack.stop()                  # whatever happened, no node process outlives the run
+    if isinstance(failed, AnotherStackError):
+        # what the recorder took before the refusal is the other stack's traffic, not this run's
+        if record is not None and Path(record).exists():
+            Path(record).unlink()
+            failed = AnotherStackError(f"{failed}\n(the recording begun, {record}, held only the other stack's "
+                                       "topics: deleted)")
+        raise RunError(str(failed))
     if failed is not None:
         tails = "\n".join(f"--- {n} log (tail) ---\n{t[-1500:]}" for n, t in stack.logs().items() if t.strip())
         raise RunError(f"{failed}\n{tails}")
