@@ -106,12 +106,12 @@ def _run(sc, timing, extra_params, record, progress, real_time_factor, rig_port=
             wall = time.monotonic() - wall0
             codes = stack.stop()                  # whatever happened, no node process outlives the run
     if isinstance(failed, AnotherStackError):
+        said = str(failed)
         # what the recorder took before the refusal is the other stack's traffic, not this run's
         if record is not None and Path(record).exists():
             Path(record).unlink()
-            failed = AnotherStackError(f"{failed}\n(the recording begun, {record}, held only the other stack's "
-                                       "topics: deleted)")
-        raise RunError(str(failed))
+            said += f"\n(the recording begun, {record}, held only the other stack's topics: deleted)"
+        raise RunError(said)
     if failed is not None:
         tails = "\n".join(f"--- {n} log (tail) ---\n{t[-1500:]}" for n, t in stack.logs().items() if t.strip())
         raise RunError(f"{failed}\n{tails}")
