@@ -11,18 +11,22 @@ import time
 import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from parkact_msgs.msg import ActuatorStatus, SelectorDecision
+from parkact_msgs.msg import ActuatorStatus, SelectorDecision, VehicleState
 
 from parkact_bringup.stack import Stack, executable
 from parkact_common.codes import Gear, State
-from parkact_ros.qos import DECISION_QOS, DIAGNOSTICS_QOS, STATUS_QOS
-from parkact_selector.can_codec import Receiver, Sender, e2e_crc, load_dbc
+from parkact_ros.qos import DECISION_QOS, DIAGNOSTICS_QOS, REQUEST_QOS, STATUS_QOS
+from parkact_selector.can_codec import Receiver, Sender, e2e_crc, load_dbc, received_monotonic_s
 from ros_util import spin_until, start_stack
 
 DB = load_dbc()
 #: a bus of this test run's own (the domain id keeps parallel runs apart)
 PORT = 43200 + int(os.environ.get("ROS_DOMAIN_ID", "0")) % 200
 GROUP = "239.74.163.9"
+#: how long a bus test waits for what it asserts before it gives up: a bound on a hang, not a
+#: measure (the frames' own cycle is the measure: beside a real-time stack and a busy process a
+#: descheduled selector still had the speed of 5 s before)
+GIVE_UP_S = 20.0
 
 
 # ---------------------------------------------------------------------------- the frames
@@ -56,6 +60,64 @@ def test_every_spoiled_frame_is_refused_and_counted_and_a_good_one_decoded():
     assert e2e_crc(m, good) == good[5]
     assert not rx.stale("VEHICLE_STATE", 0.006 + 0.029) and rx.stale("VEHICLE_STATE", 0.006 + 0.031)
     assert rx.stale("SHIFTER_REQUEST", 0.0)                            # never seen: stale
+
+
+def test_a_frame_that_waited_past_its_stale_time_is_refused_as_late_and_keeps_the_sequence():
+    """A reader descheduled for seconds took its receive buffer's backlog as new frames. A good
+    frame that waited longer than its stale time (3 cycles of 10 ms) is late: refused, counted;
+    its counter still counts, so the next fresh frame is in sequence."""
+    tx, rx = Sender(DB, "VEHICLE_STATE"), Receiver(DB, ("VEHICLE_STATE",))
+    sig = {"VehicleSpeed": 30.0, "BrakePressed": 0, "IgnitionOn": 1, "SpeedValid": 1, "BrakeValid": 1, "IgnitionValid": 1}
+    assert rx.check(tx.frame_id, tx.encode(sig), 1.000, 1.029).ok
+    late = rx.check(tx.frame_id, tx.encode(sig), 1.010, 1.041)
+    assert not late.ok and late.reason == "late (waited 31 ms in the receive buffer)"
+    assert rx.last_ok_s["VEHICLE_STATE"] == 1.000 and rx.rejected == {"late": 1}
+    assert rx.check(tx.frame_id, tx.encode(sig), 1.050, 1.050).ok     # in sequence: no "counter jumped"
+    assert rx.rejected == {"late": 1} and rx.last_ok_s["VEHICLE_STATE"] == 1.050
+    # python-can stamps frames on the wall clock: the age moves to the monotonic one
+    assert received_monotonic_s(99.5, 10.0, 100.0) == pytest.approx(9.5)
+    assert received_monotonic_s(100.2, 10.0, 100.0) == 10.0                # stamped "after now": now
+    assert received_monotonic_s(0.0, 10.0, 100.0) == 10.0                  # no stamp: now
+
+
+def test_the_virtual_shifters_spoils_are_each_refused_even_back_to_back():
+    """``parkact can-shifter``'s spoils, each in the frame right after the one before (no good
+    frame between, as when the shifter takes the next line before its next cycle), reach a
+    receiver as what they claim to be. A repeat right after a corrupt frame repeated the corrupt
+    one's counter, which the receiver had never taken: it was next in sequence, and its gear
+    was accepted."""
+    import can
+
+    from parkact_selector.virtual_ecu import GEARS, VirtualEcu
+    channel = f"parkact-spoils-{os.getpid()}"
+    tx_bus, rx_bus = can.Bus(interface="virtual", channel=channel), can.Bus(interface="virtual", channel=channel)
+    try:
+        ecu, rx = VirtualEcu(tx_bus), Receiver(DB, ("SHIFTER_REQUEST",))
+        t_s = 0.0
+
+        def next_request():
+            nonlocal t_s
+            while True:
+                ecu.poll(t_s)
+                t_s += 0.001
+                frame = rx_bus.recv(timeout=0.0)
+                while frame is not None and frame.arbitration_id != DB.get_message_by_name("SHIFTER_REQUEST").frame_id:
+                    frame = rx_bus.recv(timeout=0.0)
+                if frame is not None:
+                    return rx.check(frame.arbitration_id, bytes(frame.data), t_s)
+        assert next_request().ok and next_request().ok
+        for spoil, why in (("corrupt", "CRC mismatch"), ("repeat", "counter repeated"), ("short", "wrong length"),
+                           ("jump", "counter jumped"), ("repeat", "counter repeated")):
+            ecu.command(f"{spoil} notP")
+            v = next_request()
+            assert not v.ok and v.reason.startswith(why), (spoil, v)
+        # the good frames after: at most one refused while the counter resynchronises, then the lever's gear
+        verdicts = [next_request() for _ in range(3)]
+        assert verdicts[-1].ok and int(verdicts[-1].signals["GearRequest"]) == GEARS["P"], verdicts
+        assert all(int(v.signals.get("GearRequest", GEARS["P"])) == GEARS["P"] for v in verdicts if v.ok)
+    finally:
+        tx_bus.shutdown()
+        rx_bus.shutdown()
 
 
 # ---------------------------------------------------------------------------- on the bus
@@ -132,7 +194,7 @@ class Watch:
     def until(self, cond, timeout_s=10.0):
         return spin_until(self.node, cond, timeout_s)
 
-    def heard(self, speed_kph=None, brake_pressed=None, timeout_s=5.0):
+    def heard(self, speed_kph=None, brake_pressed=None, timeout_s=GIVE_UP_S):
         """Until the selector's diagnostics show the vehicle as given (``"unknown"`` or a value; its
         interlocks' view: fresh and valid): the shifter's last line has reached the bus, the
         bridge and the selector. Waiting a fixed wall time instead, beside a real-time stack a
@@ -164,10 +226,10 @@ def can_stack(tmp_path_factory):
                                    "-p", f"channel:={GROUP}", "-p", f"port:={PORT}"],
                                   stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
         shifter = Shifter()
-        assert w.until(lambda: w.diag.get("accepted", "0") != "0", 10), w.diag
+        assert w.until(lambda: w.diag.get("accepted", "0") != "0", GIVE_UP_S), w.diag
         # the selector has heard the vehicle through the bridge (until then, on this bench, no interlock applies)
-        assert w.until(lambda: w.selector.get("vehicle") == "heard", 10), w.selector
-        yield st, w, shifter
+        assert w.until(lambda: w.selector.get("vehicle") == "heard", GIVE_UP_S), w.selector
+        yield st, w, shifter, bridge
     finally:
         if shifter is not None:
             shifter.stop()
@@ -209,34 +271,34 @@ def _start_in_p(w, shifter):
     released, the actuator ready in P."""
     for line in ("unmute", "resume", "speed 0", "B1", "P"):
         shifter.send(line)
-    assert w.until(lambda: w.ready_in(Gear.P), 15), w.said(shifter)
+    assert w.until(lambda: w.ready_in(Gear.P), GIVE_UP_S), w.said(shifter)
     shifter.send("B0")
     w.heard(speed_kph="0.0", brake_pressed=False)
 
 
 def test_shifts_from_can_frames_only_with_the_brake_and_refusals_say_why(can_stack):
-    st, w, shifter = can_stack
+    st, w, shifter, _ = can_stack
     _start_in_p(w, shifter)
     shifter.send("notP")                                       # brake released: refused
     assert w.until(lambda: any(d.source == "can" and not d.accepted and "brake pressed" in d.reason
-                               for d in w.decisions), 5), w.said(shifter)
+                               for d in w.decisions), GIVE_UP_S), w.said(shifter)
     w.until(lambda: False, 0.3)
     assert w.ready_in(Gear.P), w.said(shifter)
     shifter.send("B1")                                         # the held lever is asked again
-    assert w.until(lambda: w.ready_in(Gear.NOT_P), 10), w.said(shifter)
+    assert w.until(lambda: w.ready_in(Gear.NOT_P), GIVE_UP_S), w.said(shifter)
     shifter.send("speed 20")
     w.heard(speed_kph="20.0")                                  # the car is moving before the lever does
     shifter.send("P")                                          # too fast for P
     assert w.until(lambda: any(d.source == "can" and not d.accepted and "above 3 km/h" in d.reason
-                               for d in w.decisions), 5), w.said(shifter)
+                               for d in w.decisions), GIVE_UP_S), w.said(shifter)
     w.until(lambda: False, 0.3)
     assert w.ready_in(Gear.NOT_P), w.said(shifter)
     shifter.send("speed 0")
-    assert w.until(lambda: w.ready_in(Gear.P), 10), w.said(shifter)
+    assert w.until(lambda: w.ready_in(Gear.P), GIVE_UP_S), w.said(shifter)
 
 
 def test_spoiled_frames_are_counted_and_move_nothing(can_stack):
-    st, w, shifter = can_stack
+    st, w, shifter, _ = can_stack
     _start_in_p(w, shifter)
     before = int(w.diag.get("rejected", "0"))
     shifter.send("B1")
@@ -249,15 +311,15 @@ def test_spoiled_frames_are_counted_and_move_nothing(can_stack):
         # stack and a busy process, "wrong length" never came)
         n = int(w.diag.get("rejected", "0"))
         shifter.send(f"{spoil} notP")
-        assert w.until(lambda: int(w.diag.get("rejected", "0")) > n, 5), f"{spoil}:\n{w.said(shifter)}"
-    assert w.until(lambda: int(w.diag.get("rejected", "0")) >= before + 4, 5), w.said(shifter)
+        assert w.until(lambda: int(w.diag.get("rejected", "0")) > n, GIVE_UP_S), f"{spoil}:\n{w.said(shifter)}"
+    assert w.until(lambda: int(w.diag.get("rejected", "0")) >= before + 4, GIVE_UP_S), w.said(shifter)
     assert {"rejected: CRC mismatch", "rejected: wrong length"} <= set(w.diag), w.said(shifter)
     w.until(lambda: False, 0.3)
     assert w.ready_in(Gear.P), w.said(shifter)
 
 
 def test_a_silent_vehicle_is_no_permission(can_stack):
-    st, w, shifter = can_stack
+    st, w, shifter, _ = can_stack
     _start_in_p(w, shifter)
     shifter.send("B1")                                         # all it takes, once the vehicle is back
     w.heard(brake_pressed=True)
@@ -265,29 +327,29 @@ def test_a_silent_vehicle_is_no_permission(can_stack):
     w.heard(speed_kph="unknown", brake_pressed="unknown")
     shifter.send("notP")
     assert w.until(lambda: any(d.source == "can" and not d.accepted and "missing" in d.reason
-                               for d in w.decisions), 5), w.said(shifter)
-    assert w.until(lambda: w.diag.get("stale: VEHICLE_STATE") == "True", 3), w.said(shifter)
+                               for d in w.decisions), GIVE_UP_S), w.said(shifter)
+    assert w.until(lambda: w.diag.get("stale: VEHICLE_STATE") == "True", GIVE_UP_S), w.said(shifter)
     shifter.send("resume")
-    assert w.until(lambda: w.ready_in(Gear.NOT_P), 10), w.said(shifter)
+    assert w.until(lambda: w.ready_in(Gear.NOT_P), GIVE_UP_S), w.said(shifter)
     shifter.send("P")
-    assert w.until(lambda: w.ready_in(Gear.P), 10), w.said(shifter)
+    assert w.until(lambda: w.ready_in(Gear.P), GIVE_UP_S), w.said(shifter)
 
 
 def test_the_bus_silent_mid_shift_finishes_the_shift_and_refuses_what_follows(can_stack):
     """CAN faults: the whole bus silent while a shift runs (the actuator carries out what it
     accepted, the vehicle becomes unknown, nothing new is taken), then a babbling shifter
     (a frame every millisecond, most of them spoiled): counted, nothing moves."""
-    st, w, shifter = can_stack
+    st, w, shifter, _ = can_stack
     _start_in_p(w, shifter)
     shifter.send("B1")
     w.heard(brake_pressed=True)
     shifter.send("notP")
-    assert w.until(lambda: w.status is not None and w.status.state == State.SHIFTING, 5), w.said(shifter)
+    assert w.until(lambda: w.status is not None and w.status.state == State.SHIFTING, GIVE_UP_S), w.said(shifter)
     shifter.send("silent")                                     # the vehicle gone mid-shift ...
     shifter.send("mute")                                       # ... and the shifter too
-    assert w.until(lambda: w.ready_in(Gear.NOT_P), 10), w.said(shifter)
+    assert w.until(lambda: w.ready_in(Gear.NOT_P), GIVE_UP_S), w.said(shifter)
     assert w.until(lambda: w.diag.get("stale: VEHICLE_STATE") == "True"
-                   and w.diag.get("stale: SHIFTER_REQUEST") == "True", 3), w.said(shifter)
+                   and w.diag.get("stale: SHIFTER_REQUEST") == "True", GIVE_UP_S), w.said(shifter)
     shifter.send("unmute")
     shifter.send("resume")
     shifter.send("B1")
@@ -297,11 +359,45 @@ def test_the_bus_silent_mid_shift_finishes_the_shift_and_refuses_what_follows(ca
     # until the shifter has sent them all (beside a real-time stack, a lockstep one and two busy
     # processes it sent 120 in 5.6 s), then the bridge's count
     assert w.until(lambda: "babble done" in shifter.tail(), 60), w.said(shifter)
-    assert w.until(lambda: int(w.diag.get("rejected", "0")) >= before + 250, 5), w.said(shifter)
+    assert w.until(lambda: int(w.diag.get("rejected", "0")) >= before + 250, GIVE_UP_S), w.said(shifter)
     assert w.ready_in(Gear.NOT_P), w.said(shifter)
     shifter.send("P")
-    assert w.until(lambda: w.ready_in(Gear.P), 10), w.said(shifter)
+    assert w.until(lambda: w.ready_in(Gear.P), GIVE_UP_S), w.said(shifter)
 
+
+
+def test_a_bridge_stopped_for_a_second_publishes_none_of_the_frames_it_missed(can_stack):
+    """The bridge stopped (SIGSTOP: a process descheduled, as beside a real-time stack) while
+    the car went to 30 km/h and back to 0. Taking its receive buffer's backlog as new, it
+    published a speed a second old as the vehicle's, and the selector judged on it. Those
+    frames are late now: after the stop the vehicle is published as unknown, then what the bus
+    says, and nothing at 30 km/h ever reaches ``/parkact/vehicle``."""
+    st, w, shifter, bridge = can_stack
+    _start_in_p(w, shifter)
+    heard: list[VehicleState] = []
+    sub = w.node.create_subscription(VehicleState, "/parkact/vehicle", heard.append, REQUEST_QOS)
+    try:
+        w.heard(speed_kph="0.0")
+        late_before = int(w.diag.get("rejected: late", "0"))
+        os.killpg(bridge.pid, signal.SIGSTOP)
+        try:
+            shifter.send("speed 30")
+            time.sleep(1.0)                                     # 100 vehicle frames at 30 km/h
+            shifter.send("speed 0")
+            time.sleep(0.2)
+        finally:
+            os.killpg(bridge.pid, signal.SIGCONT)
+        # a speed sent after the stop: once it is heard, the bridge has taken the whole backlog
+        # (frames of one sender arrive in order)
+        shifter.send("speed 1")
+        assert w.until(lambda: any(m.speed_valid and m.speed_kph == 1.0 for m in heard), GIVE_UP_S), w.said(shifter)
+        assert not [m for m in heard if m.speed_kph == 30.0], f"a speed from the backlog published:\n{w.said(shifter)}"
+        assert any(m.source == "can (stale)" and not m.speed_valid for m in heard), [m.source for m in heard][:5]
+        assert w.until(lambda: int(w.diag.get("rejected: late", "0")) >= late_before + 50, GIVE_UP_S), w.said(shifter)
+        shifter.send("speed 0")
+        assert w.ready_in(Gear.P), w.said(shifter)
+    finally:
+        w.node.destroy_subscription(sub)
 
 
 def test_the_virtual_driver_moves_the_lever_once_the_display_shows_the_gear():

@@ -13,7 +13,7 @@ from parkact_bringup.stack import Stack, executable
 from parkact_common.codes import Gear, State
 from parkact_ros.qos import STATUS_QOS
 from ros_util import start_stack
-from test_can import GROUP, PORT, Shifter, Watch
+from test_can import GIVE_UP_S, GROUP, PORT, Shifter, Watch
 
 
 def test_the_prnd_cycle_from_can_frames_only(tmp_path):
@@ -68,19 +68,19 @@ def test_the_prnd_cycle_from_can_frames_only(tmp_path):
         procs.append(keys.p)
         for line in ("B1", "D"):
             keys.send(line)
-        assert w.until(lambda: w.ready_in(Gear.D), 10), w.status
+        assert w.until(lambda: w.ready_in(Gear.D), GIVE_UP_S), w.status
         keys.send("speed 20")
         w.heard(speed_kph="20.0")
         keys.send("R")
-        assert w.until(lambda: any(not d.accepted and "forward at 20.0 km/h" in d.reason for d in w.decisions), 5), \
+        assert w.until(lambda: any(not d.accepted and "forward at 20.0 km/h" in d.reason for d in w.decisions), GIVE_UP_S), \
             [d.reason for d in w.decisions][-3:]
         keys.send("speed 0")
         keys.send("B0")
         w.heard(speed_kph="0.0", brake_pressed=False)
         keys.send("ign0")                                  # the lever still says R: the ignition wins
-        assert w.until(lambda: any(d.source.startswith("auto_p") and d.accepted for d in w.decisions), 5), \
+        assert w.until(lambda: any(d.source.startswith("auto_p") and d.accepted for d in w.decisions), GIVE_UP_S), \
             [d.reason for d in w.decisions][-3:]
-        assert w.until(lambda: w.ready_in(Gear.P), 10), w.status
+        assert w.until(lambda: w.ready_in(Gear.P), GIVE_UP_S), w.status
     finally:
         for p in procs:
             if p.poll() is None:

@@ -143,7 +143,7 @@ def cmd_can_shifter(args) -> int:
             if babbling and not ecu.babble:
                 # (its end, to wait on: on a busy machine 300 frames "at 1 kHz" took seconds)
                 print(f"can-shifter: babble done, {ecu.sent['spoiled']} spoiled frames sent in all", flush=True)
-            s = ecu.receive(now, 0.001 if ecu.babble else 0.002)
+            s = ecu.receive(0.001 if ecu.babble else 0.002)
             if s is not None:
                 print(f"status: gear {s.gear} state {s.state} faults {s.faults} position {s.position_mm:.3f} mm",
                       flush=True)

@@ -4,8 +4,9 @@ Frames of ``config/can/parkact.dbc`` in through python-can (``interface``, ``cha
 ``SHIFTER_REQUEST`` becomes ``/parkact/gear_request`` (source ``can``; on a change of the lever,
 and again every ``request_repeat_s`` while the actuator is not where it asks), ``VEHICLE_STATE``
 becomes ``/parkact/vehicle``. Each is checked first (:mod:`parkact_selector.can_codec`: length,
-CRC, alive counter); a refused frame is counted on ``/diagnostics`` by reason and does nothing
-else. A vehicle frame gone stale (three cycles) is published once as all signals invalid: the
+CRC, alive counter, and its age: a frame that waited in the receive buffer past its stale time,
+the bridge descheduled, is late); a refused frame is counted on ``/diagnostics`` by reason and
+does nothing else. A vehicle frame gone stale (three cycles) is published once as all signals invalid: the
 selector's interlocks then refuse what needs them. ``/parkact/status`` goes out as
 ``ACTUATOR_STATUS`` at its cycle time.
 """
@@ -27,7 +28,7 @@ from parkact_ros.node_main import run_node
 from parkact_ros.parameters import TypedParameters
 from parkact_ros.qos import DIAGNOSTICS_QOS, REQUEST_QOS, STATUS_QOS
 
-from .can_codec import Receiver, Sender, load_dbc, open_bus, receive_buffer_bytes
+from .can_codec import Receiver, Sender, load_dbc, open_bus, receive_buffer_bytes, received_monotonic_s
 
 NODE_NAME = "can_bridge"
 
@@ -94,15 +95,16 @@ class CanBridge(Node):
             now = time.monotonic()
             with self.lock:
                 if frame is not None and not frame.is_error_frame and not frame.is_remote_frame:
-                    self.take(frame.arbitration_id, bytes(frame.data), now)
+                    self.take(frame.arbitration_id, bytes(frame.data),
+                              received_monotonic_s(frame.timestamp, now, time.time()), now)
                 self.watch(now)
             if now >= next_status_s:
                 self.send_status()
                 # on its cycle; after a stall, from now (no burst of the frames not sent)
                 next_status_s = max(next_status_s + self.status_cycle_s, now)
 
-    def take(self, frame_id: int, data: bytes, now_s: float):
-        v = self.rx.check(frame_id, data, now_s)
+    def take(self, frame_id: int, data: bytes, received_s: float, now_s: float):
+        v = self.rx.check(frame_id, data, received_s, now_s)
         if not v.ok:
             if v.name is not None:
                 self.get_logger().warn(f"{v.name} refused: {v.reason}", throttle_duration_sec=1.0)

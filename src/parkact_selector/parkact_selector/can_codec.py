@@ -110,6 +110,19 @@ class Sender:
         return self.db.get_message_by_name(self.name).frame_id
 
 
+def received_monotonic_s(frame_timestamp_s: float, now_monotonic_s: float, now_wall_s: float) -> float:
+    """When a frame was received, on the monotonic clock.
+
+    python-can stamps a received frame on the wall clock (``time.time()`` base; the kernel's
+    ``SO_TIMESTAMPNS`` receive time for ``udp_multicast`` and ``socketcan``), so its age is
+    ``now_wall_s - frame_timestamp_s``. A frame without a stamp (0) or stamped after now (the
+    wall clock stepped back) counts as received now.
+    """
+    if frame_timestamp_s <= 0.0:
+        return now_monotonic_s
+    return now_monotonic_s - max(0.0, now_wall_s - frame_timestamp_s)
+
+
 @dataclass
 class Verdict:
     ok: bool
@@ -135,7 +148,14 @@ class Receiver:
         self.rejected[key] = self.rejected.get(key, 0) + 1
         return Verdict(False, name, reason)
 
-    def check(self, frame_id: int, data: bytes, now_s: float) -> Verdict:
+    def check(self, frame_id: int, data: bytes, received_s: float, now_s: float | None = None) -> Verdict:
+        """Check one frame received at ``received_s``, taken at ``now_s`` (the same by default).
+
+        A good frame that waited in the receive buffer longer than its message's stale time
+        (``stale_cycles`` cycles) is refused as late: a reader descheduled for seconds then took
+        its whole backlog as new and published a speed seconds old as the vehicle's. Its alive
+        counter still counts, so the fresh frames after it are in sequence.
+        """
         msg = self.msgs.get(frame_id)
         if msg is None:
             return Verdict(False, None, "not ours")         # other traffic: neither counted nor an error
@@ -154,12 +174,17 @@ class Receiver:
                 self.last_counter[msg.name] = counter       # resynchronise on the next frame
                 return self._reject(msg.name, f"counter jumped (by {delta})")
         self.last_counter[msg.name] = counter
-        self.last_ok_s[msg.name] = now_s
+        waited_s = (received_s if now_s is None else now_s) - received_s
+        if waited_s > self._stale_after_s(msg):
+            return self._reject(msg.name, f"late (waited {waited_s * 1e3:.0f} ms in the receive buffer)")
+        self.last_ok_s[msg.name] = received_s
         self.accepted += 1
         return Verdict(True, msg.name, "", signals)
 
     def stale(self, name: str, now_s: float) -> bool:
         """No good frame of ``name`` for ``stale_cycles`` of its cycle time (or none at all)."""
-        msg = self.db.get_message_by_name(name)
         last = self.last_ok_s[name]
-        return last is None or now_s - last > self.stale_cycles * msg.cycle_time * 1e-3
+        return last is None or now_s - last > self._stale_after_s(self.db.get_message_by_name(name))
+
+    def _stale_after_s(self, msg) -> float:
+        return self.stale_cycles * msg.cycle_time * 1e-3

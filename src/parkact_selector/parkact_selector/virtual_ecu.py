@@ -7,8 +7,8 @@ reads the actuator's ``ACTUATOR_STATUS``. Commands (one text line each) change w
   P | notP | R | N | D     the lever            B / B0 / B1    brake toggle / released / pressed
   + / - / speed KPH       the speed (+- 5)      ign / ign0 / ign1   ignition toggle / off / on
   invalid SIGNAL          speed|brake|ignition flagged invalid (valid SIGNAL: again valid)
-  corrupt | repeat | jump | short [GEAR]   the next shifter frame with a bad CRC, a repeated
-                          or skipped counter, a wrong length (the bridge must refuse it); with
+  corrupt | repeat | jump | short [GEAR]   the next shifter frame with a bad CRC, the counter
+                          of the last good frame again, a skipped counter, a wrong length (the bridge must refuse it); with
                           GEAR, that frame alone carries it and the lever stays (one line: no
                           good frame can go between the lever moved and back)
   silent | resume         stop / resume the vehicle frames
@@ -17,9 +17,10 @@ reads the actuator's ``ACTUATOR_STATUS``. Commands (one text line each) change w
 """
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
-from .can_codec import Receiver, Sender, load_dbc
+from .can_codec import Receiver, Sender, load_dbc, received_monotonic_s
 
 GEARS = {"P": 0, "notP": 1, "R": 2, "N": 3, "D": 4}
 _SPOILS = ("corrupt", "repeat", "jump", "short")
@@ -60,6 +61,10 @@ class VirtualEcu:
                         "SpeedValid": 1, "BrakeValid": 1, "IgnitionValid": 1}
         self.spoil: str | None = None
         self.spoil_gear: int | None = None            # the gear the spoiled frame alone carries
+        # a repeat repeats the counter of the last frame a receiver could read (CRC and length
+        # good): one right after a corrupt frame repeated the corrupt one's counter, never read,
+        # and was the next in sequence to the bridge
+        self._readable_counter = self.shifter.counter
         self.silent = self.muted = False
         self.babble = 0
         self._req_period_s = self.db.get_message_by_name("SHIFTER_REQUEST").cycle_time * 1e-3
@@ -116,7 +121,7 @@ class VirtualEcu:
         if now_s >= self._next_req_s and not self.muted:
             self._next_req_s += self._req_period_s
             if self.spoil == "repeat":
-                self.shifter.counter = (self.shifter.counter - 1) % 16
+                self.shifter.counter = (self._readable_counter - 1) % 16
             elif self.spoil == "jump":
                 self.shifter.counter = (self.shifter.counter + 3) % 16
             gear = self.lever if self.spoil_gear is None else self.spoil_gear   # (set only with a spoil)
@@ -127,6 +132,8 @@ class VirtualEcu:
                 data = data[:-1]
             if self.spoil:
                 self.sent["spoiled"] += 1
+            if self.spoil not in ("corrupt", "short"):
+                self._readable_counter = self.shifter.counter
             self.spoil = self.spoil_gear = None
             self._send(self.shifter.frame_id, bytes(data))
             self.sent["SHIFTER_REQUEST"] += 1
@@ -136,13 +143,16 @@ class VirtualEcu:
                 self._send(self.vehicle.frame_id, self.vehicle.encode(self.signals))
                 self.sent["VEHICLE_STATE"] += 1
 
-    def receive(self, now_s: float, timeout_s: float) -> StatusFrame | None:
+    def receive(self, timeout_s: float) -> StatusFrame | None:
         """Wait up to ``timeout_s`` for a frame; a good status frame becomes :attr:`status` and
-        is returned when it differs from the one before."""
+        is returned when it differs from the one before. A frame that waited in the receive
+        buffer past its stale time is refused as late (:class:`can_codec.Receiver`)."""
         frame = self.bus.recv(timeout=timeout_s)
         if frame is None:
             return None
-        v = self._status_rx.check(frame.arbitration_id, bytes(frame.data), now_s)
+        now_s = time.monotonic()
+        v = self._status_rx.check(frame.arbitration_id, bytes(frame.data),
+                                  received_monotonic_s(frame.timestamp, now_s, time.time()), now_s)
         if not v.ok:
             return None
         s = StatusFrame(int(v.signals["Gear"]), int(v.signals["State"]), int(v.signals["Faults"]),
@@ -183,7 +193,6 @@ class EcuThread:
 
     def _run(self) -> None:
         import queue
-        import time
         while not self._stop.is_set():
             while True:
                 try:
@@ -192,4 +201,4 @@ class EcuThread:
                     break
             now = time.monotonic()
             self.ecu.poll(now)
-            self.ecu.receive(now, self.period_s)
+            self.ecu.receive(self.period_s)
