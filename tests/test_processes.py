@@ -165,3 +165,73 @@ def test_a_second_stack_on_the_same_domain_is_refused_and_the_first_runs_on(tmp_
     finally:
         proc.send_signal(signal.SIGTERM)
         proc.wait(30)
+
+
+def _by_hand(config_dir, log_path):
+    """``ros2 run parkact_plant plant --ros-args --params-file config/plant.yaml`` with the
+    settings of ``config_dir`` (PARKACT_PARENT_PID: it dies with this test process)."""
+    from parkact_bringup.stack import executable
+    return subprocess.Popen([str(executable("parkact_plant", "plant")), "--ros-args", "--params-file",
+                             str(config_dir / "plant.yaml")], stdout=open(log_path, "w"), stderr=subprocess.STDOUT,
+                            text=True, start_new_session=True,
+                            env=dict(os.environ, PARKACT_CONFIG_DIR=str(config_dir), PARKACT_PARENT_PID=str(os.getpid())))
+
+
+def _until_said(proc, log_path, text: str, timeout_s: float = 60.0) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while text not in log_path.read_text():
+        if proc.poll() is not None or time.monotonic() > deadline:
+            return text in log_path.read_text()
+        time.sleep(0.05)
+    return True
+
+
+def test_a_node_started_by_hand_beside_a_namesake_is_refused_unless_it_leaves(tmp_path):
+    """A second plant started by hand (``ros2 run``) on the domain of a running one, as the
+    launcher would not start a second stack: it waits for the DDS lease (a node killed without
+    stopping stays listed that long), then refuses to configure with the reason (exit 2),
+    and the running plant goes on. One whose namesake stops during the wait comes up; a stop
+    signal during the wait stops it. The
+    lease is shortened in a copy of config/ (the test's, 3 s and 60 s)."""
+    import shutil
+
+    import yaml
+
+    from parkact_common.config import config_dir
+    configs = {}
+    for lease_s in (3.0, 60.0):
+        d = configs[lease_s] = tmp_path / f"config-{lease_s:.0f}"
+        shutil.copytree(config_dir(), d)
+        graph = yaml.safe_load((d / "ros_graph.yaml").read_text())
+        (d / "ros_graph.yaml").write_text(yaml.safe_dump({**graph, "dds_lease_s": lease_s}))
+    logs = {k: tmp_path / f"{k}.log" for k in ("first", "refused", "stopped", "waits")}
+    first = _by_hand(config_dir(), logs["first"])
+    procs = [first]
+    try:
+        assert _until_said(first, logs["first"], "active at t="), logs["first"].read_text()
+        refused = _by_hand(configs[3.0], logs["refused"])
+        procs.append(refused)
+        assert refused.wait(60) == 2, logs["refused"].read_text()
+        said = logs["refused"].read_text()
+        assert "waiting up to 3 s for it to leave" in said and "another /plant runs on this ROS domain" in said, said
+        assert "active at t=" not in said, said
+        assert first.poll() is None and "inactive" not in logs["first"].read_text(), logs["first"].read_text()
+        # a stop signal during the wait ends it at once (a service manager's SIGTERM)
+        stopped = _by_hand(configs[60.0], logs["stopped"])
+        procs.append(stopped)
+        assert _until_said(stopped, logs["stopped"], "waiting up to 60 s for it to leave"), logs["stopped"].read_text()
+        os.killpg(stopped.pid, signal.SIGTERM)
+        assert stopped.wait(10) == 0 and "active at t=" not in logs["stopped"].read_text(), logs["stopped"].read_text()
+        waits = _by_hand(configs[60.0], logs["waits"])
+        procs.append(waits)
+        assert _until_said(waits, logs["waits"], "waiting up to 60 s for it to leave"), logs["waits"].read_text()
+        os.killpg(first.pid, signal.SIGTERM)
+        assert first.wait(30) == 0, logs["first"].read_text()
+        assert _until_said(waits, logs["waits"], "active at t=", 30), logs["waits"].read_text()
+        assert "has left the graph" in logs["waits"].read_text()
+        os.killpg(waits.pid, signal.SIGTERM)
+        assert waits.wait(30) == 0, logs["waits"].read_text()
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGKILL)

@@ -22,13 +22,8 @@ NODES = (("parkact_plant", "plant", "plant.yaml"),
 MANAGED = ("controller", "plant")
 
 #: node name -> when a node process of this process's stacks ended without leaving the graph
-#: (killed, crashed): DDS lists it until its participant's lease runs out (``launcher.dds_lease_s``)
+#: (killed, crashed): DDS lists it until its participant's lease runs out (``config/ros_graph.yaml``)
 _UNCLEAN_ENDS: dict[str, list[float]] = {}
-
-
-def launcher_config() -> dict:
-    """The launcher's settings, ``config/runner.yaml`` ``launcher``."""
-    return yaml.safe_load(config_path("runner.yaml").read_text())["launcher"]
 
 
 class AnotherStackError(RuntimeError):
@@ -214,12 +209,13 @@ class Stack:
         """Raise :class:`AnotherStackError` if the graph (as ``node`` sees it) lists more nodes
         of a name this stack started than this stack's own: another stack (``parkact up``, a
         ``ros2 run``) runs on the same ROS domain, and the two would take each other's samples,
-        commands and service calls. Waits up to ``launcher.graph_wait_s`` for each name to be
+        commands and service calls. Waits up to ``discovery_wait_s`` for each name to be
         listed ``seen`` times; a node this process's stacks killed within the DDS lease
-        (``launcher.dds_lease_s``) may still be listed and is not counted."""
-        cfg = launcher_config()
+        (``dds_lease_s``) may still be listed and is not counted (``config/ros_graph.yaml``)."""
+        from parkact_ros.namesakes import graph_config
+        cfg = graph_config()
         names = [self.node_name(n) for _, n, _ in NODES if n in self.procs]
-        deadline = time.monotonic() + float(cfg["graph_wait_s"])
+        deadline = time.monotonic() + float(cfg["discovery_wait_s"])
         while True:
             counts = Counter(n for n, ns in node.get_node_names_and_namespaces() if ns == "/")
             now = time.monotonic()

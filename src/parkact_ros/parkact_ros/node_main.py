@@ -81,7 +81,8 @@ def run_node(factory, label: str, args=None, executor_factory=None, setup_errors
     middle of a message take, that surfaced as a RuntimeError and exit code 1).
 
     A managed node (:class:`parkact_ros.managed_node.ManagedNode`) whose ``autostart`` is true is
-    configured and activated here (a failed configure is exit code 2 with the node's reason);
+    configured and activated here (a failed configure is exit code 2 with the node's reason),
+    once the graph lists no other node of its name (:mod:`parkact_ros.namesakes`; exit code 2);
     on the way out an active one is deactivated (the motor off) and shut down. A node with a
     ``hot_path`` (:class:`parkact_ros.hot_path.HotPath`) is spun by it; a ``close()`` runs last.
     """
@@ -96,6 +97,7 @@ def run_node(factory, label: str, args=None, executor_factory=None, setup_errors
 
     from .hot_path import HotPath, drain
     from .managed_node import AWAITING_CONFIGURE, ManagedNode
+    from .namesakes import refusal_beside_a_namesake
     die_with_parent()                                     # (parkact_common.parent)
     one_blas_thread()                                     # (parkact_common.blas says why)
     use_parkact_middleware()
@@ -116,6 +118,14 @@ def run_node(factory, label: str, args=None, executor_factory=None, setup_errors
         return 2
     managed = isinstance(node, ManagedNode)
     if managed and node.autostart:
+        # started by hand: the launcher's one-stack-to-a-domain check is this node's own
+        refusal = refusal_beside_a_namesake(node, stop.is_set)
+        if refusal is not None or stop.is_set():
+            if refusal is not None:
+                print(f"{label}: {refusal}", file=sys.stderr)
+            node.destroy_node()
+            rclpy.try_shutdown()
+            return 2 if refusal is not None else 0
         if node.trigger_configure() != TransitionCallbackReturn.SUCCESS:
             print(f"{label}: configure failed: {node.setup_error or 'see the log'}", file=sys.stderr)
             node.destroy_node()
