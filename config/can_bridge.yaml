@@ -14,3 +14,10 @@ can_bridge:
     # here): the default 208 KiB held ~270 frames, and a descheduled reader lost the rest of a burst
     receive_buffer_bytes: 4194304
     diagnostics_period_s: 1.0
+    # a refused frame is logged at most this often (each is counted on /diagnostics): a bridge
+    # that logged every late frame of a backlog spent more time logging than the frames took
+    refusal_log_period_s: 1.0
+    # SCHED_FIFO for the bridge's threads where permitted (0: never), below a real-time plant's
+    # (50) and controller's (45): at normal priority, beside a real-time stack and a lockstep one,
+    # its frames waited 30-380 ms in the receive buffer, three cycles being the stale limit
+    fifo_priority: 40

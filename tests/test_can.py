@@ -394,10 +394,24 @@ def test_a_bridge_stopped_for_a_second_publishes_none_of_the_frames_it_missed(ca
         assert not [m for m in heard if m.speed_kph == 30.0], f"a speed from the backlog published:\n{w.said(shifter)}"
         assert any(m.source == "can (stale)" and not m.speed_valid for m in heard), [m.source for m in heard][:5]
         assert w.until(lambda: int(w.diag.get("rejected: late", "0")) >= late_before + 50, GIVE_UP_S), w.said(shifter)
+        # and it keeps up after: over the next 200 frames taken, hardly one late (a bridge that
+        # logged each refused frame through rclpy's throttled logger, 1-12 ms a call, refused
+        # frame after frame as late beside a real-time stack and never caught up)
+        late, accepted = int(w.diag["rejected: late"]), int(w.diag["accepted"])
+        assert w.until(lambda: int(w.diag["accepted"]) >= accepted + 200, GIVE_UP_S), w.said(shifter)
+        assert int(w.diag["rejected: late"]) - late <= 5, w.said(shifter)
         shifter.send("speed 0")
         assert w.ready_in(Gear.P), w.said(shifter)
     finally:
         w.node.destroy_subscription(sub)
+
+
+def test_a_shifter_priority_out_of_range_is_refused_before_it_opens_the_bus():
+    r = subprocess.run([sys.executable, "-m", "parkact_cli.main", "can-shifter", "--channel", GROUP,
+                        "--port", str(PORT), "--fifo-priority", "120", "--duration", "1"],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "fifo priority 120: one of 0 (normal) ... 99" in r.stderr, r
+    assert "can-shifter on" not in r.stdout
 
 
 def test_the_virtual_driver_moves_the_lever_once_the_display_shows_the_gear():

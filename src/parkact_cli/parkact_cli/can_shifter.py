@@ -29,6 +29,8 @@ def add_parsers(sub) -> None:
                    help="--scenario: as a driver who watches the gear display, move the lever again only once "
                         "ACTUATOR_STATUS shows the gear last asked for (READY), or S seconds after its time; "
                         "the rest of the scenario shifts by the wait (0: the scenario's times alone)")
+    p.add_argument("--fifo-priority", type=int, default=None, metavar="N",
+                   help="SCHED_FIFO priority where permitted, 0: normal (default: config/can_shifter.yaml)")
     p.set_defaults(func=cmd_can_shifter)
 
 
@@ -93,11 +95,29 @@ def _defaults(args):
             args.port or int(raw["port"]))
 
 
+def _fifo_priority(args) -> int:
+    import yaml
+
+    from parkact_common.config import config_path
+    priority = args.fifo_priority
+    if priority is None:
+        priority = int(yaml.safe_load(config_path("can_shifter.yaml").read_text())["fifo_priority"])
+    if not 0 <= priority <= 99:
+        raise ValueError(f"fifo priority {priority}: one of 0 (normal) ... 99")
+    return priority
+
+
 def cmd_can_shifter(args) -> int:
+    from parkact_common.deadline import set_fifo_priority
     from parkact_selector.can_codec import open_bus
     from parkact_selector.virtual_ecu import VirtualEcu
     from parkact_sim.scenario import ScenarioError
     interface, channel, port = _defaults(args)
+    try:
+        priority = _fifo_priority(args)
+    except ValueError as exc:
+        print(f"parkact can-shifter: {exc}", file=sys.stderr)
+        return 2
     script, duration_s = [], args.duration
     if args.scenario:
         try:
@@ -116,9 +136,10 @@ def cmd_can_shifter(args) -> int:
     # the end of stdin quits, unless a scenario drives the lever (it runs to its end)
     threading.Thread(target=lambda: [lines.put(x.strip()) for x in sys.stdin] + ([] if args.scenario else [lines.put("quit")]),
                      daemon=True).start()
+    scheduling = set_fifo_priority(priority)     # (once the stdin thread runs: every thread)
     t0 = time.monotonic()
     print(f"can-shifter on {interface} {channel}: lever {args.gear}, brake {'on' if ecu.signals['BrakePressed'] else 'off'}, "
-          f"{args.speed:g} km/h", flush=True)
+          f"{args.speed:g} km/h; {scheduling}", flush=True)
     pacer = _DisplayWatch(args.wait_for_gear)
     try:
         while duration_s <= 0 or time.monotonic() - t0 < duration_s + pacer.waited_s:

@@ -22,6 +22,7 @@ from parkact_msgs.msg import ActuatorStatus, GearRequest, VehicleState
 from rclpy.node import Node
 
 from parkact_common.config import config_path
+from parkact_common.deadline import set_fifo_priority
 from parkact_common.params_io import ParameterError, Reader
 from parkact_ros.diagnostics import OK, WARN, diagnostics
 from parkact_ros.node_main import run_node
@@ -40,7 +41,9 @@ def _parse(raw) -> dict:
             "dbc": str(r.raw("dbc")), "stale_cycles": r.integer("stale_cycles", 1, 100),
             "request_repeat_s": r.number("request_repeat_s", 0.05, 60.0),
             "receive_buffer_bytes": r.integer("receive_buffer_bytes", 0, 1 << 30),
-            "diagnostics_period_s": r.number("diagnostics_period_s", 0.05, 60.0)}
+            "diagnostics_period_s": r.number("diagnostics_period_s", 0.05, 60.0),
+            "refusal_log_period_s": r.number("refusal_log_period_s", 0.0, 3600.0),
+            "fifo_priority": r.integer("fifo_priority", 0, 99)}
 
 
 class CanBridge(Node):
@@ -67,6 +70,7 @@ class CanBridge(Node):
         self.lever: int | None = None           # the shifter's last requested gear
         self.lever_sent_s = 0.0
         self.vehicle_stale_sent = False
+        self.refusal_log_due_s = 0.0
         self.lock = threading.Lock()
         steady = rclpy.clock.Clock(clock_type=rclpy.clock.ClockType.STEADY_TIME)
         self.status_cycle_s = self.db.get_message_by_name("ACTUATOR_STATUS").cycle_time * 1e-3
@@ -77,6 +81,9 @@ class CanBridge(Node):
         # and a bridge with a share of a busy machine's core fell seconds behind its bus
         self.reader = threading.Thread(target=self.bus_loop, name="can_bus", daemon=True)
         self.reader.start()
+        # every thread (the bus thread, the executor, the middleware's): a bridge at normal
+        # priority beside a real-time stack and a lockstep one ran hundreds of ms behind its bus
+        self.get_logger().info(f"scheduling: {set_fifo_priority(p['fifo_priority'])}")
         self.get_logger().info(f"CAN bridge on {p['interface']} {p['channel']}: "
                                f"{', '.join(m.name for m in self.db.messages)}")
 
@@ -106,8 +113,12 @@ class CanBridge(Node):
     def take(self, frame_id: int, data: bytes, received_s: float, now_s: float):
         v = self.rx.check(frame_id, data, received_s, now_s)
         if not v.ok:
-            if v.name is not None:
-                self.get_logger().warn(f"{v.name} refused: {v.reason}", throttle_duration_sec=1.0)
+            # throttled here, not by rclpy: its throttled logger looks up its caller on every
+            # call (1-12 ms), and a bridge refusing a late backlog frame by frame never caught up
+            if v.name is not None and now_s >= self.refusal_log_due_s:
+                self.refusal_log_due_s = now_s + self.p["refusal_log_period_s"]
+                self.get_logger().warn(f"{v.name} refused: {v.reason} ({sum(self.rx.rejected.values())} "
+                                       "refused in all)")
             return
         s = v.signals
         if v.name == "SHIFTER_REQUEST":
