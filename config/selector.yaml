@@ -2,6 +2,10 @@
 selector:
   ros__parameters:
     shift_timeout_s: 10.0     # wall time an action goal may take (lockstep runs faster than real time)
+    # started by hand: refuse to start beside another /selector on the domain (two would send
+    # the controller a Shift goal each for one request); the launcher, which checked the domain
+    # before it started anything, sets false
+    check_namesakes: true
     gears: [P, notP]          # the gears the actuator offers (as the controller's gears; presets/prnd.yaml: [P, R, N, D])
     # the vehicle interlocks (parkact_selector.interlocks), from /parkact/vehicle (VehicleState)
     interlocks:

@@ -235,3 +235,44 @@ def test_a_node_started_by_hand_beside_a_namesake_is_refused_unless_it_leaves(tm
         for p in procs:
             if p.poll() is None:
                 os.killpg(p.pid, signal.SIGKILL)
+
+
+def test_a_selector_started_by_hand_beside_another_is_refused_before_it_subscribes(tmp_path):
+    """The selector is not managed: made, it would take gear requests at once and send the
+    controller a Shift goal for each, as the one running does. Started by hand beside another
+    it waits out the lease (3 s in the test's copy of config/), then refuses to start (exit 2)
+    without having served a goal; the running one goes on. The launcher's selector
+    (``check_namesakes: false``) makes no such check: its domain was checked before."""
+    import shutil
+
+    import yaml
+
+    from parkact_bringup.stack import executable
+    from parkact_common.config import config_dir
+    d = tmp_path / "config"
+    shutil.copytree(config_dir(), d)
+    graph = yaml.safe_load((d / "ros_graph.yaml").read_text())
+    (d / "ros_graph.yaml").write_text(yaml.safe_dump({**graph, "dds_lease_s": 3.0}))
+
+    def selector(log_path):
+        return subprocess.Popen([str(executable("parkact_selector", "selector")), "--ros-args", "--params-file",
+                                 str(d / "selector.yaml")], stdout=open(log_path, "w"), stderr=subprocess.STDOUT,
+                                text=True, start_new_session=True,
+                                env=dict(os.environ, PARKACT_CONFIG_DIR=str(d), PARKACT_PARENT_PID=str(os.getpid())))
+    first_log, second_log = tmp_path / "first.log", tmp_path / "second.log"
+    first = selector(first_log)
+    procs = [first]
+    try:
+        assert _until_said(first, first_log, "serving /parkact/shift"), first_log.read_text()
+        second = selector(second_log)
+        procs.append(second)
+        assert second.wait(60) == 2, second_log.read_text()
+        said = second_log.read_text()
+        assert "another /selector runs on this ROS domain" in said and "one does not start" in said, said
+        assert "serving /parkact/shift" not in said, said
+        assert first.poll() is None, first_log.read_text()
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGTERM)
+                p.wait(30)

@@ -134,6 +134,8 @@ class Stack:
                 if self.real_time_factor is not None:
                     node.setdefault("real_time_factor", float(self.real_time_factor))
             over["node"] = node
+        elif name == "selector":
+            over["check_namesakes"] = False       # the domain was checked before anything started
         if over:
             cmd += ["--params-file", str(write_overrides(name, over, Path(self._tmp.name)))]
         return cmd

@@ -37,12 +37,13 @@ def namesakes(node) -> int:
 
 def refusal_beside_a_namesake(node, stop: Callable[[], bool] = lambda: False,
                               clock: Callable[[], float] = time.monotonic,
-                              sleep: Callable[[float], None] = time.sleep) -> str | None:
+                              sleep: Callable[[float], None] = time.sleep, step: str = "configure") -> str | None:
     """Why ``node`` must not configure beside a namesake, or None.
 
     Looks at the graph for ``discovery_wait_s`` (a running stack's nodes are discovered within
     it); a namesake found is waited for up to ``dds_lease_s`` to leave (logged at once, as a
     warning). ``stop()`` true ends the wait with no refusal (the caller is stopping anyway).
+    ``step``: what the node does once no namesake is left (``"configure"``, ``"start"``).
     """
     cfg = graph_config()
     discovery_s, lease_s, poll_s = (float(cfg[k]) for k in ("discovery_wait_s", "dds_lease_s", "poll_s"))
@@ -55,7 +56,7 @@ def refusal_beside_a_namesake(node, stop: Callable[[], bool] = lambda: False,
         sleep(poll_s)
     node.get_logger().warn(
         f"the graph of ROS_DOMAIN_ID={domain} lists another {name}: waiting up to {lease_s:.0f} s for it to "
-        "leave before configuring (a node killed without stopping stays listed until its DDS lease ends)")
+        f"leave before it may {step} (a node killed without stopping stays listed until its DDS lease ends)")
     deadline = clock() + lease_s
     while namesakes(node):
         if stop():
@@ -63,8 +64,8 @@ def refusal_beside_a_namesake(node, stop: Callable[[], bool] = lambda: False,
         if clock() > deadline:
             return (f"another {name} runs on this ROS domain (ROS_DOMAIN_ID={domain}), still listed after "
                     f"{lease_s:.0f} s: two would take each other's samples, commands and service calls, so this "
-                    "one is not configured. Stop the other one, or start this one on a domain of its own "
+                    f"one does not {step}. Stop the other one, or start this one on a domain of its own "
                     "(ROS_DOMAIN_ID=N ros2 run ...)")
         sleep(poll_s)
-    node.get_logger().info(f"the other {name} has left the graph: configuring")
+    node.get_logger().info(f"the other {name} has left the graph: going on to {step}")
     return None

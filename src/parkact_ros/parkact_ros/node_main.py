@@ -72,7 +72,24 @@ def init_keeping_our_handlers(args=None) -> None:
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
 
 
-def run_node(factory, label: str, args=None, executor_factory=None, setup_errors=()) -> int:
+def _refusal_before_start(name: str, stop) -> str | None:
+    """For a node that is not managed (its subscriptions act once made): the namesake check of
+    :mod:`parkact_ros.namesakes` before it exists, through a bare node of its name (the same
+    remappings and parameter files), unless that node's ``check_namesakes`` is false."""
+    from rclpy.node import Node
+
+    from .namesakes import refusal_beside_a_namesake
+    probe = Node(name, automatically_declare_parameters_from_overrides=True)
+    try:
+        if probe.has_parameter("check_namesakes") and probe.get_parameter("check_namesakes").value is False:
+            return None
+        return refusal_beside_a_namesake(probe, stop, step="start")
+    finally:
+        probe.destroy_node()
+
+
+def run_node(factory, label: str, args=None, executor_factory=None, setup_errors=(),
+             namesake_check: str | None = None) -> int:
     """Create the node, spin it until a stop signal, tear it down; returns the exit code.
 
     A bad parameter (or any of ``setup_errors``) is one clear line on stderr and exit code 2.
@@ -85,6 +102,8 @@ def run_node(factory, label: str, args=None, executor_factory=None, setup_errors
     once the graph lists no other node of its name (:mod:`parkact_ros.namesakes`; exit code 2);
     on the way out an active one is deactivated (the motor off) and shut down. A node with a
     ``hot_path`` (:class:`parkact_ros.hot_path.HotPath`) is spun by it; a ``close()`` runs last.
+    A node that is not managed makes the same check before it is created when ``namesake_check``
+    names it (its parameter ``check_namesakes``, false from the launcher, turns it off).
     """
     import rclpy
     from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
@@ -109,6 +128,13 @@ def run_node(factory, label: str, args=None, executor_factory=None, setup_errors
     # and on a fatal signal: a controller that aborted as it stopped ("pure virtual method
     # called", exit -6: twice in some 40 stack stops on a busy day) left no trace of where it was
     faulthandler.enable(all_threads=True)
+    if namesake_check is not None:
+        refusal = _refusal_before_start(namesake_check, stop.is_set)
+        if refusal is not None or stop.is_set():
+            if refusal is not None:
+                print(f"{label}: {refusal}", file=sys.stderr)
+            rclpy.try_shutdown()
+            return 2 if refusal is not None else 0
     try:
         node = factory()
     except (ParameterError, FileNotFoundError, InvalidParameterValueException, InvalidParameterTypeException,

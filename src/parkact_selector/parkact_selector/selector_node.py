@@ -48,11 +48,13 @@ class SelectorParams:
     shift_timeout_s: float
     gears: tuple
     interlocks: il.InterlockParams
+    check_namesakes: bool
 
 
 def _parse(raw) -> SelectorParams:
     r = Reader(raw)
-    return SelectorParams(r.number("shift_timeout_s", 0.01, 3600.0), r.gears("gears"), il.parse_interlocks(r.sub("interlocks")))
+    return SelectorParams(r.number("shift_timeout_s", 0.01, 3600.0), r.gears("gears"), il.parse_interlocks(r.sub("interlocks")),
+                          r.boolean("check_namesakes"))
 
 
 class SelectorNode(Node):
@@ -86,6 +88,7 @@ class SelectorNode(Node):
         self.action = ActionServer(self, Shift, "/parkact/shift", execute_callback=self.execute,
                                    goal_callback=self.on_goal, handle_accepted_callback=self.on_accepted,
                                    cancel_callback=lambda handle: CancelResponse.ACCEPT)
+        self.get_logger().info(f"serving /parkact/shift: gears {', '.join(Gear(g).name for g in self.gears)}")
 
     def _retune(self, typed, names):
         self.shift_timeout_s, self.interlocks = typed.shift_timeout_s, typed.interlocks
@@ -264,7 +267,7 @@ class SelectorNode(Node):
 
 
 def main(args=None) -> int:
-    return run_node(SelectorNode, "selector", args, setup_errors=(ParameterError,))
+    return run_node(SelectorNode, "selector", args, setup_errors=(ParameterError,), namesake_check=NODE_NAME)
 
 
 if __name__ == "__main__":
