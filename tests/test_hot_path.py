@@ -39,6 +39,48 @@ def test_a_message_is_waited_for_and_taken_through_them():
         rclpy.try_shutdown()
 
 
+def test_a_stream_as_fast_as_its_handling_does_not_hold_a_round():
+    """Each message handled makes the next one arrive (a stream as fast as its handling, as to
+    a starved controller). A round takes at most what each queue holds (its depth, 1 here)
+    and moves on, so the executor's timers run between rounds; taken until none was left, the
+    round never ended (here: until the feed stopped, after 30)."""
+    import time
+
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    rclpy.init()
+    try:
+        node = rclpy.create_node("hot_path_feed")
+        qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+        pub = node.create_publisher(String, "/hot_path_feed", qos)
+        fed, ticks = [], []
+
+        def feed(msg):
+            fed.append(msg.data)
+            if len(fed) < 30:
+                pub.publish(String(data=str(len(fed))))
+                time.sleep(0.02)                    # delivered meanwhile: the queue is never empty
+        sub = node.create_subscription(String, "/hot_path_feed", feed, qos)
+        node.create_timer(0.001, lambda: ticks.append(len(fed)))
+        executor = rclpy.executors.SingleThreadedExecutor()
+        executor.add_node(node)
+        hp = hot_path.HotPath(node, housekeeping_s=0.0)
+        hp.subscriptions = [sub]
+        deadline = time.monotonic() + 10.0
+        while not sub.get_publisher_count() and time.monotonic() < deadline:
+            time.sleep(0.01)
+        pub.publish(String(data="0"))
+        hp._wait([sub], 5.0)
+        assert hot_path.drain([sub]) == 1 and fed == ["0"], fed
+        while len(fed) < 10 and time.monotonic() < deadline:
+            hp.spin(executor)
+        assert len(fed) >= 10 and ticks and min(ticks) < 10, (fed, ticks)     # the timer ran meanwhile
+        left = 30 - len(fed)
+        assert hot_path.drain([sub], bounded=False) == left                      # the rest, at once
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+
+
 def test_no_other_module_imports_rclpy_impl():
     import pathlib
     root = pathlib.Path(inspect.getfile(hot_path)).resolve().parents[3]

@@ -25,17 +25,27 @@ PRIVATE_API = ("WaitSet", "WaitSet.clear_entities", "WaitSet.add_subscription", 
                "Subscription.take_message")
 
 
-def drain(subscriptions) -> int:
-    """Take and handle every queued message of ``subscriptions`` directly (no executor)."""
+def drain(subscriptions, bounded: bool = True) -> int:
+    """Take and handle the queued messages of ``subscriptions`` directly (no executor).
+
+    ``bounded``: at most as many of each subscription as its queue holds (its QoS depth), the
+    rest in the next round. Taken until none was left, messages arriving as fast as they are
+    handled keep the round on the first subscription for good: no other topic taken, no step,
+    no timer run (a watchdog, a status). (Suspected, not shown, in a real-time controller that
+    published nothing for 27 s, alive, beside a second real-time stack on 2 cores.)
+    """
     n = 0
     for sub in subscriptions:
+        qos = getattr(sub, "qos_profile", None)
+        left = max(1, int(qos.depth)) if bounded and qos is not None else -1
         with sub.handle:
-            while True:
+            while left != 0:
                 taken = sub.handle.take_message(sub.msg_type, sub.raw)
                 if taken is None:
                     break
                 sub.callback(taken[0])
                 n += 1
+                left -= 1
     return n
 
 
