@@ -177,7 +177,7 @@ def test_a_stack_stopping_while_its_recorder_is_behind_hands_it_the_last_samples
     from parkact_bag.losses import METADATA_NAME
     from parkact_bag.reader import iter_topic, read_bag
     from parkact_ros.qos import stamp_to_s
-    from ros_util import require_real_time
+    from ros_util import exits_report, require_real_time
     require_real_time()
     with _recorded_realtime_stack(tmp_path, "flush_probe") as (st, _, bag, codes):
         time.sleep(1.5)
@@ -190,7 +190,7 @@ def test_a_stack_stopping_while_its_recorder_is_behind_hands_it_the_last_samples
                 os.killpg(p.pid, signal.SIGINT)
         time.sleep(0.3)                           # the writers are waiting for it now
         os.killpg(rec.pid, signal.SIGCONT)
-    assert all(c == 0 for c in codes.values()), (codes, st.logs())
+    assert all(c == 0 for c in codes.values()), exits_report(codes, st)
     b = read_bag(bag, ["/parkact/position"])
     last_s = max(stamp_to_s(d.header.stamp) for _, d in iter_topic(b, "/parkact/position", ("header",)))
     assert last_s >= stopped_at - 0.02, (stopped_at - last_s, st.logs()["plant"][-1500:])

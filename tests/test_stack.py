@@ -150,7 +150,7 @@ def stack():
         codes = st.stop()
         rclpy.try_shutdown()
     # every process still there stops cleanly (one a test killed is no longer in st.procs)
-    assert codes and all(c == 0 for c in codes.values()), (codes, st.logs())
+    assert codes and all(c == 0 for c in codes.values()), exits_report(codes, st)
 
 
 def test_shift_through_the_action_and_through_gear_request(stack):
