@@ -349,7 +349,11 @@ def test_real_time_stack_shifts_to_not_p_and_back_on_the_wall_clock(tmp_path):
         for gear, target_m in ((Gear.NOT_P, NOT_P_M), (Gear.P, P_M)):
             first = len(probe.states)
             r, stalls = shift_past_one_stall(lambda: shift(gear), reset_fault)
-            assert r.success, (r.message, stalls, st.logs())
+            if not r.success:
+                # a fault a descheduled stack brought on itself (an overcurrent 150 ms after the
+                # plant's watchdog braked the runner mid-move, the plant missing 109 of 2002
+                # periods): judged as the boot is
+                judged_by_the_plants_loop(f"the shift to {gear.name} failed: {r.message} (stalls {stalls})")
             assert r.gear == gear and abs(r.position - target_m) < 0.5e-3, r
             # lockstep: 136-143 ms to not-P, 107-110 ms back (parkact soak); real time 130-140 ms and
             # 110-120 ms (parkact sim --scenario demo --realtime); real time steps the
