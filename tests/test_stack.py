@@ -299,6 +299,7 @@ def test_real_time_stack_shifts_to_not_p_and_back_on_the_wall_clock(tmp_path):
     figures = tmp_path / "loop.json"
     st = Stack(timing="realtime", log_dir=tmp_path, overrides={"plant": {"node": {"loop_figures_file": str(figures)}}})
     probe = Probe()
+    started_wall_s = time.time()
     try:
         start_stack(st, probe.node)
         reset = probe.node.create_client(Trigger, "/parkact/controller/reset")
@@ -366,8 +367,11 @@ def test_real_time_stack_shifts_to_not_p_and_back_on_the_wall_clock(tmp_path):
             trips = watchdog_trips([m.command_age for m in probe.states[first:]], watchdog.command_timeout_s)
             bound_s = 0.3 + trips * (watchdog.brake_s + 0.15)
             assert r.duration < bound_s and (stalls or r.duration > 0.08), (r.duration, bound_s, trips, stalls)
-        assert spin_until(probe.node, lambda: abs(stamp_to_s(probe.latest.header.stamp) - time.time()) < 0.5,
-                          timeout_s=5)                        # ROS time is the wall clock
+        # ROS time is the wall clock: the stamps since the stack started, none ahead of now (how
+        # far behind is the probe's own lag: beside a real-time stack it once read its queue of
+        # 1000 truth samples more than 0.5 s behind; a lockstep stack's stamps start at 0)
+        latest_s = stamp_to_s(probe.latest.header.stamp)
+        assert started_wall_s < latest_s <= time.time() + 0.1, (started_wall_s, latest_s, time.time())
         # on a 1 ms grid: consecutive samples a period apart, and every gap a whole number of
         # periods (this probe, at normal priority beside two real-time processes on 2 cores, was
         # once starved into taking every other sample: the plant's loop figures count its own)
