@@ -81,6 +81,28 @@ def test_embedded_schemas_alone_decode_every_message(demo_bag):
         assert np.all(gaps == 1_000_000)                         # every period, none dropped
 
 
+def test_one_decoder_decodes_every_type_of_the_bag_as_rosbags_does(demo_bag):
+    """``parkact_bag.reader.decoder`` shared across topics (a script reading several): each
+    type with its own layout (one schema id for every type decoded the second type with the
+    first's: 73 of 73 statuses undecodable after a transition event)."""
+    from rosbags.highlevel import AnyReader
+    from parkact_bag.reader import decoder
+    bag = read_bag(demo_bag)
+    dec = decoder()
+    topics = ("/parkact/status", "/parkact/position", "/parkact/current", "/parkact/plant/state",
+              "/parkact/motor_command")
+    ours = {t: dec(bag, bag.of(t)[-1]) for t in topics}
+    with AnyReader([demo_bag]) as reader:
+        last = {}
+        for conn, _, raw in reader.messages(connections=[c for c in reader.connections if c.topic in topics]):
+            last[conn.topic] = reader.deserialize(raw, conn.msgtype)
+    for t in topics:
+        assert (ours[t].header.stamp.sec, ours[t].header.stamp.nanosec) == \
+            (last[t].header.stamp.sec, last[t].header.stamp.nanosec), t
+    assert ours["/parkact/status"].message == last["/parkact/status"].message
+    assert ours["/parkact/plant/state"].cable_position == last["/parkact/plant/state"].cable_position
+
+
 def test_schema_text_is_what_rosbag2_writes():
     from parkact_bag.schema import message_definition
     text = message_definition("parkact_msgs/msg/Current")

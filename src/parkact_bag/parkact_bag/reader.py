@@ -116,7 +116,9 @@ def decoder():
         fn = cache.get(m.type_name)
         if fn is None:
             from mcap.records import Schema
-            fn = factory.decoder_for("cdr", Schema(id=1, name=m.type_name, encoding="ros2msg",
+            # (the factory keeps a decoder per schema id: one id for every type decoded the
+            # second type with the first's layout)
+            fn = factory.decoder_for("cdr", Schema(id=len(cache) + 1, name=m.type_name, encoding="ros2msg",
                                                    data=bag.schemas[m.type_name].encode()))
             cache[m.type_name] = fn
         return fn(m.data)
