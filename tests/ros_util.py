@@ -38,7 +38,10 @@ def stop(p: subprocess.Popen, timeout_s=5.0) -> int:
         return p.wait()
 
 
-def require_real_time(duration_s: float = 1.0, max_missed_frac: float = 0.01, max_p99_s: float = 0.5e-3):
+HELD_MISSED_FRAC = 0.01      # a 1 kHz loop that missed more of its periods did not hold real time
+
+
+def require_real_time(duration_s: float = 1.0, max_missed_frac: float = HELD_MISSED_FRAC, max_p99_s: float = 0.5e-3):
     """Skip, saying why, when this machine cannot hold a 1 kHz loop right now: the real-time
     plant's loop without ROS (``parkact bench floor``) missed more than ``max_missed_frac`` of
     its periods, or ran its p99 later than ``max_p99_s`` (a shared machine, another real-time

@@ -2,6 +2,8 @@
 ``rig`` node, talking over a pseudo-terminal to the MCU emulator, which runs the firmware's C
 code in real time. One stack for the module; the tests run in order on it, each leaving it
 READY."""
+import contextlib
+import json
 import os
 import re
 import signal
@@ -23,7 +25,7 @@ from parkact_common.codes import FaultBit, Gear, State
 from parkact_common.config import config_path
 from parkact_controller.params import load_controller_params
 from parkact_ros.qos import STATUS_QOS
-from ros_util import exits_report, past_one_stall, require_real_time, shift_past_one_stall, spin_until, start_stack
+from ros_util import HELD_MISSED_FRAC, exits_report, past_one_stall, require_real_time, shift_past_one_stall, spin_until, start_stack
 
 CTL = load_controller_params()
 TARGET = {Gear.NOT_P: CTL.not_p_m, Gear.P: CTL.p_m}
@@ -57,10 +59,22 @@ class Emulator:
             os.killpg(self.proc.pid, signal.SIGTERM)
         self.proc.wait(10)
 
+    def ticks_now(self) -> dict:
+        """The MCU's tick figures so far (``Deadlines.figures``: ``ticks``, ``missed``, ...),
+        written by the emulator when asked."""
+        def written():
+            return self.log.read_text().count("figures written")
+        before = written()
+        self.send("figures")
+        deadline = time.monotonic() + 10
+        while written() == before:
+            assert self.proc.poll() is None and time.monotonic() < deadline, self.log.read_text()[-2000:]
+            time.sleep(0.02)
+        return json.loads(self.figures.read_text())["ticks"]
+
     def lost_periods(self) -> int:
         """After :meth:`stop`: the MCU periods the emulator slept through (descheduled past its
         catch-up limit, its physics stood still while the wall clock ran on)."""
-        import json
         return int(json.loads(self.figures.read_text())["ticks"].get("lost", 0))
 
 
@@ -72,8 +86,15 @@ class Probe:
         self.node.create_subscription(ActuatorStatus, "/parkact/status", lambda m: setattr(self, "status", m),
                                       STATUS_QOS)
         self.node.create_subscription(RigState, "/parkact/rig/state", lambda m: setattr(self, "rig", m), 1)
+        self.rig_pace = []            # (stamp_s, mcu_time_us) of every rig state
+        self.node.create_subscription(RigState, "/parkact/rig/state", self._on_rig_pace, 100)
         self.shift = ActionClient(self.node, Shift, "/parkact/shift")
         self.reset = self.node.create_client(Trigger, "/parkact/controller/reset")
+
+    def _on_rig_pace(self, m):
+        if m.link_up:
+            self.rig_pace = self.rig_pace[-4999:] + [(m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec,
+                                                     m.mcu_time_us)]
 
     def spin_until(self, cond, timeout_s=10.0):
         return spin_until(self.node, cond, timeout_s)
@@ -244,7 +265,35 @@ def rig(tmp_path_factory):
     assert all(c == 0 for c in codes.values()), exits_report(codes, st)
 
 
-def _check_shift(probe, gear, st):
+def _check_shift(probe, gear, st, emu):
+    """A shift to ``gear`` (and its retries) as specified; one that is not is judged by the
+    MCU's tick figures over it: the emulator, the board's stand-in, missing more than 1 % of its
+    periods (a board misses none) is the machine's, and skips. Beside a real-time stack, with
+    the floor held at the module's start, the emulator missed 853 of 10978 ticks and shifts
+    ended in an overcurrent or short of not-P after MCU watchdog trips."""
+    with judged_by_the_mcus_ticks(emu, f"the shift to {gear.name}"):
+        _shift_as_specified(probe, gear, st)
+
+
+@contextlib.contextmanager
+def judged_by_the_mcus_ticks(emu, what: str):
+    """An assertion that fails inside is the machine's, and skips, when the emulator missed more
+    than 1 % of its ticks meanwhile (beside a real-time stack the normal-priority probe, starved,
+    then waited 10 s in vain for READY after a reset)."""
+    before = emu.ticks_now()
+    try:
+        yield
+    except AssertionError as exc:
+        after = emu.ticks_now()
+        if after["ticks"] >= before.get("ticks", 0):       # (the same session of ticks)
+            after = {k: after[k] - before.get(k, 0) for k in ("ticks", "missed")}
+        if after["missed"] > HELD_MISSED_FRAC * after["ticks"]:
+            pytest.skip(f"this machine did not hold the MCU's 1 kHz during {what}: the emulator missed "
+                        f"{after['missed']} of {after['ticks']} ticks; {exc}")
+        raise
+
+
+def _shift_as_specified(probe, gear, st):
     def reset():
         probe.reset_controller()
         assert probe.spin_until(lambda: probe.status is not None and probe.status.state == State.READY, 10)
@@ -271,7 +320,7 @@ def _check_shift(probe, gear, st):
 def test_spring_loads_and_shifts_through_the_rig(rig):
     emu, st, probe = rig
     for gear in (Gear.NOT_P, Gear.P, Gear.NOT_P, Gear.P):
-        _check_shift(probe, gear, st)
+        _check_shift(probe, gear, st, emu)
     assert probe.spin_until(lambda: probe.rig is not None and probe.rig.link_up)
     r = probe.rig
     assert r.lost_frames == 0 and r.crc_errors == 0 and r.mcu_resets == 0, r
@@ -281,12 +330,13 @@ def test_spring_loads_and_shifts_through_the_rig(rig):
 
 def test_one_percent_corrupted_bytes_are_refused_counted_and_control_holds(rig):
     emu, st, probe = rig
-    probe.make_ready()
+    with judged_by_the_mcus_ticks(emu, "making the stack ready"):
+        probe.make_ready()
     before = probe.rig.crc_errors
     emu.send("corrupt 0.01")
     try:
         for gear in (Gear.NOT_P, Gear.P):
-            _check_shift(probe, gear, st)
+            _check_shift(probe, gear, st, emu)
     finally:
         emu.send("corrupt 0")
     assert probe.spin_until(lambda: probe.rig.crc_errors > before + 50), probe.rig
@@ -295,7 +345,8 @@ def test_one_percent_corrupted_bytes_are_refused_counted_and_control_holds(rig):
 
 def test_a_burst_of_garbage_crashes_nothing_and_moves_nothing(rig):
     emu, st, probe = rig
-    probe.make_ready()
+    with judged_by_the_mcus_ticks(emu, "making the stack ready"):
+        probe.make_ready()
     assert probe.spin_until(lambda: probe.ready_in(Gear.P))
     x0, bad0 = probe.status.position, probe.rig.crc_errors
     emu.send("garbage 20000")
@@ -310,7 +361,8 @@ def test_a_burst_of_garbage_crashes_nothing_and_moves_nothing(rig):
 
 def test_an_mcu_reset_is_noticed_reported_and_reconfigured(rig):
     emu, st, probe = rig
-    probe.make_ready()
+    with judged_by_the_mcus_ticks(emu, "making the stack ready"):
+        probe.make_ready()
     resets, seq = probe.rig.mcu_resets, probe.rig.sample_seq
     emu.send("reset")
     assert probe.spin_until(lambda: probe.rig.mcu_resets == resets + 1 and probe.rig.link_up, 5), probe.rig
@@ -319,13 +371,20 @@ def test_an_mcu_reset_is_noticed_reported_and_reconfigured(rig):
     if probe.status.state != State.READY:
         assert probe.reset_controller().success
     assert probe.spin_until(lambda: probe.ready_in(Gear.P))
-    _check_shift(probe, Gear.NOT_P, st)
-    _check_shift(probe, Gear.P, st)
+    probe.rig_pace = []
+    _check_shift(probe, Gear.NOT_P, st, emu)
+    _check_shift(probe, Gear.P, st, emu)
+    # the new session's samples are stamped at the MCU's pace (its clock mapped onto the host's
+    # from the least delayed sample of its first read: from the oldest, after a backlog, the
+    # stamps ran at 70 % of the MCU's time and a shift to P took 63 ms)
+    (s0, u0), (s1, u1) = probe.rig_pace[0], probe.rig_pace[-1]
+    assert u1 > u0 and abs((s1 - s0) / ((u1 - u0) * 1e-6) - 1.0) < 0.05, probe.rig_pace[:3] + probe.rig_pace[-3:]
 
 
 def test_unplugged_mid_shift_the_watchdogs_act_and_replugged_it_shifts_again(rig):
     emu, st, probe = rig
-    probe.make_ready()
+    with judged_by_the_mcus_ticks(emu, "making the stack ready"):
+        probe.make_ready()
     assert probe.spin_until(lambda: probe.ready_in(Gear.P))
     handle = probe.goal(Gear.NOT_P)
     assert handle.accepted
@@ -349,15 +408,16 @@ def test_unplugged_mid_shift_the_watchdogs_act_and_replugged_it_shifts_again(rig
     gear = Gear.P if probe.ready_in(Gear.NOT_P) else Gear.NOT_P
     if probe.status.gear not in (Gear.P, Gear.NOT_P):
         gear = Gear.P
-    _check_shift(probe, gear, st)
+    _check_shift(probe, gear, st, emu)
     if gear != Gear.P:
-        _check_shift(probe, Gear.P, st)
+        _check_shift(probe, Gear.P, st, emu)
 
 
 def test_rig_calibrate_records_the_pots_counts_where_the_runner_is(rig, tmp_path):
     import yaml
     emu, st, probe = rig
-    probe.make_ready()
+    with judged_by_the_mcus_ticks(emu, "making the stack ready"):
+        probe.make_ready()
     assert probe.spin_until(lambda: probe.ready_in(Gear.P))
     counts = probe.rig.pot_counts
     out = tmp_path / "cal.yaml"

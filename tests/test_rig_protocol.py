@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 from parkact_common.config import config_dir
 from parkact_plant import rig_protocol as proto
 from parkact_plant.firmware import c_frame_decode, c_frame_encode, library_path, load_library
-from parkact_plant.rig_link import RigError, RigLink, parse_rig_params
+from parkact_plant.rig_link import McuClock, RigError, RigLink, parse_rig_params
 from parkact_common.params_io import load_params
 from ros_util import require_real_time
 
@@ -121,6 +121,35 @@ def test_unknown_type_and_wrong_length_are_errors():
         proto.unpack(b"\x7f\x00")
     with pytest.raises(proto.FrameError, match="expected"):
         proto.unpack(proto.pack(proto.Hello()) + b"\x00")
+
+
+def _session_after_a_backlog(clock: McuClock, start_from: bool, wrap_at: int = 0):
+    """A session whose first read brings 100 samples (1 ms apart, the oldest made 100 ms before
+    the read), then 500 samples each read 0.2 ms after it was made. Returns (stamps, arrivals)."""
+    t0_s, backlog = 50.0, 100
+    mcu_us = [(wrap_at + 1000 * k) & 0xFFFFFFFF for k in range(backlog + 500)]
+    made_s = [t0_s + 1e-3 * k for k in range(backlog + 500)]
+    arrivals = [made_s[backlog - 1] + 2e-4] * backlog + [t + 2e-4 for t in made_s[backlog:]]
+    if start_from:
+        clock.start_from(mcu_us[backlog - 1], arrivals[0])
+    return [clock.stamp_s(u, a) for u, a in zip(mcu_us, arrivals)], arrivals
+
+
+@pytest.mark.parametrize("wrap_at", [0, 0xFFFFFFFF - 50_000], ids=["plain", "wrapping_in_the_backlog"])
+def test_a_session_starting_with_a_backlog_keeps_the_mcus_spacing(wrap_at):
+    stamps, arrivals = _session_after_a_backlog(McuClock(), True, wrap_at)
+    gaps = [b - a for a, b in zip(stamps, stamps[1:])]
+    assert min(gaps) > 0.95e-3 and max(gaps) < 1.05e-3, (min(gaps), max(gaps))
+    assert all(s <= a + 1e-9 for s, a in zip(stamps, arrivals))      # never after its arrival
+    assert abs(arrivals[-1] - stamps[-1]) < 1e-5      # on the least delay seen, found at once
+
+
+def test_a_session_stamped_from_its_oldest_sample_runs_slow_for_a_while():
+    """What ``start_from`` is for: the oldest sample's 100 ms delay taken as the offset comes
+    down at 30 % of the MCU's spacing, 333 ms of samples stamped 0.7 ms apart."""
+    stamps, arrivals = _session_after_a_backlog(McuClock(), False)
+    gaps = [b - a for a, b in zip(stamps, stamps[1:])]
+    assert sum(g < 0.75e-3 for g in gaps) > 300, min(gaps)
 
 
 def test_the_link_budget_fits_half_the_default_baud_rate():

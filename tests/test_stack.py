@@ -14,7 +14,7 @@ from rclpy.action import ActionClient
 from parkact_common.codes import Gear, State
 from parkact_ros.qos import REQUEST_QOS, STATUS_QOS, TRUTH_QOS, stamp_to_s
 from parkact_bringup.stack import Stack
-from ros_util import exits_report, spin_until, start_stack
+from ros_util import HELD_MISSED_FRAC, exits_report, spin_until, start_stack
 
 from parkact_controller.params import load_controller_params
 from parkact_plant.params import load_plant_node_params
@@ -317,7 +317,7 @@ def test_real_time_stack_shifts_to_not_p_and_back_on_the_wall_clock(tmp_path):
             status, logs = probe.status, st.logs()
             st.stop()
             loop = json.loads(figures.read_text()) if figures.exists() else None
-            if loop is not None and loop["missed"] > 0.01 * loop["ticks"]:
+            if loop is not None and loop["missed"] > HELD_MISSED_FRAC * loop["ticks"]:
                 pytest.skip(f"this machine did not hold a 1 kHz loop during the test: the plant missed "
                             f"{loop['missed']} of {loop['ticks']} periods ({loop['missed_by_cause']}); {why}")
             pytest.fail(f"{why}; the plant's loop {loop}: {status}\n{logs}")

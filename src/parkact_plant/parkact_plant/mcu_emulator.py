@@ -11,6 +11,7 @@ version. Set them on the command line, or at run time as lines on stdin::
 
     corrupt 0.01      drop 0.001      latency 0.002      garbage 500
     reset             unplug [S]      replug             version N      status      quit
+    figures           (writes the ``--figures`` file now, as at exit: the ticks so far)
 
 What the MCU does (bridge changes, watchdog trips, resets, the link) is printed as it
 happens, stamped with the emulator's time: its trace. No ROS here.
@@ -94,6 +95,7 @@ class McuEmulator:
         self.bytes_in = self.bytes_out = self.corrupted = self.dropped = 0
         self._now_us = 0
         self.deadlines = None
+        self.figures_path: str | None = None     # where the ``figures`` command writes them
         self.fw = Firmware(self._adc, self._time_us, self._on_write)
         self.commands = queue.Queue()
         self._bridge = self.fw.bridge
@@ -312,6 +314,13 @@ class McuEmulator:
             elif cmd == "status":
                 self.say(self.status())
                 return True
+            elif cmd == "figures":
+                if self.figures_path is None:
+                    self.say("no --figures file to write")
+                else:
+                    self.write_figures()
+                    self.say(f"figures written to {self.figures_path}")
+                return True
             else:
                 self.say(f"unknown command {cmd!r}")
                 return True
@@ -320,6 +329,19 @@ class McuEmulator:
         except (IndexError, ValueError, ParameterError) as exc:
             self.say(f"bad command {line.strip()!r}: {exc}")
         return True
+
+    def figures(self) -> dict:
+        """The MCU's tick figures (:meth:`Deadlines.figures`) and the wire's counts."""
+        return {"ticks": self.deadlines.figures() if self.deadlines else {}, "bytes_in": self.bytes_in,
+                "bytes_out": self.bytes_out, "corrupted": self.corrupted, "dropped": self.dropped,
+                "wall_s": self.t_s()}
+
+    def write_figures(self) -> None:
+        import json
+        tmp = f"{self.figures_path}.tmp"
+        with open(tmp, "w") as f:
+            json.dump(self.figures(), f)
+        os.replace(tmp, self.figures_path)        # (a reader never sees half a file)
 
     def status(self) -> str:
         wall = max(self.t_s(), 1e-9)
@@ -389,6 +411,7 @@ def main(argv=None, prog="mcu_emulator") -> int:
     period_s = float(load_params([config_path("controller.yaml")], "controller")["control_period_s"])
     Plant(plant.params).step(period_s, 0.0, False)       # compile the kernel now (numba), not in the first tick
     emu = McuEmulator(Path(args.pty), plant, faults, period_s, args.baud, args.seed)
+    emu.figures_path = args.figures
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
         signal.signal(sig, lambda *_: stop.set())
@@ -410,11 +433,7 @@ def main(argv=None, prog="mcu_emulator") -> int:
         emu.say("stopped: " + emu.status())
         emu.close()
         if args.figures:
-            import json
-            with open(args.figures, "w") as f:
-                json.dump({"ticks": emu.deadlines.figures() if emu.deadlines else {}, "bytes_in": emu.bytes_in,
-                           "bytes_out": emu.bytes_out, "corrupted": emu.corrupted, "dropped": emu.dropped,
-                           "wall_s": emu.t_s()}, f)
+            emu.write_figures()
     return 0
 
 

@@ -304,6 +304,12 @@ class McuClock:
     period's travel in microseconds, which the controller's position-rate check rightly takes
     for a broken sensor.) Give it a monotonic clock (a stepped wall clock would read as a changed delay); the
     32-bit microseconds are unwrapped.
+
+    A session's first offset is taken from the newest sample of the first read
+    (:meth:`start_from`), not its oldest: after a (re)start the first read may bring a backlog
+    (the reader descheduled while a reset MCU began streaming), and the oldest sample's delay,
+    taken as the offset, then came down at ``fast_slew``: the host's clock ran at 70 % of the
+    MCU's for seconds (a shift after an MCU reset, 107 ms on the MCU, stamped 63 ms).
     """
 
     def __init__(self, drift: float = 1e-4, slew: float = 0.05, fast_slew: float = 0.3):
@@ -316,6 +322,19 @@ class McuClock:
         self._offset_s: float | None = None
         self._target_s = 0.0
         self._last_arrival = 0.0
+        self._first: tuple[int, float] | None = None
+
+    @property
+    def started(self) -> bool:
+        """Whether this session's offset exists (a sample has been stamped since :meth:`restart`)."""
+        return self._offset_s is not None
+
+    def start_from(self, newest_mcu_time_us: int, arrival_s: float) -> None:
+        """Before a session's first :meth:`stamp_s`: the newest sample of the read that brought
+        it (its least delayed), which sets the first offset; the older ones then keep the MCU's
+        spacing, stamped before their arrival."""
+        if not self.started:
+            self._first = (newest_mcu_time_us, arrival_s)
 
     def stamp_s(self, mcu_time_us: int, arrival_s: float) -> float:
         step_s = 0.0
@@ -329,6 +348,9 @@ class McuClock:
         mcu_s = self._us * 1e-6
         d = arrival_s - mcu_s
         if self._offset_s is None:
+            if self._first is not None:
+                newest_us, newest_arrival_s = self._first
+                d = newest_arrival_s - (self._us + ((newest_us - mcu_time_us) & 0xFFFFFFFF)) * 1e-6
             self._offset_s = self._target_s = d
         else:
             self._target_s = min(d, self._target_s + self.drift * max(0.0, arrival_s - self._last_arrival))

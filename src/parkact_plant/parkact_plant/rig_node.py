@@ -54,6 +54,18 @@ def _state_events(s: proto.Sample) -> tuple:
     return s.bridge_state, s.watchdog_tripped, s.faults, s.latch_released
 
 
+def _newest_sample(messages: list, i: int) -> proto.Sample:
+    """The last sample of the session ``messages[i]`` belongs to in one read (an MCU's HELLO_ACK
+    starts a new session)."""
+    newest = messages[i]
+    for msg in messages[i + 1:]:
+        if isinstance(msg, proto.HelloAck):
+            break
+        if isinstance(msg, proto.Sample):
+            newest = msg
+    return newest
+
+
 class RigNode(ManagedNode):
     def __init__(self):
         super().__init__(NODE_NAME)
@@ -219,8 +231,10 @@ class RigNode(ManagedNode):
                 self._link_lost(str(exc))
                 continue
             now_wall = time.monotonic()
-            for msg in messages:
+            for i, msg in enumerate(messages):
                 if isinstance(msg, proto.Sample):
+                    if not self.clock.started:
+                        self.clock.start_from(_newest_sample(messages, i).mcu_time_us, now_wall)
                     self._on_sample(msg, now_wall)
                 elif isinstance(msg, proto.HelloAck):
                     self._on_mcu_reset(msg)
