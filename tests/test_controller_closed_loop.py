@@ -10,7 +10,7 @@ from parkact_controller.params import load_controller_params
 from parkact_controller.pid import Pid, PidGains
 from parkact_plant.params import load_plant_params
 from parkact_plant.plant import Fault, Plant
-from parkact_sim.closed_loop import ClosedLoop, driven, ready_in
+from parkact_sim.closed_loop import ClosedLoop, Event, driven, ready_in
 
 MOTOR_SETS = [
     pytest.param([], id="chosen_R0.7"),
@@ -500,3 +500,21 @@ def test_a_free_running_plant_applies_each_command_a_period_late():
     assert runs[1]["voltage_cmd"][first[1]] == runs[0]["voltage_cmd"][first[0]]
     with pytest.raises(ValueError, match="command_delay_periods"):
         make_loop(command_delay_periods=2)
+
+
+def test_the_status_dates_each_state_from_the_period_it_was_entered():
+    """``Status.state_since_s`` (published as ``ActuatorStatus.state_since``): SHIFTING from the
+    request, READY from the period the move ended, whenever the status is read."""
+    loop = loaded(make_loop())
+    period_s = loop.period_s
+    t_request = loop.t_s
+    loop.apply(Event(t_request, "gear", int(Gear.NOT_P)))
+    assert loop.controller.status.state == State.SHIFTING
+    assert loop.controller.status.state_since_s == t_request
+    tr = loop.run(1.0, until=ready_in(Gear.NOT_P))
+    loop.run(0.2)                                     # read later: the same date
+    st = loop.controller.status
+    first_ready = np.flatnonzero((tr["state"] == State.READY) & (tr["t"] > t_request))[0]
+    # (a row is stamped at its period's end; the update that changed the state ran at its start)
+    assert st.state == State.READY and abs(st.state_since_s - (tr["t"][first_ready] - period_s)) < 1e-9
+    assert st.state_since_s - t_request > 0.05

@@ -42,6 +42,8 @@ def filled(cls):
             setattr(msg, name, -1.25 * (k + 1) + 1e-7)
         elif typ.startswith("uint"):
             setattr(msg, name, 200 + k if typ == "uint8" else 70000 + k)
+        elif typ == "builtin_interfaces/Time":
+            getattr(msg, name).sec, getattr(msg, name).nanosec = 4321 + k, 98765 + k
         else:
             raise AssertionError(f"untested field type {typ}")
     return msg

@@ -173,7 +173,13 @@ class ScenarioRunner(Node):
         self.status = msg
         key = (msg.state, msg.gear, msg.faults, msg.message)
         if not self.status_log or self.status_log[-1][1:] != key:
-            self.status_log.append((stamp_to_s(msg.header.stamp), *key))
+            t_s = stamp_to_s(msg.header.stamp)
+            if not self.status_log or self.status_log[-1][1] != msg.state:
+                # a new state is logged when it was entered (a starved subscriber loses the
+                # status of the change itself: its depth is 10, and the 20 Hz statuses go on)
+                since_s = stamp_to_s(msg.state_since)
+                t_s = since_s if 0.0 < since_s <= t_s else t_s
+            self.status_log.append((t_s, *key))
 
     _LOOP = ("/parkact/position", "/parkact/current", "/parkact/motor_command", "/parkact/status",
              "/parkact/gear_request", "/parkact/gear_command")

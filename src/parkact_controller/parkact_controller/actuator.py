@@ -44,6 +44,9 @@ class Status:
     position_m: float
     target_position_m: float
     voltage_v: float
+    #: s, when ``state`` was entered (the time of the call that changed it): a status that
+    #: arrives after others were lost still dates its state (a shift's duration, exact)
+    state_since_s: float = 0.0
 
 
 OFF = Command(0.0, False)
@@ -81,7 +84,20 @@ class ActuatorController:
         self.pending: list[tuple[float, int, str]] = []
         #: what the requests applied in the last :meth:`update` got: (accepted, text)
         self.decisions: list[tuple[bool, str]] = []
+        self._t_s = 0.0                       # the time of the call under way (dates a state change)
+        self._state = State.BOOT
+        self.state_since_s = 0.0
         self._init_state()
+
+    @property
+    def state(self) -> State:
+        return self._state
+
+    @state.setter
+    def state(self, state: State) -> None:
+        if state != self._state:
+            self._state = state
+            self.state_since_s = self._t_s
 
     def retune(self, params: ControllerParams) -> None:
         """Take new parameters at once (``ros2 param set``; validated by the caller): limits,
@@ -150,6 +166,7 @@ class ActuatorController:
     # ------------------------------------------------------------------ requests
     def request(self, gear, t_s: float = 0.0) -> tuple[bool, str]:
         """Ask for a gear. Returns (accepted, reason). Never moves anything by itself."""
+        self._t_s = t_s
         gear, why = check_requested_gear(gear, self.p.gears)
         if gear is None:
             return False, why
@@ -201,6 +218,7 @@ class ActuatorController:
 
     def reset(self, t_s: float = 0.0) -> tuple[bool, str]:
         """Clear latched faults and the waiting requests; start again from BOOT (spring loading)."""
+        self._t_s = t_s
         was = fault_names(self.supervisor.faults)
         self.pending.clear()
         self.supervisor.reset()
@@ -213,6 +231,7 @@ class ActuatorController:
         """Latch a fault the supervisor's own checks do not see (the sequencer's timeouts, a
         watchdog of the ROS layer): FAULT, motor off at once; the brake window of
         ``fault_brake_s`` counts from here."""
+        self._t_s = t_s
         if self.supervisor.faults & bit:
             return
         self.supervisor.trip(bit, reason)
@@ -236,6 +255,7 @@ class ActuatorController:
         are not theirs (the supervisor does not read them as a broken drive, the estimator does not
         learn from them)."""
         p = self.p
+        self._t_s = t_s
         self._apply_due(t_s)
         dt = 0.0 if self._t_last is None else max(0.0, t_s - self._t_last)
         self._t_last = t_s
@@ -538,4 +558,5 @@ class ActuatorController:
         return Status(state=self.state, gear=self.gear, target_gear=self.target_gear,
                       spring_loaded=self.spring_loaded, faults=self.supervisor.faults,
                       message=self.message, position_m=self.position_m, target_position_m=self.target_m,
-                      voltage_v=self.command.voltage_v if self.command.enable else 0.0)
+                      voltage_v=self.command.voltage_v if self.command.enable else 0.0,
+                      state_since_s=self.state_since_s)

@@ -280,6 +280,7 @@ class ControllerNode(ManagedNode):
         msg.target_position = float(st.target_position_m)
         msg.voltage = float(st.voltage_v)
         msg.pending_requests = n_pending
+        s_to_stamp(st.state_since_s, msg.state_since)
         self.pub_status.publish(msg)
 
     def publish_diagnostics(self):

@@ -40,3 +40,6 @@ float64 target_position
 float64 voltage
 # gear commands received and waiting for their time (scheduled requests)
 uint32 pending_requests
+# when the controller entered `state` (its clock, as header.stamp): a status read after others
+# were lost (a starved subscriber) still dates its state
+builtin_interfaces/Time state_since

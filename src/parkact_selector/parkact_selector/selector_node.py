@@ -189,7 +189,7 @@ class SelectorNode(Node):
         handle, tracker, done, _ = self.goal
         handle.publish_feedback(Shift.Feedback(position=msg.position, state=msg.state))
         outcome = tracker.on_status(msg.state, msg.gear, msg.target_gear, msg.position, msg.message,
-                                    stamp_to_s(msg.header.stamp))
+                                    stamp_to_s(msg.header.stamp), stamp_to_s(msg.state_since))
         if outcome is not None:
             self._finish(outcome)
 
@@ -210,7 +210,8 @@ class SelectorNode(Node):
         st = self.status
         already = st is not None and st.state == State.READY and st.gear == gear and st.target_gear == gear
         done = Future()
-        self.goal = (handle, ShiftGoal(gear, already), done, time.monotonic())
+        self.goal = (handle, ShiftGoal(gear, already, stamp_to_s(st.header.stamp) if st is not None else None),
+                     done, time.monotonic())
         self.forward(int(gear), "action")
         if already:
             self._finish(self._outcome(True, f"in {gear.name}"))
