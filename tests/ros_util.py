@@ -88,6 +88,18 @@ def past_one_stall(attempt, stall_of, between=lambda: None):
         between()
 
 
+def refused_goal_result(status, gear):
+    """A Shift goal the selector refused, as the result :func:`shift_past_one_stall` reads. The
+    selector refuses while the controller is in FAULT, so a stall latched while READY between
+    two shifts (beside a real-time stack and the suite, the plant missing 360 of 7212 periods)
+    comes back as a refusal: it is a stall like one during a shift. Any other refusal fails."""
+    from parkact_common.codes import State
+    from parkact_msgs.action import Shift
+    assert status is not None and status.state == State.FAULT and is_stall(status.message), (gear, status)
+    return Shift.Result(success=False, gear=status.gear, position=status.position, duration=float("nan"),
+                        message=f"refused: the controller is in FAULT: {status.message}")
+
+
 def shift_past_one_stall(shift, reset):
     """Real time on this shared VM: a process descheduled beyond the controller's measurement
     timeout (50 ms of wall time) latches FAULT_MEASUREMENT_TIMEOUT, as it must on a car.

@@ -25,7 +25,7 @@ from parkact_common.codes import FaultBit, Gear, State
 from parkact_common.config import config_path
 from parkact_controller.params import load_controller_params
 from parkact_ros.qos import STATUS_QOS
-from ros_util import HELD_MISSED_FRAC, exits_report, past_one_stall, require_real_time, shift_past_one_stall, spin_until, start_stack
+from ros_util import HELD_MISSED_FRAC, exits_report, past_one_stall, refused_goal_result, require_real_time, shift_past_one_stall, spin_until, start_stack
 
 CTL = load_controller_params()
 TARGET = {Gear.NOT_P: CTL.not_p_m, Gear.P: CTL.p_m}
@@ -114,7 +114,9 @@ class Probe:
 
     def shift_to(self, gear):
         handle = self.goal(gear)
-        assert handle is not None and handle.accepted
+        assert handle is not None
+        if not handle.accepted:
+            return refused_goal_result(self.status, gear)
         res = handle.get_result_async()
         rclpy.spin_until_future_complete(self.node, res, timeout_sec=30)
         return res.result().result

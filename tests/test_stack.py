@@ -292,7 +292,7 @@ def test_real_time_stack_shifts_to_not_p_and_back_on_the_wall_clock(tmp_path):
     import time
 
     import json
-    from ros_util import is_stall, require_real_time, shift_past_one_stall
+    from ros_util import is_stall, refused_goal_result, require_real_time, shift_past_one_stall
     from std_srvs.srv import Trigger
     require_real_time()
     rclpy.init()
@@ -336,7 +336,9 @@ def test_real_time_stack_shifts_to_not_p_and_back_on_the_wall_clock(tmp_path):
 
         def shift(gear):
             fut = send_goal(probe.node, client, gear)
-            assert fut.result() is not None and fut.result().accepted
+            assert fut.result() is not None
+            if not fut.result().accepted:
+                return refused_goal_result(probe.status, gear)
             res = fut.result().get_result_async()
             rclpy.spin_until_future_complete(probe.node, res, timeout_sec=30)
             return res.result().result
