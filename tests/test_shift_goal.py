@@ -55,3 +55,13 @@ def test_a_status_without_a_date_falls_back_on_its_stamp():
     goal = ShiftGoal(Gear.P, False)
     out = feed(goal, [(State.SHIFTING, Gear.NOT_P, Gear.P, 10.0, 0.0), (State.READY, Gear.P, Gear.P, 10.11, 0.0)])
     assert out.success and abs(out.duration_s - 0.11) < 1e-9
+
+
+def test_statuses_from_before_the_goal_taken_late_neither_start_nor_end_it():
+    """A reader with a backlog takes, after the goal, statuses sent before it: the last shift to
+    not-P, and a fault reset since; the goal's own shift then times it."""
+    goal = ShiftGoal(Gear.NOT_P, False, sent_after_s=9.0)
+    assert feed(goal, [(State.SHIFTING, Gear.P, Gear.NOT_P, 7.0, 7.0), (State.FAULT, U, Gear.NOT_P, 7.5, 7.5),
+                       (State.READY, Gear.NOT_P, Gear.NOT_P, 8.0, 8.0)]) is None
+    out = feed(goal, [(State.SHIFTING, Gear.P, Gear.NOT_P, 10.0, 10.0), (State.READY, Gear.NOT_P, Gear.NOT_P, 10.141, 10.141)])
+    assert out.success and abs(out.duration_s - 0.141) < 1e-9

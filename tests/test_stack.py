@@ -172,6 +172,44 @@ def test_shift_through_the_action_and_through_gear_request(stack):
     assert spin_until(probe.node, lambda: abs(probe.state.cable_position) < 0.5e-3, timeout_s=10)
 
 
+def test_a_selector_stopped_through_a_whole_shift_still_times_it(stack):
+    """The Shift goal of a starved selector: stopped (SIGSTOP) from the moment its request is on
+    the bus until 1.5 s later, the shift over and 20 Hz statuses gone on after it, it still ends
+    the goal with the shift's own duration (it keeps 5 s of statuses; at depth 10 a selector
+    beside a real-time stack saw a whole shift to P go by unseen: duration NaN)."""
+    import signal
+    import time
+    st, probe = stack
+    commands, statuses = [], []
+    probe.node.create_subscription(GearRequest, "/parkact/gear_command", commands.append, REQUEST_QOS)
+    probe.node.create_subscription(ActuatorStatus, "/parkact/status", statuses.append, STATUS_QOS)
+    client = ActionClient(probe.node, Shift, "/parkact/shift")
+    assert client.wait_for_server(timeout_sec=10)
+    assert spin_until(probe.node, lambda: probe.node.count_publishers("/parkact/gear_command") > 0)
+    fut = client.send_goal_async(Shift.Goal(gear=Gear.NOT_P))
+    assert spin_until(probe.node, lambda: any(c.gear == Gear.NOT_P for c in commands), timeout_s=10)
+    selector = st.procs["selector"]
+    os.kill(selector.pid, signal.SIGSTOP)
+    try:
+        stopped_at = len(statuses)
+        end = time.monotonic() + 1.5
+        spin_until(probe.node, lambda: time.monotonic() > end, timeout_s=5)
+        after = statuses[stopped_at:]
+        done = [k for k, m in enumerate(after) if m.state == State.READY and m.gear == Gear.NOT_P]
+        # (the stop covered the whole shift, and more statuses than a depth of 10 after it)
+        assert done and any(m.state == State.SHIFTING for m in after[:done[0]]), after
+        assert len(after) - done[0] > 10, len(after)
+    finally:
+        os.kill(selector.pid, signal.SIGCONT)
+    rclpy.spin_until_future_complete(probe.node, fut, timeout_sec=10)
+    assert fut.result() is not None and fut.result().accepted
+    res = fut.result().get_result_async()
+    rclpy.spin_until_future_complete(probe.node, res, timeout_sec=10)
+    r = res.result().result
+    assert r.success and r.gear == Gear.NOT_P, r
+    assert 0.1 < r.duration < 0.2, r                   # the shift alone, as the one above
+
+
 def test_invalid_gear_code_is_refused_and_nothing_moves(stack):
     st, probe = stack
     assert spin_until(probe.node, lambda: probe.pub.get_subscription_count() > 0)

@@ -27,6 +27,12 @@ CONTROL_PUB_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=His
                              durability=DurabilityPolicy.VOLATILE)
 STATUS_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: a reader that follows every state change (the selector's Shift goals): the status's QoS, 5 s
+#: deep at its 20 Hz, so a reader starved that long still takes the change (at depth 10 a selector
+#: beside a real-time stack once saw a whole shift to P go by unseen: its goal's duration NaN).
+#: The writer keeps 10: a late joiner gets half a second of history, not five seconds
+STATUS_FOLLOW_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=100,
+                               durability=DurabilityPolicy.TRANSIENT_LOCAL)
 DECISION_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10,
                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
 REQUEST_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10,

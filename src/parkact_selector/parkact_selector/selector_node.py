@@ -32,7 +32,7 @@ from parkact_common.params_io import ParameterError, Reader
 from parkact_ros.diagnostics import OK, WARN, diagnostics
 from parkact_ros.node_main import run_node
 from parkact_ros.parameters import TypedParameters
-from parkact_ros.qos import DECISION_QOS, DIAGNOSTICS_QOS, REQUEST_QOS, STATUS_QOS, stamp_to_s
+from parkact_ros.qos import DECISION_QOS, DIAGNOSTICS_QOS, REQUEST_QOS, STATUS_FOLLOW_QOS, STATUS_QOS, stamp_to_s
 
 from dataclasses import dataclass
 
@@ -80,6 +80,10 @@ class SelectorNode(Node):
         # on the newest, not on ones its wait made stale
         self.create_subscription(VehicleState, "/parkact/vehicle", self.on_vehicle, REQUEST_QOS)
         self.create_subscription(ActuatorStatus, "/parkact/status", self.on_status, STATUS_QOS)
+        # the Shift goal follows every state change through a reader of its own, 5 s deep (at depth 10
+        # a starved selector lost a whole shift's statuses); requests are judged on the one above,
+        # whose short queue a starved selector has worked through sooner
+        self.create_subscription(ActuatorStatus, "/parkact/status", self.on_goal_status, STATUS_FOLLOW_QOS)
         self.create_subscription(GearRequest, "/parkact/gear_request", self.on_request, REQUEST_QOS)
         steady = rclpy.clock.Clock(clock_type=rclpy.clock.ClockType.STEADY_TIME)
         self.create_timer(1.0, self.publish_diagnostics, clock=steady)
@@ -184,6 +188,8 @@ class SelectorNode(Node):
 
     def on_status(self, msg: ActuatorStatus):
         self.status = msg
+
+    def on_goal_status(self, msg: ActuatorStatus):
         if self.goal is None:
             return
         handle, tracker, done, _ = self.goal

@@ -8,7 +8,9 @@ EMERGENCY. Its duration counts actuator time, from the status entering SHIFTING 
 each dated by the status's ``state_since`` (when the controller entered the state), so a
 subscriber that lost statuses (starved: their depth is 10, the 20 Hz ones go on) still times
 the shift exactly; and a READY in the gear entered after the goal was sent ends it even when
-every status of its shift was lost (its duration then NaN: unknown, not 0).
+every status of its shift was lost (its duration then NaN: unknown, not 0). A status stamped
+before the newest one when the goal was sent is from before it: a reader with a backlog takes
+such statuses late, and they neither start nor end the goal.
 """
 from __future__ import annotations
 
@@ -42,6 +44,10 @@ class ShiftGoal:
                   stamp_s: float, state_since_s: float | None = None) -> Outcome | None:
         """The outcome this status settles, or None while the shift goes on. ``state_since_s``:
         when the controller entered ``state`` (None, or 0: not given; the stamp stands in)."""
+        if self._sent_after_s is not None and stamp_s < self._sent_after_s:
+            # from before the goal, taken late (a reader with a backlog): a fault reset since,
+            # or the last shift's states, are not this goal's
+            return None
         since_s = state_since_s if state_since_s and state_since_s <= stamp_s else stamp_s
         if target_gear == self.gear and state != State.READY:
             self.started = True                    # the controller has taken the request
