@@ -71,3 +71,14 @@ def test_interactive_soak_beside_churn_and_busy_cores_faults_nothing(tmp_path):
     assert float(res["pacing"]["achieved_real_time_factor"]) <= 1.01
     assert proc.returncode == 0 and res["ok"]
     assert (tmp_path / "runs").is_dir() and any((tmp_path / "runs").glob("soak-*-logs/plant.log"))
+
+
+def test_a_shift_the_selector_could_not_time_is_out_of_spec():
+    """A goal that ended at a READY entered after it, its shift's statuses all unseen (duration
+    NaN), is no shift within its time: the soak says so instead of passing it."""
+    from parkact_bringup.soak_interactive import _out_of_spec
+    cfg = {"shift_max_s": 0.2, "final_error_max_m": 50e-6}
+    shift = {"answer": "done", "success": True, "message": "in NOT_P", "final_error_m": 1e-6}
+    assert _out_of_spec(cfg, shift | {"duration_s": 0.141}) == ""
+    assert "untimed" in _out_of_spec(cfg, shift | {"duration_s": float("nan")})
+    assert "took" in _out_of_spec(cfg, shift | {"duration_s": 0.25})

@@ -15,6 +15,7 @@ was joining the graph then.
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
 import time
@@ -206,6 +207,9 @@ def _out_of_spec(cfg, s) -> str:
         return s.get("answer", "lost")
     if not s["success"]:
         return s["message"]
+    if math.isnan(s["duration_s"]):
+        # (the goal ended at a READY entered after it, every status of its shift unseen)
+        return "untimed: the selector saw none of the shift's statuses"
     if s["duration_s"] > float(cfg["shift_max_s"]):
         return f"took {s['duration_s'] * 1e3:.1f} ms > {float(cfg['shift_max_s']) * 1e3:.0f} ms"
     if s["final_error_m"] > float(cfg["final_error_max_m"]):
