@@ -23,6 +23,8 @@ def cmd_shift(args) -> int:
         return fail(f"shift goal rejected: {r.message}", 1)
     if r.answer != "done":
         return fail(r.message, 1)
+    # (NaN: the selector saw none of the shift's statuses, only the gear reached after it)
+    took = "shift time unknown" if r.duration_s != r.duration_s else f"{r.duration_s:.3f} s"
     print(f"{'ok' if r.success else 'FAILED'}: {r.message}; gear {gear_name(r.gear)}, "
-          f"position {r.position_m * 1e3:.3f} mm, {r.duration_s:.3f} s")
+          f"position {r.position_m * 1e3:.3f} mm, {took}")
     return 0 if r.success else 1
