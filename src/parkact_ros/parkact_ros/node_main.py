@@ -9,8 +9,13 @@ from contextlib import contextmanager
 
 #: the signals that stop a node cleanly (a service manager sends SIGTERM, a closed terminal SIGHUP)
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
-#: s: a node's teardown taking longer dumps its threads' tracebacks (launchers wait 5 s)
-SLOW_STOP_S = 2.0
+#: s: a node's teardown taking longer dumps its threads' tracebacks (launchers wait 5 s). Past
+#: the writers' stop flush (``node.stop_flush_s``, 2 s: a reader that never acknowledges, a killed
+#: controller, holds it that long): at 2 s the dump fired as the flush ended, and walking the
+#: frames of the thread then logging its warning crashed the plant (exit -11), in the middle of
+#: Fast DDS's shared-memory port handling: a port segment left half made hung every later
+#: participant on the machine that opened it (see ``use_parkact_middleware``)
+SLOW_STOP_S = 4.0
 #: dumps every thread's Python traceback on stderr, wherever the node is (a launcher sends it
 #: before its SIGKILL, so a node that never reached its teardown still says where it hung)
 DUMP_SIGNAL = signal.SIGUSR1
@@ -44,7 +49,12 @@ def use_parkact_middleware() -> None:
     """Fast DDS as every parkact process runs it, however it was started; read when the
     participant is made, so call before ``rclpy.init``. A value already in the environment wins.
 
-    - ``FASTDDS_BUILTIN_TRANSPORTS=UDPv4`` (loopback on one host), not shared memory. Over shared
+    - ``FASTDDS_BUILTIN_TRANSPORTS=UDPv4`` (loopback on one host), not shared memory. (Not with
+      ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, as the tests run: rmw_fastrtps then sets its
+      own transports, shared memory and UDP, whatever this says; a process that dies while making
+      a shared-memory port leaves its segment empty, and every participant that opens that port
+      afterwards waits for it for good, in any domain, until the empty ``/dev/shm/fastrtps_port<N>``
+      is removed; ``fastdds shm clean`` leaves it.) Over shared
       memory a writer is held up by its readers' ports: a reader process starting, ending or
       stopped (the CLI tools a user runs beside the stack; a recorder descheduled) stalled the
       real-time plant's publish for up to 345 ms, and a recorder stopped for 2.5 s was, in 1 of 6
