@@ -34,7 +34,7 @@ from parkact_ros.hot_path import HotPath, drain
 from parkact_ros.managed_node import ManagedNode
 from parkact_ros.node_main import run_node
 from parkact_ros.parameters import TypedParameters
-from parkact_ros.qos import (DIAGNOSTICS_QOS, REQUEST_QOS, STATUS_QOS, loop_qos, s_to_sec_nanosec, s_to_stamp,
+from parkact_ros.qos import (DIAGNOSTICS_QOS, REQUEST_QOS, STATUS_FOLLOW_QOS, loop_qos, s_to_sec_nanosec, s_to_stamp,
                              stamp_to_s)
 
 from .actuator import ActuatorController
@@ -81,7 +81,7 @@ class ControllerNode(ManagedNode):
         self._last_status_key = None
         rel = self.node_params.loop_reliability
         self.pub_cmd = self.create_publisher(MotorCommand, "/parkact/motor_command", loop_qos(rel, writer=True))
-        self.pub_status = self.create_publisher(ActuatorStatus, "/parkact/status", STATUS_QOS)
+        self.pub_status = self.create_publisher(ActuatorStatus, "/parkact/status", STATUS_FOLLOW_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
         # the loop's messages go in and out serialized (parkact_ros.wire): rclpy's conversion to
         # and from Python objects was a fifth of a lockstep period

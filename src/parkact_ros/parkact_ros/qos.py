@@ -27,10 +27,13 @@ CONTROL_PUB_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=His
                              durability=DurabilityPolicy.VOLATILE)
 STATUS_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
-#: a reader that follows every state change (the selector's Shift goals): the status's QoS, 5 s
-#: deep at its 20 Hz, so a reader starved that long still takes the change (at depth 10 a selector
-#: beside a real-time stack once saw a whole shift to P go by unseen: its goal's duration NaN).
-#: The writer keeps 10: a late joiner gets half a second of history, not five seconds
+#: a reader that follows every state change (the selector's Shift goals), and the controller's
+#: writer: the status's QoS, 5 s deep at its 20 Hz, so a reader starved that long still takes
+#: the change (at depth 10 a selector beside a real-time stack once saw a whole shift to P go by
+#: unseen: its goal's duration NaN). The writer's depth is what repairs a sample the transport
+#: dropped for a stopped reader (likely its shared-memory port, filled by the 1 kHz /clock):
+#: reader depth 100 alone still lost the shift in 1 of 3 runs of the SIGSTOP test. A late
+#: joiner at depth 10 keeps the newest 10 of the history, as before
 STATUS_FOLLOW_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=100,
                                durability=DurabilityPolicy.TRANSIENT_LOCAL)
 DECISION_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10,
