@@ -295,6 +295,12 @@ def judged_by_the_mcus_ticks(emu, what: str):
         raise
 
 
+def _make_ready(probe, emu):
+    """``probe.make_ready()``, judged by the MCU's ticks as a shift is."""
+    with judged_by_the_mcus_ticks(emu, "making the stack ready"):
+        probe.make_ready()
+
+
 def _shift_as_specified(probe, gear, st):
     def reset():
         probe.reset_controller()
@@ -332,8 +338,7 @@ def test_spring_loads_and_shifts_through_the_rig(rig):
 
 def test_one_percent_corrupted_bytes_are_refused_counted_and_control_holds(rig):
     emu, st, probe = rig
-    with judged_by_the_mcus_ticks(emu, "making the stack ready"):
-        probe.make_ready()
+    _make_ready(probe, emu)
     before = probe.rig.crc_errors
     emu.send("corrupt 0.01")
     try:
@@ -347,8 +352,7 @@ def test_one_percent_corrupted_bytes_are_refused_counted_and_control_holds(rig):
 
 def test_a_burst_of_garbage_crashes_nothing_and_moves_nothing(rig):
     emu, st, probe = rig
-    with judged_by_the_mcus_ticks(emu, "making the stack ready"):
-        probe.make_ready()
+    _make_ready(probe, emu)
     assert probe.spin_until(lambda: probe.ready_in(Gear.P))
     x0, bad0 = probe.status.position, probe.rig.crc_errors
     emu.send("garbage 20000")
@@ -363,8 +367,7 @@ def test_a_burst_of_garbage_crashes_nothing_and_moves_nothing(rig):
 
 def test_an_mcu_reset_is_noticed_reported_and_reconfigured(rig):
     emu, st, probe = rig
-    with judged_by_the_mcus_ticks(emu, "making the stack ready"):
-        probe.make_ready()
+    _make_ready(probe, emu)
     resets, seq = probe.rig.mcu_resets, probe.rig.sample_seq
     emu.send("reset")
     assert probe.spin_until(lambda: probe.rig.mcu_resets == resets + 1 and probe.rig.link_up, 5), probe.rig
@@ -385,8 +388,7 @@ def test_an_mcu_reset_is_noticed_reported_and_reconfigured(rig):
 
 def test_unplugged_mid_shift_the_watchdogs_act_and_replugged_it_shifts_again(rig):
     emu, st, probe = rig
-    with judged_by_the_mcus_ticks(emu, "making the stack ready"):
-        probe.make_ready()
+    _make_ready(probe, emu)
     assert probe.spin_until(lambda: probe.ready_in(Gear.P))
     handle = probe.goal(Gear.NOT_P)
     assert handle.accepted
@@ -418,8 +420,7 @@ def test_unplugged_mid_shift_the_watchdogs_act_and_replugged_it_shifts_again(rig
 def test_rig_calibrate_records_the_pots_counts_where_the_runner_is(rig, tmp_path):
     import yaml
     emu, st, probe = rig
-    with judged_by_the_mcus_ticks(emu, "making the stack ready"):
-        probe.make_ready()
+    _make_ready(probe, emu)
     assert probe.spin_until(lambda: probe.ready_in(Gear.P))
     counts = probe.rig.pot_counts
     out = tmp_path / "cal.yaml"

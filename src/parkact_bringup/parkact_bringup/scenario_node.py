@@ -30,6 +30,7 @@ from parkact_ros.wire import decode_current, decode_joint_position, header_stamp
 from parkact_plant.plant import Fault
 
 from parkact_sim.closed_loop import Event
+from parkact_selector.shift_goal import entered_at_s
 
 from .client_ros import decision_number
 
@@ -177,8 +178,7 @@ class ScenarioRunner(Node):
             if not self.status_log or self.status_log[-1][1] != msg.state:
                 # a new state is logged when it was entered (a starved subscriber loses the
                 # status of the change itself: its depth is 10, and the 20 Hz statuses go on)
-                since_s = stamp_to_s(msg.state_since)
-                t_s = since_s if 0.0 < since_s <= t_s else t_s
+                t_s = entered_at_s(t_s, stamp_to_s(msg.state_since))
             self.status_log.append((t_s, *key))
 
     _LOOP = ("/parkact/position", "/parkact/current", "/parkact/motor_command", "/parkact/status",

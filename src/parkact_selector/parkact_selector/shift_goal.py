@@ -20,6 +20,12 @@ from dataclasses import dataclass
 from parkact_common.codes import Gear, State
 
 
+def entered_at_s(stamp_s: float, state_since_s: float | None) -> float:
+    """When a status's state was entered: its ``state_since`` (s), or its stamp where that is
+    not given (None or 0) or lies after the stamp."""
+    return state_since_s if state_since_s and 0.0 < state_since_s <= stamp_s else stamp_s
+
+
 @dataclass
 class Outcome:
     success: bool
@@ -48,7 +54,7 @@ class ShiftGoal:
             # from before the goal, taken late (a reader with a backlog): a fault reset since,
             # or the last shift's states, are not this goal's
             return None
-        since_s = state_since_s if state_since_s and state_since_s <= stamp_s else stamp_s
+        since_s = entered_at_s(stamp_s, state_since_s)
         if target_gear == self.gear and state != State.READY:
             self.started = True                    # the controller has taken the request
             if state == State.SHIFTING and self._shift_start_s is None:
