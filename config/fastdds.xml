@@ -10,11 +10,13 @@
      Discovery: a participant announces itself 5 times 100 ms apart, then every 3 s by
      default; one missed announcement held a stack's start-up back by 3 s in every other run
      (1-4.5 s, once 8 s, to be discovered). 10 initial announcements, then one a second: 1.2-1.7 s.
-     (netns.udp_only_profile adds the two-host transport to the participant profile.) -->
+     parkact_ros.fastdds_profile makes UDP-only variants of this file: the localhost discovery
+     (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, see parkact_ros.node_main.use_parkact_middleware)
+     and the two hosts of parkact_bringup.netns. -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <participant profile_name="parkact_participant" is_default_profile="true">
     <rtps>
-      <!-- The parkact processes speak UDP (parkact_ros.node_main.use_udp_transport). A reader's
+      <!-- The parkact processes speak UDP (parkact_ros.node_main.use_parkact_middleware). A reader's
            socket keeps 208 KiB by default, ~270 datagrams, 40 ms of the loop's seven 1 kHz topics:
            a recorder descheduled longer lost samples in DDS (242 in 20 s of real time once).
            4 MiB (the kernel caps it at net.core.rmem_max) holds about half a second. -->

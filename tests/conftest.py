@@ -35,8 +35,11 @@ os.environ.pop("ROS_STATIC_PEERS", None)
 os.environ.setdefault("RCUTILS_LOGGING_USE_STDOUT", "1")
 
 from parkact_common.blas import one_blas_thread  # noqa: E402  (after the environment above)
+from parkact_ros.node_main import use_parkact_middleware  # noqa: E402
 
 one_blas_thread()
+# the tests' own participants speak as the nodes do: localhost discovery over UDP alone
+use_parkact_middleware()
 
 
 import signal  # noqa: E402

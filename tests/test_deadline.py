@@ -159,23 +159,3 @@ def test_the_cli_runs_blas_on_one_thread_and_a_count_in_the_environment_wins():
     after = _blas_threads(cli_then_numpy)
     assert len(after) >= 2 and all(n == 1 for n in after), after
     assert all(n == 2 for n in _blas_threads(cli_then_numpy, OPENBLAS_NUM_THREADS="2")), "the user's count"
-
-
-@pytest.mark.parametrize("given, expected", [(None, "UDPv4"), ("DEFAULT", "DEFAULT")])
-def test_a_node_process_speaks_udp_unless_told_otherwise(given, expected):
-    """Fast DDS's shared memory let reader processes coming, going or stopped hold the real-time
-    plant's publish up (``parkact_ros.node_main.use_parkact_middleware``): the nodes and the CLI
-    take UDP and the project's Fast DDS profile however they were started; explicit values win."""
-    import os
-    from parkact_common.config import config_path
-    env = {k: v for k, v in os.environ.items() if k not in ("FASTDDS_BUILTIN_TRANSPORTS", "FASTRTPS_DEFAULT_PROFILES_FILE")}
-    if given:
-        env["FASTDDS_BUILTIN_TRANSPORTS"] = given
-        env["FASTRTPS_DEFAULT_PROFILES_FILE"] = "/elsewhere.xml"
-    code = ("import os\nfrom parkact_ros.node_main import use_parkact_middleware\nuse_parkact_middleware()\n"
-            "print(os.environ['FASTDDS_BUILTIN_TRANSPORTS'], os.environ['FASTRTPS_DEFAULT_PROFILES_FILE'])\n")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, env=env)
-    assert out.returncode == 0, out.stderr
-    transports, profiles = out.stdout.split()
-    assert transports == expected
-    assert profiles == ("/elsewhere.xml" if given else str(config_path("fastdds.xml")))

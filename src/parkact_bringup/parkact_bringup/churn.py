@@ -15,6 +15,7 @@ import sys
 import time
 
 from parkact_common.parent import child_env
+from parkact_ros.node_main import upstream_tool_env
 
 KINDS = ("list", "echo", "call", "param")
 
@@ -97,7 +98,7 @@ def churn(every_s: float, max_running: int = 2, visit_timeout_s: float = 20.0) -
         # with Fast DDS's default transports, as the upstream ros2 tools come (the parkact
         # processes, whose environment this inherits, run UDP alone: parkact_ros.node_main)
         running.append((kind, subprocess.Popen([sys.executable, "-m", "parkact_bringup.churn", "--once", kind],
-                                               env=child_env(FASTDDS_BUILTIN_TRANSPORTS="DEFAULT")),
+                                               env=child_env(**upstream_tool_env())),
                         time.monotonic()))
         counts["started"] += 1
         k += 1

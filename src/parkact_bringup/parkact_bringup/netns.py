@@ -25,25 +25,7 @@ from pathlib import Path
 import yaml
 
 from parkact_common.config import config_path
-
-def udp_only_profile() -> str:
-    """``config/fastdds.xml`` with UDP as the only transport: shared memory does not cross
-    network namespaces (Fast DDS would take two processes on one kernel for one host)."""
-    text = config_path("fastdds.xml").read_text()
-    head = '<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">\n'
-    rtps = '<participant profile_name="parkact_participant" is_default_profile="true">\n    <rtps>\n'
-    if head not in text or rtps not in text:
-        raise NamespaceError(f"{config_path('fastdds.xml')}: no default participant profile to add UDP to")
-    text = text.replace(head, head + """  <transport_descriptors>
-    <transport_descriptor>
-      <transport_id>udp_only</transport_id>
-      <type>UDPv4</type>
-    </transport_descriptor>
-  </transport_descriptors>
-""")
-    return text.replace(rtps, rtps + """      <userTransports><transport_id>udp_only</transport_id></userTransports>
-      <useBuiltinTransports>false</useBuiltinTransports>
-""")
+from parkact_ros.fastdds_profile import udp_only_profile
 
 
 class NamespaceError(RuntimeError):
@@ -160,7 +142,7 @@ class TwoHosts:
         import tempfile
         self._tmp = tempfile.TemporaryDirectory(prefix="parkact-2h-")
         self.dir = Path(self._tmp.name)
-        (self.dir / "fastdds.xml").write_text(udp_only_profile())
+        (self.dir / "fastdds.xml").write_text(udp_only_profile(config_path("fastdds.xml")))
         self.profile_file = str(self.dir / "fastdds.xml")
 
     def env(self, host: Host) -> dict[str, str]:

@@ -49,12 +49,7 @@ def use_parkact_middleware() -> None:
     """Fast DDS as every parkact process runs it, however it was started; read when the
     participant is made, so call before ``rclpy.init``. A value already in the environment wins.
 
-    - ``FASTDDS_BUILTIN_TRANSPORTS=UDPv4`` (loopback on one host), not shared memory. (Not with
-      ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, as the tests run: rmw_fastrtps then sets its
-      own transports, shared memory and UDP, whatever this says; a process that dies while making
-      a shared-memory port leaves its segment empty, and every participant that opens that port
-      afterwards waits for it for good, in any domain, until the empty ``/dev/shm/fastrtps_port<N>``
-      is removed; ``fastdds shm clean`` leaves it.) Over shared
+    - ``FASTDDS_BUILTIN_TRANSPORTS=UDPv4`` (loopback on one host), not shared memory. Over shared
       memory a writer is held up by its readers' ports: a reader process starting, ending or
       stopped (the CLI tools a user runs beside the stack; a recorder descheduled) stalled the
       real-time plant's publish for up to 345 ms, and a recorder stopped for 2.5 s was, in 1 of 6
@@ -65,12 +60,81 @@ def use_parkact_middleware() -> None:
     - ``FASTRTPS_DEFAULT_PROFILES_FILE`` = ``config/fastdds.xml`` (heartbeats, announcements, and
       4 MiB socket buffers: with the default 208 KiB a descheduled recorder lost samples in DDS,
       and took a burst at 25-31k msgs/s; with 4 MiB, 42k, all the publisher sent, and nothing lost
-      in 20 s of real time, twice: ``parkact bench record --duration 20``)."""
+      in 20 s of real time, twice: ``parkact bench record --duration 20``).
+    - ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (or the deprecated ``ROS_LOCALHOST_ONLY=1``),
+      as the tests run, with the two settings above: the range becomes ``SYSTEM_DEFAULT`` and the
+      profile :func:`localhost_profile_file`, which keeps discovery on this host as rmw does, over
+      UDP alone. With LOCALHOST rmw_fastrtps sets its own transports, shared memory and UDP with
+      208 KiB buffers, whatever the two say. A process that dies while making a shared-memory
+      port leaves its segment empty, and every participant that opens that port afterwards
+      waits for it for good, in any domain, until the empty ``/dev/shm/fastrtps_port<N>`` is
+      removed (``fastdds shm clean`` leaves it): a plant crashed at its stop hung every later
+      stack of a suite run so. A transport or profile of the user's own keeps rmw's LOCALHOST."""
     import os
 
     from parkact_common.config import config_path
     os.environ.setdefault("FASTDDS_BUILTIN_TRANSPORTS", TRANSPORTS)
     os.environ.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", str(config_path("fastdds.xml")))
+    localhost = (os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "").upper() == "LOCALHOST"
+                 or (not os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE")
+                     and os.environ.get("ROS_LOCALHOST_ONLY") == "1"))
+    ours = (os.environ["FASTDDS_BUILTIN_TRANSPORTS"] == TRANSPORTS
+            and os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"] == str(config_path("fastdds.xml")))
+    if localhost and ours:
+        peers = tuple(p.strip() for p in os.environ.get("ROS_STATIC_PEERS", "").split(";") if p.strip())
+        os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(localhost_profile_file(peers))
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "SYSTEM_DEFAULT"
+        os.environ.pop("ROS_LOCALHOST_ONLY", None)
+        os.environ[GIVEN_RANGE_VAR] = "LOCALHOST"
+
+
+#: set by :func:`use_parkact_middleware` when it turned a LOCALHOST range into its own profile
+GIVEN_RANGE_VAR = "PARKACT_GIVEN_DISCOVERY_RANGE"
+
+
+def upstream_tool_env() -> dict[str, str]:
+    """The Fast DDS settings an upstream ``ros2`` tool started beside this process would run
+    with (the same range as given, shared memory and UDP): the overrides for its environment."""
+    import os
+
+    from parkact_common.config import config_path
+    env = {"FASTDDS_BUILTIN_TRANSPORTS": "DEFAULT"}
+    if os.environ.get(GIVEN_RANGE_VAR):
+        env.update(ROS_AUTOMATIC_DISCOVERY_RANGE=os.environ[GIVEN_RANGE_VAR],
+                   FASTRTPS_DEFAULT_PROFILES_FILE=str(config_path("fastdds.xml")))
+    return env
+
+
+def localhost_profile_file(static_peers: tuple[str, ...] = ()):
+    """The path of ``config/fastdds.xml`` made into localhost discovery over UDP
+    (:func:`parkact_ros.fastdds_profile.localhost_udp_profile`), written once per content under
+    this user's temporary folder (every process of a run reads the same file). Peers given by
+    name are resolved here, as rmw resolves them."""
+    import hashlib
+    import os
+    import socket
+    import tempfile
+    from pathlib import Path
+
+    from parkact_common.config import config_path
+
+    from .fastdds_profile import localhost_udp_profile
+    addresses = []
+    for peer in static_peers:
+        try:
+            addresses.append(socket.gethostbyname(peer))
+        except OSError as e:
+            raise SystemExit(f"ROS_STATIC_PEERS: cannot resolve {peer!r}: {e}") from None
+    text = localhost_udp_profile(config_path("fastdds.xml"), tuple(addresses))
+    folder = Path(tempfile.gettempdir()) / f"parkact-fastdds-{os.getuid()}"
+    folder.mkdir(mode=0o700, exist_ok=True)
+    path = folder / f"localhost-{hashlib.sha256(text.encode()).hexdigest()[:16]}.xml"
+    if not path.exists() or path.read_text() != text:
+        # whole or not at all: another process may be reading it
+        tmp = folder / f".{path.name}.{os.getpid()}"
+        tmp.write_text(text)
+        os.replace(tmp, path)
+    return path
 
 
 def init_keeping_our_handlers(args=None) -> None:
