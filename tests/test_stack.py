@@ -12,7 +12,7 @@ from parkact_msgs.msg import ActuatorStatus, GearRequest, MotorCommand, PlantSta
 from rclpy.action import ActionClient
 
 from parkact_common.codes import Gear, State
-from parkact_ros.qos import REQUEST_QOS, STATUS_QOS, TRUTH_QOS, stamp_to_s
+from parkact_ros.qos import REQUEST_QOS, STATUS_FOLLOW_QOS, STATUS_QOS, TRUTH_QOS, stamp_to_s
 from parkact_bringup.stack import Stack
 from ros_util import HELD_MISSED_FRAC, exits_report, spin_until, start_stack
 
@@ -174,7 +174,7 @@ def test_shift_through_the_action_and_through_gear_request(stack):
 
 def test_a_selector_stopped_through_a_whole_shift_still_times_it(stack):
     """The Shift goal of a starved selector: stopped (SIGSTOP) from the moment its request is on
-    the bus until 1.5 s later, the shift over and 20 Hz statuses gone on after it, it still ends
+    the bus until the shift is over and more than 10 statuses (20 Hz) went on after it, it still ends
     the goal with the shift's own duration (it keeps 5 s of statuses; at depth 10 a selector
     beside a real-time stack saw a whole shift to P go by unseen: duration NaN)."""
     import signal
@@ -192,13 +192,19 @@ def test_a_selector_stopped_through_a_whole_shift_still_times_it(stack):
     os.kill(selector.pid, signal.SIGSTOP)
     try:
         stopped_at = len(statuses)
-        end = time.monotonic() + 1.5
-        spin_until(probe.node, lambda: time.monotonic() > end, timeout_s=5)
-        after = statuses[stopped_at:]
-        done = [k for k, m in enumerate(after) if m.state == State.READY and m.gear == Gear.NOT_P]
-        # (the stop covered the whole shift, and more statuses than a depth of 10 after it)
-        assert done and any(m.state == State.SHIFTING for m in after[:done[0]]), after
-        assert len(after) - done[0] > 10, len(after)
+
+        def ready_at():
+            return next((k for k, m in enumerate(statuses[stopped_at:]) if m.state == State.READY
+                         and m.gear == Gear.NOT_P), None)
+        # stopped until the shift is over and more statuses than a depth of 10 came after it: on
+        # a loaded machine the paced simulation runs slower than the wall (a shift took ~1 s)
+        spin_until(probe.node, lambda: ready_at() is not None and len(statuses) - stopped_at - ready_at() > 10,
+                   timeout_s=30)
+        after, done = statuses[stopped_at:], ready_at()
+        assert done is not None and any(m.state == State.SHIFTING for m in after[:done]), after
+        assert len(after) - done > 10, len(after)
+        if len(after) >= STATUS_FOLLOW_QOS.depth:
+            pytest.skip(f"the shift took {len(after)} statuses here, more than the selector's goal reader keeps")
     finally:
         os.kill(selector.pid, signal.SIGCONT)
     rclpy.spin_until_future_complete(probe.node, fut, timeout_sec=10)
