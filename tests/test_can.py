@@ -10,6 +10,7 @@ import time
 
 import pytest
 import rclpy
+from rclpy.qos import QoSProfile
 from diagnostic_msgs.msg import DiagnosticArray
 from parkact_msgs.msg import ActuatorStatus, SelectorDecision, VehicleState
 
@@ -375,7 +376,12 @@ def test_a_bridge_stopped_for_a_second_publishes_none_of_the_frames_it_missed(ca
     st, w, shifter, bridge = can_stack
     _start_in_p(w, shifter)
     heard: list[VehicleState] = []
-    sub = w.node.create_subscription(VehicleState, "/parkact/vehicle", heard.append, REQUEST_QOS)
+    # every message this process's DDS received, however long the test itself was off the CPU:
+    # at 100 Hz a reader 10 deep starved for 0.1 s (beside a real-time stack) lost the one
+    # "stale" publish to the frames after it
+    sub = w.node.create_subscription(VehicleState, "/parkact/vehicle", heard.append,
+                                     QoSProfile(depth=1000, reliability=REQUEST_QOS.reliability,
+                                                durability=REQUEST_QOS.durability))
     try:
         w.heard(speed_kph="0.0")
         late_before = int(w.diag.get("rejected: late", "0"))
