@@ -185,3 +185,37 @@ def test_ros2_param_set_on_an_interlock_takes_effect_or_is_refused_with_the_reas
     assert car.spin_until(lambda: car.ready_in(Gear.P), 10)
     assert set_("interlocks.p_max_speed_kph", 3.0).successful
     car.signals.update(speed_kph=0.0)
+
+
+def test_a_p_held_for_the_speed_is_carried_out_once_the_car_stops(car):
+    """``interlocks.p_defer``: P asked above the speed is held (its check runs only while a request
+    is held), then carried out when the speed drops, within the defer timeout."""
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+
+    from parkact_ros.services import call_service
+
+    def set_(name, value):
+        cli = car.node.create_client(SetParameters, "/selector/set_parameters")
+        resp = call_service(cli, SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()]),
+                            lambda t: rclpy.spin_once(car.node, timeout_sec=t), 10.0)
+        assert resp is not None and resp.results[0].successful, resp
+    if not car.ready_in(Gear.NOT_P):
+        car.signals.update(brake_pressed=True, speed_kph=0.0)
+        assert car.ask(Gear.NOT_P).accepted and car.spin_until(lambda: car.ready_in(Gear.NOT_P), 10)
+    set_("interlocks.p_defer", True)
+    try:
+        car.signals.update(speed_kph=20.0)
+        d = car.ask(Gear.P)
+        assert not d.accepted and "P held" in d.reason, d.reason
+        car.spin_until(lambda: False, 0.5)
+        assert car.ready_in(Gear.NOT_P)                            # held: nothing moved
+        n = len(car.decisions)
+        car.signals.update(speed_kph=1.0)
+        assert car.spin_until(lambda: len(car.decisions) > n, 5.0)
+        d = car.decisions[-1]
+        assert d.accepted and "for the speed" in d.reason, d.reason
+        assert car.spin_until(lambda: car.ready_in(Gear.P), 10)
+    finally:
+        set_("interlocks.p_defer", False)
+        car.signals.update(speed_kph=0.0)

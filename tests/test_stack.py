@@ -216,6 +216,31 @@ def test_a_selector_stopped_through_a_whole_shift_still_times_it(stack):
     assert 0.1 < r.duration < 0.2, r                   # the shift alone, as the one above
 
 
+def test_a_goal_whose_controller_is_stopped_can_be_canceled(stack):
+    """A goal the controller never answers (stopped, SIGSTOP) ends when its client cancels it:
+    the selector checks its goal's cancel request while the goal runs."""
+    import signal
+    from action_msgs.msg import GoalStatus
+    st, probe = stack
+    client = ActionClient(probe.node, Shift, "/parkact/shift")
+    assert client.wait_for_server(timeout_sec=10)
+    controller = st.procs["controller"]
+    os.kill(controller.pid, signal.SIGSTOP)
+    try:
+        fut = send_goal(probe.node, client, Gear.NOT_P)
+        assert fut.result() is not None and fut.result().accepted
+        handle = fut.result()
+        cancel = handle.cancel_goal_async()
+        rclpy.spin_until_future_complete(probe.node, cancel, timeout_sec=10)
+        res = handle.get_result_async()
+        rclpy.spin_until_future_complete(probe.node, res, timeout_sec=10)
+        assert res.result() is not None, "the canceled goal never ended"
+        assert res.result().status == GoalStatus.STATUS_CANCELED, res.result()
+        assert not res.result().result.success and "canceled" in res.result().result.message
+    finally:
+        os.kill(controller.pid, signal.SIGCONT)
+
+
 def test_invalid_gear_code_is_refused_and_nothing_moves(stack):
     st, probe = stack
     assert spin_until(probe.node, lambda: probe.pub.get_subscription_count() > 0)

@@ -87,8 +87,11 @@ class SelectorNode(Node):
         self.create_subscription(GearRequest, "/parkact/gear_request", self.on_request, REQUEST_QOS)
         steady = rclpy.clock.Clock(clock_type=rclpy.clock.ClockType.STEADY_TIME)
         self.create_timer(1.0, self.publish_diagnostics, clock=steady)
-        self.create_timer(0.1, self.check_goal, clock=steady)
-        self.create_timer(0.02, self.check_deferred, clock=steady)
+        # these two run only while there is a goal or a held request: each timer's wake-up is a
+        # round of rclpy's executor, and at 10 and 50 Hz they were most of an idle selector's
+        # 7 % of a core (its status readers at 20 Hz are the rest)
+        self.goal_timer = self.create_timer(0.1, self.check_goal, clock=steady, autostart=False)
+        self.deferred_timer = self.create_timer(0.02, self.check_deferred, clock=steady, autostart=False)
         self.action = ActionServer(self, Shift, "/parkact/shift", execute_callback=self.execute,
                                    goal_callback=self.on_goal, handle_accepted_callback=self.on_accepted,
                                    cancel_callback=lambda handle: CancelResponse.ACCEPT)
@@ -141,6 +144,7 @@ class SelectorNode(Node):
         verdict, why = self.judge_with_vehicle(gear)
         if verdict == il.DEFER:
             self.deferred = (gear, source, time.monotonic())
+            self.deferred_timer.reset()
             self.decide(gear, source, False, why)
             return
         self.deferred = None
@@ -149,6 +153,7 @@ class SelectorNode(Node):
 
     def check_deferred(self):
         if self.deferred is None:
+            self.deferred_timer.cancel()
             return
         gear, source, since = self.deferred
         verdict, why = self.judge_with_vehicle(gear)
@@ -218,6 +223,7 @@ class SelectorNode(Node):
         done = Future()
         self.goal = (handle, ShiftGoal(gear, already, stamp_to_s(st.header.stamp) if st is not None else None),
                      done, time.monotonic())
+        self.goal_timer.reset()
         self.forward(int(gear), "action")
         if already:
             self._finish(self._outcome(True, f"in {gear.name}"))
@@ -247,6 +253,7 @@ class SelectorNode(Node):
     def check_goal(self):
         """The goal's cancel request and its timeout (no status may come: a stopped controller)."""
         if self.goal is None:
+            self.goal_timer.cancel()
             return
         handle, _, _, since = self.goal
         if handle.is_cancel_requested:
