@@ -178,7 +178,6 @@ def test_a_selector_stopped_through_a_whole_shift_still_times_it(stack):
     the goal with the shift's own duration (it keeps 5 s of statuses; at depth 10 a selector
     beside a real-time stack saw a whole shift to P go by unseen: duration NaN)."""
     import signal
-    import time
     st, probe = stack
     commands, statuses = [], []
     probe.node.create_subscription(GearRequest, "/parkact/gear_command", commands.append, REQUEST_QOS)
