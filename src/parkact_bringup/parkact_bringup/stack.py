@@ -4,6 +4,7 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
+import sys
 import tempfile
 import time
 from collections import Counter
@@ -213,17 +214,29 @@ class Stack:
         ``ros2 run``) runs on the same ROS domain, and the two would take each other's samples,
         commands and service calls. Waits up to ``discovery_wait_s`` for each name to be
         listed ``seen`` times; a node this process's stacks killed within the DDS lease
-        (``dds_lease_s``) may still be listed and is not counted (``config/ros_graph.yaml``)."""
+        (``dds_lease_s``) may still be listed and is not counted (``config/ros_graph.yaml``).
+        Another namesake listed is waited for up to that lease (said on stderr at once) before
+        the refusal: a node stopped cleanly whose leaving was missed stays listed that long."""
         from parkact_ros.namesakes import graph_config
         cfg = graph_config()
+        lease_s = float(cfg["dds_lease_s"])
         names = [self.node_name(n) for _, n, _ in NODES if n in self.procs]
         deadline = time.monotonic() + float(cfg["discovery_wait_s"])
+        foreign_since = None
         while True:
             counts = Counter(n for n, ns in node.get_node_names_and_namespaces() if ns == "/")
             now = time.monotonic()
-            ghosts = {n: sum(now - t < float(cfg["dds_lease_s"]) for t in _UNCLEAN_ENDS.get(n, ())) for n in names}
+            ghosts = {n: sum(now - t < lease_s for t in _UNCLEAN_ENDS.get(n, ())) for n in names}
             foreign = [n for n in names if counts[n] > 1 + ghosts[n]]
-            if foreign:
+            if foreign and foreign_since is None:
+                # a node that stopped cleanly may still be listed: its leaving, a datagram, can
+                # be missed (once in a suite run beside a real-time stack: the row before's
+                # nodes, stopped, listed as another stack), and then it stays until its lease
+                # ends. As a node started by hand does (parkact_ros.namesakes), wait that long
+                foreign_since = now
+                print(f"the graph lists {', '.join(f'{counts[n]} nodes named /{n}' for n in foreign)}: waiting "
+                      f"up to {lease_s:.0f} s for the others to leave", file=sys.stderr, flush=True)
+            if foreign and now - foreign_since > lease_s:
                 domain = os.environ.get("ROS_DOMAIN_ID", "0")
                 raise AnotherStackError(
                     f"another stack runs on this ROS domain (ROS_DOMAIN_ID={domain}): the graph lists "
@@ -232,7 +245,7 @@ class Stack:
                     "samples, commands and service calls, so this one is not brought up (nothing was "
                     "activated). Stop the other one, or give this run a domain of its own: "
                     "ROS_DOMAIN_ID=N parkact ...")
-            if all(counts[n] >= seen for n in names) or now > deadline:
+            if not foreign and (all(counts[n] >= seen for n in names) or now > deadline):
                 return
             spin_once(0.05)
 
