@@ -66,10 +66,11 @@ def _udp_only(base: Path, peers_range: int | None) -> tuple[ET.ElementTree, ET.E
             ET.SubElement(descriptor, _q(transport_tag)).text = size.text
     if peers_range is not None:
         ET.SubElement(descriptor, _q("maxInitialPeersRange")).text = str(peers_range)
+    # first in the file: Fast DDS reads it in order, and a participant naming a descriptor not yet
+    # read (appended after it) fell back to the built-in transport, its sockets at 208 KiB
     root.insert(0, ET.Element(_q("transport_descriptors")))
     root[0].append(descriptor)
-    transports = ET.SubElement(rtps, _q("userTransports"))
-    ET.SubElement(transports, _q("transport_id")).text = TRANSPORT_ID
+    ET.SubElement(_child(rtps, "userTransports"), _q("transport_id")).text = TRANSPORT_ID
     ET.SubElement(rtps, _q("useBuiltinTransports")).text = "false"
     return tree, rtps
 
