@@ -147,3 +147,22 @@ def test_a_periodic_loop_polls_the_clock_alone_on_the_final_approach_to_a_deadli
     assert takes == 0 and late_s < 3e-6
     takes_without, _ = _takes_in_final_stretch(final_approach_s=0.0)
     assert takes_without > 0
+
+
+def test_the_lost_sample_count_is_read_without_the_executor():
+    """``message_lost_total`` reads a subscription's MESSAGE_LOST status through the rmw event
+    handle that rclpy keeps private: 0 for a new reader, None for one created without the
+    callback (a recorder reads it at its stop, when the callback's last report may still wait)."""
+    from rclpy.event_handler import SubscriptionEventCallbacks
+    rclpy.init()
+    try:
+        node = rclpy.create_node("hot_path_lost")
+        counted = node.create_subscription(String, "/hot_path_lost", lambda m: None, 10,
+                                           event_callbacks=SubscriptionEventCallbacks(message_lost=lambda i: None))
+        plain = node.create_subscription(String, "/hot_path_lost", lambda m: None, 10)
+        assert hot_path.message_lost_total(counted) == 0
+        assert hot_path.message_lost_total(counted) == 0       # read again: the total, not the change
+        assert hot_path.message_lost_total(plain) is None
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown()

@@ -32,7 +32,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
-from parkact_ros.hot_path import HotPath, drain
+from parkact_ros.hot_path import HotPath, drain, message_lost_total
 from parkact_ros.qos import PROGRESS_QOS, matching_qos
 from parkact_ros.wire import header_stamp_s
 from parkact_ros.node_main import run_node
@@ -144,7 +144,7 @@ class Recorder(Node):
         if topic in FLOW_TOPICS:
             base = self._lost_before.get(topic, 0)
             events = SubscriptionEventCallbacks(
-                message_lost=lambda info, t=topic, b=base: self._middleware_lost(t, info, b))
+                message_lost=lambda info, t=topic, b=base: self._middleware_lost(t, int(info.total_count), b))
         self.subs[topic] = self.create_subscription(msg_cls, topic, write, qos, raw=True, event_callbacks=events)
         # taken directly by the spin loop: the executor's per-message dispatch would cap the
         # recorder at a few thousand messages a second
@@ -189,9 +189,20 @@ class Recorder(Node):
             self.get_logger().warn(f"{topic}: no sample for {now - last:.1f} s with its writers alive: subscribed "
                                    f"again{' best effort' if real_time else ''} (the gap is counted from the stamps)")
 
-    def _middleware_lost(self, topic: str, info, before: int = 0) -> None:
+    def _middleware_lost(self, topic: str, total: int, before: int = 0) -> None:
         # (a reader subscribed again starts its own count: the earlier reader's is kept)
-        self.losses[topic].middleware_lost = before + int(info.total_count)
+        self.losses[topic].middleware_lost = before + total
+
+    def _count_middleware_lost_now(self) -> None:
+        """Each flow reader's lost samples read from the middleware itself, before the counts are
+        written: the callback's last report may still wait for the executor
+        (:func:`parkact_ros.hot_path.message_lost_total`)."""
+        for topic, sub in self.subs.items():
+            if sub is None or topic not in self.losses:
+                continue
+            total = message_lost_total(sub)
+            if total is not None:
+                self._middleware_lost(topic, total, self._lost_before.get(topic, 0))
 
     def _write(self, topic: str, data: bytes) -> bool:
         if self.failed:
@@ -271,6 +282,7 @@ class Recorder(Node):
                   f"{self.bag.path}", flush=True)
             return
         if self.losses:
+            self._count_middleware_lost_now()
             self._note_silence_at_end()
             self.bag.add_metadata(METADATA_NAME, to_metadata(self.losses))
             lost = {t: c.missing + c.middleware_lost for t, c in self.losses.items() if c.missing or c.middleware_lost}

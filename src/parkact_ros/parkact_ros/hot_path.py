@@ -16,13 +16,14 @@ from __future__ import annotations
 import contextlib
 import time
 
+from rclpy.event_handler import QoSSubscriptionEventType
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
 from parkact_common.deadline import Deadlines, LastStep, Rest
 
 #: the private rclpy names this module relies on (checked by the tests)
 PRIVATE_API = ("WaitSet", "WaitSet.clear_entities", "WaitSet.add_subscription", "WaitSet.wait",
-               "Subscription.take_message")
+               "Subscription.take_message", "EventHandle.take_event")
 
 
 def drain(subscriptions, bounded: bool = True) -> int:
@@ -47,6 +48,25 @@ def drain(subscriptions, bounded: bool = True) -> int:
                 n += 1
                 left -= 1
     return n
+
+
+def message_lost_total(subscription) -> int | None:
+    """The middleware's count of samples ``subscription`` lost (its MESSAGE_LOST status), read
+    now, without the executor; None for a subscription created without a ``message_lost`` callback.
+
+    rclpy hands the count over only through that callback, which the executor runs after its
+    wait set names the event ready. A node taking its messages directly runs the executor
+    seldom while a backlog lasts. So a count read only in the callback can be stale when the
+    node stops. (A recorder starved beside a real-time stack wrote 7.6k samples missing by
+    their stamps and 0 lost in DDS. This is a suspected cause, not a proven one.) Reading the
+    status does not stop the callback's later report: each reports the running total.
+    """
+    for handler in getattr(subscription, "event_handlers", ()):
+        if handler.event_type == QoSSubscriptionEventType.RCL_SUBSCRIPTION_MESSAGE_LOST:
+            event = handler._EventHandler__event        # (rclpy keeps the rmw event handle private)
+            with event:
+                return int(event.take_event().total_count)
+    return None
 
 
 class HotPath:
