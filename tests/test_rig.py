@@ -422,13 +422,22 @@ def test_rig_calibrate_records_the_pots_counts_where_the_runner_is(rig, tmp_path
     emu, st, probe = rig
     _make_ready(probe, emu)
     assert probe.spin_until(lambda: probe.ready_in(Gear.P))
-    counts = probe.rig.pot_counts
+    # the counts the probe sees while the command averages its own: the runner may still settle
+    # after READY (an instantaneous count taken before was 3.5 counts, 25 um, off the average
+    # once in a fresh-clone CI), so the average must lie within what the pot read meanwhile
+    seen = []
+    probe.node.create_subscription(RigState, "/parkact/rig/state",
+                                   lambda m: seen.append(m.pot_counts) if m.link_up else None, 1000)
+    assert probe.spin_until(lambda: len(seen) > 10)
     out = tmp_path / "cal.yaml"
-    run = subprocess.run([sys.executable, "-m", "parkact_cli.main", "rig", "calibrate", "--at", "low", "--out", str(out)],
-                         capture_output=True, text=True, timeout=60)
-    assert run.returncode == 0, run.stdout + run.stderr
+    run = subprocess.Popen([sys.executable, "-m", "parkact_cli.main", "rig", "calibrate", "--at", "low", "--out", str(out)],
+                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    probe.spin_until(lambda: run.poll() is not None, 60)
+    output = run.communicate(timeout=10)[0]
+    probe.spin_until(lambda: False, 0.1)
+    assert run.returncode == 0, output
     pot = yaml.safe_load(out.read_text())["rig"]["ros__parameters"]["calibration"]["pot"]
-    assert abs(pot["low_counts"] - counts) <= 3 and pot["high_counts"] == 4095, pot
+    assert min(seen) <= pot["low_counts"] <= max(seen) and pot["high_counts"] == 4095, (pot, min(seen), max(seen))
 
 
 @pytest.mark.skipif(not os.environ.get("PARKACT_RIG_PORT"), reason="no rig attached (set PARKACT_RIG_PORT to its "
