@@ -12,6 +12,7 @@ import warnings
 import rclpy
 
 from parkact_bag.losses import LossCounter, from_metadata, to_metadata
+from parkact_bag.silence import SilenceWatch
 
 
 def test_gaps_in_the_stamps_are_counted_in_periods_of_the_topic():
@@ -51,6 +52,39 @@ def _recorded_realtime_stack(tmp_path, probe_name):
         node.destroy_node()
         codes.update(st.stop())
         rclpy.try_shutdown()
+
+
+def test_a_silent_reader_is_due_a_new_one_each_second_a_few_times_and_never_for_its_nodes_own_stall():
+    now = [0.0]
+    w = SilenceWatch(silence_s=1.0, tries=3, clock=lambda: now[0])
+
+    def at(t):
+        now[0] = t
+        return [topic for topic, _ in w.silent()]
+    w.heard("/a")
+    w.watch("/b")                                   # a new reader, never heard
+    assert at(0.5) == []
+    w.heard("/a")
+    assert at(1.2) == ["/b"]                        # /a heard at 0.5: not yet
+    assert w.tried("/b") == 1
+    assert at(1.6) == ["/a"] and w.tried("/a") == 1
+    assert at(2.3) == ["/b"] and w.tried("/b") == 2
+    assert at(2.7) == ["/a"]
+    w.spared("/a")                                  # samples were waiting: no try spent
+    assert w.tried("/a") == 1
+    assert at(3.4) == ["/b"] and w.tried("/b") == 3  # the last try: then left alone until heard
+    for t in (3.9, 4.5, 5.4, 6.3, 7.2, 8.1):
+        now[0] = t
+        w.heard("/a")
+        assert at(t) == []
+    w.heard("/b")                                   # heard again: watched afresh, its tries back to 0
+    assert w.tries["/b"] == 0 and at(8.4) == [] and at(9.3) == ["/a", "/b"]
+    # the node itself did not run for 3 s: its own silence, not its readers'; watched again from then
+    w.heard("/a")
+    w.heard("/b")
+    assert at(12.3) == [] and at(13.0) == [] and at(13.4) == ["/a", "/b"]
+    w.forget("/a")
+    assert at(13.5) == ["/b"]
 
 
 def test_a_real_time_recording_counts_what_a_stalled_recorder_lost(tmp_path):

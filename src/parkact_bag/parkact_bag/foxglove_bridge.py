@@ -2,13 +2,16 @@
 
 Serves every parkact topic over the Foxglove WebSocket protocol (``foxglove.sdk.v1``) with the
 ``foxglove-sdk`` package's server, as ``foxglove_bridge`` does for ROS 2: one channel per
-topic, its schema the type's ``ros2msg`` text as rosbag2 stores it
-(:func:`parkact_bag.schema.message_definition`), its messages the CDR bytes as they came (taken
-raw: nothing is deserialized here). Topics are found by polling the graph, as the recorder
-finds them, and advertised; a topic is subscribed to only while a client subscribes to its
-channel, so a bridge nobody watches costs the 1 kHz loop no reader. Clients may publish on ``/parkact/gear_request`` (CDR, or JSON with the field
-names): a Publish panel in Foxglove shifts the actuator; anything else a client advertises is
-refused with the reason in the log.
+topic, its schema the type's ``ros2msg`` text as rosbag2 stores it, or ``ros2idl`` for the
+types without a ``.msg`` (the Shift action's feedback and status;
+:func:`parkact_bag.schema.schema_for`), its messages the CDR bytes as they came (taken raw:
+nothing is deserialized here). Topics are found by polling the graph, as the recorder finds
+them, and advertised; a topic is subscribed to only while a client subscribes to its channel,
+so a bridge nobody watches costs the 1 kHz loop no reader. A watched topic whose reader hears
+nothing while its writers live gets a new reader (:meth:`FoxgloveBridge._resubscribe_silent`).
+Clients may publish on ``/parkact/gear_request`` (CDR, or JSON with the field names): a
+Publish panel in Foxglove shifts the actuator; anything else a client advertises is refused
+with the reason in the log.
 
 Parameters: ``port`` (8765), ``host`` (127.0.0.1; 0.0.0.0 to serve the network), ``topics``
 (empty: every topic but the graph's own).
@@ -26,12 +29,13 @@ from rclpy.node import Node
 from rclpy.qos import ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
-from parkact_ros.hot_path import HotPath
+from parkact_ros.hot_path import HotPath, drain
 from parkact_ros.node_main import run_node
 from parkact_ros.qos import REQUEST_QOS, matching_qos
 
 from .recorder_node import FLOW_TOPICS
-from .schema import BagError, import_type, message_definition
+from .schema import BagError, import_type, schema_for
+from .silence import SilenceWatch
 
 SKIP = {"/parameter_events", "/rosout"}
 #: what a client may publish (the driver's request; the selector validates it like any other)
@@ -53,6 +57,8 @@ class FoxgloveBridge(Node):
         self._pending: list[str] = []                # topics whose watchers changed (the SDK's thread)
         self._lock = threading.Lock()
         self._client_channels: dict[tuple[int, int], tuple[str, str]] = {}    # (client, channel) -> (topic, encoding)
+        self.silence = SilenceWatch()                # the watched topics: their readers' silences
+        self.resubscribed: dict[str, int] = {}
         self.pub_request = self.create_publisher(GearRequest, "/parkact/gear_request", REQUEST_QOS)
         # idle (no client watching) it wakes for its timers alone: it shares the cores with the loop
         self.hot_path = HotPath(self, housekeeping_s=0.01, idle_wait_s=0.2)
@@ -83,8 +89,8 @@ class FoxgloveBridge(Node):
             type_name = types[0]
             try:
                 msg_cls = import_type(type_name)
-                schema = foxglove.Schema(name=type_name, encoding="ros2msg",
-                                         data=message_definition(type_name).encode())
+                encoding, text = schema_for(type_name)
+                schema = foxglove.Schema(name=type_name, encoding=encoding, data=text.encode())
             except (BagError, ImportError, AttributeError) as exc:
                 self.get_logger().warn(f"not serving {topic}: {exc}")
                 self.channels[topic] = None
@@ -107,6 +113,7 @@ class FoxgloveBridge(Node):
             w = self._watchers.setdefault(topic, set())
             (w.add if on else w.discard)(client_id)
             self._pending.append(topic)
+        self.get_logger().info(f"client {client_id} {'subscribed to' if on else 'unsubscribed from'} {topic}")
 
     def update_subscriptions(self) -> None:
         with self._lock:
@@ -115,17 +122,57 @@ class FoxgloveBridge(Node):
         for topic, on in wanted.items():
             sub = self.subs.get(topic)
             if on and sub is None and topic in self._known:
-                msg_cls, qos = self._known[topic]
-                channel = self.channels[topic]
-                sub = self.create_subscription(msg_cls, topic,
-                                               lambda data, ch=channel: ch.log(data, log_time=time.time_ns()),
-                                               qos, raw=True)
-                self.subs[topic] = sub
-                self.hot_path.subscriptions.append(sub)
+                self._subscribe(topic)
+                self.silence.watch(topic)
             elif not on and sub is not None:
-                self.hot_path.subscriptions.remove(sub)
-                self.destroy_subscription(sub)
-                self.subs[topic] = None
+                self._unsubscribe(topic)
+                self.silence.forget(topic)
+        self._resubscribe_silent()
+
+    def _subscribe(self, topic: str) -> None:
+        msg_cls, qos = self._known[topic]
+        self.subs[topic] = sub = self.create_subscription(
+            msg_cls, topic, lambda data, t=topic, ch=self.channels[topic]: self._forward(t, ch, data), qos, raw=True)
+        self.hot_path.subscriptions.append(sub)
+
+    def _unsubscribe(self, topic: str) -> None:
+        sub = self.subs[topic]
+        self.hot_path.subscriptions.remove(sub)
+        self.destroy_subscription(sub)
+        self.subs[topic] = None
+
+    def _forward(self, topic: str, channel, data: bytes) -> None:
+        self.silence.heard(topic)
+        channel.log(data, log_time=time.time_ns())
+
+    def _resubscribe_silent(self) -> None:
+        """A watched topic whose reader has matched fewer writers than the graph holds, or a
+        watched 1 kHz stream silent, for a second with its writers alive, gets a new reader
+        (:class:`parkact_bag.silence.SilenceWatch`).
+
+        A client watching /parkact/position beside /parkact/plant/state got none of the
+        first in 30 s while the second came at 1 kHz (a fresh-clone suite at 2069c9a; the
+        reader already best effort): the reader never matched or never heard its writer. The
+        recorder does the same for its streams (``Recorder._resubscribe_stalled``).
+        """
+        for topic, silent_s in self.silence.silent():
+            sub = self.subs.get(topic)
+            if sub is None:
+                continue
+            writers, matched = self.count_publishers(topic), sub.get_publisher_count()
+            if not writers or not (matched < writers or topic in FLOW_TOPICS):
+                self.silence.watch(topic)    # a quiet topic, its reader matched to every writer: again in a second
+                continue
+            if drain([sub]):
+                self.silence.spared(topic)   # samples were waiting: this node was behind, the reader fine
+                continue
+            self._unsubscribe(topic)
+            self._subscribe(topic)
+            n = self.silence.tried(topic)
+            self.resubscribed[topic] = self.resubscribed.get(topic, 0) + 1
+            self.get_logger().warn(
+                f"{topic}: no sample for {silent_s:.1f} s, its reader matched to {matched} of {writers} "
+                f"writers: subscribed again (try {n} of {self.silence.max_tries})")
 
     # ---------------------------------------------------------------- client publishing
     def client_advertised(self, client_id: int, channel) -> None:

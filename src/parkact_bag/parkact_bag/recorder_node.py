@@ -39,16 +39,17 @@ from parkact_ros.node_main import run_node
 
 from .losses import METADATA_NAME, LossCounter, to_metadata
 from .schema import BagError, import_type, qos_yaml
+from .silence import STALL_RESUBSCRIBE_S, SilenceWatch
 from .writer import BagWriter
 
 SKIP = {"/parameter_events", "/rosout"}
 #: each topic's reader keeps this many samples not yet taken (20 s at 1 kHz): with 1000 a burst
 #: overflowed it while the recorder was busy writing, and the samples were gone
 READER_DEPTH = 20000
-#: a flow topic silent this long (wall) after samples came, its writers still there: the reader is
-#: subscribed again (each second, at most five times a silence). After a real-time recorder was stopped (SIGSTOP) for 2.5 s, Fast DDS
-#: resumed delivery in 1.5-5 s mostly, and once not within 30 s: the recording went on empty
-STALL_RESUBSCRIBE_S = 1.0
+# (a flow topic silent STALL_RESUBSCRIBE_S after samples came, its writers still there: the reader
+# is subscribed again, each second, at most RESUBSCRIBE_TRIES times a silence. After a real-time
+# recorder was stopped (SIGSTOP) for 2.5 s, Fast DDS resumed delivery in 1.5-5 s mostly, and
+# once not within 30 s: the recording went on empty)
 #: a real-time flow topic silent this long (wall) at the end with its writer on the graph is
 #: reported (``silent_at_end_s``); a plant's own stop (deactivate, then leave the graph) is shorter
 SILENT_AT_END_S = 5.0
@@ -76,14 +77,12 @@ class Recorder(Node):
         self.bag = BagWriter(out, self.get_parameter("compression").value, int(self.get_parameter("chunk_size").value))
         self.subs = {}
         self._sub_args: dict = {}                      # topic -> (type, callback, QoS): to subscribe again
-        self._last_rx: dict[str, float | None] = {}   # flow topic -> when its last sample came (wall), or None: left alone
+        self.silence = SilenceWatch()                 # the flow topics once heard: their readers' silences
         self._last_sample: dict[str, float] = {}      # flow topic -> when its last sample came (monotonic)
         self._wall_stamped: dict[str, bool] = {}      # flow topic -> stamped on the wall clock (real time)
         self._silent_seen: dict[str, float] = {}      # flow topic -> last seen silent with a writer (monotonic)
         self._lost_before: dict[str, int] = {}
         self.resubscribed: dict[str, int] = {}
-        self._tries: dict[str, int] = {}
-        self._stall_checked_s: float | None = None
         # the executor (the discovery and progress timers, the status service) only every 10 ms:
         # each run rebuilds a wait set of every entity (~0.3-0.6 ms); every 2 ms it cost a burst
         # a fifth of the recorder's time (bench record: 26-29k msgs/s then, 63-67k now)
@@ -151,30 +150,17 @@ class Recorder(Node):
         self.hot_path.subscriptions.append(self.subs[topic])
 
     def _resubscribe_stalled(self) -> None:
-        now = time.monotonic()
-        checked, self._stall_checked_s = self._stall_checked_s, now
-        if checked is not None and now - checked > STALL_RESUBSCRIBE_S:
-            # the recorder itself did not run (frozen, starved): the silence is its own, and DDS
-            # has not yet had the chance to deliver what it holds. Counted from now on: a reader
-            # replaced at once, as it was, dropped what the writers were about to re-send (a
-            # recorder frozen 2 s beside a replay kept 4 of 2 167 messages)
-            for topic, last in self._last_rx.items():
-                if last is not None:
-                    self._last_rx[topic] = now
+        if self.failed:
             return
-        for topic, last in list(self._last_rx.items()):
-            if last is None or now - last < STALL_RESUBSCRIBE_S or self.failed:
-                continue
-            # again a second later if still silent, up to 5 times a silence (an idle writer is then left alone)
-            self._tries[topic] = self._tries.get(topic, 0) + 1
-            self._last_rx[topic] = now if self._tries[topic] < 5 else None
+        for topic, silent_s in self.silence.silent():
+            self.silence.tried(topic)
             if not self.get_publishers_info_by_topic(topic) or self.subs.get(topic) is None:
                 continue
             old = self.subs[topic]
             if drain([old]):
                 # samples were waiting: the recorder was behind (starved of a core), not DDS
                 # silent; a new reader would have thrown them away
-                self._tries[topic] = 0
+                self.silence.spared(topic)
                 continue
             self.hot_path.subscriptions.remove(old)
             self.destroy_subscription(old)
@@ -186,7 +172,7 @@ class Recorder(Node):
             real_time = bool(self._wall_stamped.get(topic))
             self._subscribe(topic, best_effort=real_time)
             self.resubscribed[topic] = self.resubscribed.get(topic, 0) + 1
-            self.get_logger().warn(f"{topic}: no sample for {now - last:.1f} s with its writers alive: subscribed "
+            self.get_logger().warn(f"{topic}: no sample for {silent_s:.1f} s with its writers alive: subscribed "
                                    f"again{' best effort' if real_time else ''} (the gap is counted from the stamps)")
 
     def _middleware_lost(self, topic: str, total: int, before: int = 0) -> None:
@@ -230,10 +216,10 @@ class Recorder(Node):
         except (struct.error, IndexError):
             return
         self.losses[topic].observe(self.latest[topic])
-        self._last_rx[topic] = self._last_sample[topic] = time.monotonic()
+        self._last_sample[topic] = time.monotonic()
+        self.silence.heard(topic)
         if topic not in self._wall_stamped:
             self._wall_stamped[topic] = abs(self.latest[topic] - time.time()) < WALL_STAMPED_WITHIN_S
-        self._tries[topic] = 0
         self._progress_s = min(self.latest.values())
         if self._progress_s - self._published_s >= 0.01:
             self.publish_progress()
