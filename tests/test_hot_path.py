@@ -1,6 +1,7 @@
 """The one place that uses rclpy's private C extension (``parkact_ros.hot_path``): each call it
 makes exists with the signature it uses, so an rclpy that changes them fails here, loudly."""
 import inspect
+import time
 
 import rclpy
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -166,3 +167,36 @@ def test_the_lost_sample_count_is_read_without_the_executor():
         node.destroy_node()
     finally:
         rclpy.try_shutdown()
+
+
+def test_queued_messages_are_taken_oldest_first_with_when_they_arrived():
+    rclpy.init()
+    try:
+        node = rclpy.create_node("hot_path_queue_probe")
+        sub = node.create_subscription(String, "/hot_path_queue_probe", lambda m, i: None, 10)
+        pub = node.create_publisher(String, "/hot_path_queue_probe", 10)
+        deadline = time.monotonic() + 10
+        while not sub.get_publisher_count() and time.monotonic() < deadline:
+            time.sleep(0.01)
+        sent_s = time.monotonic()
+        for k in range(3):
+            pub.publish(String(data=str(k)))
+        time.sleep(0.3)                                   # the node busy elsewhere: nothing taken
+        got = []
+        assert hot_path.take_queued(sub, lambda m, i: got.append((m.data, hot_path.arrival_s(i)))) == 3
+        taken_s = time.monotonic()
+        assert [d for d, _ in got] == ["0", "1", "2"]
+        # each arrived when it was sent, not when it was taken 0.3 s later
+        assert all(sent_s - 0.05 < a < taken_s - 0.2 for _, a in got), (sent_s, taken_s, got)
+        assert hot_path.take_queued(sub, lambda m, i: got.append(m)) == 0
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+
+
+def test_an_arrival_without_a_stamp_or_stamped_ahead_of_the_clock_is_now():
+    assert hot_path.arrival_s({"received_timestamp": 0}, now_s=5.0) == 5.0
+    assert hot_path.arrival_s(None, now_s=5.0) == 5.0
+    assert hot_path.arrival_s({"received_timestamp": 2_000_000_000}, now_s=5.0, now_wall_ns=1_500_000_000) == 5.0
+    assert abs(hot_path.arrival_s({"received_timestamp": 1_000_000_000}, now_s=5.0,
+                                  now_wall_ns=1_250_000_000) - 4.75) < 1e-9

@@ -89,6 +89,9 @@ class Car:
         self._send()
         self.spin_until(lambda: False, 0.2)
         n = len(self.decisions)
+        # and one right before the request, as a vehicle bus sends them on: this process starved
+        # between its 10 ms sends is otherwise a vehicle that went silent
+        self._send()
         self.pub_r.publish(GearRequest(gear=int(gear), source="test"))
         assert self.spin_until(lambda: len(self.decisions) > n, 5.0)
         return self.decisions[-1]

@@ -50,6 +50,35 @@ def drain(subscriptions, bounded: bool = True) -> int:
     return n
 
 
+def take_queued(subscription, handle) -> int:
+    """Take every message queued on ``subscription`` now, oldest first, and hand each to
+    ``handle(msg, info)`` with its message info (``received_timestamp``: when the middleware
+    received it, ns on the system clock). For a node that must judge one message on the newest
+    of another topic: the executor takes one message of each ready subscription per round."""
+    n = 0
+    with subscription.handle:
+        while (taken := subscription.handle.take_message(subscription.msg_type, subscription.raw)) is not None:
+            handle(*taken)
+            n += 1
+    return n
+
+
+def arrival_s(info, now_s: float | None = None, now_wall_ns: int | None = None) -> float:
+    """When the middleware received a message, on ``time.monotonic()``'s clock (s).
+
+    rmw stamps ``received_timestamp`` on the system clock as the sample arrives, before the node
+    takes it: a node that was descheduled takes a sample late, and this is its arrival, not the
+    take. Without a stamp (0: an rmw that does not fill it), or stamped in the future (the system
+    clock stepped), the arrival is now.
+    """
+    now_s = time.monotonic() if now_s is None else now_s
+    received_ns = int(info.get("received_timestamp", 0)) if info else 0
+    if received_ns <= 0:
+        return now_s
+    lag_ns = (time.time_ns() if now_wall_ns is None else now_wall_ns) - received_ns
+    return now_s - max(0, lag_ns) * 1e-9
+
+
 def message_lost_total(subscription) -> int | None:
     """The middleware's count of samples ``subscription`` lost (its MESSAGE_LOST status), read
     now, without the executor; None for a subscription created without a ``message_lost`` callback.

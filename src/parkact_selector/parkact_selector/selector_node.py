@@ -30,6 +30,7 @@ from parkact_common.codes import Gear, State, check_requested_gear
 from parkact_common.config import config_path
 from parkact_common.params_io import ParameterError, Reader
 from parkact_ros.diagnostics import OK, WARN, diagnostics
+from parkact_ros.hot_path import arrival_s, take_queued
 from parkact_ros.node_main import run_node
 from parkact_ros.parameters import TypedParameters
 from parkact_ros.qos import DECISION_QOS, DIAGNOSTICS_QOS, REQUEST_QOS, STATUS_FOLLOW_QOS, STATUS_QOS, stamp_to_s
@@ -78,7 +79,7 @@ class SelectorNode(Node):
         # the executor takes ready subscriptions in the order they were made: the vehicle's signals
         # and the status first, so a request that waited beside them (a loaded machine) is judged
         # on the newest, not on ones its wait made stale
-        self.create_subscription(VehicleState, "/parkact/vehicle", self.on_vehicle, REQUEST_QOS)
+        self.sub_vehicle = self.create_subscription(VehicleState, "/parkact/vehicle", self.on_vehicle, REQUEST_QOS)
         self.create_subscription(ActuatorStatus, "/parkact/status", self.on_status, STATUS_QOS)
         # the Shift goal follows every state change through a reader of its own, 5 s deep (at depth 10
         # a starved selector lost a whole shift's statuses); requests are judged on the one above,
@@ -119,29 +120,32 @@ class SelectorNode(Node):
         verdict, why = self.judge_with_vehicle(gear)
         return verdict == il.ACCEPT, why
 
-    def judge_with_vehicle(self, gear: int) -> tuple[str, str]:
-        """The actuator's state first (validate), then the vehicle's interlocks."""
+    def judge_with_vehicle(self, gear: int, at_s: float | None = None) -> tuple[str, str]:
+        """The actuator's state first (validate), then the vehicle's interlocks, their signals'
+        freshness judged at ``at_s`` (``time.monotonic()``; default now)."""
         st = self.status
         ok, why = validate(gear, State(st.state) if st else None, bool(st and st.spring_loaded), self.gears)
         if not ok:
             return il.REFUSE, why
         current = Gear(st.gear) if st.gear in Gear._value2member_map_ else Gear.UNKNOWN
         verdict, reason = il.check(Gear(int(gear)), current, self.vehicle, self.vehicle_heard,
-                                   time.monotonic(), self.interlocks)
+                                   time.monotonic() if at_s is None else at_s, self.interlocks)
         if verdict == il.ACCEPT:
             return verdict, why
         return verdict, ("held: " if verdict == il.DEFER else "refused: ") + reason
 
-    def on_vehicle(self, msg: VehicleState):
+    def on_vehicle(self, msg: VehicleState, info: dict):
+        # its age counted from its arrival, not from when a busy selector took it
         v = il.Vehicle(msg.speed_kph, msg.brake_pressed, msg.ignition_on, msg.speed_valid, msg.brake_valid,
-                       msg.ignition_valid, time.monotonic())
+                       msg.ignition_valid, arrival_s(info))
         before, self.vehicle, self.vehicle_heard = self.vehicle, v, True
         if self.interlocks.auto_p_on_ignition_off and il.ignition_went_off(before, v):
             self.request(int(Gear.P), "auto_p (ignition off)")
 
-    def request(self, gear: int, source: str, stamp=None):
-        """A request to judge now: forwarded, refused, or held (P above the speed, p_defer)."""
-        verdict, why = self.judge_with_vehicle(gear)
+    def request(self, gear: int, source: str, stamp=None, at_s: float | None = None):
+        """A request to judge now, the vehicle's signals as they were at ``at_s`` (its arrival;
+        default now): forwarded, refused, or held (P above the speed, p_defer)."""
+        verdict, why = self.judge_with_vehicle(gear, at_s)
         if verdict == il.DEFER:
             self.deferred = (gear, source, time.monotonic())
             self.deferred_timer.reset()
@@ -172,8 +176,13 @@ class SelectorNode(Node):
             msg.header.stamp = stamp
         self.pub_cmd.publish(msg)
 
-    def on_request(self, msg: GearRequest):
+    def on_request(self, msg: GearRequest, info: dict):
         source = msg.source or "gear_request"
+        # judged on every vehicle signal that came, at the request's arrival: a selector
+        # descheduled for 0.11 s (a suite beside a real-time stack) refused leaving P as if the
+        # vehicle had gone silent, the signals waiting in its queue
+        arrived_s = arrival_s(info)
+        take_queued(self.sub_vehicle, self.on_vehicle)
         st = self.status
         now_s = stamp_to_s(st.header.stamp) if st is not None else 0.0
         if stamp_to_s(msg.header.stamp) > now_s + 1e-3:
@@ -186,7 +195,7 @@ class SelectorNode(Node):
                 # the interlocks judge the vehicle now; a request for later would pass them unseen
                 ok, why = False, "refused: a request for a later time bypasses the vehicle interlocks (send it unstamped)"
         else:
-            self.request(msg.gear, source, msg.header.stamp)
+            self.request(msg.gear, source, msg.header.stamp, at_s=arrived_s)
             return
         if self.decide(msg.gear, source, ok, why):
             self.forward(msg.gear, source, msg.header.stamp)
