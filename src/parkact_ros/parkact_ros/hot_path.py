@@ -26,7 +26,7 @@ PRIVATE_API = ("WaitSet", "WaitSet.clear_entities", "WaitSet.add_subscription", 
                "Subscription.take_message", "EventHandle.take_event")
 
 
-def drain(subscriptions, bounded: bool = True) -> int:
+def drain(subscriptions, bounded: bool = True, handle=None) -> int:
     """Take and handle the queued messages of ``subscriptions`` directly (no executor).
 
     ``bounded``: at most as many of each subscription as its queue holds (its QoS depth), the
@@ -34,6 +34,7 @@ def drain(subscriptions, bounded: bool = True) -> int:
     handled keep the round on the first subscription for good: no other topic taken, no step,
     no timer run (a watchdog, a status). (Suspected, not shown, in a real-time controller that
     published nothing for 27 s, alive, beside a second real-time stack on 2 cores.)
+    ``handle``: called as ``handle(msg, info)`` instead of each subscription's callback.
     """
     n = 0
     for sub in subscriptions:
@@ -44,7 +45,10 @@ def drain(subscriptions, bounded: bool = True) -> int:
                 taken = sub.handle.take_message(sub.msg_type, sub.raw)
                 if taken is None:
                     break
-                sub.callback(taken[0])
+                if handle is None:
+                    sub.callback(taken[0])
+                else:
+                    handle(*taken)
                 n += 1
                 left -= 1
     return n
@@ -55,12 +59,7 @@ def take_queued(subscription, handle) -> int:
     ``handle(msg, info)`` with its message info (``received_timestamp``: when the middleware
     received it, ns on the system clock). For a node that must judge one message on the newest
     of another topic: the executor takes one message of each ready subscription per round."""
-    n = 0
-    with subscription.handle:
-        while (taken := subscription.handle.take_message(subscription.msg_type, subscription.raw)) is not None:
-            handle(*taken)
-            n += 1
-    return n
+    return drain([subscription], bounded=False, handle=handle)
 
 
 def arrival_s(info, now_s: float | None = None, now_wall_ns: int | None = None) -> float:
