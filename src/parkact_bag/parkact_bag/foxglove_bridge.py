@@ -58,7 +58,6 @@ class FoxgloveBridge(Node):
         self._lock = threading.Lock()
         self._client_channels: dict[tuple[int, int], tuple[str, str]] = {}    # (client, channel) -> (topic, encoding)
         self.silence = SilenceWatch()                # the watched topics: their readers' silences
-        self.resubscribed: dict[str, int] = {}
         self.pub_request = self.create_publisher(GearRequest, "/parkact/gear_request", REQUEST_QOS)
         # idle (no client watching) it wakes for its timers alone: it shares the cores with the loop
         self.hot_path = HotPath(self, housekeeping_s=0.01, idle_wait_s=0.2)
@@ -169,7 +168,6 @@ class FoxgloveBridge(Node):
             self._unsubscribe(topic)
             self._subscribe(topic)
             n = self.silence.tried(topic)
-            self.resubscribed[topic] = self.resubscribed.get(topic, 0) + 1
             self.get_logger().warn(
                 f"{topic}: no sample for {silent_s:.1f} s, its reader matched to {matched} of {writers} "
                 f"writers: subscribed again (try {n} of {self.silence.max_tries})")

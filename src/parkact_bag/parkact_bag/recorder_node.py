@@ -82,7 +82,6 @@ class Recorder(Node):
         self._wall_stamped: dict[str, bool] = {}      # flow topic -> stamped on the wall clock (real time)
         self._silent_seen: dict[str, float] = {}      # flow topic -> last seen silent with a writer (monotonic)
         self._lost_before: dict[str, int] = {}
-        self.resubscribed: dict[str, int] = {}
         # the executor (the discovery and progress timers, the status service) only every 10 ms:
         # each run rebuilds a wait set of every entity (~0.3-0.6 ms); every 2 ms it cost a burst
         # a fifth of the recorder's time (bench record: 26-29k msgs/s then, 63-67k now)
@@ -171,7 +170,6 @@ class Recorder(Node):
             # 30 s of nothing through five new reliable readers; eProsima/Fast-DDS#6456)
             real_time = bool(self._wall_stamped.get(topic))
             self._subscribe(topic, best_effort=real_time)
-            self.resubscribed[topic] = self.resubscribed.get(topic, 0) + 1
             self.get_logger().warn(f"{topic}: no sample for {silent_s:.1f} s with its writers alive: subscribed "
                                    f"again{' best effort' if real_time else ''} (the gap is counted from the stamps)")
 
