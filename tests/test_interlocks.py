@@ -59,6 +59,91 @@ def test_p_above_the_speed_is_held_when_deferred_and_a_bench_without_signals_is_
     assert il.check(Gear.R, Gear.UNKNOWN, _v(ign=False), True, 0.01, lenient)[0] == il.ACCEPT
 
 
+class BusySelector:
+    """The selector node in this process with a probe beside it on one executor that the test
+    holds: the middleware takes samples while the executor does not (a selector descheduled
+    beside a real-time stack: its DDS threads ran, its executor not)."""
+
+    SIGNALS = dict(speed_kph=0.0, brake_pressed=True, speed_valid=True, brake_valid=True, ignition_valid=True)
+
+    def __init__(self):
+        from rclpy.executors import SingleThreadedExecutor
+
+        from parkact_selector.selector_node import SelectorNode
+        self.sel, self.probe = SelectorNode(), rclpy.create_node("busy_selector_probe")
+        self.executor = SingleThreadedExecutor()
+        for n in (self.sel, self.probe):
+            self.executor.add_node(n)
+        self.decisions, self.commands = [], []
+        self.probe.create_subscription(SelectorDecision, "/parkact/selector/decision", self.decisions.append, DECISION_QOS)
+        self.probe.create_subscription(GearRequest, "/parkact/gear_command", self.commands.append, REQUEST_QOS)
+        self.pub_v = self.probe.create_publisher(VehicleState, "/parkact/vehicle", REQUEST_QOS)
+        pub_s = self.probe.create_publisher(ActuatorStatus, "/parkact/status", STATUS_QOS)
+        pub_s.publish(ActuatorStatus(state=int(State.READY), gear=int(Gear.NOT_P), target_gear=int(Gear.NOT_P)))
+        assert self.spin_until(lambda: self.pub_v.get_subscription_count() > 0 and self.sel.status is not None)
+        self.send(ignition_on=True)
+        assert self.spin_until(lambda: self.sel.vehicle is not None and self.sel.vehicle.ignition_on)
+
+    def send(self, **signals):
+        self.pub_v.publish(VehicleState(source="test", **(self.SIGNALS | signals)))
+
+    def spin_until(self, cond, timeout_s=5.0):
+        import time
+        deadline = time.monotonic() + timeout_s
+        while not cond() and time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.01)
+        return cond()
+
+    def close(self):
+        for n in (self.sel, self.probe):
+            n.destroy_node()
+
+
+@pytest.fixture
+def busy_selector():
+    # named apart: a /selector of this process would be another stack's to the fixture below
+    rclpy.init(args=["--ros-args", "-r", "selector:__node:=busy_selector"])
+    try:
+        b = BusySelector()
+        yield b
+        b.close()
+    finally:
+        rclpy.try_shutdown()
+
+
+def test_a_busy_selector_judges_its_auto_p_on_the_signal_that_asked_for_it(busy_selector):
+    """Judged at the take, the selector refused its own P, the speed in the very signal that
+    turned the ignition off "0.11 s old"; judged as that signal was when it came, P goes out."""
+    import time
+    b = busy_selector
+    b.send(ignition_on=False)
+    time.sleep(0.3)                                        # the executor busy elsewhere: taken 0.3 s late
+    assert b.spin_until(lambda: any(d.source.startswith("auto_p") for d in b.decisions))
+    auto = next(d for d in b.decisions if d.source.startswith("auto_p"))
+    assert auto.accepted, auto.reason
+    assert b.spin_until(lambda: any(c.gear == Gear.P for c in b.commands))
+
+
+def test_a_busy_selector_judges_a_shift_goal_on_the_newest_signals(busy_selector):
+    """A Shift goal that waited beside the vehicle's signals (the bus sent on at 100 Hz) is
+    judged on the newest of them, not on the one the executor took last."""
+    import time
+
+    from parkact_msgs.action import Shift
+    from rclpy.action import ActionClient
+    b = busy_selector
+    client = ActionClient(b.probe, Shift, "/parkact/shift")
+    assert b.spin_until(client.server_is_ready)
+    b.send()
+    assert b.spin_until(lambda: False, 0.05) is False
+    sent = client.send_goal_async(Shift.Goal(gear=int(Gear.P)))
+    for _ in range(30):                                    # the executor busy elsewhere for 0.3 s
+        b.send()
+        time.sleep(0.01)
+    assert b.spin_until(sent.done)
+    assert sent.result().accepted, b.sel.last_decision
+
+
 # ---------------------------------------------------------------------------- the node
 class Car:
     """A vehicle ECU at 100 Hz on /parkact/vehicle, a shifter on /parkact/gear_request."""

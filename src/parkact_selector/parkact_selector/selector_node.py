@@ -140,7 +140,10 @@ class SelectorNode(Node):
                        msg.ignition_valid, arrival_s(info))
         before, self.vehicle, self.vehicle_heard = self.vehicle, v, True
         if self.interlocks.auto_p_on_ignition_off and il.ignition_went_off(before, v):
-            self.request(int(Gear.P), "auto_p (ignition off)")
+            # judged on the signal that turned it off, as it was when it came: a selector
+            # descheduled for 0.11 s (a suite beside a real-time stack) refused its own P, the
+            # speed in that very signal "0.11 s old"
+            self.request(int(Gear.P), "auto_p (ignition off)", at_s=v.received_s)
 
     def request(self, gear: int, source: str, stamp=None, at_s: float | None = None):
         """A request to judge now, the vehicle's signals as they were at ``at_s`` (its arrival;
@@ -156,6 +159,9 @@ class SelectorNode(Node):
             self.forward(gear, source, stamp)
 
     def check_deferred(self):
+        # the signals the executor has yet to hand over first (as for a request): a held P
+        # judged on older ones sees a vehicle gone silent
+        take_queued(self.sub_vehicle, self.on_vehicle)
         if self.deferred is None:
             self.deferred_timer.cancel()
             return
@@ -216,6 +222,7 @@ class SelectorNode(Node):
     # ------------------------------------------------------------------ the action
     def on_goal(self, goal) -> GoalResponse:
         # (a goal is not held: P above the speed is refused here, p_defer holds topic requests)
+        take_queued(self.sub_vehicle, self.on_vehicle)
         ok, why = self.judge(goal.gear)
         self.decide(goal.gear, "action", ok, why.replace("held: ", "refused: ") if not ok else why)
         return GoalResponse.ACCEPT if ok else GoalResponse.REJECT
