@@ -154,6 +154,8 @@ def test_a_second_stack_on_the_same_domain_is_refused_and_the_first_runs_on(tmp_
         said = out.stdout + out.stderr
         assert out.returncode != 0, said
         assert "another stack runs on this ROS domain" in said and "ROS_DOMAIN_ID=N" in said, said
+        # naming the other stack's processes, as their DDS GUIDs tell them
+        assert "nodes named /plant (in pid " in said and "/plant" in said.split("nodes named /plant (in pid ", 1)[1], said
         # what its recorder took before the refusal was the other stack's traffic: not left as this run's
         assert not bag.exists(), said
         assert proc.poll() is None, proc.stdout.read()
@@ -235,6 +237,66 @@ def test_a_node_started_by_hand_beside_a_namesake_is_refused_unless_it_leaves(tm
         for p in procs:
             if p.poll() is None:
                 os.killpg(p.pid, signal.SIGKILL)
+
+
+def test_a_fast_dds_guid_names_its_host_and_process():
+    from parkact_ros.namesakes import participant_process
+    # vendor 01 0f (eProsima), host 78 fd, pid 22353 = 0x5751 little-endian, random, participant id
+    assert participant_process(bytes.fromhex("010f78fd5157789900000000" "00001303")) == (b"\x78\xfd", 22353)
+    assert participant_process(bytes.fromhex("010178fd5157789900000000" "00001303")) is None    # RTI's
+    assert participant_process(b"\x01\x0f") is None
+
+
+def test_a_node_dead_without_leaving_the_graph_is_no_other_stack(tmp_path, capfd):
+    """A selector started by hand and killed (SIGKILL: a crash; a clean stop whose leaving
+    datagram was lost is the same) stays listed for its DDS lease (20 s) to a participant that
+    saw it live. A stack this process brings up then is not refused as beside another stack,
+    nor held for the lease: the dead one's GUID names a process of this host that is gone, and
+    a participant made now does not find it. The refusals' helpers say which process each
+    listed node is in."""
+    import rclpy
+
+    from parkact_bringup.stack import Stack, executable
+    from parkact_common.config import config_path
+    from parkact_ros.namesakes import listed_afresh, listed_in
+    from ros_util import spin_until, start_stack
+    rclpy.init()
+    node = rclpy.create_node("ghost_probe")
+    st = by_hand = None
+    try:
+        log = tmp_path / "by_hand.log"
+        by_hand = subprocess.Popen([str(executable("parkact_selector", "selector")), "--ros-args", "--params-file",
+                                    str(config_path("selector.yaml"))], stdout=open(log, "w"),
+                                   stderr=subprocess.STDOUT, start_new_session=True,
+                                   env=dict(os.environ, PARKACT_PARENT_PID=str(os.getpid())))
+
+        def selectors():
+            return sum(n == "selector" for n, _ in node.get_node_names_and_namespaces())
+        assert spin_until(node, lambda: selectors() == 1 and "serving" in log.read_text(), 30), log.read_text()
+        [live] = listed_in(node, "selector")
+        assert live.state == "live" and by_hand.pid in live.pids and f"pid {by_hand.pid} (" in str(live), live
+        assert listed_afresh(["selector"]) == {"selector": 1}   # a participant made now finds it
+        os.killpg(by_hand.pid, signal.SIGKILL)
+        by_hand.wait(10)
+        spin_until(node, lambda: False, 0.5)
+        assert selectors() == 1, "the killed selector left the graph at once: nothing to test"
+        [gone] = listed_in(node, "selector")
+        assert gone.state == "gone" and gone.guid_prefix == live.guid_prefix and "a process gone" in str(gone), gone
+        assert listed_afresh(["selector"]) is None              # ... and does not find it dead
+        capfd.readouterr()
+        (tmp_path / "stack").mkdir()
+        st = Stack(log_dir=tmp_path / "stack")
+        start_stack(st, node)
+        err = capfd.readouterr().err
+        assert "waiting up to" not in err and "no other stack's" in err and "a process gone" in err, err
+        assert selectors() >= 1 and st.managed
+    finally:
+        if by_hand is not None and by_hand.poll() is None:
+            os.killpg(by_hand.pid, signal.SIGKILL)
+        if st is not None:
+            st.stop()
+        node.destroy_node()
+        rclpy.try_shutdown()
 
 
 def test_a_selector_started_by_hand_beside_another_is_refused_before_it_subscribes(tmp_path):

@@ -214,20 +214,40 @@ class Stack:
         ``ros2 run``) runs on the same ROS domain, and the two would take each other's samples,
         commands and service calls. Waits up to ``discovery_wait_s`` for each name to be
         listed ``seen`` times; a node this process's stacks killed within the DDS lease
-        (``dds_lease_s``) may still be listed and is not counted (``config/ros_graph.yaml``).
+        (``dds_lease_s``) may still be listed and is not counted (``config/ros_graph.yaml``), nor
+        one in a process this stack started (:func:`parkact_ros.namesakes.listed_in`), nor one a
+        participant made now does not list (:func:`parkact_ros.namesakes.listed_afresh`).
         Another namesake listed is waited for up to that lease (said on stderr at once) before
         the refusal: a node stopped cleanly whose leaving was missed stays listed that long."""
-        from parkact_ros.namesakes import graph_config
+        from parkact_ros.namesakes import graph_config, listed_afresh, listed_in, who_lists
         cfg = graph_config()
         lease_s = float(cfg["dds_lease_s"])
         names = [self.node_name(n) for _, n, _ in NODES if n in self.procs]
         deadline = time.monotonic() + float(cfg["discovery_wait_s"])
-        foreign_since = None
+        ours = {p.pid for p in self.procs.values()}
+        foreign_since, said_excused, afresh = None, False, None
         while True:
             counts = Counter(n for n, ns in node.get_node_names_and_namespaces() if ns == "/")
             now = time.monotonic()
             ghosts = {n: sum(now - t < lease_s for t in _UNCLEAN_ENDS.get(n, ())) for n in names}
-            foreign = [n for n in names if counts[n] > 1 + ghosts[n]]
+            # an extra namesake is another stack's unless its GUID puts it in a process this
+            # stack started (one of its own listed twice), or a participant made now, which
+            # discovers the live alone, lists no more than this stack's own: twice a suite beside
+            # a real-time stack had a stack refused for "2 nodes named /selector" with no other
+            # stack running (session 37; the extra one with no endpoints listed)
+            extra = [n for n in names if counts[n] - 1 > ghosts[n]]
+            told = {n: listed_in(node, n) for n in extra}
+            own = [n for n, x in told.items() if x and all(e.state == "live" and set(e.pids) & ours for e in x)]
+            unsure = [n for n in extra if n not in own]
+            if unsure and afresh is None:
+                # once per check (it takes discovery_wait_s), again if it did not yet see this stack's own
+                afresh = listed_afresh(names)
+            foreign = [n for n in unsure if (afresh or {}).get(n, 2) > 1]
+            if extra and not foreign and not said_excused:
+                said_excused = True
+                print("the graph lists " + ", ".join(f"{counts[n]} /{n} (in {who_lists(node, n)})" for n in extra)
+                      + ": no other stack's (this stack's own, or a process gone without leaving the graph, "
+                      "which a participant made now does not find)", file=sys.stderr, flush=True)
             if foreign and foreign_since is None:
                 # a node that stopped cleanly may still be listed: its leaving, a datagram, can
                 # be missed (once in a suite run beside a real-time stack: the row before's
@@ -240,7 +260,7 @@ class Stack:
                 domain = os.environ.get("ROS_DOMAIN_ID", "0")
                 raise AnotherStackError(
                     f"another stack runs on this ROS domain (ROS_DOMAIN_ID={domain}): the graph lists "
-                    + ", ".join(f"{counts[n]} nodes named /{n}" for n in foreign)
+                    + ", ".join(f"{counts[n]} nodes named /{n} (in {who_lists(node, n)})" for n in foreign)
                     + ", one of each started by this command. Two stacks on one domain take each other's "
                     "samples, commands and service calls, so this one is not brought up (nothing was "
                     "activated). Stop the other one, or give this run a domain of its own: "
