@@ -219,7 +219,7 @@ class Stack:
         participant made now does not list (:func:`parkact_ros.namesakes.listed_afresh`).
         Another namesake listed is waited for up to that lease (said on stderr at once) before
         the refusal: a node stopped cleanly whose leaving was missed stays listed that long."""
-        from parkact_ros.namesakes import graph_config, listed_afresh, listed_in, who_lists
+        from parkact_ros.namesakes import describe, graph_config, listed_afresh, listed_in
         cfg = graph_config()
         lease_s = float(cfg["dds_lease_s"])
         names = [self.node_name(n) for _, n, _ in NODES if n in self.procs]
@@ -245,7 +245,7 @@ class Stack:
             foreign = [n for n in unsure if (afresh or {}).get(n, 2) > 1]
             if extra and not foreign and not said_excused:
                 said_excused = True
-                print("the graph lists " + ", ".join(f"{counts[n]} /{n} (in {who_lists(node, n)})" for n in extra)
+                print("the graph lists " + ", ".join(f"{counts[n]} /{n} (in {describe(told[n])})" for n in extra)
                       + ": no other stack's (this stack's own, or a process gone without leaving the graph, "
                       "which a participant made now does not find)", file=sys.stderr, flush=True)
             if foreign and foreign_since is None:
@@ -260,7 +260,7 @@ class Stack:
                 domain = os.environ.get("ROS_DOMAIN_ID", "0")
                 raise AnotherStackError(
                     f"another stack runs on this ROS domain (ROS_DOMAIN_ID={domain}): the graph lists "
-                    + ", ".join(f"{counts[n]} nodes named /{n} (in {who_lists(node, n)})" for n in foreign)
+                    + ", ".join(f"{counts[n]} nodes named /{n} (in {describe(told[n])})" for n in foreign)
                     + ", one of each started by this command. Two stacks on one domain take each other's "
                     "samples, commands and service calls, so this one is not brought up (nothing was "
                     "activated). Stop the other one, or give this run a domain of its own: "

@@ -10,9 +10,10 @@ leaving datagram was lost) stays listed until its DDS participant's lease runs o
 graph alone cannot tell it from a live one (the two even serve the same service names). Its
 endpoints' GUIDs can: a Fast DDS GUID prefix carries its host and process id
 (:func:`participant_process`), and a participant made now discovers the live ones alone
-(:func:`listed_afresh`), so a namesake whose process is gone is not counted. One that cannot be told (another vendor, another host) is waited out for
-the lease: a node restarted by hand after a crash comes up once the dead one's entry is gone; a
-live one is still there at the end, and this node is refused.
+(:func:`listed_afresh`), so a namesake whose process is gone is not counted. One that cannot be
+told (another vendor, another host) is waited out for the lease: a node restarted by hand after
+a crash comes up once the dead one's entry is gone; a live one is still there at the end, and
+this node is refused.
 
 Settings: ``config/ros_graph.yaml``.
 """
@@ -153,10 +154,10 @@ def listed_afresh(names, namespace: str = "/", wait_s: float | None = None) -> d
         context.try_shutdown()
 
 
-def who_lists(node, name: str, namespace: str = "/") -> str:
-    """Which processes the graph's nodes ``namespace/name`` are in, as far as their GUIDs tell,
-    for a refusal's message ("pid 4242 (python3 ...)", "a process gone", "another host")."""
-    return "; ".join(str(x) for x in listed_in(node, name, namespace)) or "no endpoints listed"
+def describe(listed: list[Listed]) -> str:
+    """Which processes these entries (:func:`listed_in`) are in, as far as their GUIDs tell, for
+    a refusal's message ("pid 4242 (python3 ...)", "a process gone", "another host")."""
+    return "; ".join(str(x) for x in listed) or "no endpoints listed"
 
 
 def _cmdline(pid: int) -> str:
@@ -206,9 +207,10 @@ def refusal_beside_a_namesake(node, stop: Callable[[], bool] = lambda: False,
         if stop():
             return None
         if clock() > deadline:
+            where = describe(listed_in(node, node.get_name(), node.get_namespace()))
             return (f"another {name} runs on this ROS domain (ROS_DOMAIN_ID={domain}), still listed after "
-                    f"{lease_s:.0f} s (in {who_lists(node, node.get_name(), node.get_namespace())}): two would take each other's samples, commands and service calls, so this "
-                    f"one does not {step}. Stop the other one, or start this one on a domain of its own "
+                    f"{lease_s:.0f} s (in {where}): two would take each other's samples, commands and service "
+                    f"calls, so this one does not {step}. Stop the other one, or start this one on a domain of its own "
                     "(ROS_DOMAIN_ID=N ros2 run ...)")
         sleep(poll_s)
     node.get_logger().info(f"the other {name} has left the graph: going on to {step}")
