@@ -211,7 +211,10 @@ def test_parkact_sim_runs_a_scenario_on_the_rig(tmp_path):
         pytest.skip(f"the rig emulator lost periods in two runs in a row ({stalls[0]}; {second}): "
                     "this machine could not hold the rig's 1 kHz now")
     # the last two shifts (not-P at 2.0 s, P at 2.4 s) end in their gear, measured by the rig's pot
-    assert in_gear(phases), json.dumps(phases[-2:], default=str)
+    # (every phase and the runner's log: a run off target with no period lost, once in a
+    # fresh-clone suite at 529068f, kept only the last two phases to say why)
+    assert in_gear(phases), (json.dumps(phases, default=str, indent=1)
+                             + f"\n--- stderr (tail) ---\n{out.stderr[-3000:]}")
     assert all(p["faults"] == "none" for p in phases), phases
     # a request handed over early is only scheduled by the selector; where the row heard what the
     # controller did at its time (its status topic keeps 10: a busy runner may miss one), it is
