@@ -226,6 +226,7 @@ def test_parkact_sim_runs_a_scenario_on_the_rig(tmp_path):
     assert refused[0].returncode == 2 and "injects plant faults" in refused[0].stderr
     # recorded (the README's command): the link's state beside the loop's topics, no ground truth
     from parkact_bag.reader import read_bag
+    from rclpy.serialization import deserialize_message
     recorded = []
 
     def attempt_recorded():
@@ -236,12 +237,18 @@ def test_parkact_sim_runs_a_scenario_on_the_rig(tmp_path):
     from parkact_bag.losses import METADATA_NAME, from_metadata
     losses = from_metadata(bag.metadata.get(METADATA_NAME, {}))
     commands = losses["/parkact/motor_command"]
-    # the run's 2 880 commands are in the file or counted missing in it (less any sent before the
-    # recorder's reader matched): beside the three SCHED_FIFO processes a recorder on 2 cores may
-    # lose many (CI at c8c1e3c: 892 written), never silently
     assert not bag.recovered and len(bag.of("/parkact/rig/state")) > 200, bag.note
     assert commands["samples"] == len(bag.of("/parkact/motor_command")), commands
-    assert commands["samples"] + commands["missing_by_stamp"] > 2000, losses
+    # every command the rig passed to its MCU while recorded (the MCU's command sequence, in the
+    # same file) is in the file or counted lost in it: beside the three SCHED_FIFO processes a
+    # recorder on 2 cores may lose many (CI at c8c1e3c: 892 written), never silently. (Not the
+    # scenario's 2 800 periods: a starved controller steps on the newest sample only, and beside a
+    # real-time stack the rig got 950 commands in 7 s, 895 of them recorded and 164 reported lost)
+    seqs = [deserialize_message(m.data, RigState).last_command_seq for m in bag.of("/parkact/rig/state")]
+    forwarded = sum((b - a) % 65536 for a, b in zip(seqs, seqs[1:]))
+    assert forwarded > 200, seqs[:5]
+    counted = commands["samples"] + commands["middleware_lost"] + commands["missing_by_stamp"]
+    assert counted >= forwarded, (forwarded, losses)
     assert "/parkact/plant/state" not in bag.topics
 
 
