@@ -180,13 +180,17 @@ def test_a_selector_stopped_through_a_whole_shift_still_times_it(stack):
     import signal
     st, probe = stack
     commands, statuses = [], []
-    probe.node.create_subscription(GearRequest, "/parkact/gear_command", commands.append, REQUEST_QOS)
+    sub_cmd = probe.node.create_subscription(GearRequest, "/parkact/gear_command", commands.append, REQUEST_QOS)
     probe.node.create_subscription(ActuatorStatus, "/parkact/status", statuses.append, STATUS_QOS)
     client = ActionClient(probe.node, Shift, "/parkact/shift")
     assert client.wait_for_server(timeout_sec=10)
-    assert spin_until(probe.node, lambda: probe.node.count_publishers("/parkact/gear_command") > 0)
+    # matched with this new reader, not only listed on the graph: a command is sent once (beside a
+    # real-time stack the selector's went out before its writer had matched it, and was never seen)
+    assert spin_until(probe.node, lambda: sub_cmd.get_publisher_count() > 0)
     fut = client.send_goal_async(Shift.Goal(gear=Gear.NOT_P))
-    assert spin_until(probe.node, lambda: any(c.gear == Gear.NOT_P for c in commands), timeout_s=10)
+    # the request is on the bus once the command is seen, or the controller's status targets it
+    assert spin_until(probe.node, lambda: any(c.gear == Gear.NOT_P for c in commands)
+                      or any(m.target_gear == Gear.NOT_P for m in statuses), timeout_s=10)
     selector = st.procs["selector"]
     os.kill(selector.pid, signal.SIGSTOP)
     try:
