@@ -184,8 +184,9 @@ def test_a_selector_stopped_through_a_whole_shift_still_times_it(stack):
     probe.node.create_subscription(ActuatorStatus, "/parkact/status", statuses.append, STATUS_QOS)
     client = ActionClient(probe.node, Shift, "/parkact/shift")
     assert client.wait_for_server(timeout_sec=10)
-    # matched with this new reader, not only listed on the graph: a command is sent once (beside a
-    # real-time stack the selector's went out before its writer had matched it, and was never seen)
+    # matched with this new reader, not only listed on the graph: a command is sent once, and one
+    # sent before its writer matched this reader is never seen (the likely cause, read from the
+    # code, of a run beside a real-time stack that saw none in 10 s)
     assert spin_until(probe.node, lambda: sub_cmd.get_publisher_count() > 0)
     fut = client.send_goal_async(Shift.Goal(gear=Gear.NOT_P))
     # the request is on the bus once the command is seen, or the controller's status targets it
